@@ -1,0 +1,5 @@
+import sys
+
+from apfnav.cli import main
+
+sys.exit(main())

@@ -1,0 +1,77 @@
+"""Occupancy grid and the one cell <-> world convention used everywhere.
+
+Cells are addressed ``(x, y) = (column, row)`` with ``(0, 0)`` the top-left
+cell, as in MovingAI maps; arrays are indexed ``grid[row, col]``.
+
+The world frame is x right, y up (metres). As in ROS map_server, ``origin_m``
+is the world position of the *lower-left corner* of the grid (the bottom row's
+left edge), so the centre of cell ``(col, row)`` is at
+
+    x = origin_x + (col + 0.5) * resolution
+    y = origin_y + (rows - row - 0.5) * resolution
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class GridMap:
+    """A boolean occupancy grid with its metric placement.
+
+    Attributes
+    ----------
+    occupied: (rows, cols) bool array, True = obstacle.
+    resolution_m: cell edge length (m).
+    origin_m: world (x, y) of the lower-left corner of the grid (m).
+    """
+
+    occupied: np.ndarray
+    resolution_m: float = 1.0
+    origin_m: tuple[float, float] = field(default=(0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        self.occupied = np.asarray(self.occupied, dtype=bool)
+        if self.occupied.ndim != 2 or min(self.occupied.shape) < 1:
+            raise ValueError(f"occupied must be a non-empty 2-D array, got shape "
+                             f"{self.occupied.shape}")
+        if not (np.isfinite(self.resolution_m) and self.resolution_m > 0):
+            raise ValueError(f"resolution_m must be > 0, got {self.resolution_m!r}")
+        self.origin_m = (float(self.origin_m[0]), float(self.origin_m[1]))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.occupied.shape  # type: ignore[return-value]
+
+    @property
+    def rows(self) -> int:
+        return self.occupied.shape[0]
+
+    @property
+    def cols(self) -> int:
+        return self.occupied.shape[1]
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """(width, height) in metres."""
+        return self.cols * self.resolution_m, self.rows * self.resolution_m
+
+    def in_bounds(self, col: int, row: int) -> bool:
+        return 0 <= col < self.cols and 0 <= row < self.rows
+
+    def cell_to_world(self, cells: np.ndarray) -> np.ndarray:
+        """(..., 2) cells as (col, row), integer or fractional -> (..., 2) world (x, y) in m."""
+        c = np.asarray(cells, dtype=float)
+        x = self.origin_m[0] + (c[..., 0] + 0.5) * self.resolution_m
+        y = self.origin_m[1] + (self.rows - c[..., 1] - 0.5) * self.resolution_m
+        return np.stack([x, y], axis=-1)
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """(..., 2) world (x, y) in m -> (..., 2) integer cells (col, row), not clipped."""
+        p = np.asarray(xy, dtype=float)
+        col = np.floor((p[..., 0] - self.origin_m[0]) / self.resolution_m)
+        row = self.rows - 1 - np.floor((p[..., 1] - self.origin_m[1]) / self.resolution_m)
+        return np.stack([col, row], axis=-1).astype(np.int64)
