@@ -1,0 +1,147 @@
+"""Depth-camera interface, frames and the depth -> point-cloud helper.
+
+Pure NumPy: the simulated Kinect (:mod:`robot.sim_kinect`) implements
+:class:`DepthCamera`, and so could a real driver (e.g. libfreenect's Python
+binding), so sensing swaps like driving does.
+
+Frames
+------
+* camera (optical) frame: x right, y down, z forward (m);
+* robot (base) frame: x forward, y left, z up, origin on the floor between the
+  wheels (m);
+* world frame: x, y on the floor, z up (m).
+
+Back-projection of pixel (u, v) with depth z (pinhole, Hartley & Zisserman
+eq. 6.1 inverted): ``X = (u - cx) z / fx``, ``Y = (v - cy) z / fy``, ``Z = z``.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Rotation taking optical-frame vectors to a forward-looking body frame
+# (x forward, y left, z up): x_b = z_c, y_b = -x_c, z_b = -y_c.
+OPTICAL_TO_BODY = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics in pixels for a ``width x height`` image."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self) -> None:
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"image size must be > 0, got {self.width}x{self.height}")
+        if not (self.fx > 0 and self.fy > 0):
+            raise ValueError(f"focal lengths must be > 0, got fx={self.fx}, fy={self.fy}")
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, hfov_deg: float, vfov_deg: float
+                 ) -> CameraIntrinsics:
+        """Intrinsics from horizontal and vertical fields of view (degrees).
+
+        ``fx = (W / 2) / tan(hfov / 2)``; principal point at the image centre.
+        """
+        for name, fov in (("hfov_deg", hfov_deg), ("vfov_deg", vfov_deg)):
+            if not (0.0 < fov < 180.0):
+                raise ValueError(f"{name} must be in (0, 180), got {fov!r}")
+        fx = 0.5 * width / math.tan(math.radians(hfov_deg) / 2.0)
+        fy = 0.5 * height / math.tan(math.radians(vfov_deg) / 2.0)
+        return cls(width, height, fx, fy, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+def pose_matrix(xyz: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """4x4 homogeneous transform from a translation (3,) and a rotation (3, 3)."""
+    T = np.eye(4)
+    T[:3, :3] = rotation
+    T[:3, 3] = xyz
+    return T
+
+
+def planar_pose_matrix(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0) -> np.ndarray:
+    """4x4 transform of a planar pose (x, y, yaw) lifted to 3-D at height ``z_m``."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return pose_matrix(np.array([x_m, y_m, z_m]),
+                       np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
+
+
+@dataclass(frozen=True)
+class DepthFrame:
+    """One depth image.
+
+    Attributes
+    ----------
+    stamp_s: capture time (s; simulated time for the simulator).
+    depth_m: (height, width) float32 metric depth along the optical axis; 0 = no reading.
+    intrinsics: :class:`CameraIntrinsics`.
+    camera_in_base: 4x4 transform of the optical frame in the robot base frame
+        (the mount; fixed). Compose with the base pose (odometry or ground
+        truth) to get the camera in the world: ``T_world_cam = T_world_base @ camera_in_base``.
+    """
+
+    stamp_s: float
+    depth_m: np.ndarray
+    intrinsics: CameraIntrinsics
+    camera_in_base: np.ndarray
+
+
+def depth_to_points(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
+                    transform: np.ndarray | None = None, stride: int = 1) -> np.ndarray:
+    """Back-project a depth image to an (N, 3) point cloud.
+
+    Parameters
+    ----------
+    depth_m: (H, W) depth along the optical axis (m). Zero, negative and NaN
+        pixels are no reading and are dropped.
+    intrinsics: pinhole intrinsics of the image.
+    transform: optional 4x4 transform applied to the optical-frame points, e.g.
+        ``camera_in_base`` for robot-frame points or ``T_world_base @ camera_in_base``
+        for world-frame points.
+    stride: use every ``stride``-th pixel in both directions (cheap decimation).
+
+    Returns
+    -------
+    (N, 3) float64 points in the optical frame, or in the frame ``transform`` maps to.
+    """
+    depth = np.asarray(depth_m)
+    if depth.shape != (intrinsics.height, intrinsics.width):
+        raise ValueError(f"depth_m has shape {depth.shape}, intrinsics say "
+                         f"{(intrinsics.height, intrinsics.width)}")
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride}")
+    d = depth[::stride, ::stride]
+    v, u = np.mgrid[0:intrinsics.height:stride, 0:intrinsics.width:stride]
+    valid = np.isfinite(d) & (d > 0)
+    z = d[valid].astype(np.float64)
+    x = (u[valid] - intrinsics.cx) * z / intrinsics.fx
+    y = (v[valid] - intrinsics.cy) * z / intrinsics.fy
+    pts = np.stack([x, y, z], axis=1)
+    if transform is not None:
+        T = np.asarray(transform, dtype=float)
+        pts = pts @ T[:3, :3].T + T[:3, 3]
+    return pts
+
+
+class DepthCamera(abc.ABC):
+    """A depth camera: the simulated Kinect, or a driver for a real one."""
+
+    intrinsics: CameraIntrinsics
+    rate_hz: float
+    camera_in_base: np.ndarray
+
+    @abc.abstractmethod
+    def read(self) -> DepthFrame | None:
+        """The newest frame if one is due since the last read, else ``None``."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the device."""
