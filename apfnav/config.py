@@ -1,0 +1,697 @@
+"""The experiment config: one YAML file describes one drive session.
+
+Every field has a default, so a five-line file works::
+
+    world:
+      size_m: [8, 6]
+    session:
+      start: {xy_m: [1, 1], yaw_rad: 0}
+      goal_xy_m: [7, 5]
+
+Sections (all lengths in metres, angles in radians unless the name says
+``_deg``, rates in Hz, times in seconds):
+
+``world``    size, grid resolution, perimeter walls, a map file or inline walls,
+             boxes and cylinders, moving obstacles, scheduled changes and how
+             much of the map the robot knows in advance;
+``robot``    radius, wheels and encoders, Kinect, odometry noise;
+``driver``   ``sim`` or ``serial`` (port, baud, timeouts, lockstep,
+             ``virtual_base`` to serve the simulator on a pty);
+``nav``      planner (``midpoint``/``astar``/``apf``, ``g``, ``gamma``), inflation,
+             replanning, costmap, local controller and limits;
+``tracking`` detector, tracker life cycle and Markov prediction;
+``avoidance`` velocity scaling bounds, lead time, local replanning window;
+``session``  start pose, goal(s), timeout, control rate, seed;
+``output``   directory, plot, GIF, log.
+
+Validation is pydantic v2 (``extra="forbid"``), plus cross-field checks done
+here (start/goal inside the world and free of static obstacles inflated by the
+robot radius, rates dividing the 240 Hz physics rate, speed limits the wheels
+can reach). Every error becomes one :class:`apfnav.errors.InputError` whose
+lines read ``FILE:LINE: key.path: message`` (see :mod:`apfnav.config_yaml`).
+
+Reference for the schema shape: ir-sim's YAML-first experiments; pydantic's
+``ValidationError.errors()`` gives ``loc`` tuples that are mapped to lines.
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from apfnav.config_yaml import (
+    Loc,
+    SourceMap,
+    apply_override,
+    did_you_mean,
+    dotted,
+    load_yaml_with_lines,
+    parse_override,
+)
+from apfnav.errors import InputError
+from robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
+
+PosFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+Fraction = Annotated[float, Field(ge=0, le=1)]
+XY = tuple[float, float]
+
+
+class _Section(BaseModel):
+    """Base of every section: unknown keys are errors; values are checked on assignment."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------------- world
+
+class WallSpec(_Section):
+    """A straight wall: a box of ``thickness_m`` around the segment start -> end."""
+
+    name: str | None = None
+    start_m: XY
+    end_m: XY
+    thickness_m: PosFloat = 0.1
+    height_m: PosFloat = 1.0
+
+
+class BoxSpec(_Section):
+    """A box standing on the floor, ``size_m = [sx, sy, sz]`` before the yaw rotation."""
+
+    name: str | None = None
+    center_m: XY
+    size_m: tuple[PosFloat, PosFloat, PosFloat] = (0.5, 0.5, 0.75)
+    yaw_rad: float = 0.0
+
+
+class CylinderSpec(_Section):
+    """An upright cylinder (table leg, pillar, bin)."""
+
+    name: str | None = None
+    center_m: XY
+    radius_m: PosFloat = 0.2
+    height_m: PosFloat = 0.75
+
+
+class MoverSpec(_Section):
+    """A moving obstacle: an upright cylinder following ``waypoints_m`` at ``speed_m_s``.
+
+    ``mode``: ``loop`` (back to the first waypoint and round again),
+    ``pingpong`` (back and forth), ``once`` (stop at the last waypoint).
+    It waits at the first waypoint until ``start_time_s``.
+    """
+
+    name: str | None = None
+    radius_m: PosFloat = 0.25
+    height_m: PosFloat = 1.7
+    waypoints_m: list[XY] = Field(min_length=2)
+    speed_m_s: PosFloat = 0.5
+    mode: Literal["loop", "pingpong", "once"] = "loop"
+    start_time_s: NonNegFloat = 0.0
+
+
+class MapSpec(_Section):
+    """An occupancy map file: MovingAI ``.map``, ROS map_server ``map.yaml``, ``.npy``.
+
+    ``file`` is resolved relative to the config file. ``resolution_m`` and
+    ``origin_m`` default to the values in a ROS ``map.yaml``; for ``.map`` and
+    ``.npy`` (which carry none) to ``world.resolution_m`` and ``[0, 0]``.
+    Each occupied cell becomes a wall block ``height_m`` tall.
+    """
+
+    file: str
+    resolution_m: PosFloat | None = None
+    origin_m: XY | None = None
+    height_m: PosFloat = 1.0
+
+
+class ChangeSpec(_Section):
+    """A scheduled change of the static world at ``at_s`` (one action per entry).
+
+    ``add_box`` / ``add_wall`` / ``add_cylinder`` place a new object (e.g. a
+    door closing); ``remove`` takes away a named inline object.
+    """
+
+    at_s: NonNegFloat
+    add_box: BoxSpec | None = None
+    add_wall: WallSpec | None = None
+    add_cylinder: CylinderSpec | None = None
+    remove: str | None = None
+
+    @model_validator(mode="after")
+    def _one_action(self) -> ChangeSpec:
+        n = sum(x is not None for x in (self.add_box, self.add_wall, self.add_cylinder,
+                                        self.remove))
+        if n != 1:
+            raise ValueError("give exactly one of add_box, add_wall, add_cylinder, remove "
+                             f"(got {n})")
+        return self
+
+
+class KnowledgeSpec(_Section):
+    """What the robot knows of the static world before it starts.
+
+    ``known``: the whole initial static world; ``unknown``: nothing (only what
+    the Kinect sees); ``partial``: the perimeter, the map file, and either the
+    inline objects named in ``objects`` or, when ``objects`` is empty, a random
+    ``fraction`` of them (drawn with the session seed).
+    """
+
+    mode: Literal["known", "partial", "unknown"] = "known"
+    fraction: Fraction = 0.5
+    objects: list[str] = Field(default_factory=list)
+
+
+class WorldSection(_Section):
+    """The static world, moving obstacles and scheduled changes."""
+
+    size_m: tuple[PosFloat, PosFloat] | None = None
+    """(width, height); default: the map file's extent, else [8, 6]."""
+    resolution_m: PosFloat = 0.05
+    """Cell size of the costmap and planning grid."""
+    enclose: bool = True
+    """Perimeter walls around [0, w] x [0, h]."""
+    wall_thickness_m: PosFloat = 0.1
+    wall_height_m: PosFloat = 1.0
+    map: MapSpec | None = None
+    walls: list[WallSpec] = Field(default_factory=list)
+    boxes: list[BoxSpec] = Field(default_factory=list)
+    cylinders: list[CylinderSpec] = Field(default_factory=list)
+    movers: list[MoverSpec] = Field(default_factory=list)
+    changes: list[ChangeSpec] = Field(default_factory=list)
+    knowledge: KnowledgeSpec = Field(default_factory=KnowledgeSpec)
+
+    @field_validator("knowledge", mode="before")
+    @classmethod
+    def _knowledge_shorthand(cls, v: Any) -> Any:
+        return {"mode": v} if isinstance(v, str) else v
+
+
+# --------------------------------------------------------------------------- robot
+
+class WheelSection(_Section):
+    """Wheels and encoders (defaults: Kobuki). Maps onto :class:`robot.drive.WheelParams`."""
+
+    radius_m: PosFloat = 0.035
+    separation_m: PosFloat = 0.230
+    ticks_per_rev: PosFloat = 2578.33
+    max_wheel_speed_rad_s: PosFloat = 20.0
+    max_wheel_accel_rad_s2: PosFloat = 40.0
+    slip_noise: NonNegFloat = 0.0
+    """Relative std of per-tick wheel slip (0 = none)."""
+
+    def params(self) -> WheelParams:
+        return WheelParams(self.radius_m, self.separation_m, self.ticks_per_rev,
+                           self.max_wheel_speed_rad_s, self.max_wheel_accel_rad_s2)
+
+
+class KinectSection(_Section):
+    """The depth camera (defaults: Kinect v1)."""
+
+    width: Annotated[int, Field(gt=0, le=4096)] = 640
+    height: Annotated[int, Field(gt=0, le=4096)] = 480
+    rate_hz: PosFloat = 30.0
+    hfov_deg: Annotated[float, Field(gt=0, lt=180)] = 57.0
+    vfov_deg: Annotated[float, Field(gt=0, lt=180)] = 43.0
+    range_min_m: PosFloat = 0.8
+    range_max_m: PosFloat = 4.0
+    noise: bool = True
+
+    @field_validator("rate_hz")
+    @classmethod
+    def _rate(cls, v: float) -> float:
+        check_control_rate(v, "rate_hz")
+        return v
+
+    @model_validator(mode="after")
+    def _range(self) -> KinectSection:
+        if self.range_min_m >= self.range_max_m:
+            raise ValueError(f"range_min_m ({self.range_min_m}) must be < range_max_m "
+                             f"({self.range_max_m})")
+        return self
+
+
+class OdometrySection(_Section):
+    """Probabilistic Robotics odometry motion model noise (alpha1..alpha4)."""
+
+    alphas: tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat] = (
+        0.01, 0.01, 0.01, 0.01)
+
+
+class RobotSection(_Section):
+    urdf: str | None = None
+    """Custom URDF (resolved relative to the config file); default: the bundled base."""
+    radius_m: PosFloat = 0.18
+    wheel: WheelSection = Field(default_factory=WheelSection)
+    kinect: KinectSection = Field(default_factory=KinectSection)
+    odometry: OdometrySection = Field(default_factory=OdometrySection)
+
+
+# --------------------------------------------------------------------------- driver
+
+class SimDriverSection(_Section):
+    gui: bool = False
+
+
+class SerialDriverSection(_Section):
+    """The serial motor base. With ``virtual_base: true`` the session starts the
+    simulated base behind a pty itself (hardware-in-the-loop without hardware)."""
+
+    port: str | None = None
+    baud: Annotated[int, Field(gt=0)] = 115200
+    read_timeout_s: PosFloat = 0.05
+    command_timeout_s: PosFloat = 0.6
+    """Device watchdog: wheels stop without a command for this long."""
+    link_timeout_s: PosFloat = 1.0
+    """Host side: no feedback for this long = link down."""
+    lockstep: bool = True
+    virtual_base: bool = False
+
+
+class DriverSection(_Section):
+    kind: Literal["sim", "serial"] = "sim"
+    sim: SimDriverSection = Field(default_factory=SimDriverSection)
+    serial: SerialDriverSection = Field(default_factory=SerialDriverSection)
+
+
+# --------------------------------------------------------------------------- nav
+
+class ReplanSection(_Section):
+    on_blocked: bool = True
+    """Replan when a newly seen obstacle blocks the current path."""
+    on_map_change: bool = True
+    """Replan when the costmap's occupied set changed."""
+
+
+class CostmapSection(_Section):
+    """Log-odds occupancy update (Thrun et al., Probabilistic Robotics, 9.2)."""
+
+    hit_log_odds: PosFloat = 0.85
+    miss_log_odds: Annotated[float, Field(lt=0)] = -0.4
+    occupied_log_odds: float = 0.5
+    min_log_odds: float = -2.0
+    max_log_odds: float = 3.5
+    height_min_m: NonNegFloat = 0.05
+    height_max_m: PosFloat = 1.5
+
+    @model_validator(mode="after")
+    def _order(self) -> CostmapSection:
+        if not self.min_log_odds < self.occupied_log_odds < self.max_log_odds:
+            raise ValueError("need min_log_odds < occupied_log_odds < max_log_odds")
+        if self.height_min_m >= self.height_max_m:
+            raise ValueError("height_min_m must be < height_max_m")
+        return self
+
+
+class ControllerSection(_Section):
+    """APF local controller gains (see :mod:`nav.controller`)."""
+
+    lookahead_m: PosFloat = 0.5
+    k_att: PosFloat = 1.0
+    k_rep: NonNegFloat = 0.3
+    influence_m: PosFloat = 0.6
+    k_heading: PosFloat = 2.5
+    turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = 1.0
+    slow_radius_m: PosFloat = 0.5
+
+
+class NavSection(_Section):
+    planner: Literal["midpoint", "astar", "apf"] = "midpoint"
+    g: PosFloat = 1.0
+    gamma: NonNegFloat = 1.0
+    inflation_m: NonNegFloat | None = None
+    """Obstacle inflation; default: robot.radius_m + one cell."""
+    replan_rate_hz: NonNegFloat = 1.0
+    """Periodic replanning (0 = only on triggers)."""
+    replan: ReplanSection = Field(default_factory=ReplanSection)
+    costmap: CostmapSection = Field(default_factory=CostmapSection)
+    controller: ControllerSection = Field(default_factory=ControllerSection)
+    max_speed_m_s: PosFloat = 0.5
+    max_omega_rad_s: PosFloat = 2.0
+    max_accel_m_s2: PosFloat = 1.0
+    max_alpha_rad_s2: PosFloat = 4.0
+    goal_tolerance_m: PosFloat = 0.15
+
+
+# --------------------------------------------------------------------------- tracking
+
+class DetectorSection(_Section):
+    height_min_m: NonNegFloat = 0.05
+    height_max_m: PosFloat = 1.8
+    cluster_cell_m: PosFloat = 0.1
+    min_points: Annotated[int, Field(ge=1)] = 5
+    static_margin_m: NonNegFloat = 0.1
+
+
+class TrackerSection(_Section):
+    gate_probability: Annotated[float, Field(gt=0, lt=1)] = 0.99
+    confirm_hits: Annotated[int, Field(ge=1)] = 3
+    delete_misses: Annotated[int, Field(ge=1)] = 5
+    max_cov_trace_m2: PosFloat = 4.0
+    process_noise_m_s2: PosFloat = 1.0
+    measurement_noise_m: PosFloat = 0.05
+
+
+class PredictionSection(_Section):
+    cell_m: PosFloat = 0.25
+    step_s: PosFloat = 0.25
+    horizon_s: PosFloat = 4.0
+    collision_probability: Annotated[float, Field(gt=0, le=1)] = 0.3
+    smoothing: NonNegFloat = 0.1
+    """Dirichlet pseudo-count over each cell's 3x3 neighbourhood."""
+
+    @model_validator(mode="after")
+    def _steps(self) -> PredictionSection:
+        if self.step_s > self.horizon_s:
+            raise ValueError(f"step_s ({self.step_s}) must be <= horizon_s ({self.horizon_s})")
+        return self
+
+
+class TrackingSection(_Section):
+    enabled: bool = True
+    detector: DetectorSection = Field(default_factory=DetectorSection)
+    tracker: TrackerSection = Field(default_factory=TrackerSection)
+    prediction: PredictionSection = Field(default_factory=PredictionSection)
+
+
+# --------------------------------------------------------------------------- avoidance
+
+class LocalReplanSection(_Section):
+    """Sub-map window around a predicted collision point (see :mod:`nav.avoidance`)."""
+
+    enabled: bool = True
+    along_factor: PosFloat = 2.0
+    """Window half-length along the mover's motion, in (mover + robot) diameters."""
+    across_factor: PosFloat = 1.0
+    """Window half-width across the motion, in (mover + robot) diameters."""
+    min_half_m: PosFloat = 0.5
+    max_half_m: PosFloat = 3.0
+
+    @model_validator(mode="after")
+    def _order(self) -> LocalReplanSection:
+        if self.min_half_m > self.max_half_m:
+            raise ValueError("min_half_m must be <= max_half_m")
+        return self
+
+
+class AvoidanceSection(_Section):
+    enabled: bool = True
+    lead_time_s: PosFloat = 3.0
+    speed_scale_min: Annotated[float, Field(ge=0, le=1)] = 0.3
+    speed_scale_max: Annotated[float, Field(ge=1)] = 1.4
+    clearance_m: NonNegFloat = 0.1
+    """Extra margin added to robot + mover radius for the occupancy window."""
+    local_replan: LocalReplanSection = Field(default_factory=LocalReplanSection)
+
+
+# --------------------------------------------------------------------------- session
+
+class PoseSpec(_Section):
+    xy_m: XY = (1.0, 1.0)
+    yaw_rad: float = 0.0
+
+
+class SessionSection(_Section):
+    start: PoseSpec = Field(default_factory=PoseSpec)
+    goal_xy_m: XY | None = None
+    """Single goal; default [w - 1, h - 1] when no ``goals_xy_m`` either."""
+    goals_xy_m: list[XY] = Field(default_factory=list)
+    """Goals visited in order (instead of ``goal_xy_m``)."""
+    timeout_s: PosFloat = 60.0
+    control_rate_hz: PosFloat = 30.0
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    @field_validator("control_rate_hz")
+    @classmethod
+    def _rate(cls, v: float) -> float:
+        check_control_rate(v, "control_rate_hz")
+        return v
+
+    @model_validator(mode="after")
+    def _one_goal_form(self) -> SessionSection:
+        if self.goal_xy_m is not None and self.goals_xy_m:
+            raise ValueError("give goal_xy_m or goals_xy_m, not both")
+        return self
+
+
+class OutputSection(_Section):
+    dir: str = "runs/session"
+    plot: bool = True
+    gif: bool = False
+    gif_fps: Annotated[int, Field(gt=0, le=60)] = 10
+    log: bool = True
+    progress: bool = True
+
+
+# --------------------------------------------------------------------------- root
+
+class ExperimentConfig(_Section):
+    """A whole experiment. Build with :func:`load_config` (or ``ExperimentConfig()``
+    for all defaults, ``ExperimentConfig.model_validate(dict)`` for a mapping)."""
+
+    name: str | None = None
+    description: str | None = None
+    world: WorldSection = Field(default_factory=WorldSection)
+    robot: RobotSection = Field(default_factory=RobotSection)
+    driver: DriverSection = Field(default_factory=DriverSection)
+    nav: NavSection = Field(default_factory=NavSection)
+    tracking: TrackingSection = Field(default_factory=TrackingSection)
+    avoidance: AvoidanceSection = Field(default_factory=AvoidanceSection)
+    session: SessionSection = Field(default_factory=SessionSection)
+    output: OutputSection = Field(default_factory=OutputSection)
+
+    _source_path: Path | None = PrivateAttr(default=None)
+    _map_cache: Any = PrivateAttr(default=None)
+
+    # ---- derived values
+    @property
+    def source_path(self) -> Path | None:
+        """The YAML file this config was loaded from (``None`` if built in code)."""
+        return self._source_path
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """World (width, height) in m, resolved from the map file when not given."""
+        if self.world.size_m is not None:
+            return self.world.size_m
+        grid = self.map_grid()
+        if grid is not None:
+            w, h = grid.size_m
+            return grid.origin_m[0] + w, grid.origin_m[1] + h
+        return 8.0, 6.0
+
+    @property
+    def goals(self) -> list[tuple[float, float]]:
+        """The goal sequence (at least one)."""
+        if self.session.goals_xy_m:
+            return list(self.session.goals_xy_m)
+        if self.session.goal_xy_m is not None:
+            return [self.session.goal_xy_m]
+        w, h = self.size_m
+        return [(w - 1.0, h - 1.0)]
+
+    @property
+    def inflation_m(self) -> float:
+        """Planner inflation radius: ``nav.inflation_m`` or robot radius + one cell."""
+        if self.nav.inflation_m is not None:
+            return self.nav.inflation_m
+        return self.robot.radius_m + self.world.resolution_m
+
+    @property
+    def physics_steps_per_tick(self) -> int:
+        return check_control_rate(self.session.control_rate_hz)
+
+    def rng(self) -> np.random.Generator:
+        """A fresh generator from ``session.seed`` (pass it down; never the global RNG)."""
+        return np.random.default_rng(self.session.seed)
+
+    def resolve_path(self, path: str) -> Path:
+        """A path from the config, relative to the config file's directory."""
+        p = Path(path).expanduser()
+        if not p.is_absolute() and self._source_path is not None:
+            p = self._source_path.parent / p
+        return p
+
+    def map_grid(self):
+        """The map file as a :class:`nav.grid.GridMap` (loaded once), or ``None``."""
+        if self.world.map is None:
+            return None
+        if self._map_cache is None:
+            from apfnav.config_world import load_map_grid
+            self._map_cache = load_map_grid(self)
+        return self._map_cache
+
+    def world_spec(self) -> dict[str, Any]:
+        """The plain mapping :class:`robot.sim_world.SimWorld` takes (m, rad).
+
+        Keys: ``walls``, ``boxes``, ``cylinders``, ``occupancy`` (or ``None``),
+        ``movers``, ``robot_start``. The initial static world only; apply
+        :meth:`scheduled_changes` during the run.
+        """
+        from apfnav.config_world import world_spec
+        return world_spec(self)
+
+    def scheduled_changes(self) -> list[dict[str, Any]]:
+        """Changes sorted by time: ``{at_s, action: 'add'|'remove', kind:
+        'wall'|'box'|'cylinder', spec: {...world_spec item...}, index}``.
+        For ``remove``, ``index`` is the object's position in :meth:`world_spec`'s
+        list of that kind (enclosure walls come first among ``walls``)."""
+        from apfnav.config_world import scheduled_changes
+        return scheduled_changes(self)
+
+    def static_grid(self, t_s: float | None = None, resolution_m: float | None = None):
+        """Rasterise the static world (as of time ``t_s``; ``None`` = initial) to a
+        :class:`nav.grid.GridMap` covering [0, w] x [0, h] at ``world.resolution_m``."""
+        from apfnav.config_world import static_grid
+        return static_grid(self, t_s=t_s, resolution_m=resolution_m)
+
+    def known_grid(self, rng: np.random.Generator | None = None):
+        """The static map the robot knows in advance (``world.knowledge``)."""
+        from apfnav.config_world import known_grid
+        return known_grid(self, rng if rng is not None else self.rng())
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dump (for ``summary.json``); resolved size and goals added."""
+        d = self.model_dump(mode="json")
+        d["world"]["size_m"] = list(self.size_m)
+        if self._source_path is not None:
+            d["source"] = str(self._source_path)
+        return d
+
+
+# --------------------------------------------------------------------------- loading
+
+def _unwrap(tp: Any) -> list[Any]:
+    """Model classes reachable from an annotation (through Optional/list/tuple/Annotated)."""
+    origin = typing.get_origin(tp)
+    if origin is Annotated:
+        return _unwrap(typing.get_args(tp)[0])
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [tp]
+    out: list[Any] = []
+    for arg in typing.get_args(tp):
+        out.extend(_unwrap(arg))
+    return out
+
+
+def _models_at(loc: Sequence[str | int]) -> list[type[BaseModel]]:
+    """The section model(s) that own the mapping at ``loc``."""
+    models: list[type[BaseModel]] = [ExperimentConfig]
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        nxt: list[type[BaseModel]] = []
+        for m in models:
+            f = m.model_fields.get(part)
+            if f is not None:
+                nxt.extend(_unwrap(f.annotation))
+        models = nxt
+    return models
+
+
+def _message(err: dict[str, Any]) -> str:
+    kind = err["type"]
+    loc = err["loc"]
+    if kind == "extra_forbidden":
+        fields = [f for m in _models_at(loc[:-1]) for f in m.model_fields]
+        return f"unknown key{did_you_mean(str(loc[-1]), fields)}"
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if kind == "missing":
+        return "required key missing"
+    return msg
+
+
+def _clean_loc(loc: Sequence[Any]) -> Loc:
+    # pydantic adds pseudo-steps for tagged unions and function validators; keep real keys.
+    return tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(
+        ("function-", "tagged-union")))
+
+
+def format_errors(errors: Sequence[tuple[Loc, str]], src: SourceMap) -> str:
+    """One line per error: ``FILE:LINE: key.path: message``, in file order."""
+    def order(e: tuple[Loc, str]) -> int:
+        for n in range(len(e[0]), -1, -1):
+            if e[0][:n] in src.lines:
+                return src.lines[e[0][:n]]
+        return 0
+
+    lines = []
+    for loc, msg in sorted(errors, key=order):
+        key = dotted(loc) or "<top>"
+        where = src.locate(loc)
+        if where.startswith("--set "):
+            over = where[len("--set "):-2]
+            lines.append(f"--set {over}: {msg}" if over == key else f"{where}{key}: {msg}")
+        else:
+            lines.append(f"{where}{key}: {msg}")
+    return "\n".join(lines)
+
+
+def validate_data(data: dict[str, Any], src: SourceMap | None = None,
+                  source_path: Path | None = None) -> ExperimentConfig:
+    """Validate plain data (already loaded) into a config; errors located through ``src``."""
+    src = src or SourceMap("<config>")
+    try:
+        cfg = ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        errs = [(_clean_loc(e["loc"]), _message(e)) for e in exc.errors()]
+        raise InputError(format_errors(errs, src)) from None
+    if source_path is not None:
+        cfg._source_path = source_path
+    from apfnav.config_world import cross_check
+    errs = cross_check(cfg)
+    if errs:
+        raise InputError(format_errors(errs, src))
+    return cfg
+
+
+def load_config(path: str | Path, overrides: Sequence[str] = ()) -> ExperimentConfig:
+    """Load, override and validate an experiment config.
+
+    Parameters
+    ----------
+    path:
+        The YAML file. Relative paths inside it (map file, URDF) are resolved
+        against its directory.
+    overrides:
+        ``"key.path=value"`` strings (``--set``), the value parsed as YAML
+        (``nav.max_speed_m_s=0.3``, ``session.goal_xy_m=[6,4]``), applied in
+        order before validation.
+
+    Raises
+    ------
+    InputError
+        With one line per problem, ``FILE:LINE: key.path: message`` (or
+        ``--set key.path: message`` for a bad override).
+    """
+    data, src = load_yaml_with_lines(path)
+    for text in overrides:
+        loc, value = parse_override(text)
+        apply_override(data, loc, value, src)
+    return validate_data(data, src, source_path=Path(path).resolve())
+
+
+__all__ = [
+    "PHYSICS_RATE_HZ",
+    "ExperimentConfig",
+    "InputError",
+    "format_errors",
+    "load_config",
+    "validate_data",
+]
