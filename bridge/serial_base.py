@@ -1,0 +1,556 @@
+"""The serial drive base: :class:`robot.drive.DriveBase` over the apfnav protocol.
+
+Works over any pyserial URL (``serial.serial_for_url``): a device path
+(``/dev/ttyUSB0``), a pty path, ``socket://127.0.0.1:PORT``. A background reader
+thread runs its own frame parser (``read(in_waiting or 1)``; ``inter_byte_timeout``
+is not used -- it is VTIME in tenths of a second), answers nothing itself, and keeps
+the link state:
+
+* handshake: HELLO -> HELLO_REPLY (version, mode, rates checked) -> CONFIGURE -> ACK;
+* heartbeats every ``heartbeat_interval_s``, echoed by the device;
+* link loss: no valid frame for ``link_timeout_s`` => :attr:`SerialDriveBase.link_up`
+  is False and :meth:`~SerialDriveBase.latest_feedback` carries ``StatusFlags.LINK_DOWN``;
+* device vanished (USB unplug: OSError errno 5 from ``in_waiting``; socket closed):
+  the port is closed and reopened every ``reconnect_interval_s`` on the same URL until
+  it returns (then the handshake runs again) or :meth:`~SerialDriveBase.close` is called.
+
+Counters are in :attr:`SerialDriveBase.stats` (:class:`LinkStats`).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import serial
+
+from bridge.protocol import (
+    Ack,
+    Configure,
+    ErrorCode,
+    Feedback,
+    FrameDecoder,
+    Heartbeat,
+    HeartbeatReply,
+    Hello,
+    HelloReply,
+    Message,
+    Mode,
+    ProtocolError,
+    Refuse,
+    SeqTracker,
+    SetWheels,
+    Stop,
+    encode,
+)
+from robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams, check_control_rate
+
+MAX_ENCODABLE_RAD_S = 2000.0
+"""|wheel velocity| the int32 micro-rad/s field can carry (2147 rad/s), rounded down."""
+_PENDING_RTT = 256
+_RTT_SAMPLES = 8192
+
+
+class PortError(OSError):
+    """A port that cannot be opened, or on which no device answers. Names the port."""
+
+
+class ProtocolMismatch(ValueError):
+    """The device speaks another protocol version or runs in another mode / control rate."""
+
+
+@dataclass(frozen=True)
+class LinkStats:
+    """Host-side link counters (a snapshot).
+
+    Attributes
+    ----------
+    frames_good: frames with a valid CRC received.
+    frames_sent: frames written (retransmissions included).
+    crc_errors, cobs_errors, short_frames, oversized: bad blocks skipped.
+    protocol_errors: valid CRC, bad content (unknown type, length, version).
+    seq_gaps: device frames lost (sequence numbers skipped).
+    duplicates: device frames received twice or out of order (dropped).
+    refusals: REFUSE frames received.
+    reconnects: successful handshakes after a link loss.
+    link_losses: times the port failed (unplug, socket closed) or went silent.
+    retransmits: lockstep commands sent again while waiting for their feedback.
+    rtt_count, rtt_p50_ms, rtt_p99_ms, rtt_max_ms: wheel command (SET_WHEELS / STOP) to
+        the first frame acknowledging it, over the last 8192 commands (ms; nan if none).
+    last_error: the last open / handshake error, or None.
+    """
+
+    frames_good: int
+    frames_sent: int
+    crc_errors: int
+    cobs_errors: int
+    short_frames: int
+    oversized: int
+    protocol_errors: int
+    seq_gaps: int
+    duplicates: int
+    refusals: int
+    reconnects: int
+    link_losses: int
+    retransmits: int
+    rtt_count: int
+    rtt_p50_ms: float
+    rtt_p99_ms: float
+    rtt_max_ms: float
+    last_error: str | None
+
+
+def _percentile(sorted_values: list[float], q: float) -> float:
+    """Nearest-rank percentile of an ascending list (nan if empty)."""
+    if not sorted_values:
+        return math.nan
+    k = min(len(sorted_values) - 1, max(0, math.ceil(q / 100.0 * len(sorted_values)) - 1))
+    return sorted_values[k]
+
+
+class SerialDriveBase(DriveBase):
+    """A motor base on a serial line (or the virtual base on a pty / TCP socket).
+
+    Parameters
+    ----------
+    url:
+        pyserial URL or device path.
+    wheel:
+        Geometry and encoder of the base (for :meth:`set_twist` and odometry).
+    control_rate_hz:
+        Control loop rate (Hz), a divisor of 240; in lockstep it must equal the device's.
+    baud:
+        Baud rate (ignored by ptys and sockets).
+    lockstep:
+        One command/feedback exchange per :meth:`tick`; the device must be in lockstep.
+    link_timeout_s:
+        No valid frame for this long => link down (s).
+    reconnect_interval_s:
+        Delay between attempts to reopen a vanished port (s).
+    watchdog_timeout_s, feedback_rate_hz:
+        Sent to the device in CONFIGURE (s, Hz).
+    heartbeat_interval_s:
+        Host heartbeat period (s).
+    connect_timeout_s:
+        The constructor waits this long for the handshake before raising PortError.
+    reply_timeout_s:
+        Lockstep: longest wait for the feedback answering a command (s).
+    retransmit_interval_s:
+        Lockstep: resend the same command (same sequence number) after this long (s).
+
+    Raises
+    ------
+    PortError
+        The port cannot be opened, or no device completes the handshake in time.
+    ProtocolMismatch
+        The device refused our version, or its mode / control rate differ.
+    ValueError
+        A parameter out of range (named).
+    """
+
+    def __init__(self, url: str, *, wheel: WheelParams = WheelParams(),  # noqa: B008
+                 control_rate_hz: float = 30, baud: int = 115200, lockstep: bool = False,
+                 link_timeout_s: float = 0.1, reconnect_interval_s: float = 0.2,
+                 watchdog_timeout_s: float = 0.5, feedback_rate_hz: float = 50,
+                 heartbeat_interval_s: float = 0.02, connect_timeout_s: float = 2.0,
+                 reply_timeout_s: float = 1.0, retransmit_interval_s: float = 0.05) -> None:
+        check_control_rate(control_rate_hz)
+        for name, value in (("link_timeout_s", link_timeout_s),
+                            ("reconnect_interval_s", reconnect_interval_s),
+                            ("heartbeat_interval_s", heartbeat_interval_s),
+                            ("connect_timeout_s", connect_timeout_s),
+                            ("reply_timeout_s", reply_timeout_s),
+                            ("retransmit_interval_s", retransmit_interval_s)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not (isinstance(baud, int) and baud > 0):
+            raise ValueError(f"baud must be a positive integer, got {baud!r}")
+        self.url = url
+        self.wheel = wheel
+        self.control_rate_hz = control_rate_hz
+        self.baud = baud
+        self.lockstep = bool(lockstep)
+        self.link_timeout_s = float(link_timeout_s)
+        self.reconnect_interval_s = float(reconnect_interval_s)
+        self.heartbeat_interval_s = float(heartbeat_interval_s)
+        self.reply_timeout_s = float(reply_timeout_s)
+        self.retransmit_interval_s = float(retransmit_interval_s)
+        self._configure = Configure(round(watchdog_timeout_s * 1000), round(feedback_rate_hz))
+
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._wlock = threading.Lock()
+        self._seq_lock = threading.Lock()
+        self._closing = threading.Event()
+        self._port: serial.SerialBase | None = None
+        self._decoder = FrameDecoder()
+        self._rx_seq = SeqTracker()
+        self._tx_seq = 0
+        self._ready = False
+        self._hello_seq: int | None = None
+        self._hello_sent_s = -math.inf
+        self._configure_seq: int | None = None
+        self._last_rx_s = -math.inf
+        self._last_hb_s = -math.inf
+        self._feedback: WheelFeedback | None = None
+        self._t_raw_last: int | None = None
+        self._t_offset = 0
+        self._cmd = (0.0, 0.0)
+        self._last_cmd_sent_s = -math.inf
+        self._reply_seq: int | None = None
+        self._refused_seq: int | None = None
+        self._pending: collections.OrderedDict[int, float] = collections.OrderedDict()
+        self._rtt_ms: collections.deque[float] = collections.deque(maxlen=_RTT_SAMPLES)
+        self._error: BaseException | None = None
+        self._had_session = False
+        self._counts = collections.Counter()
+        self._next_tick_s: float | None = None
+
+        self._open()  # raises PortError naming the port
+        self._thread = threading.Thread(target=self._run, name=f"serial-base {url}", daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + connect_timeout_s
+        with self._cond:
+            while not self._ready and self._error is None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(left)
+            error, ready = self._error, self._ready
+        if not ready:
+            self.close()
+            if isinstance(error, ProtocolMismatch):
+                raise error
+            raise PortError(f"no apfnav device answered on {url!r} within "
+                            f"{connect_timeout_s:g} s" + (f" ({error})" if error else ""))
+
+    # -- port --------------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        try:
+            port = serial.serial_for_url(self.url, baudrate=self.baud,
+                                         timeout=min(0.01, self.heartbeat_interval_s),
+                                         write_timeout=self.link_timeout_s)
+        except (OSError, ValueError) as exc:
+            raise PortError(f"cannot open serial port {self.url!r}: {exc}") from None
+        try:
+            port.reset_input_buffer()
+        except OSError:
+            pass
+        with self._lock:
+            self._port = port
+            self._decoder.reset()
+            self._ready = False
+            self._hello_seq = None
+            self._hello_sent_s = -math.inf
+
+    def _lose(self, port: serial.SerialBase | None, reason: str) -> None:
+        """The port failed: close it; the reader reopens it."""
+        with self._cond:
+            if port is None or self._port is not port:
+                return
+            self._port = None
+            self._ready = False
+            self._counts["link_losses"] += 1
+            self._error = None
+            self._cond.notify_all()
+        try:
+            port.close()
+        except OSError:
+            pass
+
+    def _write(self, wire: bytes) -> bool:
+        with self._wlock:
+            port = self._port
+            if port is None:
+                return False
+            try:
+                port.write(wire)
+            except serial.SerialTimeoutException:
+                self._counts["tx_timeouts"] += 1
+                return False
+            except (OSError, TypeError, AttributeError) as exc:  # closed under us
+                self._lose(port, str(exc))
+                return False
+            self._counts["frames_sent"] += 1
+            return True
+
+    def _send(self, msg: Message) -> tuple[int, bytes]:
+        with self._seq_lock:
+            seq = self._tx_seq
+            self._tx_seq = (seq + 1) & 0xFFFF
+        wire = encode(msg, seq)
+        return seq, wire
+
+    def _send_command(self, msg: Message) -> tuple[int, bytes]:
+        seq, wire = self._send(msg)
+        now = time.monotonic()
+        with self._lock:
+            self._pending[seq] = now
+            while len(self._pending) > _PENDING_RTT:
+                self._pending.popitem(last=False)
+            self._last_cmd_sent_s = now
+        self._write(wire)
+        return seq, wire
+
+    # -- reader thread -----------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._closing.is_set():
+            port = self._port
+            if port is None:
+                if self._closing.wait(self.reconnect_interval_s):
+                    break
+                try:
+                    self._open()
+                except PortError as exc:
+                    with self._lock:
+                        self._counts["open_failures"] += 1
+                        self._last_error_text = str(exc)
+                continue
+            try:
+                n = port.in_waiting
+                data = port.read(n or 1)
+            except (OSError, TypeError, AttributeError) as exc:  # errno 5 on unplug
+                self._lose(port, str(exc))
+                continue
+            now = time.monotonic()
+            if data:
+                self._process(data, now)
+            self._housekeeping(port, now)
+
+    def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
+        if not self._ready:
+            if now - self._hello_sent_s >= 0.1:
+                seq, wire = self._send(Hello())
+                with self._lock:
+                    self._hello_seq, self._hello_sent_s = seq, now
+                self._write(b"\x00" + wire)
+            return
+        if now - self._last_hb_s >= self.heartbeat_interval_s:
+            self._last_hb_s = now
+            self._write(self._send(Heartbeat(self._tx_seq))[1])
+        if now - self._last_rx_s > self.link_timeout_s:
+            with self._cond:
+                self._cond.notify_all()  # wake a lockstep tick waiting on a dead link
+
+    def _process(self, data: bytes, now: float) -> None:
+        for item in self._decoder.feed(data):
+            if isinstance(item, ProtocolError):
+                if item.code == ErrorCode.BAD_VERSION:
+                    with self._cond:
+                        self._error = ProtocolMismatch(
+                            f"device on {self.url!r} speaks another protocol version ({item})")
+                        self._cond.notify_all()
+                continue
+            seq, msg = item
+            if isinstance(msg, HelloReply):
+                self._on_hello_reply(seq, msg, now)
+                continue
+            if not self._rx_seq.accept(seq):
+                continue
+            with self._cond:
+                self._last_rx_s = now
+                if isinstance(msg, Feedback):
+                    self._on_feedback(msg, now)
+                elif isinstance(msg, Ack):
+                    self._ack(msg.acked_seq, now)
+                    if msg.acked_seq == self._configure_seq and not self._ready:
+                        self._ready = True
+                        if self._had_session:
+                            self._counts["reconnects"] += 1
+                        self._had_session = True
+                        self._error = None
+                elif isinstance(msg, Refuse):
+                    self._on_refuse(msg)
+                elif isinstance(msg, HeartbeatReply):
+                    pass
+                self._cond.notify_all()
+
+    def _on_hello_reply(self, seq: int, msg: HelloReply, now: float) -> None:
+        with self._cond:
+            if self._ready or self._hello_seq is None:
+                return
+            self._rx_seq.reset(seq)
+            self._last_rx_s = now
+            self._t_raw_last = None
+            problem = None
+            if (msg.mode == Mode.LOCKSTEP) != self.lockstep:
+                problem = (f"device on {self.url!r} runs in "
+                           f"{'lockstep' if msg.mode == Mode.LOCKSTEP else 'real-time'} mode, "
+                           f"host lockstep={self.lockstep}")
+            elif self.lockstep and msg.control_rate_hz != round(self.control_rate_hz):
+                problem = (f"device on {self.url!r} steps at {msg.control_rate_hz} Hz, "
+                           f"host control_rate_hz={self.control_rate_hz}")
+            if problem is not None:
+                self._error = ProtocolMismatch(problem)
+                self._hello_seq = None
+                self._hello_sent_s = now + self.reconnect_interval_s  # retry slowly
+                self._cond.notify_all()
+                return
+            seq_cfg, wire = self._send(self._configure)
+            self._configure_seq = seq_cfg
+        self._write(wire)
+
+    def _on_feedback(self, msg: Feedback, now: float) -> None:
+        # unwrap the u32 device clock
+        if self._t_raw_last is not None and msg.device_time_us < self._t_raw_last - (1 << 31):
+            self._t_offset += 1 << 32
+        self._t_raw_last = msg.device_time_us
+        self._feedback = WheelFeedback(self._t_offset + msg.device_time_us, msg.ticks_left,
+                                       msg.ticks_right, StatusFlags(msg.flags & 0x7F))
+        self._ack(msg.ack_seq, now)
+        self._reply_seq = msg.ack_seq
+
+    def _ack(self, seq: int, now: float) -> None:
+        sent = self._pending.pop(seq, None)
+        if sent is not None:
+            self._rtt_ms.append((now - sent) * 1000.0)
+
+    def _on_refuse(self, msg: Refuse) -> None:
+        self._counts["refusals"] += 1
+        self._refused_seq = msg.refused_seq
+        if msg.error == ErrorCode.NOT_READY:  # the device restarted: handshake again
+            self._ready = False
+            self._hello_seq = None
+            self._hello_sent_s = -math.inf
+        elif msg.error == ErrorCode.BAD_VERSION:
+            self._error = ProtocolMismatch(
+                f"device on {self.url!r} refused protocol version {Hello().version}")
+
+    # -- DriveBase ---------------------------------------------------------------------------
+
+    @property
+    def link_up(self) -> bool:
+        """Handshake done and a valid frame within ``link_timeout_s``."""
+        with self._lock:
+            return self._link_up_locked(time.monotonic())
+
+    def _link_up_locked(self, now: float) -> bool:
+        return (self._port is not None and self._ready
+                and now - self._last_rx_s <= self.link_timeout_s)
+
+    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
+        """Command wheel velocities (rad/s, quantised to 1e-6 rad/s on the wire).
+
+        Real time: sent at once (and again by :meth:`tick` each period as keep-alive).
+        Lockstep: sent by the next :meth:`tick`.
+        """
+        for name, v in (("left_rad_s", left_rad_s), ("right_rad_s", right_rad_s)):
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v!r}")
+        cmd = (max(-MAX_ENCODABLE_RAD_S, min(MAX_ENCODABLE_RAD_S, float(left_rad_s))),
+               max(-MAX_ENCODABLE_RAD_S, min(MAX_ENCODABLE_RAD_S, float(right_rad_s))))
+        with self._lock:
+            self._cmd = cmd
+        if not self.lockstep:
+            self._send_command(SetWheels.from_rad_s(*cmd))
+
+    def stop(self) -> None:
+        """Zero wheel velocity now (a STOP frame)."""
+        with self._lock:
+            self._cmd = (0.0, 0.0)
+        if self._port is not None:
+            self._send_command(Stop())
+
+    def latest_feedback(self) -> WheelFeedback | None:
+        """Newest feedback; ``flags`` include LINK_DOWN while the link is down."""
+        with self._lock:
+            fb = self._feedback
+            if fb is None:
+                return None
+            if not self._link_up_locked(time.monotonic()):
+                return WheelFeedback(fb.device_time_us, fb.ticks_left, fb.ticks_right,
+                                     fb.flags | StatusFlags.LINK_DOWN)
+            return fb
+
+    def tick(self) -> WheelFeedback | None:
+        """One control period (see :mod:`robot.drive`); never raises on a lost link."""
+        if self.lockstep:
+            return self._tick_lockstep()
+        return self._tick_realtime()
+
+    def _tick_realtime(self) -> WheelFeedback | None:
+        now = time.monotonic()
+        period = self.control_period_s
+        if now - self._last_cmd_sent_s >= 0.9 * period and self._port is not None:
+            self._send_command(SetWheels.from_rad_s(*self._cmd))  # keep the watchdog fed
+        if self._next_tick_s is None or now - self._next_tick_s > period:
+            self._next_tick_s = now
+        self._next_tick_s += period
+        delay = self._next_tick_s - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        return self.latest_feedback()
+
+    def _tick_lockstep(self) -> WheelFeedback | None:
+        if not self.link_up:
+            time.sleep(self.control_period_s)  # pace a caller looping on a dead link
+            return self.latest_feedback()
+        seq, wire = self._send_command(SetWheels.from_rad_s(*self._cmd))
+        start = time.monotonic()
+        last_tx = start
+        with self._cond:
+            while True:
+                if self._reply_seq == seq or self._refused_seq == seq:
+                    break
+                now = time.monotonic()
+                if now - start >= self.reply_timeout_s or not self._link_up_locked(now):
+                    break
+                if now - last_tx >= self.retransmit_interval_s:
+                    last_tx = now
+                    self._counts["retransmits"] += 1
+                    self._cond.release()
+                    try:
+                        self._write(wire)
+                    finally:
+                        self._cond.acquire()
+                    continue
+                self._cond.wait(min(self.retransmit_interval_s - (now - last_tx),
+                                    self.reply_timeout_s - (now - start)))
+        return self.latest_feedback()
+
+    def close(self) -> None:
+        """Stop the reader and close the port. Idempotent; does not send STOP
+        (use the context manager or :meth:`stop` first)."""
+        self._closing.set()
+        thread = getattr(self, "_thread", None)
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=2.0)
+        with self._lock:
+            port, self._port = self._port, None
+            self._ready = False
+        if port is not None:
+            try:
+                port.close()
+            except OSError:
+                pass
+
+    # -- counters ----------------------------------------------------------------------------
+
+    @property
+    def stats(self) -> LinkStats:
+        with self._lock:
+            d = self._decoder.stats
+            rtt = sorted(self._rtt_ms)
+            c = self._counts
+            return LinkStats(
+                frames_good=d.frames_good, frames_sent=c["frames_sent"],
+                crc_errors=d.crc_errors, cobs_errors=d.cobs_errors,
+                short_frames=d.short_frames, oversized=d.oversized,
+                protocol_errors=d.protocol_errors, seq_gaps=self._rx_seq.gaps,
+                duplicates=self._rx_seq.duplicates, refusals=c["refusals"],
+                reconnects=c["reconnects"], link_losses=c["link_losses"],
+                retransmits=c["retransmits"], rtt_count=len(rtt),
+                rtt_p50_ms=_percentile(rtt, 50), rtt_p99_ms=_percentile(rtt, 99),
+                rtt_max_ms=rtt[-1] if rtt else math.nan,
+                last_error=getattr(self, "_last_error_text", None),
+            )
+
+    def rtt_samples_ms(self) -> list[float]:
+        """Round-trip times (ms) of the last 8192 wheel commands, oldest first."""
+        with self._lock:
+            return list(self._rtt_ms)
