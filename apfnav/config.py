@@ -322,9 +322,11 @@ class ControllerSection(_Section):
 
     lookahead_m: PosFloat = 0.5
     k_att: PosFloat = 1.0
-    k_rep: NonNegFloat = 0.3
-    influence_m: PosFloat = 0.6
-    k_heading: PosFloat = 2.5
+    k_rep: NonNegFloat = 0.02
+    influence_m: PosFloat = 0.3
+    """Repulsion range from the robot's surface (m)."""
+    k_heading: PosFloat = 3.0
+    max_deviation_rad: Annotated[float, Field(gt=0, le=math.pi / 2)] = 0.8
     turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = 1.0
     slow_radius_m: PosFloat = 0.5
 
@@ -563,6 +565,41 @@ class ExperimentConfig(_Section):
         """The static map the robot knows in advance (``world.knowledge``)."""
         from apfnav.config_world import known_grid
         return known_grid(self, rng if rng is not None else self.rng())
+
+    # ---- parameters of the nav pieces (nav/ knows nothing of this config)
+    def controller_params(self):
+        """:class:`nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
+        from nav.controller import ControllerParams
+        n, c = self.nav, self.nav.controller
+        return ControllerParams(
+            max_speed_m_s=n.max_speed_m_s, max_omega_rad_s=n.max_omega_rad_s,
+            max_accel_m_s2=n.max_accel_m_s2, max_alpha_rad_s2=n.max_alpha_rad_s2,
+            lookahead_m=c.lookahead_m, k_att=c.k_att, k_rep=c.k_rep,
+            influence_m=c.influence_m, k_heading=c.k_heading,
+            max_deviation_rad=c.max_deviation_rad, turn_in_place_rad=c.turn_in_place_rad,
+            goal_tolerance_m=n.goal_tolerance_m, slow_radius_m=c.slow_radius_m,
+            robot_radius_m=self.robot.radius_m)
+
+    def avoidance_params(self):
+        """:class:`nav.avoidance.AvoidanceParams` from ``avoidance`` and ``robot.radius_m``."""
+        from nav.avoidance import AvoidanceParams
+        a, w = self.avoidance, self.avoidance.local_replan
+        return AvoidanceParams(
+            lead_time_s=a.lead_time_s, speed_scale_min=a.speed_scale_min,
+            speed_scale_max=a.speed_scale_max, robot_radius_m=self.robot.radius_m,
+            clearance_m=a.clearance_m, local_replan=w.enabled, along_factor=w.along_factor,
+            across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
+
+    def make_costmap(self, known=None):
+        """A :class:`nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
+        log-odds and the Kinect's range; ``known`` defaults to :meth:`known_grid`."""
+        from nav.costmap import Costmap
+        grid = self.known_grid() if known is None else known
+        c = self.nav.costmap
+        return Costmap(grid.shape, grid.resolution_m, grid.origin_m, known=grid,
+                       hit_log_odds=c.hit_log_odds, miss_log_odds=c.miss_log_odds,
+                       occupied_log_odds=c.occupied_log_odds, min_log_odds=c.min_log_odds,
+                       max_log_odds=c.max_log_odds, range_max_m=self.robot.kinect.range_max_m)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dump (for ``summary.json``); resolved size and goals added."""

@@ -1,0 +1,328 @@
+"""Log-odds occupancy costmap updated from 2-D obstacle points by ray casting.
+
+Each :meth:`Costmap.update` takes the obstacle points seen in one sensor frame
+(world x, y in m, already cut to the obstacle height band) and the sensor's
+position, and applies the inverse sensor model of an occupancy grid
+(Thrun, Burgard, Fox, *Probabilistic Robotics*, ch. 9.2):
+
+* every cell holding an end point within ``range_max_m`` gets ``+hit_log_odds``;
+* every cell a ray passes *before* its end point gets ``miss_log_odds`` (< 0),
+  once per update, unless some end point hit it in the same update; rays to
+  points beyond ``range_max_m`` clear only up to ``range_max_m`` and mark nothing
+  (as ROS costmap_2d's ``raytrace_range`` / ``obstacle_range``);
+* log-odds are clamped to ``[min_log_odds, max_log_odds]`` so that a cell can
+  flip back quickly when a mover leaves it.
+
+A cell is occupied when its log-odds exceed ``occupied_log_odds`` or it is in
+the known static map; clearing never removes known cells.
+
+Rays are traced with a vectorised DDA: a ray spanning ``n`` cells along its
+major axis is sampled at ``n`` equal steps, one cell per step (the cells
+Bresenham's algorithm picks, up to tie-breaking). End points are first merged
+by cell, so the cost is O(unique end cells x ray length), not O(points).
+
+Cells follow :mod:`nav.grid`: ``grid[row, col]``, ``(0, 0)`` top-left,
+``origin_m`` the lower-left corner.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nav.grid import GridMap
+
+
+def disc_offsets(radius_cells: float) -> np.ndarray:
+    """(K, 2) integer (drow, dcol) offsets with ``drow^2 + dcol^2 <= radius_cells^2``."""
+    n = int(math.floor(radius_cells))
+    d = np.arange(-n, n + 1)
+    dr, dc = np.meshgrid(d, d, indexing="ij")
+    keep = dr * dr + dc * dc <= radius_cells * radius_cells + 1e-9
+    return np.stack([dr[keep], dc[keep]], axis=1)
+
+
+def dilate(mask: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Binary dilation of a (rows, cols) bool mask by a disc of ``radius_cells``.
+
+    Cells whose centre is within ``radius_cells`` (centre to centre) of a True
+    cell become True. Implemented as the OR of shifted copies over the disc's
+    boundary-row spans (one shift per disc row and column extent), so the cost
+    is O(rows x cols x radius).
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if radius_cells < 1.0 or not mask.any():
+        return mask.copy()
+    n = int(math.floor(radius_cells))
+    rows, cols = mask.shape
+    # Horizontal runs: for each row offset dr, the disc spans |dc| <= w(dr).
+    # First build H[k] = OR of mask shifted by dc in [-k, k] (incrementally), then
+    # OR H[w(dr)] shifted by dr.
+    widths = [int(math.floor(math.sqrt(max(radius_cells ** 2 - dr * dr, 0.0)) + 1e-9))
+              for dr in range(n + 1)]
+    h = [mask]
+    cur = mask
+    for k in range(1, n + 1):
+        nxt = cur.copy()
+        if k < cols:
+            nxt[:, k:] |= mask[:, :-k]
+            nxt[:, :-k] |= mask[:, k:]
+        cur = nxt
+        h.append(cur)
+    out = h[widths[0]].copy()
+    for dr in range(1, n + 1):
+        if dr >= rows:
+            break
+        hw = h[widths[dr]]
+        out[dr:, :] |= hw[:-dr, :]
+        out[:-dr, :] |= hw[dr:, :]
+    return out
+
+
+class Costmap:
+    """Occupancy costmap with a version counter and cached inflation.
+
+    Parameters
+    ----------
+    shape:
+        ``(rows, cols)`` of the grid.
+    resolution_m:
+        Cell edge (m).
+    origin_m:
+        World (x, y) of the grid's lower-left corner (m).
+    known:
+        Static map known in advance (same shape); its cells are always occupied.
+    hit_log_odds, miss_log_odds:
+        Log-odds increments for an end point / a traversed cell.
+    occupied_log_odds:
+        Threshold above which a cell counts as occupied.
+    min_log_odds, max_log_odds:
+        Clamping bounds.
+    range_max_m:
+        Sensor range: end points farther than this clear up to it and mark nothing.
+
+    Attributes
+    ----------
+    log_odds: (rows, cols) float32.
+    observed: (rows, cols) bool, cells touched by any ray or end point.
+    version: int, incremented whenever the occupied set changes.
+    last_added, last_removed: (rows, cols) bool, cells that became occupied /
+        free in the latest update.
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        resolution_m: float,
+        origin_m: tuple[float, float] = (0.0, 0.0),
+        *,
+        known: GridMap | np.ndarray | None = None,
+        hit_log_odds: float = 0.85,
+        miss_log_odds: float = -0.4,
+        occupied_log_odds: float = 0.5,
+        min_log_odds: float = -2.0,
+        max_log_odds: float = 3.5,
+        range_max_m: float = 4.0,
+    ) -> None:
+        rows, cols = int(shape[0]), int(shape[1])
+        if rows < 1 or cols < 1:
+            raise ValueError(f"shape must be positive, got {shape!r}")
+        if not (math.isfinite(resolution_m) and resolution_m > 0):
+            raise ValueError(f"resolution_m must be > 0, got {resolution_m!r}")
+        if not hit_log_odds > 0:
+            raise ValueError(f"hit_log_odds must be > 0, got {hit_log_odds!r}")
+        if not miss_log_odds < 0:
+            raise ValueError(f"miss_log_odds must be < 0, got {miss_log_odds!r}")
+        if not min_log_odds < occupied_log_odds < max_log_odds:
+            raise ValueError("need min_log_odds < occupied_log_odds < max_log_odds, got "
+                             f"{min_log_odds}, {occupied_log_odds}, {max_log_odds}")
+        if not range_max_m > 0:
+            raise ValueError(f"range_max_m must be > 0, got {range_max_m!r}")
+        self.resolution_m = float(resolution_m)
+        self.origin_m = (float(origin_m[0]), float(origin_m[1]))
+        self.hit_log_odds = float(hit_log_odds)
+        self.miss_log_odds = float(miss_log_odds)
+        self.occupied_log_odds = float(occupied_log_odds)
+        self.min_log_odds = float(min_log_odds)
+        self.max_log_odds = float(max_log_odds)
+        self.range_max_m = float(range_max_m)
+        self.log_odds = np.zeros((rows, cols), np.float32)
+        self.observed = np.zeros((rows, cols), bool)
+        if known is None:
+            self.known = np.zeros((rows, cols), bool)
+        else:
+            k = known.occupied if isinstance(known, GridMap) else np.asarray(known, bool)
+            if k.shape != (rows, cols):
+                raise ValueError(f"known map shape {k.shape} != costmap shape {(rows, cols)}")
+            self.known = k.copy()
+        self._occupied = self.known.copy()
+        self.version = 0
+        self.last_added = np.zeros((rows, cols), bool)
+        self.last_removed = np.zeros((rows, cols), bool)
+        self._inflated: dict[float, tuple[int, np.ndarray]] = {}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def like(cls, grid: GridMap, *, known: bool = True, **kw: float) -> Costmap:
+        """A costmap with ``grid``'s shape and placement; ``known=True`` uses its cells
+        as the known static map, ``False`` starts empty."""
+        return cls(grid.shape, grid.resolution_m, grid.origin_m,
+                   known=grid if known else None, **kw)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.log_odds.shape  # type: ignore[return-value]
+
+    @property
+    def occupied(self) -> np.ndarray:
+        """(rows, cols) bool: known cells or log-odds above the threshold (read-only)."""
+        v = self._occupied.view()
+        v.flags.writeable = False
+        return v
+
+    def probability(self) -> np.ndarray:
+        """Occupancy probability ``1 - 1 / (1 + exp(l))`` per cell (known cells: 1)."""
+        p = 1.0 - 1.0 / (1.0 + np.exp(self.log_odds.astype(float)))
+        p[self.known] = 1.0
+        return p
+
+    def grid(self) -> GridMap:
+        """The occupied cells as a :class:`GridMap` (a copy)."""
+        return GridMap(self._occupied.copy(), self.resolution_m, self.origin_m)
+
+    def changed_since(self, version: int) -> bool:
+        """True when the occupied set changed after ``version`` was read."""
+        return self.version > version
+
+    # ------------------------------------------------------------------ geometry
+    def _continuous(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World (N, 2) -> continuous (u, w) in cells from the lower-left corner."""
+        u = (xy[:, 0] - self.origin_m[0]) / self.resolution_m
+        w = (xy[:, 1] - self.origin_m[1]) / self.resolution_m
+        return u, w
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """(..., 2) world (x, y) -> (..., 2) integer (col, row), as in :mod:`nav.grid`."""
+        p = np.asarray(xy, float)
+        col = np.floor((p[..., 0] - self.origin_m[0]) / self.resolution_m)
+        row = self.shape[0] - 1 - np.floor((p[..., 1] - self.origin_m[1]) / self.resolution_m)
+        return np.stack([col, row], axis=-1).astype(np.int64)
+
+    # ------------------------------------------------------------------ update
+    def update(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
+               range_max_m: float | None = None) -> int:
+        """Mark end points and clear along rays from the sensor; returns the new version.
+
+        Parameters
+        ----------
+        points_xy_m:
+            (N, 2) obstacle points in the world frame (m); non-finite rows are
+            dropped; N may be 0.
+        sensor_xy_m:
+            (2,) sensor position in the world frame (m).
+        range_max_m:
+            Override of the costmap's sensor range for this update.
+        """
+        return self._trace(points_xy_m, sensor_xy_m, range_max_m, mark=True)
+
+    def clear_rays(self, free_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
+                   range_max_m: float | None = None) -> int:
+        """Clear along rays to points seen to be free (e.g. pixels with no return, put
+        at ``range_max``), including their end cells; marks nothing."""
+        return self._trace(free_xy_m, sensor_xy_m, range_max_m, mark=False)
+
+    def _trace(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
+               range_max_m: float | None, mark: bool) -> int:
+        pts = np.asarray(points_xy_m, float).reshape(-1, 2)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        s = np.asarray(sensor_xy_m, float).reshape(2)
+        rmax = self.range_max_m if range_max_m is None else float(range_max_m)
+        rows, cols = self.shape
+        if len(pts) == 0:
+            return self.version
+        d = pts - s
+        dist = np.hypot(d[:, 0], d[:, 1])
+        beyond = dist > rmax
+        hit = (dist <= rmax) & mark
+        # rays beyond range end at range_max along the same direction
+        ends = pts.copy()
+        if beyond.any():
+            ends[beyond] = s + d[beyond] * (rmax / dist[beyond])[:, None]
+        clear_last = ~hit  # a ray that marks nothing also clears its end cell
+
+        u_end, w_end = self._continuous(ends)
+        ce = np.floor(u_end).astype(np.int64)
+        re = np.floor(w_end).astype(np.int64)  # row counted from the bottom
+        hit_cells = np.zeros((rows, cols), bool)
+        inb = hit & (ce >= 0) & (ce < cols) & (re >= 0) & (re < rows)
+        hit_cells[rows - 1 - re[inb], ce[inb]] = True
+
+        # one ray per unique (end cell, clears-its-end) pair, traced to the cell centre
+        key = (re * (cols + 2) + ce) * 2 + clear_last.astype(np.int64)
+        _, first = np.unique(key, return_index=True)
+        ce_u, re_u, last_u = ce[first], re[first], clear_last[first]
+        u0, w0 = self._continuous(s[None, :])
+        u0, w0 = float(u0[0]), float(w0[0])
+        du = ce_u + 0.5 - u0
+        dw = re_u + 0.5 - w0
+        n = np.maximum(np.ceil(np.maximum(np.abs(du), np.abs(dw))).astype(np.int64), 1)
+        steps = n + last_u.astype(np.int64)  # sample k = 0..n-1 (and k = n for clearing rays)
+        total = int(steps.sum())
+        ray = np.repeat(np.arange(len(n)), steps)
+        offs = np.arange(total) - np.repeat(np.cumsum(steps) - steps, steps)
+        t = offs / n[ray]
+        cu = np.floor(u0 + du[ray] * t).astype(np.int64)
+        cw = np.floor(w0 + dw[ray] * t).astype(np.int64)
+        ok = (cu >= 0) & (cu < cols) & (cw >= 0) & (cw < rows)
+        free_cells = np.zeros((rows, cols), bool)
+        free_cells[rows - 1 - cw[ok], cu[ok]] = True
+        free_cells &= ~hit_cells
+
+        lo = self.log_odds
+        lo[free_cells] += self.miss_log_odds
+        lo[hit_cells] += self.hit_log_odds
+        np.clip(lo, self.min_log_odds, self.max_log_odds, out=lo)
+        self.observed |= free_cells | hit_cells
+        return self._refresh()
+
+    def reset(self) -> None:
+        """Forget all sensed evidence (the known map stays)."""
+        self.log_odds[:] = 0.0
+        self.observed[:] = False
+        self._refresh()
+
+    def _refresh(self) -> int:
+        occ = self.known | (self.log_odds > self.occupied_log_odds)
+        added = occ & ~self._occupied
+        removed = self._occupied & ~occ
+        if added.any() or removed.any():
+            self.version += 1
+            self._occupied = occ
+            self.last_added, self.last_removed = added, removed
+        else:
+            self.last_added = np.zeros_like(occ)
+            self.last_removed = np.zeros_like(occ)
+        return self.version
+
+    # ------------------------------------------------------------------ inflation
+    def inflated(self, radius_m: float) -> np.ndarray:
+        """(rows, cols) bool: occupied cells dilated by a disc of ``radius_m``.
+
+        A cell is marked when its centre is within ``radius_m`` of an occupied
+        cell's centre. Cached until the next change of the occupied set.
+        """
+        if not (math.isfinite(radius_m) and radius_m >= 0):
+            raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+        cached = self._inflated.get(radius_m)
+        if cached is not None and cached[0] == self.version:
+            return cached[1]
+        out = dilate(self._occupied, radius_m / self.resolution_m)
+        out.flags.writeable = False
+        self._inflated[radius_m] = (self.version, out)
+        return out
+
+    def inflated_grid(self, radius_m: float) -> GridMap:
+        """:meth:`inflated` as a :class:`GridMap` (a copy)."""
+        return GridMap(self.inflated(radius_m).copy(), self.resolution_m, self.origin_m)
