@@ -1,0 +1,167 @@
+"""Kinect v1 depth noise model (pure NumPy).
+
+Applied to an ideal metric depth image (depth along the optical axis, m):
+
+1. lateral noise: every pixel takes its value from a neighbour displaced by a
+   random whole-pixel offset in u and v, drawn from a discrete Gaussian of
+   standard deviation ``lateral_px`` (0.8 px, the constant term of Nguyen et al.;
+   the angle-dependent term needs surface normals and is left out). On flat
+   surfaces this changes nothing; at depth edges it frays the boundary, as on the
+   real sensor;
+2. axial noise: ``z + N(0, sigma_z(z)^2)`` with
+   ``sigma_z(z) = 0.0012 + 0.0019 (z - 0.4)^2`` m -- C. V. Nguyen, S. Izadi and
+   D. Lovell, "Modeling Kinect Sensor Noise for Improved 3D Reconstruction and
+   Tracking", 3DIMPVT 2012, eq. (9) (surface angle below 60 degrees);
+3. disparity quantisation: the Kinect measures 11-bit disparity ``d ~ 1/z``, so
+   depth comes in steps ``dz ~ q z^2`` with ``q = 0.00307`` m^-1 (about 1.2 cm at
+   2 m); modelled as rounding the inverse depth to multiples of ``q``;
+4. range: readings outside ``[range_min_m, range_max_m]`` (and pixels with no
+   surface) read 0, as the Kinect SDK reports them.
+
+Cost on 640x480: one 32-bit random draw per pixel (16 bits index a table of
+normal quantiles, 2 x 8 bits index the offset table), a gather and a few
+element-wise float32 passes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def sigma_z(z_m: np.ndarray | float) -> np.ndarray | float:
+    """Axial noise standard deviation (m) at depth ``z_m`` (m): 0.0012 + 0.0019 (z - 0.4)^2."""
+    return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2 if isinstance(z_m, np.ndarray) \
+        else 0.0012 + 0.0019 * (float(z_m) - 0.4) ** 2
+
+
+class KinectModel:
+    """Noise and range model of a Kinect v1 depth image.
+
+    Parameters
+    ----------
+    range_min_m, range_max_m: valid depth range (m); outside reads 0.
+    lateral_px: standard deviation of the lateral pixel displacement (px); 0 disables.
+    axial_noise: add the axial noise ``sigma_z(z)``.
+    disparity_step_inv_m: inverse-depth quantum ``q`` (1/m) so that ``dz = q z^2``;
+        0 disables quantisation.
+    """
+
+    def __init__(self, range_min_m: float = 0.8, range_max_m: float = 4.0,
+                 lateral_px: float = 0.8, axial_noise: bool = True,
+                 disparity_step_inv_m: float = 0.00307) -> None:
+        for name, value in (("range_min_m", range_min_m), ("range_max_m", range_max_m)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if range_min_m >= range_max_m:
+            raise ValueError(f"range_min_m={range_min_m!r} must be < range_max_m={range_max_m!r}")
+        if not (math.isfinite(lateral_px) and lateral_px >= 0):
+            raise ValueError(f"lateral_px must be >= 0, got {lateral_px!r}")
+        if not (math.isfinite(disparity_step_inv_m) and disparity_step_inv_m >= 0):
+            raise ValueError(f"disparity_step_inv_m must be >= 0, got {disparity_step_inv_m!r}")
+        self.range_min_m = float(range_min_m)
+        self.range_max_m = float(range_max_m)
+        self.lateral_px = float(lateral_px)
+        self.axial_noise = bool(axial_noise)
+        self.disparity_step_inv_m = float(disparity_step_inv_m)
+        self._offset_lut = _discrete_gaussian_lut(self.lateral_px)
+        self._flat_cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def sigma_z(self, z_m: np.ndarray | float) -> np.ndarray | float:
+        """Axial noise standard deviation (m); see :func:`sigma_z`."""
+        return sigma_z(z_m)
+
+    def apply(self, depth_true_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy Kinect reading of an ideal depth image.
+
+        Parameters
+        ----------
+        depth_true_m: (H, W) ideal depth along the optical axis (m); 0, inf or NaN = no surface.
+        rng: the random generator (the only source of randomness).
+
+        Returns
+        -------
+        (H, W) float32 depth (m), 0 where there is no valid reading.
+        """
+        depth = np.asarray(depth_true_m, dtype=np.float32)
+        if depth.ndim != 2:
+            raise ValueError(f"depth_true_m must be 2-D (H, W), got shape {depth.shape}")
+        h, w = depth.shape
+        n = h * w
+        # One 32-bit draw per pixel: bits 0-15 pick the axial normal deviate,
+        # bits 16-23 / 24-31 the lateral offsets in u / v.
+        bits = rng.integers(0, 1 << 32, size=n, dtype=np.uint32)
+        if self._offset_lut is not None:
+            idx = self._flat_index(h, w).copy()
+            idx += self._offset_lut.take((bits >> 16) & 0xFF)
+            idx += self._offset_lut.take(bits >> 24) * w
+            np.clip(idx, 0, n - 1, out=idx)
+            z = depth.ravel().take(idx)
+        else:
+            z = depth.ravel().copy()
+        z = np.where(z < np.inf, z, np.float32(0.0))     # inf / NaN: no surface
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.axial_noise:
+                sd = (z - np.float32(0.4)) ** 2
+                sd *= np.float32(0.0019)
+                sd += np.float32(0.0012)
+                sd *= _NORMAL_LUT.take(bits & 0xFFFF)
+                z += sd
+            if self.disparity_step_inv_m > 0:
+                q = np.float32(self.disparity_step_inv_m)
+                z = 1.0 / (np.maximum(np.rint(1.0 / (z * q)), np.float32(1.0)) * q)
+        z *= (z >= self.range_min_m) & (z <= self.range_max_m)
+        return z.reshape(h, w)
+
+    def _flat_index(self, h: int, w: int) -> np.ndarray:
+        key = (h, w)
+        if key not in self._flat_cache:
+            self._flat_cache[key] = np.arange(h * w, dtype=np.int32)
+        return self._flat_cache[key]
+
+
+def _normal_lut() -> np.ndarray:
+    """65536 standard-normal quantiles at the mid-points of equal-probability bins (float32).
+
+    Indexing it with uniform 16-bit integers draws N(0, 1) deviates (to the
+    table's resolution, tails cut at about 4.3 sigma), about 4x cheaper than
+    ``Generator.standard_normal`` on a 640x480 image.
+    """
+    from scipy.special import ndtri
+
+    p = (np.arange(65536, dtype=np.float64) + 0.5) / 65536.0
+    lut = ndtri(p)
+    lut /= lut.std()                                  # unit variance exactly
+    return lut.astype(np.float32)
+
+
+_NORMAL_LUT = _normal_lut()
+
+
+def _discrete_gaussian_lut(std_px: float) -> np.ndarray | None:
+    """256-entry int32 table mapping a uniform byte to a pixel offset ~ discrete Gaussian.
+
+    Offsets ``k`` in ``[-4 std, 4 std]`` with ``P(k) ~ exp(-k^2 / (2 s^2))``, where ``s``
+    is chosen so the discrete distribution's standard deviation equals ``std_px``
+    (to the 1/256 resolution of the table).
+    """
+    if std_px <= 0:
+        return None
+    kmax = max(1, int(math.ceil(4 * std_px)))
+    k = np.arange(-kmax, kmax + 1)
+
+    def table(s: float) -> np.ndarray:
+        p = np.exp(-0.5 * (k / s) ** 2)
+        counts = np.floor(p / p.sum() * 256).astype(int)
+        counts[kmax] += 256 - counts.sum()          # rest to offset 0
+        return np.repeat(k, counts)
+
+    lo, hi = 0.05, 4.0 * std_px + 1.0               # bisect the shape parameter
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if table(mid).std() < std_px:
+            lo = mid
+        else:
+            hi = mid
+    return table(0.5 * (lo + hi)).astype(np.int32)

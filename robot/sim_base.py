@@ -1,0 +1,217 @@
+"""The simulated Kobuki-class drive base: PyBullet wheels behind :class:`robot.drive.DriveBase`.
+
+* Wheel velocity control: each physics step the wheel target velocity moves
+  toward the command by at most ``max_wheel_accel_rad_s2 / 240`` (acceleration
+  limit), clipped to ``max_wheel_speed_rad_s``, and PyBullet's
+  ``VELOCITY_CONTROL`` drives the joint with at most ``max_wheel_torque_nm``.
+* Encoders: integer ticks ``round(angle * ticks_per_rev / 2 pi)`` of the true
+  wheel joint angle (plus the slip error below), wrapped like an int32.
+* Feedback: sampled at ``feedback_rate_hz`` (Kobuki: 50 Hz) on the first physics
+  step at or after each sample time; ``device_time_us`` is the simulated time of
+  that step. ``BUMPER`` is set while the robot touches a non-floor body.
+* Slip: with ``slip_noise_std > 0`` each feedback interval's wheel rotation is
+  scaled by ``1 + N(0, slip_noise_std^2)`` on the encoder side, i.e. the wheel
+  turns by a different amount than its contact point rolls -- the error odometry
+  cannot see.
+* Optional command watchdog (``command_timeout_s``): without a command for that
+  long (simulated time) the wheels are stopped and ``WATCHDOG_TRIPPED`` is set.
+
+Determinism: the same seed and the same command sequence give bit-identical
+ticks (PyBullet DIRECT is deterministic; the only randomness is ``rng``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import pybullet as p
+
+from robot.drive import (
+    PHYSICS_RATE_HZ,
+    DriveBase,
+    StatusFlags,
+    WheelFeedback,
+    WheelParams,
+    check_control_rate,
+)
+from robot.sim_world import SimWorld
+
+_INT32_SPAN = 1 << 32
+_INT32_HALF = 1 << 31
+
+
+def _wrap_int32(v: int) -> int:
+    return ((v + _INT32_HALF) % _INT32_SPAN) - _INT32_HALF
+
+
+class SimDriveBase(DriveBase):
+    """Differential-drive base simulated in a :class:`SimWorld`.
+
+    Parameters
+    ----------
+    world: the world holding the robot.
+    wheel: geometry, encoder resolution and limits (default Kobuki).
+    control_rate_hz: rate of :meth:`tick` (a divisor of 240 Hz).
+    feedback_rate_hz: encoder feedback rate (Hz), <= 240.
+    slip_noise_std: relative encoder/slip error per feedback interval (>= 0).
+    rng: generator for the slip noise (default: a child of the world's).
+    max_wheel_torque_nm: motor torque limit per wheel (N m).
+    command_timeout_s: watchdog timeout (s) or ``None`` for none.
+    """
+
+    def __init__(self, world: SimWorld, wheel: WheelParams | None = None,
+                 control_rate_hz: float = 30, feedback_rate_hz: float = 50,
+                 slip_noise_std: float = 0.0, rng: np.random.Generator | None = None,
+                 max_wheel_torque_nm: float = 1.5,
+                 command_timeout_s: float | None = None) -> None:
+        self.world = world
+        self.wheel = wheel if wheel is not None else WheelParams()
+        self._steps_per_tick = check_control_rate(control_rate_hz)
+        self.control_rate_hz = float(control_rate_hz)
+        if not (isinstance(feedback_rate_hz, (int, float)) and math.isfinite(feedback_rate_hz)
+                and 0 < feedback_rate_hz <= PHYSICS_RATE_HZ):
+            raise ValueError(f"feedback_rate_hz must be in (0, {PHYSICS_RATE_HZ}], "
+                             f"got {feedback_rate_hz!r}")
+        if not (math.isfinite(slip_noise_std) and slip_noise_std >= 0):
+            raise ValueError(f"slip_noise_std must be >= 0, got {slip_noise_std!r}")
+        if not (math.isfinite(max_wheel_torque_nm) and max_wheel_torque_nm > 0):
+            raise ValueError(f"max_wheel_torque_nm must be > 0, got {max_wheel_torque_nm!r}")
+        if command_timeout_s is not None and not (math.isfinite(command_timeout_s)
+                                                  and command_timeout_s > 0):
+            raise ValueError(f"command_timeout_s must be > 0 or None, got {command_timeout_s!r}")
+        self.feedback_rate_hz = float(feedback_rate_hz)
+        self.slip_noise_std = float(slip_noise_std)
+        self.max_wheel_torque_nm = float(max_wheel_torque_nm)
+        self.command_timeout_s = command_timeout_s
+        self.rng = rng if rng is not None else world.spawn_rng()
+        self._cmd = [0.0, 0.0]           # commanded wheel speeds (rad/s)
+        self._target = [0.0, 0.0]        # acceleration-limited targets (rad/s)
+        self._last_cmd_time_s = world.time_s
+        self._watchdog = False
+        self._closed = False
+        self._joints = list(world.wheel_joints)
+        self._angle0 = self._joint_angles()
+        self._enc = [0.0, 0.0]           # encoder angle incl. slip error (rad)
+        self._enc_last_angle = list(self._angle0)
+        self._sample_index = 0
+        self._t0_s = world.time_s
+        self._next_sample_s = world.time_s
+        self._latest: WheelFeedback | None = None
+        self.feedback_log: list[WheelFeedback] | None = None
+        """Set to a list to record every feedback sample (not only the newest)."""
+        self._apply_motors()
+        world.add_step_callback(self._pre_step, before=True)
+        world.add_step_callback(self._post_step)
+        self._post_step()                # sample at t0
+
+    # -------------------------------------------------------------- commands
+    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
+        """Command wheel angular velocities (rad/s), clipped to ``max_wheel_speed_rad_s``."""
+        for name, v in (("left_rad_s", left_rad_s), ("right_rad_s", right_rad_s)):
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v!r}")
+        lim = self.wheel.max_wheel_speed_rad_s
+        self._cmd = [min(max(float(left_rad_s), -lim), lim),
+                     min(max(float(right_rad_s), -lim), lim)]
+        self._last_cmd_time_s = self.world.time_s
+        self._watchdog = False
+
+    def stop(self) -> None:
+        """Command zero wheel speed (decelerating at the acceleration limit)."""
+        if not self._closed:
+            self._cmd = [0.0, 0.0]
+            self._last_cmd_time_s = self.world.time_s
+
+    def latest_feedback(self) -> WheelFeedback | None:
+        return self._latest
+
+    def tick(self) -> WheelFeedback | None:
+        """Step the world by one control period (240 / control_rate_hz physics steps)."""
+        if self._closed:
+            raise ValueError("tick() on a closed SimDriveBase")
+        self.world.step(self._steps_per_tick)
+        return self._latest
+
+    @property
+    def steps_per_tick(self) -> int:
+        return self._steps_per_tick
+
+    @property
+    def commanded_wheel_velocities(self) -> tuple[float, float]:
+        return self._cmd[0], self._cmd[1]
+
+    def close(self) -> None:
+        """Stop commanding the wheels (the world stays open; close it separately)."""
+        self._cmd = [0.0, 0.0]
+        self._closed = True
+
+    # ------------------------------------------------------------- internals
+    def _joint_angles(self) -> list[float]:
+        states = p.getJointStates(self.world.robot_id, self._joints,
+                                  physicsClientId=self.world.client)
+        return [s[0] for s in states]
+
+    def _apply_motors(self) -> None:
+        p.setJointMotorControlArray(
+            self.world.robot_id, self._joints, p.VELOCITY_CONTROL,
+            targetVelocities=self._target, forces=[self.max_wheel_torque_nm] * 2,
+            physicsClientId=self.world.client)
+
+    def _pre_step(self) -> None:
+        if (self.command_timeout_s is not None and not self._watchdog
+                and self.world.time_s - self._last_cmd_time_s > self.command_timeout_s):
+            self._cmd = [0.0, 0.0]
+            self._watchdog = True
+        dv = self.wheel.max_wheel_accel_rad_s2 / PHYSICS_RATE_HZ
+        changed = False
+        for i in (0, 1):
+            err = self._cmd[i] - self._target[i]
+            if err != 0.0:
+                self._target[i] += min(max(err, -dv), dv)
+                changed = True
+        if changed:
+            self._apply_motors()
+
+    def _post_step(self) -> None:
+        t = self.world.time_s
+        if t + 1e-9 < self._next_sample_s:
+            return
+        angles = self._joint_angles()
+        for i in (0, 1):
+            d = angles[i] - self._enc_last_angle[i]
+            if self.slip_noise_std > 0.0:
+                d *= 1.0 + self.slip_noise_std * float(self.rng.standard_normal())
+            self._enc[i] += d
+            self._enc_last_angle[i] = angles[i]
+        k = self.wheel.ticks_per_rev / (2.0 * math.pi)
+        flags = StatusFlags.NONE
+        if self.world.in_contact():
+            flags |= StatusFlags.BUMPER
+        if self._watchdog:
+            flags |= StatusFlags.WATCHDOG_TRIPPED
+        fb = WheelFeedback(
+            device_time_us=int(round(t * 1e6)),
+            ticks_left=_wrap_int32(int(round(self._enc[0] * k))),
+            ticks_right=_wrap_int32(int(round(self._enc[1] * k))),
+            flags=flags)
+        self._latest = fb
+        if self.feedback_log is not None:
+            self.feedback_log.append(fb)
+        self._sample_index += 1
+        self._next_sample_s = self._t0_s + self._sample_index / self.feedback_rate_hz
+
+
+def make_sim(spec: Mapping | None = None, *, seed: int = 0, control_rate_hz: float = 30,
+             gui: bool = False, slip_noise_std: float = 0.0) -> tuple[SimWorld, SimDriveBase]:
+    """A world and its drive base from one seed (``numpy.random.default_rng(seed)``)."""
+    rng = np.random.default_rng(seed)
+    world = SimWorld(spec, rng=rng, gui=gui)
+    try:
+        base = SimDriveBase(world, control_rate_hz=control_rate_hz,
+                            slip_noise_std=slip_noise_std)
+    except BaseException:
+        world.close()
+        raise
+    return world, base
