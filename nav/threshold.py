@@ -1,0 +1,200 @@
+"""Threshold search: the widest-path midpoint between two cells.
+
+Problem (source paper). For a threshold ``t`` let ``C_t`` be the cells with
+potential ``U >= t`` (blocked cells excluded). Find the largest ``t*`` such that
+the 8-connected component of ``C_t`` containing the start ``a`` also contains the
+destination ``b``; the cell that completes the connection is the *midpoint*.
+Diagonal steps need both orthogonal neighbours free (no corner cutting), so the
+connectivity is that of the A* baseline.
+
+This is the bottleneck (widest-path) problem: ``t*`` is the max over a-b paths of
+the min of ``U`` on the path, and the midpoint is the saddle cell where that
+minimum is attained -- the cell whose activation merges the cluster of ``a``
+with that of ``b`` in a sweep of all cells in descending ``U``.
+
+The paper sorts all cells (O(N log N)) and binary-searches ``t`` with a BFS per
+step (O(N log N) more). We instead grow the two clusters at once, as a
+*bidirectional descending flood*:
+
+1. Mark ``a`` as cluster A, ``b`` as cluster B; push their free neighbours.
+2. Pop the frontier cell ``x`` with the highest key, where a cell's key is
+   ``min(U(x), level when it was pushed)``; ``x`` joins the side that pushed it.
+   The running minimum of ``U`` over popped cells is the water level ``t``; the
+   cell that set it is the current saddle candidate ``m``.
+3. If ``x`` is adjacent to a cell of the other cluster, stop: ``t* = t`` and the
+   midpoint is ``m``. (Proof sketch: the popped cells form a path a..x..b whose
+   minimum is ``t``, so ``t* >= t``; when ``m`` was popped it was the highest
+   frontier cell, and every a-b path leaves cluster A or B through a frontier
+   cell, so every path has a cell ``<= U(m) = t``, hence ``t* <= t``.)
+4. If the frontier empties first, ``a`` and ``b`` are not connected.
+
+Each cell is pushed at most once (its key can only fall later, as the level only
+falls), so with a bucket queue (65 536 levels of ``U`` between ``-gamma/d_min``
+and ``2 g``, LIFO within a level) the search is O(V) for the V cells of the two
+clusters above ``t*`` -- it never touches the rest of the map, needs no sort and
+no repeated BFS, and the potential is evaluated only on the cells it touches
+(the map-only term ``gamma / D`` comes from the precomputed distance field).
+The visited cells are returned: they are the parent cluster to which the
+recursion restricts the children's searches, so deeper searches get cheaper.
+Quantisation makes ``t*`` exact to one bucket, ``(2 g + gamma / d_min) / 65535``.
+
+The pure NumPy fallback (no compiled extension) is the paper's method made
+vectorised: sort the allowed cells by ``U`` once, binary-search the number of
+top cells with ``scipy.ndimage.label`` (4-connected, which equals the
+no-corner-cutting 8-connectivity for reachability); O(N log N).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nav.potential import D_MIN_CELLS, InflatedMap, potential
+
+try:
+    from nav import _native
+except ImportError:  # pragma: no cover
+    _native = None
+
+N_BUCKETS = 1 << 19
+
+
+@dataclass
+class SearchResult:
+    """Outcome of one threshold search.
+
+    Attributes
+    ----------
+    found : a and b are connected in the allowed free cells.
+    midpoint : (col, row) of the saddle cell, or None (not found, or a and b adjacent).
+    threshold : t*, the potential of the midpoint (nan when not found).
+    visited : (V,) int64 flat indices (row * cols + col) of the cluster cells found.
+    """
+
+    found: bool
+    midpoint: tuple[int, int] | None
+    threshold: float
+    visited: np.ndarray
+
+
+class SearchWorkspace:
+    """Scratch arrays of the compiled search, reused across searches on one shape.
+
+    ``allow`` holds stamps: a search with ``allow_id = k`` may only use cells whose
+    stamp equals ``k`` (see :meth:`stamp`); ``allow_id = -1`` allows every free cell.
+    """
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        n = int(shape[0]) * int(shape[1])
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.state = np.zeros(n, dtype=np.int32)
+        self.allow = np.zeros(n, dtype=np.int32)
+        self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
+        self.next = np.empty(n, dtype=np.int32)
+        self.bottleneck = np.empty(n, dtype=np.float32)
+        self.saddle = np.empty(n, dtype=np.int32)
+        self.visited = np.empty(n, dtype=np.int32)
+        self.sid = 0
+        self.allow_id = 0
+
+    def next_sid(self) -> int:
+        self.sid += 1
+        if self.sid >= (2**31 - 8) // 4:
+            self.state[:] = 0
+            self.sid = 1
+        return self.sid
+
+    def stamp(self, cells: np.ndarray) -> int:
+        """Allow exactly ``cells`` (flat indices) for the next search; returns its id."""
+        self.allow_id += 1
+        if self.allow_id >= 2**31 - 2:
+            self.allow[:] = 0
+            self.allow_id = 1
+        self.allow[cells] = self.allow_id
+        return self.allow_id
+
+
+def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], *,
+                    g: float = 1.0, gamma: float = 1.0, d_min: float = D_MIN_CELLS,
+                    region: np.ndarray | None = None, workspace: SearchWorkspace | None = None,
+                    use_native: bool | None = None) -> SearchResult:
+    """Find the widest-path threshold ``t*`` and the midpoint between ``a`` and ``b``.
+
+    Parameters
+    ----------
+    field : the inflated map (blocked cells, obstacle distance ``D``).
+    a, b : distinct free cells (col, row).
+    g, gamma : potential weights, ``U = g/|x-a| + g/|x-b| - gamma/max(D, d_min)``.
+    region : optional flat indices of the cells the search may use (the parent
+        cluster); ``a`` and ``b`` must be in it. None = every free cell.
+    workspace : scratch arrays for ``field.shape`` (created when None).
+
+    Returns
+    -------
+    SearchResult.
+    """
+    if g <= 0 or gamma < 0 or d_min <= 0:
+        raise ValueError(f"need g > 0, gamma >= 0, d_min > 0; got g={g}, gamma={gamma}, "
+                         f"d_min={d_min}")
+    native = _native is not None if use_native is None else use_native
+    if not native:
+        return _search_numpy(field, a, b, g, gamma, d_min, region)
+    rows, cols = field.shape
+    ws = workspace if workspace is not None and workspace.shape == (rows, cols) \
+        else SearchWorkspace((rows, cols))
+    allow_id = -1 if region is None else ws.stamp(region)
+    sid = ws.next_sid()
+    clearance = field.clearance
+    if clearance.dtype != np.float32 or not clearance.flags.c_contiguous:
+        clearance = np.ascontiguousarray(clearance, dtype=np.float32)
+    found, mid, tmin, nvis = _native.flood(
+        field.blocked_u8, clearance, rows, cols, ws.allow, allow_id, ws.state, sid,
+        ws.heads, ws.next, ws.visited, ws.bottleneck, ws.saddle,
+        int(a[0]), int(a[1]), int(b[0]), int(b[1]), float(g), float(gamma), float(d_min))
+    visited = ws.visited[:nvis].astype(np.int64)
+    if not found:
+        return SearchResult(False, None, float("nan"), visited)
+    midpoint = None if mid < 0 else (mid % cols, mid // cols)
+    return SearchResult(True, midpoint, float(tmin) if mid >= 0 else float("inf"), visited)
+
+
+def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchResult:
+    """Sort once + binary search over the number of top cells with 4-connected labels."""
+    from scipy import ndimage
+
+    rows, cols = field.shape
+    u = potential(field, a, b, g=g, gamma=gamma, d_min=d_min).ravel()
+    ia, ib = a[1] * cols + a[0], b[1] * cols + b[0]
+    if region is not None:
+        keep = np.zeros(rows * cols, dtype=bool)
+        keep[region] = True
+        u = np.where(keep, u, -np.inf)
+    cand = np.flatnonzero(np.isfinite(u))  # allowed free cells except a, b
+    order = cand[np.argsort(-u[cand], kind="stable")]
+    order = np.concatenate([[ia, ib], order])
+    four = ndimage.generate_binary_structure(2, 1)
+
+    def labels_for(k: int) -> np.ndarray:
+        mask = np.zeros(rows * cols, dtype=bool)
+        mask[order[:k]] = True
+        lab, _ = ndimage.label(mask.reshape(rows, cols), structure=four)
+        return lab.ravel()
+
+    lab = labels_for(len(order))
+    if lab[ia] != lab[ib]:
+        return SearchResult(False, None, float("nan"), np.flatnonzero(lab == lab[ia]))
+    lo, hi = 2, len(order)  # smallest k with a, b connected lies in (lo, hi]
+    while hi - lo > 1:
+        k = (lo + hi) // 2
+        lk = labels_for(k)
+        if lk[ia] == lk[ib]:
+            hi = k
+        else:
+            lo = k
+    lab = labels_for(hi)
+    cluster = np.flatnonzero(lab == lab[ia])
+    if hi == 2:  # a and b adjacent
+        return SearchResult(True, None, float("inf"), cluster)
+    m = int(order[hi - 1])
+    return SearchResult(True, (m % cols, m // cols), float(u[m]), cluster)

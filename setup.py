@@ -1,0 +1,18 @@
+"""Build the optional compiled kernels of the midpoint planner (nav/_native.c).
+
+``optional=True``: if no C compiler is available the install still succeeds and
+nav falls back to its pure NumPy/SciPy implementations (nav/_fallback.py).
+"""
+
+from setuptools import Extension, setup
+
+setup(
+    ext_modules=[
+        Extension(
+            "nav._native",
+            sources=["nav/_native.c"],
+            extra_compile_args=["-O3"],
+            optional=True,
+        )
+    ]
+)
