@@ -1,0 +1,186 @@
+"""Collision and intrusion prediction: the robot's planned trajectory against predicted movers.
+
+* :func:`predict_collision`: for every confirmed track, the Markov occupancy
+  prediction at each step ``n`` (time ``n step_s`` from now) is summed over the
+  cells of the collision disc around the robot's planned position at that
+  time; the earliest step whose probability reaches ``threshold`` is the
+  predicted collision (earliest over tracks).
+* :func:`path_cells`: the cells of a path swept by a disc, the target set of
+  the intrusion (first-entry) prediction :meth:`MarkovPredictor.first_entry`.
+* :func:`cv_time_to_collision`: the constant-velocity disc time to collision
+  (the velocity-obstacle / RVO cone test solved for time), the baseline.
+
+Rasterisation rule. A cell belongs to a disc of radius ``r`` around ``c`` when
+its centre is within ``r + cell_m / 2`` of ``c``. Predicted occupancy splits a
+position bilinearly between cell centres, so the chain enters a set when the
+mover reaches the centre of the set's first cell; widening by half a cell makes
+that centre lie, on average, on the true boundary (no systematic early/late bias).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from tracking.markov import MarkovPredictor
+from tracking.tracker import Track
+
+
+@dataclass
+class CollisionPrediction:
+    """Predicted collision.
+
+    Attributes
+    ----------
+    time_s: time from now (s).
+    point_m: (2,) expected obstacle position inside the collision disc at that time (m).
+    track_id: the obstacle's track id.
+    probability: collision probability at that step.
+    robot_xy_m: (2,) the robot's planned position at that time (m).
+    """
+
+    time_s: float
+    point_m: np.ndarray
+    track_id: int
+    probability: float
+    robot_xy_m: np.ndarray | None = None
+
+
+def cv_time_to_collision(p_rel: np.ndarray, v_rel: np.ndarray, radius_sum_m: float) -> float:
+    """Time (s) until two discs moving at constant velocity touch.
+
+    Smallest ``t >= 0`` with ``|p + v t| = R``: ``t = (-b - sqrt(b^2 - 4ac)) / 2a``,
+    ``a = v.v``, ``b = 2 p.v``, ``c = p.p - R^2`` (the velocity-obstacle cone test,
+    van den Berg et al., RVO 2008). ``0`` if already overlapping, ``inf`` if they
+    never touch.
+
+    Parameters
+    ----------
+    p_rel: (2,) obstacle position minus robot position (m).
+    v_rel: (2,) obstacle velocity minus robot velocity (m/s).
+    radius_sum_m: sum of the two radii (m, >= 0).
+    """
+    if not (np.isfinite(radius_sum_m) and radius_sum_m >= 0):
+        raise ValueError(f"radius_sum_m must be >= 0, got {radius_sum_m!r}")
+    p = np.asarray(p_rel, dtype=float).reshape(2)
+    v = np.asarray(v_rel, dtype=float).reshape(2)
+    c = float(p @ p - radius_sum_m**2)
+    if c <= 0:
+        return 0.0
+    a = float(v @ v)
+    b = 2.0 * float(p @ v)
+    disc = b * b - 4 * a * c
+    if a <= 0 or b >= 0 or disc < 0:
+        return math.inf
+    return (-b - math.sqrt(disc)) / (2 * a)
+
+
+def _disc_mask(centres_xy: np.ndarray, points_xy: np.ndarray, radius_m: float,
+               cell_m: float) -> np.ndarray:
+    """(T, rows, cols) cells whose centre is within radius + cell/2 of point t."""
+    d = centres_xy[None] - points_xy[:, None, None, :]
+    return (d[..., 0] ** 2 + d[..., 1] ** 2) <= (radius_m + 0.5 * cell_m) ** 2
+
+
+def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(rows, cols) bool cells swept by a disc of ``radius_m`` along a polyline.
+
+    A cell is in the set when its centre is within ``radius_m + cell_m / 2``
+    of a segment of ``path_xy_m`` (K, 2) (see the rasterisation rule above).
+    """
+    P = np.asarray(path_xy_m, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 2 or len(P) < 1:
+        raise ValueError(f"path_xy_m must have shape (K, 2) with K >= 1, got {P.shape}")
+    if not (np.isfinite(radius_m) and radius_m >= 0):
+        raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+    C = predictor.cell_centres().reshape(-1, 2)
+    R2 = (radius_m + 0.5 * predictor.cell_m) ** 2
+    best = np.full(len(C), np.inf)
+    segs = [(P[0], P[0])] if len(P) == 1 else list(zip(P[:-1], P[1:], strict=True))
+    for a, b in segs:
+        ab = b - a
+        L2 = float(ab @ ab)
+        t = np.zeros(len(C)) if L2 == 0 else np.clip((C - a) @ ab / L2, 0.0, 1.0)
+        q = a + t[:, None] * ab
+        best = np.minimum(best, ((C - q) ** 2).sum(axis=1))
+    return (best <= R2).reshape(predictor.rows, predictor.cols)
+
+
+def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_radius_m: float,
+                      tracks: Iterable[Track], predictor: MarkovPredictor,
+                      threshold: float = 0.3, horizon_s: float = 3.0,
+                      confirmed_only: bool = True) -> CollisionPrediction | None:
+    """Earliest predicted collision of the planned robot trajectory with any tracked mover.
+
+    Parameters
+    ----------
+    robot_times_s: (T,) increasing times from now (s) of the planned trajectory.
+    robot_xy_m: (T, 2) planned robot positions (m); held at the last point after
+        ``robot_times_s[-1]`` and at the first before ``robot_times_s[0]``.
+    robot_radius_m: robot radius (m); the collision disc radius is
+        ``robot_radius_m + track.radius_m``.
+    tracks: the current tracks (states at "now").
+    predictor: the :class:`MarkovPredictor` (its step is the time resolution).
+    threshold: collision probability that counts as a collision, in (0, 1].
+    horizon_s: look-ahead (s), ``>= 0``; 0 checks the present only.
+    confirmed_only: ignore tentative tracks.
+
+    Returns
+    -------
+    The earliest :class:`CollisionPrediction` (ties: the higher probability), or ``None``.
+
+    Raises
+    ------
+    ValueError: bad shapes, non-increasing times, threshold outside (0, 1], or a
+        grid too coarse for the obstacle (``cell_m`` larger than the collision
+        disc's diameter ``2 (robot_radius_m + track.radius_m)``).
+    """
+    t = np.asarray(robot_times_s, dtype=float).reshape(-1)
+    xy = np.asarray(robot_xy_m, dtype=float)
+    if xy.shape != (len(t), 2) or len(t) < 1:
+        raise ValueError(f"robot_xy_m must have shape ({len(t)}, 2) matching robot_times_s, "
+                         f"got {xy.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+        raise ValueError("robot_times_s and robot_xy_m must be finite")
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        raise ValueError("robot_times_s must be strictly increasing")
+    if not 0.0 < threshold <= 1.0:
+        raise ValueError(f"threshold must be in (0, 1], got {threshold!r}")
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    steps = predictor.steps_for(horizon_s)
+    tn = np.arange(steps + 1) * predictor.step_s
+    rob = np.stack([np.interp(tn, t, xy[:, 0]), np.interp(tn, t, xy[:, 1])], axis=1)
+    centres = predictor.cell_centres()
+    best: CollisionPrediction | None = None
+    for tr in tracks:
+        if confirmed_only and not tr.confirmed:
+            continue
+        r_sum = robot_radius_m + tr.radius_m
+        if predictor.cell_m > 2.0 * r_sum:
+            raise ValueError(f"cell_m={predictor.cell_m} too coarse for the obstacle: the "
+                             f"collision disc of track {tr.id} has diameter {2 * r_sum:.3f} m")
+        win = predictor.predict_window(tr, horizon_s)
+        wr, wc = win.probs.shape[1:]
+        if wr == 0:
+            continue
+        C = centres[win.row0:win.row0 + wr, win.col0:win.col0 + wc]
+        mask = _disc_mask(C, rob, r_sum, predictor.cell_m)
+        inside = win.probs * mask
+        prob = inside.sum(axis=(1, 2))
+        hit = np.nonzero(prob >= threshold)[0]
+        if len(hit) == 0:
+            continue
+        n = int(hit[0])
+        w = inside[n] / prob[n]
+        point = np.array([(w * C[..., 0]).sum(), (w * C[..., 1]).sum()])
+        cand = CollisionPrediction(float(tn[n]), point, tr.id, float(min(prob[n], 1.0)),
+                                   rob[n].copy())
+        if (best is None or cand.time_s < best.time_s - 1e-12
+                or (abs(cand.time_s - best.time_s) <= 1e-12
+                    and cand.probability > best.probability)):
+            best = cand
+    return best

@@ -1,0 +1,235 @@
+"""Moving-obstacle detections from depth: points -> height band -> not-in-map -> clusters.
+
+Pipeline (each step a pure NumPy / SciPy array operation):
+
+1. depth image + intrinsics + camera pose -> world points
+   (:func:`points_from_depth`, a thin wrapper of :func:`robot.camera.depth_to_points`);
+2. keep points with ``z_min_m < z < z_max_m`` (drops the floor and the ceiling);
+3. drop points explained by the static map: those within ``static_margin_m`` of
+   an occupied cell (Euclidean distance transform of the free space), and those
+   outside the map unless ``keep_outside_map``;
+4. rasterise the rest on a ``cluster_cell_m`` grid and label its 8-connected
+   components (``scipy.ndimage.label``);
+5. one :class:`Detection` per component with at least ``min_points`` points and
+   at most ``max_extent_m`` extent (larger ones are unmapped structure, not movers).
+
+A depth camera sees only the near side of an obstacle, so the surface centroid
+lies in front of the obstacle's centre. Obstacles are modelled as upright
+cylinders: the radius is half the cluster's extent across the viewing ray and,
+for points spread uniformly across the visible half-circle, the surface
+centroid lies ``pi r / 4`` in front of the axis, so the centre estimate is
+shifted by ``centre_offset_factor * r`` (default pi/4; 0 disables) along the ray.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from nav.grid import GridMap
+from robot.camera import CameraIntrinsics, depth_to_points
+from tracking.noise import KINECT_FX_PX, measurement_covariance
+
+
+@dataclass
+class Detection:
+    """One detected obstacle in the world plane.
+
+    Attributes
+    ----------
+    centroid_m: (2,) estimated centre (x, y) of the obstacle (m).
+    extent_m: (2,) axis-aligned extent (dx, dy) of its points (m).
+    covariance: (2, 2) measurement covariance of ``centroid_m`` (m^2).
+    n_points: number of points in the cluster.
+    range_m: planar distance from the sensor to ``centroid_m`` (m).
+    radius_m: estimated radius (m), half the extent across the viewing ray.
+    """
+
+    centroid_m: np.ndarray
+    extent_m: np.ndarray
+    covariance: np.ndarray
+    n_points: int
+    range_m: float
+    radius_m: float = 0.0
+
+
+@dataclass
+class DetectorParams:
+    """Detector settings (all lengths in m).
+
+    Attributes
+    ----------
+    z_min_m, z_max_m: height band kept (floor and ceiling removed).
+    static_margin_m: points this close to an occupied map cell are static.
+    cluster_cell_m: clustering grid cell; points in 8-connected cells join.
+    min_points: smallest cluster reported.
+    max_extent_m: clusters wider than this (either axis) are rejected.
+    min_radius_m: floor on the reported radius.
+    centre_offset_factor: surface-centroid -> centre shift in radii (pi/4 for a cylinder).
+    centroid_sigma_m: floor on the measurement standard deviation (m).
+    fx_px: focal length used for the lateral noise model (px).
+    keep_outside_map: keep points outside the static map's bounds.
+    """
+
+    z_min_m: float = 0.05
+    z_max_m: float = 1.9
+    static_margin_m: float = 0.15
+    cluster_cell_m: float = 0.1
+    min_points: int = 5
+    max_extent_m: float = 1.2
+    min_radius_m: float = 0.05
+    centre_offset_factor: float = math.pi / 4.0
+    centroid_sigma_m: float = 0.02
+    fx_px: float = KINECT_FX_PX
+    keep_outside_map: bool = False
+
+    def validate(self) -> None:
+        if not self.z_max_m > self.z_min_m:
+            raise ValueError(f"z_max_m must be > z_min_m, got {self.z_min_m}, {self.z_max_m}")
+        for name in ("cluster_cell_m", "max_extent_m", "fx_px"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+        for name in ("static_margin_m", "min_radius_m", "centroid_sigma_m",
+                     "centre_offset_factor"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v!r}")
+        if self.min_points < 1:
+            raise ValueError(f"min_points must be >= 1, got {self.min_points}")
+
+
+def points_from_depth(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
+                      T_world_cam: np.ndarray, stride: int = 1) -> np.ndarray:
+    """World-frame (N, 3) points of a depth image (m); NaN / zero pixels dropped.
+
+    ``T_world_cam`` is the 4x4 pose of the optical frame in the world
+    (``T_world_base @ camera_in_base``). See :func:`robot.camera.depth_to_points`.
+    """
+    T = np.asarray(T_world_cam, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"T_world_cam must be 4x4, got shape {T.shape}")
+    return depth_to_points(depth_m, intrinsics, T, stride=stride)
+
+
+_STATIC_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+
+
+def static_explained_mask(static_map: GridMap, margin_m: float) -> np.ndarray:
+    """(rows, cols) bool: cells within ``margin_m`` of an occupied cell (incl. occupied).
+
+    Distance between cell centres by ``scipy.ndimage.distance_transform_edt``.
+    Cached on the map's content, so repeated calls with the same map are cheap.
+    """
+    occ = static_map.occupied
+    key = (hashlib.blake2b(np.packbits(occ).tobytes(), digest_size=16).digest(), occ.shape,
+           static_map.resolution_m, margin_m)
+    hit = _STATIC_CACHE.get(key)
+    if hit is not None:
+        _STATIC_CACHE.move_to_end(key)
+        return hit
+    if occ.any():
+        dist_m = ndimage.distance_transform_edt(~occ) * static_map.resolution_m
+        mask = dist_m <= margin_m + 1e-9
+    else:
+        mask = np.zeros_like(occ)
+    _STATIC_CACHE[key] = mask
+    while len(_STATIC_CACHE) > 4:
+        _STATIC_CACHE.popitem(last=False)
+    return mask
+
+
+def detect(points_world: np.ndarray, static_map: GridMap | None,
+           sensor_xy_m: np.ndarray, params: DetectorParams | None = None) -> list[Detection]:
+    """Cluster world points not explained by the static map into detections.
+
+    Parameters
+    ----------
+    points_world: (N, 3) world points (m); rows with NaN/inf are ignored. N = 0 is fine.
+    static_map: the known static map, or ``None`` to keep every point in the band.
+    sensor_xy_m: (2,) sensor position in the world plane (m), for range and
+        measurement covariance.
+    params: :class:`DetectorParams`.
+
+    Returns
+    -------
+    list of :class:`Detection`, largest cluster first; empty if nothing moves.
+    """
+    p = params if params is not None else DetectorParams()
+    p.validate()
+    pts = np.asarray(points_world, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points_world must have shape (N, 3), got {pts.shape}")
+    sensor = np.asarray(sensor_xy_m, dtype=float).reshape(-1)
+    if sensor.shape != (2,) or not np.all(np.isfinite(sensor)):
+        raise ValueError(f"sensor_xy_m must be a finite (2,) array, got {sensor_xy_m!r}")
+    keep = np.all(np.isfinite(pts), axis=1) & (pts[:, 2] > p.z_min_m) & (pts[:, 2] < p.z_max_m)
+    xy = pts[keep, :2]
+    if static_map is not None and len(xy):
+        cells = static_map.world_to_cell(xy)
+        col, row = cells[:, 0], cells[:, 1]
+        inb = (col >= 0) & (col < static_map.cols) & (row >= 0) & (row < static_map.rows)
+        explained = np.zeros(len(xy), dtype=bool)
+        mask = static_explained_mask(static_map, p.static_margin_m)
+        explained[inb] = mask[row[inb], col[inb]]
+        drop = explained | (~inb if not p.keep_outside_map else False)
+        xy = xy[~drop]
+    if len(xy) < p.min_points:
+        return []
+    return _clusters_to_detections(xy, sensor, p)
+
+
+def _clusters_to_detections(xy: np.ndarray, sensor: np.ndarray,
+                            p: DetectorParams) -> list[Detection]:
+    lo = xy.min(axis=0)
+    ij = np.floor((xy - lo) / p.cluster_cell_m).astype(np.int64)
+    shape = tuple(ij.max(axis=0) + 1)
+    if shape[0] * shape[1] > 16_000_000:
+        raise ValueError(f"points span {shape} clustering cells; raise cluster_cell_m "
+                         f"(got {p.cluster_cell_m}) or crop points_world")
+    occ = np.zeros(shape, dtype=bool)
+    occ[ij[:, 0], ij[:, 1]] = True
+    lab, n = ndimage.label(occ, structure=np.ones((3, 3), dtype=bool))
+    pl = lab[ij[:, 0], ij[:, 1]]  # 1..n
+    counts = np.bincount(pl, minlength=n + 1)
+    ids = np.nonzero(counts >= p.min_points)[0]
+    ids = ids[ids > 0]
+    if len(ids) == 0:
+        return []
+    sx = np.bincount(pl, weights=xy[:, 0], minlength=n + 1)
+    sy = np.bincount(pl, weights=xy[:, 1], minlength=n + 1)
+    mean = np.stack([sx[ids], sy[ids]], axis=1) / counts[ids, None]
+    xmin = np.asarray(ndimage.minimum(xy[:, 0], pl, ids))
+    xmax = np.asarray(ndimage.maximum(xy[:, 0], pl, ids))
+    ymin = np.asarray(ndimage.minimum(xy[:, 1], pl, ids))
+    ymax = np.asarray(ndimage.maximum(xy[:, 1], pl, ids))
+    ext = np.stack([xmax - xmin, ymax - ymin], axis=1)
+    ok = ext.max(axis=1) <= p.max_extent_m
+    ids, mean, ext = ids[ok], mean[ok], ext[ok]
+    if len(ids) == 0:
+        return []
+    ray = mean - sensor
+    rng = np.hypot(ray[:, 0], ray[:, 1])
+    u = ray / np.maximum(rng, 1e-9)[:, None]
+    # lateral coordinate of each point across its cluster's viewing ray
+    pos = np.full(n + 1, -1)
+    pos[ids] = np.arange(len(ids))
+    sel = pos[pl] >= 0
+    k = pos[pl[sel]]
+    lat = (xy[sel, 0] - sensor[0]) * -u[k, 1] + (xy[sel, 1] - sensor[1]) * u[k, 0]
+    lat_min = np.asarray(ndimage.minimum(lat, k, np.arange(len(ids))))
+    lat_max = np.asarray(ndimage.maximum(lat, k, np.arange(len(ids))))
+    radius = np.maximum(0.5 * (lat_max - lat_min), p.min_radius_m)
+    centre = mean + (p.centre_offset_factor * radius)[:, None] * u
+    crange = np.hypot(centre[:, 0] - sensor[0], centre[:, 1] - sensor[1])
+    cov = measurement_covariance(centre, sensor, p.centroid_sigma_m, p.fx_px)
+    order = np.argsort(-counts[ids], kind="stable")
+    return [Detection(centroid_m=centre[i].copy(), extent_m=ext[i].copy(),
+                      covariance=cov[i].copy(), n_points=int(counts[ids[i]]),
+                      range_m=float(crange[i]), radius_m=float(radius[i]))
+            for i in order]
