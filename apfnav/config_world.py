@@ -371,7 +371,7 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
     grid = cfg.map_grid()
     perimeter = [_Wall(x) for x in enclosure_walls(cfg)]
     for loc, p in points:
-        what = "start" if loc[1] == "start" else "goal"
+        what = "start" if loc[1:2] == ("start",) else "goal"
         if loc == ("session",):
             what = f"default goal {list(p)} (set session.goal_xy_m)"
         if not (0.0 <= p[0] <= w and 0.0 <= p[1] <= h):

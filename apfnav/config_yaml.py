@@ -170,6 +170,8 @@ def apply_override(data: dict[str, Any], loc: Loc, value: Any, src: SourceMap) -
         else:
             raise InputError(f"--set {shown}: {dotted(loc[:i])} is a value, not a section")
     last = loc[-1]
+    if not isinstance(node, (dict, list)):
+        raise InputError(f"--set {shown}: {dotted(loc[:-1])} is a value, not a section")
     if isinstance(node, dict) and isinstance(last, str):
         node[last] = value
     elif isinstance(node, list) and isinstance(last, int) and last < len(node):
