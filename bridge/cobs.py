@@ -7,8 +7,10 @@ after garbage or a lost byte. Overhead: at most ``ceil(n / 254)`` bytes (one
 code byte per run of up to 254 non-zero bytes), plus the delimiter.
 
 Encoding: the data is split at its zero bytes; each piece is written as a code
-byte ``len(piece) + 1`` followed by the piece, where a piece longer than 254
-bytes is cut into 254-byte runs with code 0xFF (a 0xFF run implies no zero).
+byte ``len(piece) + 1`` followed by the piece, where a piece of 254 bytes or more
+is cut into 254-byte runs with code 0xFF (a 0xFF run implies no zero); data that
+ends with a 0xFF run gets no trailing empty block. Decoding appends a zero after
+every run whose code is not 0xFF, except at the end of the block.
 """
 
 from __future__ import annotations
@@ -27,11 +29,17 @@ def max_encoded_len(n: int) -> int:
 def cobs_encode(data: bytes) -> bytes:
     """COBS-encode ``data``; the result contains no 0x00 (delimiter not appended)."""
     out = bytearray()
-    for piece in bytes(data).split(b"\x00"):
+    pieces = bytes(data).split(b"\x00")
+    last = len(pieces) - 1
+    for k, piece in enumerate(pieces):
+        full_run = False
         while len(piece) >= 254:
             out.append(0xFF)
             out += piece[:254]
             piece = piece[254:]
+            full_run = True
+        if full_run and not piece and k == last:
+            break  # a final 0xFF run needs no trailing block (canonical encoding)
         out.append(len(piece) + 1)
         out += piece
     return bytes(out)

@@ -16,12 +16,12 @@ Time model (``docs/protocol.md`` section "Time and lockstep")
   ``frame_count`` idea), so a run over the link reproduces a direct run.
 
 The device clock ``device_us`` counts control periods ticked (integer
-microseconds). The command watchdog compares it with the device clock at the
-last wheel command: once ``device_us - last_cmd_us >= watchdog_timeout_us`` the
-base is stopped (before the next tick) and WATCHDOG_TRIPPED is reported until
-the next wheel command. In lockstep the device clock only advances with
-commands, so the watchdog cannot trip there (a silent host freezes the
-simulation, which is equally safe).
+microseconds, ``round(ticks * 1e6 / control_rate_hz)``). The command watchdog
+compares it with the device clock at the last wheel command: once
+``device_us - last_cmd_us >= watchdog_timeout_us`` the base is stopped (before
+the next tick) and WATCHDOG_TRIPPED is reported until the next wheel command.
+In lockstep the device clock only advances with commands, so the watchdog
+cannot trip there (a silent host freezes the simulation, which is equally safe).
 """
 
 from __future__ import annotations
@@ -109,14 +109,12 @@ class VirtualFirmware:
             raise ValueError(f"feedback_rate_hz must be in [1, 1000], got {feedback_rate_hz!r}")
         self.base = base
         self.lockstep = bool(lockstep)
-        self.period_us = round(1e6 / base.control_rate_hz)
         self._default_wd_us = round(wd_ms) * 1000
         self._default_fb_hz = int(round(feedback_rate_hz))
         self.stats = FirmwareStats()
         self._decoder = FrameDecoder()
         self._rx_seq = SeqTracker()
         self._tx_seq = 0
-        self.device_us = 0
         self._session = False
         self._wd_us = self._default_wd_us
         self._fb_hz = self._default_fb_hz
@@ -130,6 +128,11 @@ class VirtualFirmware:
         self._next_fb_wall: float | None = None
 
     # -- state -------------------------------------------------------------------------------
+
+    @property
+    def device_us(self) -> int:
+        """Device clock (us): control periods ticked, ``round(ticks * 1e6 / rate)``."""
+        return round(self.stats.ticks * 1e6 / self.base.control_rate_hz)
 
     @property
     def session_open(self) -> bool:
@@ -222,14 +225,14 @@ class VirtualFirmware:
             self._next_fb_wall = None
             return self._send(Ack(seq, msg.TYPE))
         if isinstance(msg, Stop):
-            self._command(seq, 0.0, 0.0)
+            self._command(seq, None)
             reply = self._send(Ack(seq, msg.TYPE))
             self._last_reply, self._last_reply_seq = reply, seq
             return reply
         if isinstance(msg, SetWheels):
             if self.flags() & StatusFlags.MOTOR_FAULT:
                 return self._refuse(seq, msg.TYPE, ErrorCode.MOTOR_FAULT)
-            self._command(seq, msg.left_rad_s, msg.right_rad_s)
+            self._command(seq, (msg.left_rad_s, msg.right_rad_s))
             if self.lockstep:
                 self._tick()
             reply = self._send(self.feedback_message())
@@ -237,15 +240,16 @@ class VirtualFirmware:
             return reply
         return self._refuse(seq, msg.TYPE, ErrorCode.UNKNOWN_TYPE)  # pragma: no cover
 
-    def _command(self, seq: int, left_rad_s: float, right_rad_s: float) -> None:
+    def _command(self, seq: int, wheels_rad_s: tuple[float, float] | None) -> None:
+        """Apply SET_WHEELS (velocities) or STOP (None) exactly as the host called them."""
         self.stats.commands += 1
         self._last_cmd_seq = seq
         self._last_cmd_us = self.device_us
         self._tripped = False
-        if left_rad_s == 0.0 and right_rad_s == 0.0:
+        if wheels_rad_s is None:
             self.base.stop()
         else:
-            self.base.set_wheel_velocities(left_rad_s, right_rad_s)
+            self.base.set_wheel_velocities(*wheels_rad_s)
 
     def _tick(self) -> None:
         if not self._tripped and self.device_us - self._last_cmd_us >= self._wd_us:
@@ -253,7 +257,6 @@ class VirtualFirmware:
             self.stats.watchdog_trips += 1
             self.base.stop()
         self.base.tick()
-        self.device_us += self.period_us
         self.stats.ticks += 1
 
     # -- time --------------------------------------------------------------------------------

@@ -1,0 +1,350 @@
+"""Known answers for the bridge codec: COBS vectors, CRC-16/XMODEM check value, the
+byte-by-byte frame layout of docs/protocol.md, hypothesis round trips for every message,
+and fuzzed streams (garbage, truncation, corruption) through the stream decoder."""
+
+from __future__ import annotations
+
+import binascii
+import struct
+
+import numpy as np
+import pytest
+import serial
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
+from bridge.protocol import (
+    MAX_ENCODED_LEN,
+    MAX_FRAME_LEN,
+    MESSAGE_TYPES,
+    PROTOCOL_VERSION,
+    ErrorCode,
+    Feedback,
+    FrameDecoder,
+    FrameError,
+    Hello,
+    HelloReply,
+    ProtocolError,
+    SeqTracker,
+    SetWheels,
+    Stop,
+    decode,
+    encode,
+    encode_frame,
+    parse_frame,
+    wrap_i32,
+    wrap_u32,
+)
+
+# -- COBS ---------------------------------------------------------------------------------------
+
+# Vectors from Cheshire & Baker's description as tabulated on Wikipedia ("Consistent
+# Overhead Byte Stuffing", examples 1-11).
+COBS_VECTORS = [
+    (b"\x00", b"\x01\x01"),
+    (b"\x00\x00", b"\x01\x01\x01"),
+    (b"\x00\x11\x00", b"\x01\x02\x11\x01"),
+    (b"\x11\x22\x00\x33", b"\x03\x11\x22\x02\x33"),
+    (b"\x11\x22\x33\x44", b"\x05\x11\x22\x33\x44"),
+    (b"\x11\x00\x00\x00", b"\x02\x11\x01\x01\x01"),
+    (bytes(range(1, 255)), b"\xff" + bytes(range(1, 255))),
+    (bytes(range(0, 255)), b"\x01\xff" + bytes(range(1, 255))),
+    (bytes(range(1, 256)), b"\xff" + bytes(range(1, 255)) + b"\x02\xff"),
+    (bytes(range(2, 256)) + b"\x00", b"\xff" + bytes(range(2, 256)) + b"\x01\x01"),
+    (bytes(range(3, 256)) + b"\x00\x01", b"\xfe" + bytes(range(3, 256)) + b"\x02\x01"),
+    (b"", b"\x01"),
+]
+
+
+@pytest.mark.parametrize("raw, enc", COBS_VECTORS)
+def test_cobs_reference_vectors(raw, enc):
+    assert cobs_encode(raw) == enc
+    assert cobs_decode(enc) == raw
+
+
+@given(st.binary(max_size=1200))
+def test_cobs_round_trip_no_zero_bounded(data):
+    enc = cobs_encode(data)
+    assert 0 not in enc
+    assert len(enc) <= max_encoded_len(len(data))
+    assert cobs_decode(enc) == data
+
+
+@pytest.mark.parametrize("bad", [b"\x03\x11", b"\x02\x11\x00\x05", b"\x05\x00\x01\x01\x01"])
+def test_cobs_rejects_invalid_blocks(bad):
+    with pytest.raises(CobsError):
+        cobs_decode(bad)
+
+
+# -- CRC and frame layout ----------------------------------------------------------------------
+
+def test_crc_is_xmodem_check_value():
+    # CRC-16/XMODEM (poly 0x1021, init 0, no reflection, no xorout): check = 0x31C3.
+    assert binascii.crc_hqx(b"123456789", 0) == 0x31C3
+
+
+def test_set_wheels_frame_bytes_match_spec():
+    """The worked example of docs/protocol.md, assembled by hand from the table."""
+    msg = SetWheels.from_rad_s(5.0, -2.5)
+    assert (msg.left_urad_s, msg.right_urad_s) == (5_000_000, -2_500_000)
+    body = (bytes([0x02, 0x07, 0x00])                # type SET_WHEELS, seq 7 (LE)
+            + (5_000_000).to_bytes(4, "little", signed=True)
+            + (-2_500_000).to_bytes(4, "little", signed=True))
+    frame = body + binascii.crc_hqx(body, 0).to_bytes(2, "little")
+    assert encode_frame(msg, 7) == frame
+    wire = encode(msg, 7)
+    assert wire[0] == 0 and wire[-1] == 0 and 0 not in wire[1:-1]
+    assert cobs_decode(wire[1:-1]) == frame
+    assert binascii.crc_hqx(body, 0) == 0xF761
+    # COBS by hand: runs [02 07] [40 4b 4c] [60 da d9 ff 61 f7] -> codes 03, 04, 07
+    assert wire.hex(" ") == "00 03 02 07 04 40 4b 4c 07 60 da d9 ff 61 f7 00"
+
+
+def test_feedback_layout_little_endian():
+    fb = Feedback(device_time_us=0x01020304, ticks_left=-2, ticks_right=70000, flags=0b101,
+                  ack_seq=0xBEEF)
+    frame = encode_frame(fb, 0x1234)
+    assert frame[:3] == bytes([0x82, 0x34, 0x12])
+    assert struct.unpack("<IiiBH", frame[3:-2]) == (0x01020304, -2, 70000, 5, 0xBEEF)
+    assert len(frame) == 3 + 15 + 2 <= MAX_FRAME_LEN
+
+
+def test_every_message_fits_the_frame_bound():
+    for cls in MESSAGE_TYPES.values():
+        assert 3 + cls.FMT.size + 2 <= MAX_FRAME_LEN
+    assert MAX_ENCODED_LEN == max_encoded_len(MAX_FRAME_LEN)
+
+
+def test_wrap_helpers():
+    assert wrap_i32(2**31) == -(2**31)
+    assert wrap_i32(-(2**31) - 1) == 2**31 - 1
+    assert wrap_i32(12345) == 12345
+    assert wrap_u32(2**32 + 7) == 7
+
+
+def test_velocity_quantisation_exact_for_micro_decimals():
+    for v in (5.0, -2.5, 3.7, 0.000001, -19.999999, 0.1):
+        assert SetWheels.from_rad_s(v, -v).left_rad_s == v
+        assert SetWheels.from_rad_s(v, -v).right_rad_s == -v
+
+
+def test_field_range_checked_on_encode():
+    with pytest.raises(ValueError, match="left_urad_s"):
+        SetWheels(2**31, 0)
+    with pytest.raises(ValueError, match="ack_seq"):
+        Feedback(0, 0, 0, 0, 70000)
+
+
+# -- hypothesis round trips for every message -------------------------------------------------
+
+def _message_strategy(cls):
+    fields = []
+    for name, (lo, hi) in zip(cls.field_names(), cls.RANGES, strict=True):
+        fields.append(st.just(PROTOCOL_VERSION) if name == "version" else st.integers(lo, hi))
+    return st.tuples(*fields).map(lambda values: cls(*values))
+
+
+ANY_MESSAGE = st.one_of(*(_message_strategy(c) for c in MESSAGE_TYPES.values()))
+
+
+@pytest.mark.parametrize("cls", list(MESSAGE_TYPES.values()), ids=lambda c: c.__name__)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), seq=st.integers(0, 0xFFFF))
+def test_round_trip_every_message(cls, data, seq):
+    msg = data.draw(_message_strategy(cls))
+    wire = encode(msg, seq)
+    assert len(wire) <= MAX_ENCODED_LEN + 2
+    assert decode(wire[1:-1]) == (seq, msg)
+    dec = FrameDecoder()
+    assert dec.feed(wire) == [(seq, msg)]
+    # byte by byte (the reader's read(in_waiting or 1) with 1 byte available)
+    dec2 = FrameDecoder()
+    out = []
+    for b in wire:
+        out += dec2.feed(bytes([b]))
+    assert out == [(seq, msg)]
+
+
+@given(st.integers(0, 255).filter(lambda v: v != PROTOCOL_VERSION), st.integers(0, 0xFFFF))
+def test_wrong_version_is_a_protocol_error(version, seq):
+    for cls in (Hello, HelloReply):
+        wire = encode(cls(version=version), seq)
+        with pytest.raises(ProtocolError) as err:
+            decode(wire[1:-1])
+        assert err.value.code == ErrorCode.BAD_VERSION
+        assert err.value.seq == seq
+
+
+def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
+    raw = bytes([msg_type]) + seq.to_bytes(2, "little") + body
+    return b"\x00" + cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")) + b"\x00"
+
+
+def test_unknown_type_and_bad_length_keep_seq_for_refusal():
+    dec = FrameDecoder()
+    out = dec.feed(_raw_wire(0x42, 9, b"\x01\x02") + _raw_wire(Stop.TYPE, 10, b"\x00")
+                   + encode(Stop(), 11))
+    assert [type(x) for x in out] == [ProtocolError, ProtocolError, tuple]
+    assert (out[0].code, out[0].msg_type, out[0].seq) == (ErrorCode.UNKNOWN_TYPE, 0x42, 9)
+    assert (out[1].code, out[1].seq) == (ErrorCode.BAD_LENGTH, 10)
+    assert out[2] == (11, Stop())
+    assert dec.stats.protocol_errors == 2 and dec.stats.frames_good == 1
+
+
+def test_oversized_block_skipped_and_buffer_bounded():
+    dec = FrameDecoder()
+    noise = bytes([0x55]) * 5000  # no delimiter for 5000 bytes
+    out = dec.feed(noise)
+    assert out == [] and len(dec._buf) <= MAX_ENCODED_LEN
+    out = dec.feed(noise + encode(Stop(), 3))
+    assert out == [(3, Stop())]
+    assert dec.stats.oversized == 1
+    # a too-long frame with a valid CRC is refused by length too
+    raw = bytes([0x02, 1, 0]) + bytes(range(1, 40))
+    frame = raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")
+    with pytest.raises(FrameError) as err:
+        parse_frame(frame)
+    assert err.value.kind == "oversized"
+
+
+def test_truncated_and_short_frames_counted():
+    wire = encode(Feedback(1, 2, 3, 0, 4), 5)
+    dec = FrameDecoder()
+    out = dec.feed(wire[:9] + b"\x00" + b"\x00\x02\x01\x00" + wire)
+    assert out == [(5, Feedback(1, 2, 3, 0, 4))]
+    st_ = dec.stats
+    assert st_.frames_good == 1
+    assert st_.crc_errors + st_.cobs_errors + st_.short_frames == 2
+
+
+# -- corruption is detected --------------------------------------------------------------------
+
+SAMPLE_MESSAGES = [
+    Hello(), SetWheels(5_000_000, -2_500_000), Stop(), HelloReply(), Feedback(123456, -7, 9, 4, 3),
+]
+
+
+@pytest.mark.parametrize("msg", SAMPLE_MESSAGES, ids=lambda m: type(m).__name__)
+def test_every_single_byte_error_on_the_wire_is_detected(msg):
+    """Exhaustive: every position of the wire bytes XOR every non-zero value."""
+    wire = bytearray(encode(msg, 0x0102))
+    good = (0x0102, msg)
+    for pos in range(len(wire)):
+        for x in range(1, 256):
+            bad = bytearray(wire)
+            bad[pos] ^= x
+            out = FrameDecoder().feed(bytes(bad))
+            decoded = [o for o in out if isinstance(o, tuple)]
+            # Corrupting a delimiter leaves the frame intact: it must still decode.
+            if pos in (0, len(wire) - 1):
+                assert decoded in ([], [good])
+            else:
+                assert decoded == [], (pos, x, decoded)
+
+
+@settings(max_examples=200, deadline=None)
+@given(msg=ANY_MESSAGE, seq=st.integers(0, 0xFFFF), data=st.data())
+def test_burst_errors_up_to_16_bits_detected(msg, seq, data):
+    """CRC-16 detects every burst of length <= 16 bits (any polynomial with x^0 term)."""
+    frame = bytearray(encode_frame(msg, seq))
+    nbits = len(frame) * 8
+    length = data.draw(st.integers(1, 16))
+    start = data.draw(st.integers(0, nbits - length))
+    # exactly `length` bits from first to last flipped bit
+    pattern = data.draw(st.integers(0, (1 << length) - 1)) | 1 | (1 << (length - 1))
+    as_int = int.from_bytes(frame, "big") ^ (pattern << (nbits - start - length))
+    bad = as_int.to_bytes(len(frame), "big")
+    with pytest.raises((FrameError, ProtocolError)):
+        decode(cobs_encode(bad))
+
+
+def _random_message(rng: np.random.Generator):
+    cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
+    values = []
+    for name, (lo, hi) in zip(cls.field_names(), cls.RANGES, strict=True):
+        values.append(PROTOCOL_VERSION if name == "version" else int(rng.integers(lo, hi + 1)))
+    return cls(*values)
+
+
+def test_fuzz_stream_valid_frames_after_garbage_all_decoded():
+    """Random garbage, truncated and corrupted frames mixed with valid ones (seeded):
+    exactly the valid frames come out, in order; every damaged one is counted."""
+    rng = np.random.default_rng(20261213)
+    stream = bytearray()
+    expected = []
+    damaged = 0
+    seq = 0
+    for _ in range(3000):
+        kind = rng.choice(["valid", "garbage", "truncated", "corrupt"], p=[0.55, 0.15, 0.1, 0.2])
+        msg = _random_message(rng)
+        wire = encode(msg, seq)
+        if kind == "valid":
+            stream += wire
+            expected.append((seq, msg))
+        elif kind == "garbage":
+            stream += rng.integers(0, 256, int(rng.integers(1, 80))).astype(np.uint8).tobytes()
+        elif kind == "truncated":
+            stream += wire[: int(rng.integers(2, len(wire) - 1))]
+            damaged += 1
+        else:
+            bad = bytearray(wire)
+            for _ in range(int(rng.integers(1, 4))):
+                bad[int(rng.integers(1, len(bad) - 1))] ^= int(rng.integers(1, 256))
+            stream += bad
+            damaged += 1
+        seq = (seq + 1) & 0xFFFF
+    dec = FrameDecoder()
+    out = []
+    pos = 0
+    while pos < len(stream):  # arbitrary chunking, as reads return
+        n = int(rng.integers(1, 64))
+        out += dec.feed(bytes(stream[pos:pos + n]))
+        pos += n
+    frames = [o for o in out if isinstance(o, tuple)]
+    assert frames == expected
+    s = dec.stats
+    rejected = s.crc_errors + s.cobs_errors + s.short_frames + s.oversized + s.protocol_errors
+    assert rejected >= damaged
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.binary(max_size=50), ANY_MESSAGE), max_size=20))
+def test_hypothesis_garbage_then_frame(pairs):
+    stream = b""
+    expected = []
+    for i, (garbage, msg) in enumerate(pairs):
+        stream += garbage + encode(msg, i)
+        expected.append((i, msg))
+    out = [o for o in FrameDecoder().feed(stream) if isinstance(o, tuple)]
+    assert out == expected
+
+
+# -- sequence accounting -----------------------------------------------------------------------
+
+def test_seq_tracker_gaps_duplicates_and_wrap():
+    t = SeqTracker()
+    accepted = [t.accept(s) for s in [65533, 65534, 65534, 0, 3, 2, 4]]
+    assert accepted == [True, True, False, True, True, False, True]
+    assert t.gaps == 1 + 2   # 65535 lost, then 1 and 2 lost
+    assert t.duplicates == 2
+    t.reset(100)
+    assert t.accept(101) and t.gaps == 3
+
+
+# -- through pyserial's loop:// ---------------------------------------------------------------
+
+def test_frames_through_pyserial_loop_url():
+    port = serial.serial_for_url("loop://", timeout=0.2)
+    try:
+        msgs = [SetWheels(1, -1), Stop(), Feedback(1, 2, 3, 4, 5)]
+        port.write(b"junk" + b"".join(encode(m, i) for i, m in enumerate(msgs)))
+        dec = FrameDecoder()
+        out = []
+        while len(out) < 3:
+            data = port.read(port.in_waiting or 1)
+            assert data, "loop:// returned nothing"
+            out += dec.feed(data)
+        assert out == list(enumerate(msgs))
+    finally:
+        port.close()

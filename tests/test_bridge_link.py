@@ -1,0 +1,277 @@
+"""The serial drive base against the virtual base over real ptys and TCP sockets.
+
+The device's motors are the integrating model of test_bridge_firmware (closed-form
+ticks); the bridge -- serial base, links, firmware, server loop -- is what is tested.
+Waits poll a condition with a generous bound; no assertion is on wall-clock time.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import tty
+
+import numpy as np
+import pytest
+import serial
+from test_bridge_firmware import IntegratingMotor, expected_ticks
+
+from bridge.links import PtyLink, TcpLink
+from bridge.protocol import FrameDecoder, HelloReply, Refuse, SetWheels, encode
+from bridge.serial_base import PortError, ProtocolMismatch, SerialDriveBase
+from bridge.virtual_base import VirtualBase, open_link
+from robot.drive import StatusFlags, WheelFeedback
+
+SCRIPT = [(5.0, 5.0)] * 25 + [(3.25, -2.5)] * 20 + [(0.0, 0.0)] * 5 + [(-4.0, 6.125)] * 15
+
+
+def wait_for(cond, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return cond()
+
+
+def direct_run(rate_hz: int) -> list[WheelFeedback]:
+    motor = IntegratingMotor(rate_hz)
+    out = []
+    for left, right in SCRIPT:
+        motor.set_wheel_velocities(left, right)
+        out.append(motor.tick())
+    return out
+
+
+def test_port_that_cannot_be_opened_names_it():
+    with pytest.raises(PortError, match="/dev/no-such-tty-apfnav") as err:
+        SerialDriveBase("/dev/no-such-tty-apfnav")
+    assert isinstance(err.value, OSError)
+
+
+def test_no_device_answering_names_port():
+    with pytest.raises(PortError, match="loop://"):
+        SerialDriveBase("loop://", connect_timeout_s=0.3)
+
+
+def test_open_link_spec_errors():
+    with pytest.raises(ValueError, match="tcp:abc"):
+        open_link("tcp:abc")
+    with pytest.raises(ValueError, match="serial0"):
+        open_link("serial0")
+
+
+@pytest.mark.parametrize("kind", ["pty", "tcp"])
+def test_lockstep_reproduces_direct_run(kind):
+    motor = IntegratingMotor(60)
+    link = PtyLink() if kind == "pty" else TcpLink(0)
+    with VirtualBase(motor, link, lockstep=True) as vb:
+        vb.start()
+        with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60) as base:
+            got = []
+            for left, right in SCRIPT:
+                base.set_wheel_velocities(left, right)
+                got.append(base.tick())
+            stats = base.stats
+        assert motor.log[-1][1] == "stop"  # the context manager stopped the wheels
+    assert got == direct_run(60)
+    assert stats.rtt_count >= len(SCRIPT) and stats.seq_gaps == 0 and stats.crc_errors == 0
+    assert stats.frames_good >= len(SCRIPT) + 2
+    assert vb.stats.ticks == len(SCRIPT) and vb.stats.commands == len(SCRIPT) + 1
+
+
+def test_mode_mismatch_is_refused_by_host():
+    with VirtualBase(IntegratingMotor(60), PtyLink()) as vb:
+        vb.start()
+        with pytest.raises(ProtocolMismatch, match="real-time"):
+            SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60, connect_timeout_s=1.0)
+        with pytest.raises(ProtocolMismatch, match="60 Hz"):
+            vb2 = VirtualBase(IntegratingMotor(60), PtyLink(), lockstep=True).start()
+            try:
+                SerialDriveBase(vb2.url, lockstep=True, control_rate_hz=30)
+            finally:
+                vb2.close()
+
+
+@pytest.mark.parametrize("reply", [HelloReply(version=2), Refuse(0, 0x01, 3)],
+                         ids=["device-speaks-v2", "device-refuses-v1"])
+def test_protocol_version_mismatch(reply):
+    """A scripted device that answers every HELLO with another version or a refusal."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def device():
+        dec = FrameDecoder()
+        while not stop.is_set():
+            try:
+                data = os.read(master, 256)
+            except OSError:
+                return
+            for item in dec.feed(data):
+                if isinstance(item, tuple):
+                    os.write(master, encode(reply, 0))
+
+    t = threading.Thread(target=device, daemon=True)
+    t.start()
+    try:
+        with pytest.raises(ProtocolMismatch, match="version"):
+            SerialDriveBase(os.ttyname(slave), connect_timeout_s=1.0)
+    finally:
+        stop.set()
+        os.close(slave)
+        os.close(master)
+        t.join(2)
+
+
+def test_watchdog_over_pty_stops_wheels_and_reports_flag():
+    """Real time: the host drives, then goes silent (heartbeats continue, they do not
+    feed the watchdog). The device stops the wheels within 1.2 x 0.3 s of device time
+    after the last command and the host sees WATCHDOG_TRIPPED."""
+    motor = IntegratingMotor(60)
+    with VirtualBase(motor, PtyLink()) as vb:
+        vb.start()
+        with SerialDriveBase(vb.url, control_rate_hz=60, watchdog_timeout_s=0.3) as base:
+            base.set_wheel_velocities(4.0, -4.0)
+            for _ in range(12):
+                base.tick()
+            assert wait_for(lambda: bool(base.latest_feedback().flags
+                                         & StatusFlags.WATCHDOG_TRIPPED))
+            assert base.link_up
+            fb = base.latest_feedback()
+            t_set = max(t for t, kind, _ in motor.log if kind == "set")
+            t_stop = [t for t, kind, _ in motor.log if kind == "stop" and t > t_set][0]
+            assert 0.3e6 <= t_stop - t_set <= 1.2 * 0.3e6
+            # wheels stopped: the reported ticks are the motor's final angle, and stay
+            assert fb.ticks_left == expected_ticks(motor.angle[0])
+            assert fb.ticks_right == expected_ticks(motor.angle[1]) == -fb.ticks_left
+            n = motor.n_ticks
+            assert wait_for(lambda: motor.n_ticks >= n + 3)
+            later = base.latest_feedback()
+            assert (later.ticks_left, later.ticks_right) == (fb.ticks_left, fb.ticks_right)
+    assert vb.stats.watchdog_trips == 1
+
+
+def test_link_loss_and_return_on_same_pty_path(tmp_path):
+    """Close the device side: link down. A new device on the same symlink: the host
+    reopens it, handshakes again, and driving resumes."""
+    path = str(tmp_path / "vbase")
+    motor = IntegratingMotor(60)
+    vb = VirtualBase(motor, PtyLink(path)).start()
+    base = SerialDriveBase(path, control_rate_hz=60, reconnect_interval_s=0.05)
+    try:
+        base.set_wheel_velocities(3.0, 3.0)
+        for _ in range(10):
+            base.tick()
+        assert base.link_up
+        vb.close()
+        assert not os.path.exists(path)
+        assert wait_for(lambda: not base.link_up)
+        assert base.latest_feedback().flags & StatusFlags.LINK_DOWN
+        for _ in range(3):  # ticking on a dead link does not raise
+            assert base.tick().flags & StatusFlags.LINK_DOWN
+        before = motor.angle[0]
+        vb = VirtualBase(motor, PtyLink(path)).start()
+        assert wait_for(lambda: base.link_up)
+        assert base.stats.reconnects == 1 and base.stats.link_losses == 1
+        ticks_back = base.latest_feedback().ticks_left
+        for _ in range(10):
+            base.tick()
+        assert wait_for(lambda: base.latest_feedback().ticks_left > ticks_back)
+        assert motor.angle[0] > before
+        assert not base.latest_feedback().flags & StatusFlags.LINK_DOWN
+    finally:
+        base.close()
+        vb.close()
+
+
+def test_link_loss_and_return_tcp_lockstep():
+    motor = IntegratingMotor(60)
+    link = TcpLink(0)
+    port = link.port
+    vb = VirtualBase(motor, link, lockstep=True).start()
+    base = SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60,
+                           reconnect_interval_s=0.05)
+    try:
+        base.set_wheel_velocities(6.0, 6.0)
+        for _ in range(6):
+            fb = base.tick()
+        assert fb.ticks_left == expected_ticks(6.0 * 6 / 60)
+        vb.close()
+        assert wait_for(lambda: not base.link_up)
+        assert base.tick().flags & StatusFlags.LINK_DOWN
+        vb = VirtualBase(motor, TcpLink(port), lockstep=True).start()
+        assert wait_for(lambda: base.link_up)
+        for _ in range(6):
+            fb = base.tick()
+        # lockstep again: exactly 12 periods of motion in all
+        assert fb.ticks_left == expected_ticks(6.0 * 12 / 60)
+        assert base.stats.reconnects == 1
+    finally:
+        base.close()
+        vb.close()
+
+
+def test_silent_device_is_link_down_until_it_speaks_again():
+    """A device that stops answering (not unplugged): down by timeout, up when it resumes."""
+    motor = IntegratingMotor(60)
+    vb = VirtualBase(motor, PtyLink())
+    running = threading.Event()
+    running.set()
+    done = threading.Event()
+
+    def serve():
+        while not done.is_set():
+            if running.is_set():
+                vb.serve_once()
+            else:
+                time.sleep(0.005)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    base = SerialDriveBase(vb.url, control_rate_hz=60)
+    try:
+        assert base.link_up
+        running.clear()
+        assert wait_for(lambda: not base.link_up)
+        assert base.latest_feedback().flags & StatusFlags.LINK_DOWN
+        running.set()
+        assert wait_for(lambda: base.link_up)
+        assert base.stats.link_losses == 0 and base.stats.reconnects == 0
+    finally:
+        base.close()
+        done.set()
+        t.join(2)
+        vb.close()
+
+
+def test_bad_input_over_pty_counted_and_device_keeps_serving():
+    rng = np.random.default_rng(3)
+    motor = IntegratingMotor(60)
+    with VirtualBase(motor, PtyLink(), lockstep=True) as vb:
+        vb.start()
+        raw = serial.serial_for_url(vb.url, timeout=0.05)
+        try:
+            raw.write(rng.integers(0, 256, 5000).astype(np.uint8).tobytes())
+            raw.write(encode(SetWheels(1, 1), 9))  # before HELLO: refused NOT_READY
+            frame = bytearray(encode(SetWheels(0x01010101, 0x01010101), 0x0101))
+            assert frame[6] == 0x01                 # a data byte inside the first COBS run
+            frame[6] ^= 0xFF
+            raw.write(bytes(frame))                 # wrong CRC: silently counted
+            dec = FrameDecoder()
+            got: list = []
+            assert wait_for(lambda: got.extend(x for x in dec.feed(raw.read(raw.in_waiting
+                                                                            or 1)))
+                            or any(isinstance(m, Refuse) for _, m in got))
+            (refusal,) = [m for _, m in got if isinstance(m, Refuse)]
+            assert (refusal.refused_seq, refusal.error) == (9, 4)
+        finally:
+            raw.close()
+        assert wait_for(lambda: vb.stats.crc_errors >= 1)
+        s = vb.stats
+        assert s.cobs_errors + s.crc_errors + s.oversized + s.short_frames >= 2
+        with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60) as base:
+            base.set_wheel_velocities(6.0, 0.0)
+            fb = base.tick()
+        assert fb.ticks_left == expected_ticks(6.0 / 60)
