@@ -26,7 +26,8 @@ progress along the path):
    ``omega = k_heading * e``, with ``v_max = max_speed_m_s * speed_scale``
    (the avoidance layer's factor). Near the goal ``v <= v_max * d / slow_radius_m``
    and ``v <= sqrt(2 a_max d)`` so it can stop on the goal.
-4. **Limits.** ``v`` is clipped to ``[0, v_max]``, ``omega`` to
+4. **Limits.** ``v`` is clipped to ``[0, v_max]`` (a lowered cap is reached
+   within the deceleration limit, never faster), ``omega`` to
    ``+-omega_max``; both are rate-limited from the previous command by
    ``a_max dt`` and ``alpha_max dt``.
 """
