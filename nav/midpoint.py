@@ -41,7 +41,7 @@ import numpy as np
 from nav.grid import GridMap
 from nav.lines import line_free
 from nav.planner import PlanResult, check_cell, endpoint_problem, make_result
-from nav.potential import D_MIN_CELLS, InflatedMap, inflate
+from nav.potential import D_MIN_CELLS, InflatedMap, distance_transform, inflate
 from nav.threshold import SearchWorkspace, midpoint_search
 
 
@@ -58,12 +58,16 @@ class MidpointPlanner:
     d_min : clamp of the obstacle distance in ``gamma / D`` (cells), > 0.
     max_depth : recursion depth after which a pair is joined by A* in its cluster.
     smooth : run the final waypoint-dropping pass.
+    coarse_factor : block size of the coarse-to-fine stage (1 = off); None = the
+        smallest power of two that brings the larger side under
+        ``2 * coarse_target_cells``.
     """
 
     name = "midpoint"
 
     def __init__(self, g: float | None = None, gamma: float = 1.0, *, g_scale: float = 1.0,
-                 d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True) -> None:
+                 d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
+                 coarse_factor: int | None = None, coarse_target_cells: int = 128) -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
         if not g_scale > 0:
@@ -79,8 +83,11 @@ class MidpointPlanner:
         self.gamma, self.d_min = float(gamma), float(d_min)
         self.max_depth = int(max_depth)
         self.smooth = bool(smooth)
-        self._ws: SearchWorkspace | None = None
-        self.last_first_search = None  # SearchResult of the last top-level search (plots)
+        if coarse_factor is not None and coarse_factor < 1:
+            raise ValueError(f"coarse_factor must be >= 1 or None, got {coarse_factor!r}")
+        self.coarse_factor = coarse_factor
+        self.coarse_target_cells = int(coarse_target_cells)
+        self._ws: dict[tuple[int, int], SearchWorkspace] = {}
 
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
              robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -143,16 +150,62 @@ class MidpointPlanner:
                               planner=name)
             return
 
-        if self._ws is None or self._ws.shape != field.shape:
-            self._ws = SearchWorkspace(field.shape)
-        ws = self._ws
-        n_searches = 0
-        midpoints: list[tuple[int, int]] = []
-        points: list[tuple[int, int]] = [a, b]
-        # per segment k (points[k] -> points[k+1]): (region or None = all, depth),
-        # or "ok" once the pair sees each other
-        segs: list = [(None, 0)]
-        first = True
+        stats = {"n": 0, "mid": []}
+        points: list[tuple[int, int]] | None = None
+        factor = self._coarse_factor(field.shape)
+        while factor > 1 and points is None:
+            # coarse-to-fine: plan on the conservative coarse grid first, then refine
+            # the fine pairs that lack line of sight; a coarse grid that closes a
+            # narrow passage fails, and the next finer one is tried
+            points = yield from self._coarse_points(grid, field, a, b, factor, stats, t0)
+            factor //= 2
+        if points is None:
+            points = [a, b]
+        status = yield from self._refine(grid, field, points, stats, t0)
+        if status:
+            yield make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                              planner=name, midpoints=stats["mid"], n_searches=stats["n"],
+                              reason=status)
+            return
+        if self.smooth:
+            points = drop_redundant(blocked, points)
+        yield make_result(grid, field, points, found=True, t0=t0, now=time.perf_counter(),
+                          planner=name, midpoints=stats["mid"], n_searches=stats["n"])
+
+    # -- internals -----------------------------------------------------------------
+    def _coarse_factor(self, shape: tuple[int, int]) -> int:
+        if self.coarse_factor is not None:
+            return int(self.coarse_factor)
+        s = 1
+        while max(shape) / (2 * s) >= self.coarse_target_cells:
+            s *= 2
+        return s
+
+    def _workspace(self, shape: tuple[int, int]) -> SearchWorkspace:
+        ws = self._ws.get(shape)
+        if ws is None:
+            if len(self._ws) > 4:
+                self._ws.clear()
+            ws = self._ws[shape] = SearchWorkspace(shape)
+        return ws
+
+    def _search(self, field: InflatedMap, p, q, region):
+        g = self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
+                                                                           p[1] - q[1]))
+        return midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
+                               region=region, workspace=self._workspace(field.shape))
+
+    def _refine(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
+                *, scale: int = 1, ends=None):
+        """Insert midpoints until every consecutive pair sees each other (in place).
+
+        Yields partial results; returns "" on success or the reason there is no path.
+        ``scale`` > 1: ``field`` is a coarse grid and reported midpoints are scaled.
+        """
+        blocked = field.blocked_u8
+        # per segment k (points[k] -> points[k+1]): (region or None = all free cells,
+        # depth), or "ok" once the pair sees each other
+        segs: list = [(None, 0)] * (len(points) - 1)
         k = 0
         while k < len(segs):
             seg = segs[k]
@@ -160,25 +213,15 @@ class MidpointPlanner:
                 k += 1
                 continue
             p, q = points[k], points[k + 1]
-            if not first and line_free(blocked, p, q):
+            if line_free(blocked, p, q):
                 segs[k] = "ok"
                 k += 1
                 continue
             region, depth = seg
-            g = self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
-                                                                               p[1] - q[1]))
-            res = midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
-                                  region=region, workspace=ws)
-            n_searches += 1
-            if first:
-                self.last_first_search = res
-                first = False
-                if not res.found:
-                    yield make_result(grid, field, None, found=False, t0=t0,
-                                      now=time.perf_counter(), planner=name,
-                                      n_searches=n_searches,
-                                      reason="start and goal are not connected")
-                    return
+            res = self._search(field, p, q, region)
+            stats["n"] += 1
+            if not res.found and region is None:
+                return "start and goal are not connected"
             if (not res.found or res.midpoint is None or res.midpoint in (p, q)
                     or depth >= self.max_depth):
                 # Guard (not expected): join the pair by A* inside its region.
@@ -187,16 +230,56 @@ class MidpointPlanner:
                 segs[k:k + 1] = ["ok"] * (len(chain) + 1)
                 continue
             m = res.midpoint
-            midpoints.append(m)
+            stats["mid"].append(_fine_cell(m, scale))
             points.insert(k + 1, m)
             segs[k:k + 1] = [(res.visited, depth + 1), (res.visited, depth + 1)]
-            yield make_result(grid, field, points, found=True, t0=t0, now=time.perf_counter(),
-                              planner=name, midpoints=midpoints, n_searches=n_searches,
-                              complete=False)
-        if self.smooth:
-            points = drop_redundant(blocked, points)
-        yield make_result(grid, field, points, found=True, t0=t0, now=time.perf_counter(),
-                          planner=name, midpoints=midpoints, n_searches=n_searches)
+            shown = points if ends is None else \
+                [ends[0], *(_fine_cell(c, scale) for c in points[1:-1]), ends[1]]
+            yield make_result(grid, None, shown, found=True, t0=t0, now=time.perf_counter(),
+                              planner=self.name, midpoints=stats["mid"],
+                              n_searches=stats["n"], complete=False)
+        return ""
+
+    def _coarse_points(self, grid, field: InflatedMap, a, b, s: int, stats: dict, t0: float):
+        """Waypoints from the coarse grid mapped to fine cells, or None (coarse failed)."""
+        cf = coarse_field(field, s)
+        ca, cb = (a[0] // s, a[1] // s), (b[0] // s, b[1] // s)
+        if ca == cb:
+            return None
+        blk = cf.blocked.copy()
+        blk[ca[1], ca[0]] = blk[cb[1], cb[0]] = False  # end blocks may hold obstacles
+        cfe = InflatedMap(blk, blk, cf.distance, cf.clearance, 0.0)
+        cpts = [ca, cb]
+        status = yield from self._refine(grid, cfe, cpts, stats, t0, scale=s, ends=(a, b))
+        if status:
+            stats["mid"].clear()
+            return None
+        cpts = drop_redundant(cfe.blocked_u8, cpts)
+        return [a] + [_fine_cell(c, s) for c in cpts[1:-1]] + [b]
+
+
+def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
+    """Conservative coarse grid: a block of s x s cells is blocked if any cell is.
+
+    Free coarse blocks are entirely free and 4-adjacent free blocks share a free edge,
+    so a coarse path is a fine path. Cached on ``field``. O(N).
+    """
+    cache = field.__dict__.setdefault("_coarse", {})
+    if s in cache:
+        return cache[s]
+    rows, cols = field.shape
+    R, C = -(-rows // s), -(-cols // s)
+    pad = np.ones((R * s, C * s), dtype=bool)
+    pad[:rows, :cols] = field.blocked
+    blk = pad.reshape(R, s, C, s).any(axis=(1, 3))
+    dist = distance_transform(blk)
+    cf = InflatedMap(blk, blk, dist, dist, 0.0)
+    cache[s] = cf
+    return cf
+
+
+def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:
+    return (c[0] * s + s // 2, c[1] * s + s // 2) if s > 1 else c
 
 
 def drop_redundant(blocked: np.ndarray, points: list[tuple[int, int]]) -> list[tuple[int, int]]:

@@ -132,10 +132,13 @@ def path_clearance(field: InflatedMap, points: np.ndarray) -> float:
     return best
 
 
-def make_result(grid: GridMap | None, field: InflatedMap, points, *, found: bool, t0: float,
+def make_result(grid: GridMap | None, field: InflatedMap | None, points, *, found: bool,
+                t0: float,
                 now: float, planner: str, midpoints=None, n_searches: int = 0,
                 complete: bool = True, reason: str = "") -> PlanResult:
-    """Assemble a PlanResult (length, clearance, world coordinates) from cell waypoints."""
+    """Assemble a PlanResult (length, clearance, world coordinates) from cell waypoints.
+
+    Partial results (``complete=False``) or ``field=None`` skip the clearance (nan)."""
     if not found or points is None or len(points) == 0:
         return PlanResult(False, np.zeros((0, 2)), None if grid is None else np.zeros((0, 2)),
                           float("inf"), float("nan"), now - t0, list(midpoints or []),
@@ -143,6 +146,7 @@ def make_result(grid: GridMap | None, field: InflatedMap, points, *, found: bool
                           1.0 if grid is None else grid.resolution_m)
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     wm = None if grid is None else grid.cell_to_world(pts)
-    return PlanResult(True, pts, wm, polyline_length(pts), path_clearance(field, pts),
-                      now - t0, list(midpoints or []), n_searches, planner, complete, "",
+    clear = path_clearance(field, pts) if complete and field is not None else float("nan")
+    return PlanResult(True, pts, wm, polyline_length(pts), clear, now - t0,
+                      list(midpoints or []), n_searches, planner, complete, "",
                       1.0 if grid is None else grid.resolution_m)

@@ -149,6 +149,28 @@ def test_allowed_mask_confines_the_plan():
     assert not MidpointPlanner().plan(grid, (10, 15), (30, 15), allowed=allowed).found
 
 
+def test_coarse_to_fine_on_a_large_map_matches_fine_only():
+    rng = np.random.default_rng(11)
+    occ = np.zeros((300, 300), bool)
+    for _ in range(60):
+        x, y = rng.integers(0, 290, 2)
+        w, h = rng.integers(3, 30, 2)
+        occ[y:y + h, x:x + w] = True
+    occ[:5, :5] = occ[-5:, -5:] = False
+    occ[150, :] = True
+    occ[150, 101:103] = False  # a 2-cell door: closed on any coarse grid
+    grid = GridMap(occ)
+    field = inflate(grid)
+    coarse = MidpointPlanner().plan(grid, (1, 1), (298, 298), field=field)
+    fine = MidpointPlanner(coarse_factor=1).plan(grid, (1, 1), (298, 298), field=field)
+    opt = AStarPlanner().plan(grid, (1, 1), (298, 298), field=field)
+    assert coarse.found and fine.found and opt.found
+    for r in (coarse, fine):
+        assert_valid_path(field, r, (1, 1), (298, 298))
+        assert r.length <= 1.2 * opt.length
+    assert any(149 <= y <= 151 and 100 <= x <= 103 for x, y in coarse.waypoints)
+
+
 def test_precomputed_field_gives_the_same_plan():
     grid = GridMap(u_trap())
     field = inflate(grid, 1.5)
@@ -275,10 +297,11 @@ def test_supercover_is_exactly_the_touched_cells(p, q):
 
 # --- properties on random maps vs A* ------------------------------------------------
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), size=st.integers(8, 40),
-       density=st.floats(0.0, 0.45), radius=st.sampled_from([0.0, 0.0, 1.0]))
-def test_midpoint_finds_a_path_exactly_when_astar_does(seed, size, density, radius):
+       density=st.floats(0.0, 0.45), radius=st.sampled_from([0.0, 0.0, 1.0]),
+       coarse=st.sampled_from([1, 2, 4]))
+def test_midpoint_finds_a_path_exactly_when_astar_does(seed, size, density, radius, coarse):
     rng = np.random.default_rng(seed)
     occ = rng.random((size, size + 3)) < density
     free = np.argwhere(~occ)
@@ -288,15 +311,15 @@ def test_midpoint_finds_a_path_exactly_when_astar_does(seed, size, density, radi
     start, goal = tuple(free[i][::-1].tolist()), tuple(free[j][::-1].tolist())
     grid = GridMap(occ)
     field = inflate(grid, radius)
-    r = MidpointPlanner().plan(grid, start, goal, field=field)
+    r = MidpointPlanner(coarse_factor=coarse).plan(grid, start, goal, field=field)
     a = AStarPlanner().plan(grid, start, goal, field=field)
     assert r.found == a.found
     if r.found:
         assert_valid_path(field, r, start, goal)
         assert r.min_clearance >= radius + 0.5 - 1e-6 or radius == 0.0
-        # any-angle path vs the optimal 8-connected one: never shorter than the
-        # Euclidean optimum, which is >= octile / 1.0824 (max octile/Euclid ratio)
-        assert r.length >= a.length / 1.0824 - 1e-6
+        # each free supercover segment holds a 4-connected cell path of length
+        # |dx| + |dy| <= sqrt(2) * Euclid, so the 8-connected optimum is <= sqrt(2) x ours
+        assert r.length >= a.length / math.sqrt(2) - 1e-6
 
 
 @settings(max_examples=25, deadline=None)
