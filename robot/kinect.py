@@ -66,7 +66,9 @@ class KinectModel:
         self.axial_noise = bool(axial_noise)
         self.disparity_step_inv_m = float(disparity_step_inv_m)
         self._offset_lut = _discrete_gaussian_lut(self.lateral_px)
+        self._kmax = 0 if self._offset_lut is None else int(np.abs(self._offset_lut).max())
         self._flat_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._pad_cache: dict[tuple[int, int], np.ndarray] = {}
 
     def sigma_z(self, z_m: np.ndarray | float) -> np.ndarray | float:
         """Axial noise standard deviation (m); see :func:`sigma_z`."""
@@ -93,11 +95,20 @@ class KinectModel:
         # bits 16-23 / 24-31 the lateral offsets in u / v.
         bits = rng.integers(0, 1 << 32, size=n, dtype=np.uint32)
         if self._offset_lut is not None:
+            # gather from an edge-replicated copy padded by the largest offset k, so
+            # offsets never leave the image (border pixels repeat, as a clamp would)
+            k = self._kmax
+            pw = w + 2 * k
+            pad = self._padded(h, w)
+            pad[k:k + h, k:k + w] = depth
+            pad[:k, k:k + w] = depth[:1]
+            pad[k + h:, k:k + w] = depth[-1:]
+            pad[:, :k] = pad[:, k:k + 1]
+            pad[:, k + w:] = pad[:, k + w - 1:k + w]
             idx = self._flat_index(h, w).copy()
             idx += self._offset_lut.take((bits >> 16) & 0xFF)
-            idx += self._offset_lut.take(bits >> 24) * w
-            np.clip(idx, 0, n - 1, out=idx)
-            z = depth.ravel().take(idx)
+            idx += self._offset_lut.take(bits >> 24) * pw
+            z = pad.ravel().take(idx)
         else:
             z = depth.ravel().copy()
         z = np.where(z < np.inf, z, np.float32(0.0))     # inf / NaN: no surface
@@ -115,10 +126,21 @@ class KinectModel:
         return z.reshape(h, w)
 
     def _flat_index(self, h: int, w: int) -> np.ndarray:
+        """Flat indices of the image pixels inside the padded buffer (int32, cached)."""
         key = (h, w)
         if key not in self._flat_cache:
-            self._flat_cache[key] = np.arange(h * w, dtype=np.int32)
+            k = self._kmax
+            pw = w + 2 * k
+            v, u = np.mgrid[0:h, 0:w]
+            self._flat_cache[key] = ((v + k) * pw + (u + k)).astype(np.int32).ravel()
         return self._flat_cache[key]
+
+    def _padded(self, h: int, w: int) -> np.ndarray:
+        key = (h, w)
+        if key not in self._pad_cache:
+            k = self._kmax
+            self._pad_cache[key] = np.empty((h + 2 * k, w + 2 * k), dtype=np.float32)
+        return self._pad_cache[key]
 
 
 def _normal_lut() -> np.ndarray:

@@ -26,7 +26,9 @@ pieces, so (like AMCL's ``update_min_d`` / ``update_min_a``) the noise is
 applied per *key segment*: the motion since the last key is accumulated and
 becomes one noisy motion ``u`` once it exceeds ``key_distance_m`` or
 ``key_angle_rad``; :attr:`Odometry.covariance` also includes the pending
-partial segment. The pose itself integrates every sample.
+partial segment. The pose itself integrates every sample. A segment shorter
+than 1 cm counts as a turn on the spot (``rot1 = 0``, all rotation in
+``rot2``), as in AMCL, since the direction of a tiny displacement is noise.
 """
 
 from __future__ import annotations
@@ -105,7 +107,7 @@ class Odometry:
     """
 
     def __init__(self, wheel: WheelParams | None = None,
-                 alphas: Sequence[float] = (0.05, 0.005, 0.01, 0.005),
+                 alphas: Sequence[float] = (0.01, 0.0005, 0.002, 0.0005),
                  x0: Sequence[float] = (0.0, 0.0, 0.0),
                  key_distance_m: float = 0.2, key_angle_rad: float = math.pi / 6) -> None:
         self.wheel = wheel if wheel is not None else WheelParams()
@@ -118,6 +120,8 @@ class Odometry:
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         self.alphas = alphas
+        self.min_trans_m = 0.01
+        """Below this displacement a segment counts as a turn on the spot (rot1 = 0)."""
         self.key_distance_m = float(key_distance_m)
         self.key_angle_rad = float(key_angle_rad)
         self._x = np.array([float(v) for v in x0])
@@ -180,8 +184,10 @@ class Odometry:
         """The motion since the key as ``(rot1, trans, rot2)`` (signed trans, |rot1| <= pi/2)."""
         dx, dy = self._x[0] - self._key[0], self._x[1] - self._key[1]
         trans = math.hypot(dx, dy)
-        if trans < 1e-12:
-            return 0.0, 0.0, wrap_angle(self._x[2] - self._key[2])
+        if trans < self.min_trans_m:
+            # turning on the spot: the direction of a tiny displacement is noise, so
+            # (as AMCL does) put all the rotation in rot2
+            return 0.0, trans, wrap_angle(self._x[2] - self._key[2])
         rot1 = wrap_angle(math.atan2(dy, dx) - self._key[2])
         if abs(rot1) > 0.5 * math.pi:       # driving backwards: negative trans
             rot1 = wrap_angle(rot1 + math.pi)
