@@ -230,6 +230,8 @@ class KinectSection(_Section):
     range_min_m: PosFloat = 0.8
     range_max_m: PosFloat = 4.0
     noise: bool = True
+    stride: Annotated[int, Field(ge=1, le=64)] = 1
+    """Use every ``stride``-th pixel (in u and v) when back-projecting a frame."""
 
     @field_validator("rate_hz")
     @classmethod
@@ -348,6 +350,16 @@ class NavSection(_Section):
     max_alpha_rad_s2: PosFloat = 4.0
     goal_tolerance_m: PosFloat = 0.15
 
+    @property
+    def replan_on_map_change(self) -> bool:
+        """Shorthand for ``replan.on_map_change``."""
+        return self.replan.on_map_change
+
+    @property
+    def replan_on_blocked(self) -> bool:
+        """Shorthand for ``replan.on_blocked``."""
+        return self.replan.on_blocked
+
 
 # --------------------------------------------------------------------------- tracking
 
@@ -388,6 +400,27 @@ class TrackingSection(_Section):
     detector: DetectorSection = Field(default_factory=DetectorSection)
     tracker: TrackerSection = Field(default_factory=TrackerSection)
     prediction: PredictionSection = Field(default_factory=PredictionSection)
+
+    # read-only shorthands used by the session loop
+    @property
+    def z_min_m(self) -> float:
+        """Obstacle height band, lower edge: ``detector.height_min_m``."""
+        return self.detector.height_min_m
+
+    @property
+    def z_max_m(self) -> float:
+        """Obstacle height band, upper edge: ``detector.height_max_m``."""
+        return self.detector.height_max_m
+
+    @property
+    def step_s(self) -> float:
+        """``prediction.step_s``."""
+        return self.prediction.step_s
+
+    @property
+    def horizon_s(self) -> float:
+        """``prediction.horizon_s``."""
+        return self.prediction.horizon_s
 
 
 # --------------------------------------------------------------------------- avoidance
@@ -436,6 +469,16 @@ class SessionSection(_Section):
     timeout_s: PosFloat = 60.0
     control_rate_hz: PosFloat = 30.0
     seed: Annotated[int, Field(ge=0)] = 0
+    stop_on_collision: bool = False
+    """End the session at the first collision (it counts as failed either way)."""
+
+    def goal_list(self) -> list[tuple[float, float]]:
+        """The goals in order. The default goal is filled in at validation."""
+        if self.goals_xy_m:
+            return list(self.goals_xy_m)
+        if self.goal_xy_m is None:
+            raise ValueError("session has no goal (set session.goal_xy_m)")
+        return [self.goal_xy_m]
 
     @field_validator("control_rate_hz")
     @classmethod
@@ -479,6 +522,16 @@ class ExperimentConfig(_Section):
     _source_path: Path | None = PrivateAttr(default=None)
     _map_cache: Any = PrivateAttr(default=None)
 
+    @model_validator(mode="after")
+    def _default_goal(self) -> ExperimentConfig:
+        # [w - 1, h - 1]; with a map file and no size_m this waits for the map
+        # (filled by validate_data once the file path is resolved)
+        if (self.session.goal_xy_m is None and not self.session.goals_xy_m
+                and (self.world.map is None or self.world.size_m is not None)):
+            w, h = self.size_m
+            self.session.goal_xy_m = (w - 1.0, h - 1.0)
+        return self
+
     # ---- derived values
     @property
     def source_path(self) -> Path | None:
@@ -498,11 +551,9 @@ class ExperimentConfig(_Section):
 
     @property
     def goals(self) -> list[tuple[float, float]]:
-        """The goal sequence (at least one)."""
-        if self.session.goals_xy_m:
-            return list(self.session.goals_xy_m)
-        if self.session.goal_xy_m is not None:
-            return [self.session.goal_xy_m]
+        """The goal sequence (at least one): ``goals_xy_m``, ``goal_xy_m``, or [w - 1, h - 1]."""
+        if self.session.goals_xy_m or self.session.goal_xy_m is not None:
+            return self.session.goal_list()
         w, h = self.size_m
         return [(w - 1.0, h - 1.0)]
 
@@ -693,6 +744,8 @@ def validate_data(data: dict[str, Any], src: SourceMap | None = None,
         cfg._source_path = source_path
     from apfnav.config_world import cross_check
     errs = cross_check(cfg)
+    if not errs and cfg.session.goal_xy_m is None and not cfg.session.goals_xy_m:
+        cfg.session.goal_xy_m = cfg.goals[0]
     if errs:
         raise InputError(format_errors(errs, src))
     return cfg

@@ -134,6 +134,13 @@ class ReplanWindow:
         out[r0:r1, c0:c1] = True
         return out
 
+    def blocked_mask(self, shape: tuple[int, int]) -> np.ndarray:
+        """(rows, cols) bool of :attr:`blocked_cells`."""
+        out = np.zeros(shape, bool)
+        if len(self.blocked_cells):
+            out[self.blocked_cells[:, 1], self.blocked_cells[:, 0]] = True
+        return out
+
 
 @dataclass(frozen=True)
 class AvoidanceDecision:

@@ -172,6 +172,27 @@ class APFController:
         self.min_clearance_m = math.inf
         """Smallest obstacle surface distance seen by the last command (m)."""
 
+    def advance_index(self, pose: tuple[float, float, float] | np.ndarray,
+                      waypoints_m: np.ndarray, index: int) -> int:
+        """Index (>= ``index``, <= K - 1) of the next waypoint to reach.
+
+        The robot is projected on the segments from ``index - 1`` on; a waypoint
+        counts as passed when the projection lies beyond it, or when the robot is
+        within ``goal_tolerance_m`` of it (the last waypoint is never passed).
+        """
+        path = np.asarray(waypoints_m, float).reshape(-1, 2)
+        k = len(path)
+        if k < 2:
+            return 0
+        index = min(max(int(index), 1), k - 1)
+        p = np.array([float(pose[0]), float(pose[1])])
+        seg, frac, _ = project_on_path(path, p, index - 1)
+        nxt = max(index, seg + 1 if frac < 1.0 else seg + 2)
+        nxt = min(nxt, k - 1)
+        while nxt < k - 1 and float(np.hypot(*(path[nxt] - p))) <= self.params.goal_tolerance_m:
+            nxt += 1
+        return nxt
+
     def reached(self, pose: tuple[float, float, float] | np.ndarray,
                 goal_xy_m: tuple[float, float] | np.ndarray) -> bool:
         """True when the robot centre is within ``goal_tolerance_m`` of the goal."""

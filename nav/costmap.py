@@ -188,9 +188,31 @@ class Costmap:
         p[self.known] = 1.0
         return p
 
-    def grid(self) -> GridMap:
+    def as_grid(self) -> GridMap:
         """The occupied cells as a :class:`GridMap` (a copy)."""
         return GridMap(self._occupied.copy(), self.resolution_m, self.origin_m)
+
+    def obstacle_points_near(self, xy_m: tuple[float, float] | np.ndarray, radius_m: float
+                             ) -> np.ndarray:
+        """(M, 2) world centres of the occupied cells within ``radius_m`` of ``xy_m``
+        (for the local controller's repulsion). Looks only at the bounding window."""
+        if not radius_m >= 0:
+            raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+        rows, cols = self.shape
+        p = np.asarray(xy_m, float).reshape(2)
+        c = self.world_to_cell(p)
+        n = int(math.ceil(radius_m / self.resolution_m)) + 1
+        c0, c1 = max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols)
+        r0, r1 = max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows)
+        if c0 >= c1 or r0 >= r1:
+            return np.zeros((0, 2))
+        rr, cc = np.nonzero(self._occupied[r0:r1, c0:c1])
+        if len(rr) == 0:
+            return np.zeros((0, 2))
+        x = self.origin_m[0] + (cc + c0 + 0.5) * self.resolution_m
+        y = self.origin_m[1] + (rows - (rr + r0) - 0.5) * self.resolution_m
+        keep = np.hypot(x - p[0], y - p[1]) <= radius_m
+        return np.stack([x[keep], y[keep]], axis=1)
 
     def changed_since(self, version: int) -> bool:
         """True when the occupied set changed after ``version`` was read."""

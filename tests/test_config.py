@@ -285,3 +285,12 @@ def test_params_for_nav_pieces():
     assert cm.shape == cfg.static_grid().shape
     assert (cm.occupied == cfg.known_grid().occupied).all()
     assert cfg.physics_steps_per_tick == 8
+
+
+def test_session_loop_shorthands():
+    cfg = load_config(CONFIGS[0])
+    assert cfg.session.goal_list() == cfg.goals
+    assert cfg.tracking.z_min_m == cfg.tracking.detector.height_min_m
+    assert cfg.tracking.horizon_s == cfg.tracking.prediction.horizon_s
+    assert cfg.nav.replan_on_map_change is cfg.nav.replan.on_map_change
+    assert ExperimentConfig().session.goal_list() == [(7.0, 5.0)]

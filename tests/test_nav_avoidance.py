@@ -144,3 +144,11 @@ def test_arc_length_along_a_bent_path():
     s, off = arc_length_to(path, (2.5, 1.0))
     assert s == pytest.approx(3.0) and off == pytest.approx(0.5)
     assert arc_length_to(path[:1], (3.0, 4.0)) == (0.0, 5.0)
+
+
+def test_blocked_mask_matches_cells():
+    grid = GridMap(np.zeros((40, 100), bool), 0.1)
+    w = replan_window(PredictedCollision(2.0, (5.0, 2.0), 0.25, (0.5, 0.0)), grid, P)
+    m = w.blocked_mask(grid.shape)
+    assert m.sum() == len(w.blocked_cells)
+    assert m[w.blocked_cells[:, 1], w.blocked_cells[:, 0]].all()

@@ -165,3 +165,13 @@ def test_bad_parameters_raise():
         APFController().command((0, 0, 0), np.array([[1.0, 0.0]]), None, 0.0)
     with pytest.raises(ValueError, match="waypoints_m"):
         APFController().command((0, 0, 0), np.zeros((0, 2)), None, DT)
+
+
+def test_advance_index_skips_passed_waypoints_only():
+    c = APFController()
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    assert c.advance_index((0.5, 0.1, 0.0), path, 1) == 1
+    assert c.advance_index((1.5, 0.1, 0.0), path, 1) == 2
+    assert c.advance_index((1.95, 0.0, 0.0), path, 1) == 3  # within tolerance of (2, 0)
+    assert c.advance_index((2.0, 1.95, 0.0), path, 1) == 3  # the last is never passed
+    assert c.advance_index((0.0, 0.0, 0.0), path, 2) == 2   # never goes back

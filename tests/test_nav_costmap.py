@@ -186,3 +186,14 @@ def test_bad_parameters_raise():
         Costmap((10, 10), 0.1, known=np.zeros((5, 5), bool))
     with pytest.raises(ValueError, match="radius_m"):
         Costmap((10, 10), 0.1).inflated(-1.0)
+
+
+def test_obstacle_points_near_and_as_grid():
+    c = cm()
+    c.update(np.array([centre(50, 60), centre(60, 60), centre(100, 60)]), centre(10, 60))
+    near = c.obstacle_points_near(centre(50, 60), 0.6)
+    assert sorted(map(tuple, np.round(near, 6))) == sorted(
+        [tuple(np.round(centre(50, 60), 6)), tuple(np.round(centre(60, 60), 6))])
+    assert len(c.obstacle_points_near(centre(10, 10), 0.3)) == 0
+    g = c.as_grid()
+    assert (g.occupied == c.occupied).all() and g.resolution_m == RES
