@@ -21,6 +21,7 @@ from __future__ import annotations
 import binascii
 import dataclasses
 import enum
+import math
 import struct
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -37,8 +38,6 @@ MAX_FRAME_LEN = 32
 MAX_ENCODED_LEN = max_encoded_len(MAX_FRAME_LEN)
 """Maximum COBS block length in bytes before the 0x00 delimiter (33)."""
 DELIMITER = b"\x00"
-URAD_PER_RAD = 1_000_000
-"""Wheel velocities travel as int32 micro-radians per second."""
 
 
 class ErrorCode(enum.IntEnum):
@@ -50,6 +49,7 @@ class ErrorCode(enum.IntEnum):
     NOT_READY = 4
     """A command before a successful HELLO."""
     OUT_OF_RANGE = 5
+    """A CONFIGURE value outside its range, or a non-finite wheel velocity."""
     MOTOR_FAULT = 6
     WRONG_DIRECTION = 7
     """A device-to-host message type sent to the device (or vice versa)."""
@@ -100,7 +100,8 @@ class Message:
 
     TYPE: ClassVar[int] = -1
     FMT: ClassVar[struct.Struct] = struct.Struct("<")
-    RANGES: ClassVar[tuple[tuple[int, int], ...]] = ()
+    RANGES: ClassVar[tuple[tuple[int, int] | None, ...]] = ()
+    """(lo, hi) per integer field; None for a float64 field (finite)."""
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -111,8 +112,15 @@ class Message:
         return tuple(getattr(self, f) for f in self.field_names())
 
     def __post_init__(self) -> None:
-        for name, value, (lo, hi) in zip(self.field_names(), self.fields(), self.RANGES,
-                                         strict=True):
+        for name, value, rng in zip(self.field_names(), self.fields(), self.RANGES,
+                                    strict=True):
+            if rng is None:  # float64 field: any finite value
+                if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                        or not math.isfinite(value):
+                    raise ValueError(
+                        f"{type(self).__name__}.{name} must be a finite number, got {value!r}")
+                continue
+            lo, hi = rng
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(
                     f"{type(self).__name__}.{name} must be an int, got {value!r}")
@@ -135,27 +143,17 @@ class Hello(Message):
 
 @dataclass(frozen=True)
 class SetWheels(Message):
-    """Wheel angular velocity set-points, int32 micro-radians per second."""
+    """Wheel angular velocity set-points (rad/s), IEEE-754 float64 each.
+
+    float64 so that a lockstep run over the link reproduces a direct run bit for bit;
+    firmware may convert to float or fixed point. NaN and infinities are refused.
+    """
 
     TYPE: ClassVar[int] = 0x02
-    FMT: ClassVar[struct.Struct] = struct.Struct("<ii")
-    RANGES: ClassVar = (_i(32), _i(32))
-    left_urad_s: int = 0
-    right_urad_s: int = 0
-
-    @classmethod
-    def from_rad_s(cls, left_rad_s: float, right_rad_s: float) -> SetWheels:
-        """Quantise to 1e-6 rad/s (round half to even). Raises ValueError when out of int32."""
-        return cls(round(left_rad_s * URAD_PER_RAD), round(right_rad_s * URAD_PER_RAD))
-
-    @property
-    def left_rad_s(self) -> float:
-        # Division (not * 1e-6) so that any decimal with <= 6 fraction digits is exact.
-        return self.left_urad_s / URAD_PER_RAD
-
-    @property
-    def right_rad_s(self) -> float:
-        return self.right_urad_s / URAD_PER_RAD
+    FMT: ClassVar[struct.Struct] = struct.Struct("<dd")
+    RANGES: ClassVar = (None, None)
+    left_rad_s: float = 0.0
+    right_rad_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -315,7 +313,10 @@ def decode_body(msg_type: int, seq: int, body: bytes) -> Message:
     if len(body) != cls.FMT.size:
         raise ProtocolError(ErrorCode.BAD_LENGTH, msg_type, seq,
                             f"{cls.__name__} body {len(body)} bytes, expected {cls.FMT.size}")
-    msg = cls(*cls.FMT.unpack(body))
+    try:
+        msg = cls(*cls.FMT.unpack(body))
+    except ValueError as exc:  # a non-finite float
+        raise ProtocolError(ErrorCode.OUT_OF_RANGE, msg_type, seq, str(exc)) from None
     if isinstance(msg, Hello | HelloReply) and msg.version != PROTOCOL_VERSION:
         raise ProtocolError(ErrorCode.BAD_VERSION, msg_type, seq,
                             f"protocol version {msg.version}, this side speaks {PROTOCOL_VERSION}")

@@ -48,8 +48,6 @@ from bridge.protocol import (
 )
 from robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams, check_control_rate
 
-MAX_ENCODABLE_RAD_S = 2000.0
-"""|wheel velocity| the int32 micro-rad/s field can carry (2147 rad/s), rounded down."""
 _PENDING_RTT = 256
 _RTT_SAMPLES = 8192
 
@@ -434,7 +432,7 @@ class SerialDriveBase(DriveBase):
                 and now - self._last_rx_s <= self.link_timeout_s)
 
     def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
-        """Command wheel velocities (rad/s, quantised to 1e-6 rad/s on the wire).
+        """Command wheel velocities (rad/s; float64 on the wire, limits applied by the device).
 
         Real time: sent at once (and again by :meth:`tick` each period as keep-alive).
         Lockstep: sent by the next :meth:`tick`.
@@ -442,12 +440,11 @@ class SerialDriveBase(DriveBase):
         for name, v in (("left_rad_s", left_rad_s), ("right_rad_s", right_rad_s)):
             if not math.isfinite(v):
                 raise ValueError(f"{name} must be finite, got {v!r}")
-        cmd = (max(-MAX_ENCODABLE_RAD_S, min(MAX_ENCODABLE_RAD_S, float(left_rad_s))),
-               max(-MAX_ENCODABLE_RAD_S, min(MAX_ENCODABLE_RAD_S, float(right_rad_s))))
+        cmd = (float(left_rad_s), float(right_rad_s))
         with self._lock:
             self._cmd = cmd
         if not self.lockstep:
-            self._send_command(SetWheels.from_rad_s(*cmd))
+            self._send_command(SetWheels(*cmd))
 
     def stop(self) -> None:
         """Zero wheel velocity now (a STOP frame)."""
@@ -477,7 +474,7 @@ class SerialDriveBase(DriveBase):
         now = time.monotonic()
         period = self.control_period_s
         if now - self._last_cmd_sent_s >= 0.9 * period and self._port is not None:
-            self._send_command(SetWheels.from_rad_s(*self._cmd))  # keep the watchdog fed
+            self._send_command(SetWheels(*self._cmd))  # keep the watchdog fed
         if self._next_tick_s is None or now - self._next_tick_s > period:
             self._next_tick_s = now
         self._next_tick_s += period
@@ -490,7 +487,7 @@ class SerialDriveBase(DriveBase):
         if not self.link_up:
             time.sleep(self.control_period_s)  # pace a caller looping on a dead link
             return self.latest_feedback()
-        seq, wire = self._send_command(SetWheels.from_rad_s(*self._cmd))
+        seq, wire = self._send_command(SetWheels(*self._cmd))
         start = time.monotonic()
         last_tx = start
         with self._cond:

@@ -5,6 +5,7 @@ and fuzzed streams (garbage, truncation, corruption) through the stream decoder.
 from __future__ import annotations
 
 import binascii
+import math
 import struct
 
 import numpy as np
@@ -86,19 +87,18 @@ def test_crc_is_xmodem_check_value():
 
 def test_set_wheels_frame_bytes_match_spec():
     """The worked example of docs/protocol.md, assembled by hand from the table."""
-    msg = SetWheels.from_rad_s(5.0, -2.5)
-    assert (msg.left_urad_s, msg.right_urad_s) == (5_000_000, -2_500_000)
+    msg = SetWheels(5.0, -2.5)
     body = (bytes([0x02, 0x07, 0x00])                # type SET_WHEELS, seq 7 (LE)
-            + (5_000_000).to_bytes(4, "little", signed=True)
-            + (-2_500_000).to_bytes(4, "little", signed=True))
-    frame = body + binascii.crc_hqx(body, 0).to_bytes(2, "little")
+            + bytes.fromhex("0000000000001440")      # 5.0 as IEEE-754 float64, LE
+            + bytes.fromhex("00000000000004c0"))     # -2.5
+    assert binascii.crc_hqx(body, 0) == 0x2F38
+    frame = body + bytes([0x38, 0x2F])
     assert encode_frame(msg, 7) == frame
     wire = encode(msg, 7)
-    assert wire[0] == 0 and wire[-1] == 0 and 0 not in wire[1:-1]
     assert cobs_decode(wire[1:-1]) == frame
-    assert binascii.crc_hqx(body, 0) == 0xF761
-    # COBS by hand: runs [02 07] [40 4b 4c] [60 da d9 ff 61 f7] -> codes 03, 04, 07
-    assert wire.hex(" ") == "00 03 02 07 04 40 4b 4c 07 60 da d9 ff 61 f7 00"
+    # COBS by hand: [02 07] 0 (x7) [14 40] 0 (x6) [04 c0 38 2f] -> codes 03 01x6 03 01x5 05
+    assert wire.hex(" ") == ("00 03 02 07 01 01 01 01 01 01 03 14 40 01 01 01 01 01 "
+                             "05 04 c0 38 2f 00")
 
 
 def test_feedback_layout_little_endian():
@@ -123,25 +123,38 @@ def test_wrap_helpers():
     assert wrap_u32(2**32 + 7) == 7
 
 
-def test_velocity_quantisation_exact_for_micro_decimals():
-    for v in (5.0, -2.5, 3.7, 0.000001, -19.999999, 0.1):
-        assert SetWheels.from_rad_s(v, -v).left_rad_s == v
-        assert SetWheels.from_rad_s(v, -v).right_rad_s == -v
+@given(st.floats(allow_nan=False, allow_infinity=False),
+       st.floats(allow_nan=False, allow_infinity=False))
+def test_wheel_velocities_bit_exact(left, right):
+    seq, msg = decode(encode(SetWheels(left, right), 1)[1:-1])
+    assert struct.pack("<dd", msg.left_rad_s, msg.right_rad_s) == struct.pack("<dd", left, right)
 
 
 def test_field_range_checked_on_encode():
-    with pytest.raises(ValueError, match="left_urad_s"):
-        SetWheels(2**31, 0)
+    with pytest.raises(ValueError, match="left_rad_s"):
+        SetWheels(math.nan, 0.0)
     with pytest.raises(ValueError, match="ack_seq"):
         Feedback(0, 0, 0, 0, 70000)
+    with pytest.raises(ValueError, match="flags"):
+        Feedback(0, 0, 0, 1.5, 0)
+
+
+def test_non_finite_velocity_on_the_wire_is_out_of_range():
+    raw = bytes([0x02, 4, 0]) + struct.pack("<dd", math.inf, 0.0)
+    wire = b"\x00" + cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")) + b"\x00"
+    (err,) = FrameDecoder().feed(wire)
+    assert isinstance(err, ProtocolError) and err.code == ErrorCode.OUT_OF_RANGE
 
 
 # -- hypothesis round trips for every message -------------------------------------------------
 
 def _message_strategy(cls):
     fields = []
-    for name, (lo, hi) in zip(cls.field_names(), cls.RANGES, strict=True):
-        fields.append(st.just(PROTOCOL_VERSION) if name == "version" else st.integers(lo, hi))
+    for name, rng in zip(cls.field_names(), cls.RANGES, strict=True):
+        if rng is None:
+            fields.append(st.floats(allow_nan=False, allow_infinity=False))
+        else:
+            fields.append(st.just(PROTOCOL_VERSION) if name == "version" else st.integers(*rng))
     return st.tuples(*fields).map(lambda values: cls(*values))
 
 
@@ -221,7 +234,7 @@ def test_truncated_and_short_frames_counted():
 # -- corruption is detected --------------------------------------------------------------------
 
 SAMPLE_MESSAGES = [
-    Hello(), SetWheels(5_000_000, -2_500_000), Stop(), HelloReply(), Feedback(123456, -7, 9, 4, 3),
+    Hello(), SetWheels(5.0, -2.5), Stop(), HelloReply(), Feedback(123456, -7, 9, 4, 3),
 ]
 
 
@@ -262,8 +275,12 @@ def test_burst_errors_up_to_16_bits_detected(msg, seq, data):
 def _random_message(rng: np.random.Generator):
     cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
     values = []
-    for name, (lo, hi) in zip(cls.field_names(), cls.RANGES, strict=True):
-        values.append(PROTOCOL_VERSION if name == "version" else int(rng.integers(lo, hi + 1)))
+    for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
+        if r is None:
+            values.append(float(rng.normal(0.0, 10.0)))
+        else:
+            values.append(PROTOCOL_VERSION if name == "version"
+                          else int(rng.integers(r[0], r[1] + 1)))
     return cls(*values)
 
 

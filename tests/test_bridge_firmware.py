@@ -144,18 +144,18 @@ def test_lockstep_one_tick_per_command_and_retransmit_idempotent():
     h = Host(fw)
     h.send(Hello())
     for i in range(30):
-        (reply,) = h.send(SetWheels.from_rad_s(6.0, -3.0))
+        (reply,) = h.send(SetWheels(6.0, -3.0))
         assert isinstance(reply, Feedback) and reply.ack_seq == i + 1
     assert motor.n_ticks == 30
     assert reply.ticks_left == expected_ticks(6.0 * 30 / 60)
     assert reply.ticks_right == expected_ticks(-3.0 * 30 / 60)
     assert reply.device_time_us == 500_000
     # the same frame again (a host retransmission): same reply, no extra tick
-    again = h.send(SetWheels.from_rad_s(6.0, -3.0), seq=30)
+    again = h.send(SetWheels(6.0, -3.0), seq=30)
     assert again == [reply] and motor.n_ticks == 30
     assert fw.stats.duplicates == 1
     # a gap of two lost frames is counted, the command still applies
-    (r2,) = h.send(SetWheels.from_rad_s(0.0, 0.0), seq=33)
+    (r2,) = h.send(SetWheels(0.0, 0.0), seq=33)
     assert r2.ack_seq == 33 and fw.stats.seq_gaps == 2 and motor.n_ticks == 31
     # STOP is acknowledged and does not step
     assert h.send(Stop(), seq=34) == [Ack(34, Stop.TYPE)]
@@ -169,7 +169,7 @@ def test_watchdog_default_stops_wheels_and_flags():
     fw = VirtualFirmware(motor)
     h = Host(fw)
     h.send(Hello(), now_s=0.0)
-    h.send(SetWheels.from_rad_s(4.0, 2.0), now_s=0.0)
+    h.send(SetWheels(4.0, 2.0), now_s=0.0)
     frames = []
     t = 0.0
     while t < 1.5:
@@ -188,7 +188,7 @@ def test_watchdog_default_stops_wheels_and_flags():
     # feedback streams at the default 50 Hz of the wall clock
     assert len(fbs) == pytest.approx(1.5 * 50, abs=2)
     # the next command clears the flag
-    (reply,) = h.send(SetWheels.from_rad_s(1.0, 1.0), now_s=t)
+    (reply,) = h.send(SetWheels(1.0, 1.0), now_s=t)
     assert not reply.flags & StatusFlags.WATCHDOG_TRIPPED
 
 
@@ -198,7 +198,7 @@ def test_configured_watchdog_and_feedback_rate():
     h = Host(fw)
     h.send(Hello())
     h.send(Configure(watchdog_timeout_ms=100, feedback_rate_hz=10))
-    h.send(SetWheels.from_rad_s(1.0, 1.0))
+    h.send(SetWheels(1.0, 1.0))
     fbs = []
     for k in range(1000):
         fbs += [m for _, m in h.dec.feed(fw.poll(k * 0.001))]
@@ -249,7 +249,7 @@ def test_bad_input_counted_never_raises_and_device_keeps_working():
     # still serving, from a fresh HELLO, with exact motion
     n0 = motor.n_ticks
     h.send(Hello())
-    (fb,) = h.send(SetWheels.from_rad_s(3.0, 3.0))
+    (fb,) = h.send(SetWheels(3.0, 3.0))
     assert isinstance(fb, Feedback) and motor.n_ticks == n0 + 1
     assert math.isclose(motor.cmd[0], 3.0)
 

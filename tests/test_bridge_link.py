@@ -255,9 +255,9 @@ def test_bad_input_over_pty_counted_and_device_keeps_serving():
         try:
             raw.write(rng.integers(0, 256, 5000).astype(np.uint8).tobytes())
             raw.write(encode(SetWheels(1, 1), 9))  # before HELLO: refused NOT_READY
-            frame = bytearray(encode(SetWheels(0x01010101, 0x01010101), 0x0101))
-            assert frame[6] == 0x01                 # a data byte inside the first COBS run
-            frame[6] ^= 0xFF
+            frame = bytearray(encode(SetWheels(1.0000000000000002, 1.0), 0x0101))
+            assert frame[1] == 0x05 and frame[5] == 0x01  # a data byte in the first COBS run
+            frame[5] ^= 0xFF
             raw.write(bytes(frame))                 # wrong CRC: silently counted
             dec = FrameDecoder()
             got: list = []

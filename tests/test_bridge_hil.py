@@ -1,0 +1,178 @@
+"""Hardware in the loop without hardware: the PyBullet simulated base served as a
+virtual motor base, driven through the serial drive base.
+
+* lockstep over a real pty reproduces the direct simulated run exactly (ticks, device
+  time, bumper flags -- with slip noise from the seeded generator);
+* the device watchdog stops the simulated wheels (real time) and the host sees the flag;
+* ``apfnav virtual-base`` prints its URL first, drives like the direct run, exits 0 on
+  SIGINT; bad arguments exit 2.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bridge.links import PtyLink
+from bridge.serial_base import SerialDriveBase
+from bridge.virtual_base import VirtualBase
+from robot.drive import DriveBase, StatusFlags
+from robot.sim_base import make_sim
+
+REPO = Path(__file__).resolve().parents[1]
+SPEC = {  # a wall 0.5 m ahead of the robot: the run ends pushing against it (BUMPER)
+    "boxes": [{"center_m": [1.6, 1.0], "size_m": [0.2, 2.0, 0.5]}],
+    "robot_start": {"xy_m": [1.0, 1.0], "yaw_rad": 0.0},
+}
+
+
+def script(base: DriveBase) -> list:
+    """Scripted commands through the DriveBase interface; the tick() results."""
+    out = []
+    for i in range(75):
+        if i < 10:
+            base.set_wheel_velocities(4.0, 4.5)
+        elif i < 20:
+            base.set_twist(0.2, -0.8)
+        elif i == 20:
+            base.stop()
+        elif i < 30:
+            pass  # coast on the last command (stopped)
+        else:
+            base.set_twist(0.4, 0.0)
+        out.append(base.tick())
+    return out
+
+
+def test_lockstep_over_pty_reproduces_direct_sim_exactly():
+    world, sim = make_sim(spec=SPEC, seed=11, slip_noise_std=0.02)
+    try:
+        direct = script(sim)
+    finally:
+        world.close()
+    world, sim = make_sim(spec=SPEC, seed=11, slip_noise_std=0.02)
+    try:
+        with VirtualBase(sim, PtyLink(), lockstep=True) as vb:
+            vb.start()
+            with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=30) as base:
+                served = script(base)
+                stats = base.stats
+    finally:
+        world.close()
+    assert served == direct
+    assert any(fb.flags & StatusFlags.BUMPER for fb in direct)
+    assert direct[-1].ticks_left > 3000 and direct[-1].device_time_us == 75 * 1_000_000 // 30
+    assert stats.seq_gaps == 0 and stats.crc_errors == 0 and stats.retransmits == 0
+
+
+class _Recorder(DriveBase):
+    """Pass-through to the simulated base that notes the sim time of each command."""
+
+    def __init__(self, sim) -> None:
+        self.sim = sim
+        self.wheel = sim.wheel
+        self.control_rate_hz = sim.control_rate_hz
+        self.log: list[tuple[float, str]] = []
+
+    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
+        self.log.append((self.sim.world.time_s, "set"))
+        self.sim.set_wheel_velocities(left_rad_s, right_rad_s)
+
+    def stop(self) -> None:
+        self.log.append((self.sim.world.time_s, "stop"))
+        self.sim.stop()
+
+    def latest_feedback(self):
+        return self.sim.latest_feedback()
+
+    def tick(self):
+        return self.sim.tick()
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+@pytest.mark.slow
+def test_watchdog_stops_simulated_wheels_real_time():
+    world, sim = make_sim(seed=0)
+    rec = _Recorder(sim)
+    try:
+        with VirtualBase(rec, PtyLink()) as vb:
+            vb.start()
+            with SerialDriveBase(vb.url, control_rate_hz=30) as base:
+                base.set_wheel_velocities(1.5, 1.5)
+                for _ in range(6):
+                    base.tick()
+                deadline = time.monotonic() + 5.0
+                while not base.latest_feedback().flags & StatusFlags.WATCHDOG_TRIPPED:
+                    assert time.monotonic() < deadline, "watchdog flag never reported"
+                    time.sleep(0.01)
+                t_set = max(t for t, kind in rec.log if kind == "set")
+                t_stop = [t for t, kind in rec.log if kind == "stop" and t > t_set][0]
+                # commanded stop within the timeout + one control period (sim time)
+                assert 0.5 <= t_stop - t_set <= 0.5 + 1 / 30 + 1e-9 <= 1.2 * 0.5
+                # and the wheels stand still (decelerating at 40 rad/s^2 takes 37.5 ms)
+                time.sleep(0.2)
+                a = base.latest_feedback()
+                time.sleep(0.1)
+                b = base.latest_feedback()
+                assert b.device_time_us > a.device_time_us
+                assert (a.ticks_left, a.ticks_right) == (b.ticks_left, b.ticks_right)
+                assert b.flags & StatusFlags.WATCHDOG_TRIPPED
+                assert base.link_up
+    finally:
+        world.close()
+
+
+def _cli(*args: str, **kw) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "apfnav", "virtual-base", *args],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, **kw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("link", ["pty", "tcp:0"])
+def test_cli_serves_config_world_and_exits_cleanly(link):
+    cfg = REPO / "configs" / "serial_hil.yaml"
+    proc = _cli(str(cfg), "--link", link, "--lockstep")
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("/dev/pts/" if link == "pty" else "socket://127.0.0.1:"), url
+        from apfnav.config import load_config
+        c = load_config(cfg)
+        with SerialDriveBase(url, lockstep=True,
+                             control_rate_hz=c.session.control_rate_hz) as base:
+            served = script(base)
+        world, sim = make_sim(spec=c.world_spec(), seed=c.session.seed,
+                              control_rate_hz=c.session.control_rate_hz)
+        try:
+            direct = script(sim)
+        finally:
+            world.close()
+        assert served == direct
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+        assert "stopped after" in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["configs/serial_hil.yaml", "--link", "serial9"], "serial9"),
+    (["configs/does_not_exist.yaml", "--link", "pty"], "does_not_exist"),
+])
+def test_cli_bad_input_exit_2(argv, message):
+    proc = _cli(*argv)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert message in err and "Traceback" not in err
+    assert out == ""
