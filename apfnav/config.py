@@ -600,7 +600,8 @@ class ExperimentConfig(_Section):
 
     def scheduled_changes(self) -> list[dict[str, Any]]:
         """Changes sorted by time: ``{at_s, action: 'add'|'remove', kind:
-        'wall'|'box'|'cylinder', spec: {...world_spec item...}, index}``.
+        'wall'|'box'|'cylinder', spec: {...world_spec item...}, index, name}``, walls
+        also with ``box``: the equivalent box (``SimWorld.add_box(**box)``).
         For ``remove``, ``index`` is the object's position in :meth:`world_spec`'s
         list of that kind (enclosure walls come first among ``walls``)."""
         from apfnav.config_world import scheduled_changes

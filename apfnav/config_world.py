@@ -2,9 +2,10 @@
 
 Geometry (all in the world frame, metres):
 
-* a wall is the rectangle of length ``|end - start|`` and width ``thickness_m``
-  around its segment; a box the rectangle ``size_m[:2]`` rotated by ``yaw_rad``
-  about its centre; a cylinder the disc of ``radius_m``;
+* a wall is the rectangle of length ``|end - start| + thickness_m`` and width
+  ``thickness_m`` around its segment (as SimWorld builds it); a box the
+  rectangle ``size_m[:2]`` rotated by ``yaw_rad`` about its centre; a cylinder
+  the disc of ``radius_m``;
 * the perimeter (``world.enclose``) is four walls lying just inside
   ``[0, w] x [0, h]``;
 * a map file's occupied cells are placed with :class:`nav.grid.GridMap`'s
@@ -36,10 +37,25 @@ MAX_GRID_CELLS = 16_000_000
 # --------------------------------------------------------------------------- shapes
 
 def _wall_rect(w: Any) -> tuple[np.ndarray, float, float, float]:
-    """Wall -> (centre (2,), half_length, half_width, yaw)."""
+    """Wall -> (centre (2,), half_length, half_width, yaw).
+
+    Like :class:`robot.sim_world.SimWorld`, the wall box extends half its
+    thickness beyond each end point (so walls meeting at a corner close it).
+    """
     p0, p1 = np.asarray(w.start_m, float), np.asarray(w.end_m, float)
     d = p1 - p0
-    return 0.5 * (p0 + p1), 0.5 * float(np.hypot(*d)), 0.5 * w.thickness_m, math.atan2(d[1], d[0])
+    return (0.5 * (p0 + p1), 0.5 * float(np.hypot(*d)) + 0.5 * w.thickness_m,
+            0.5 * w.thickness_m, math.atan2(d[1], d[0]))
+
+
+def wall_as_box(wall: dict[str, Any]) -> dict[str, Any]:
+    """A world_spec wall as the equivalent box item (what SimWorld builds for it)."""
+    p0, p1 = np.asarray(wall["start_m"], float), np.asarray(wall["end_m"], float)
+    d = p1 - p0
+    t = float(wall["thickness_m"])
+    return {"center_m": [float(x) for x in 0.5 * (p0 + p1)],
+            "size_m": [float(np.hypot(*d)) + t, t, float(wall["height_m"])],
+            "yaw_rad": math.atan2(d[1], d[0])}
 
 
 def _box_rect(b: Any) -> tuple[np.ndarray, float, float, float]:
@@ -195,6 +211,9 @@ def scheduled_changes(cfg: ExperimentConfig) -> list[dict[str, Any]]:
             if obj is not None:
                 out.append({"at_s": ch.at_s, "action": "add", "kind": kind, "index": None,
                             "name": obj.name, "spec": _spec_item(kind, obj)})
+    for ch in out:
+        if ch["kind"] == "wall":
+            ch["box"] = wall_as_box(ch["spec"])
     return out
 
 

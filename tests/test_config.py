@@ -294,3 +294,26 @@ def test_session_loop_shorthands():
     assert cfg.tracking.horizon_s == cfg.tracking.prediction.horizon_s
     assert cfg.nav.replan_on_map_change is cfg.nav.replan.on_map_change
     assert ExperimentConfig().session.goal_list() == [(7.0, 5.0)]
+
+
+@pytest.mark.parametrize("name", ["demo", "u_trap", "changing"])
+def test_static_grid_matches_the_simulated_world(name):
+    """The rasterised ground truth and the PyBullet world built from world_spec()
+    hold the same obstacles (cell centres inside the simulator's exact prisms)."""
+    from robot.sim_world import SimWorld
+
+    cfg = load_config(next(p for p in CONFIGS if p.stem == name), ["world.movers=[]"])
+    grid = cfg.static_grid()
+    cols, rows = np.meshgrid(np.arange(grid.cols), np.arange(grid.rows))
+    xy = grid.cell_to_world(np.stack([cols, rows], axis=-1))
+    with SimWorld(cfg.world_spec(), rng=cfg.rng()) as world:
+        boxes, cyls = world.prisms()
+    inside = np.zeros(grid.shape, bool)
+    for cx, cy, hx, hy, yaw, _ in boxes:
+        c, s = math.cos(yaw), math.sin(yaw)
+        q = xy - [cx, cy]
+        inside |= (np.abs(q[..., 0] * c + q[..., 1] * s) <= hx + 1e-9) & (
+            np.abs(-q[..., 0] * s + q[..., 1] * c) <= hy + 1e-9)
+    for cx, cy, r, _ in cyls:
+        inside |= np.hypot(xy[..., 0] - cx, xy[..., 1] - cy) <= r + 1e-9
+    assert (inside == grid.occupied).all()
