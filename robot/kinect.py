@@ -19,8 +19,8 @@ Applied to an ideal metric depth image (depth along the optical axis, m):
    surface) read 0, as the Kinect SDK reports them.
 
 Cost on 640x480: one 32-bit random draw per pixel (16 bits index a table of
-normal quantiles, 2 x 8 bits index the offset table), a gather and a few
-element-wise float32 passes.
+normal quantiles, 16 bits a table of (du, dv) offset pairs), a gather and a
+few element-wise float32 passes.
 """
 
 from __future__ import annotations
@@ -69,6 +69,7 @@ class KinectModel:
         self._kmax = 0 if self._offset_lut is None else int(np.abs(self._offset_lut).max())
         self._flat_cache: dict[tuple[int, int], np.ndarray] = {}
         self._pad_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._pair_cache: dict[int, np.ndarray] = {}
 
     def sigma_z(self, z_m: np.ndarray | float) -> np.ndarray | float:
         """Axial noise standard deviation (m); see :func:`sigma_z`."""
@@ -91,23 +92,23 @@ class KinectModel:
             raise ValueError(f"depth_true_m must be 2-D (H, W), got shape {depth.shape}")
         h, w = depth.shape
         n = h * w
-        # One 32-bit draw per pixel: bits 0-15 pick the axial normal deviate,
-        # bits 16-23 / 24-31 the lateral offsets in u / v.
-        bits = rng.integers(0, 1 << 32, size=n, dtype=np.uint32)
+        # One 32-bit draw per pixel, read as two 16-bit halves (little-endian
+        # order does not matter: both are uniform): one picks the axial normal
+        # deviate, the other the (du, dv) lateral offset pair.
+        bits = rng.integers(0, 1 << 32, size=n, dtype=np.uint32).view(np.uint16)
+        normal_codes, offset_codes = bits[0::2], bits[1::2]
         if self._offset_lut is not None:
             # gather from an edge-replicated copy padded by the largest offset k, so
             # offsets never leave the image (border pixels repeat, as a clamp would)
             k = self._kmax
-            pw = w + 2 * k
             pad = self._padded(h, w)
             pad[k:k + h, k:k + w] = depth
             pad[:k, k:k + w] = depth[:1]
             pad[k + h:, k:k + w] = depth[-1:]
             pad[:, :k] = pad[:, k:k + 1]
             pad[:, k + w:] = pad[:, k + w - 1:k + w]
-            idx = self._flat_index(h, w).copy()
-            idx += self._offset_lut.take((bits >> 16) & 0xFF)
-            idx += self._offset_lut.take(bits >> 24) * pw
+            idx = self._pair_lut(w).take(offset_codes)
+            idx += self._flat_index(h, w)
             z = pad.ravel().take(idx)
         else:
             z = depth.ravel().copy()
@@ -117,7 +118,7 @@ class KinectModel:
                 sd = (z - np.float32(0.4)) ** 2
                 sd *= np.float32(0.0019)
                 sd += np.float32(0.0012)
-                sd *= _NORMAL_LUT.take(bits & 0xFFFF)
+                sd *= _NORMAL_LUT.take(normal_codes)
                 z += sd
             if self.disparity_step_inv_m > 0:
                 q = np.float32(self.disparity_step_inv_m)
@@ -134,6 +135,19 @@ class KinectModel:
             v, u = np.mgrid[0:h, 0:w]
             self._flat_cache[key] = ((v + k) * pw + (u + k)).astype(np.int32).ravel()
         return self._flat_cache[key]
+
+    def _pair_lut(self, w: int) -> np.ndarray:
+        """65536-entry int32 table: 16-bit code -> flat offset ``du + dv (w + 2k)`` in the pad.
+
+        Low byte -> ``du``, high byte -> ``dv``, each through the 256-entry
+        discrete-Gaussian table, so ``du`` and ``dv`` are independent.
+        """
+        if w not in self._pair_cache:
+            codes = np.arange(65536)
+            du = self._offset_lut[codes & 0xFF]
+            dv = self._offset_lut[codes >> 8]
+            self._pair_cache[w] = (du + dv * (w + 2 * self._kmax)).astype(np.int32)
+        return self._pair_cache[w]
 
     def _padded(self, h: int, w: int) -> np.ndarray:
         key = (h, w)
