@@ -5,6 +5,8 @@
   cells of the collision disc around the robot's planned position at that
   time; the earliest step whose probability reaches ``threshold`` is the
   predicted collision (earliest over tracks).
+  Tracks that cannot reach the robot within the horizon (mass moves at most
+  one cell per step) are skipped before predicting; the result is unchanged.
 * :func:`path_cells`: the cells of a path swept by a disc, the target set of
   the intrusion (first-entry) prediction :meth:`MarkovPredictor.first_entry`.
 * :func:`cv_time_to_collision`: the constant-velocity disc time to collision
@@ -80,9 +82,14 @@ def cv_time_to_collision(p_rel: np.ndarray, v_rel: np.ndarray, radius_sum_m: flo
 
 def _disc_mask(centres_xy: np.ndarray, points_xy: np.ndarray, radius_m: float,
                cell_m: float) -> np.ndarray:
-    """(T, rows, cols) cells whose centre is within radius + cell/2 of point t."""
-    d = centres_xy[None] - points_xy[:, None, None, :]
-    return (d[..., 0] ** 2 + d[..., 1] ** 2) <= (radius_m + 0.5 * cell_m) ** 2
+    """(T, rows, cols) cells whose centre is within radius + cell/2 of point t.
+
+    The centres form a grid (x varies by column, y by row), so the squared
+    distance is the separable sum ``dx(col)^2 + dy(row)^2``.
+    """
+    dx = centres_xy[0, :, 0][None, :] - points_xy[:, 0:1]  # (T, cols)
+    dy = centres_xy[:, 0, 1][None, :] - points_xy[:, 1:2]  # (T, rows)
+    return (dy[:, :, None] ** 2 + dx[:, None, :] ** 2) <= (radius_m + 0.5 * cell_m) ** 2
 
 
 def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -112,7 +119,8 @@ def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: floa
 def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_radius_m: float,
                       tracks: Iterable[Track], predictor: MarkovPredictor,
                       threshold: float = 0.3, horizon_s: float = 3.0,
-                      confirmed_only: bool = True) -> CollisionPrediction | None:
+                      confirmed_only: bool = True, prune: bool = True
+                      ) -> CollisionPrediction | None:
     """Earliest predicted collision of the planned robot trajectory with any tracked mover.
 
     Parameters
@@ -127,6 +135,8 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
     threshold: collision probability that counts as a collision, in (0, 1].
     horizon_s: look-ahead (s), ``>= 0``; 0 checks the present only.
     confirmed_only: ignore tentative tracks.
+    prune: skip tracks that cannot reach the robot within the horizon (exact; only
+        ``False`` to measure the cost of predicting every track).
 
     Returns
     -------
@@ -163,6 +173,12 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
         if predictor.cell_m > 2.0 * r_sum:
             raise ValueError(f"cell_m={predictor.cell_m} too coarse for the obstacle: the "
                              f"collision disc of track {tr.id} has diameter {2 * r_sum:.3f} m")
+        # exact pruning: the 3x3 stencil moves mass at most one cell per step
+        # (Chebyshev), starting within one cell of the track position
+        cheb = np.max(np.abs(rob - tr.position[None, :]), axis=1)
+        reach = (np.arange(steps + 1) + 1.0) * predictor.cell_m + r_sum + 0.5 * predictor.cell_m
+        if prune and not np.any(cheb <= reach):
+            continue
         win = predictor.predict_window(tr, horizon_s)
         wr, wc = win.probs.shape[1:]
         if wr == 0:

@@ -85,22 +85,27 @@ def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
     weights 1/3 and 1/6; ``L`` the Cholesky factor of ``velocity_cov``).
     """
     v = np.asarray(velocity_mps, dtype=float).reshape(2)
-    pts, wts = [v], [1.0]
+    pts = v[None, :]
+    wts = np.ones(1)
     if velocity_cov is not None:
         C = np.asarray(velocity_cov, dtype=float)
-        if np.all(np.isfinite(C)) and np.trace(C) > 0:
-            try:
-                L = np.linalg.cholesky(C + 1e-12 * np.eye(2))
-                pts = [v] + [v + s * math.sqrt(3.0) * L[:, i] for i in range(2) for s in (1, -1)]
-                wts = [1.0 / 3.0] + [1.0 / 6.0] * 4
-            except np.linalg.LinAlgError:
-                pass
-    pts_a = np.array(pts) * (step_s / cell_m)
+        a, b, c = C[0, 0], C[0, 1], C[1, 1]
+        if np.isfinite(a + b + c) and a > 0 and c > 0 and a * c - b * b > 0:
+            # closed-form 2x2 Cholesky: L = [[l11, 0], [l21, l22]]
+            l11 = math.sqrt(a)
+            l21 = b / l11
+            l22 = math.sqrt(max(c - l21 * l21, 0.0))
+            k = math.sqrt(3.0)
+            d1 = k * np.array([l11, l21])
+            d2 = k * np.array([0.0, l22])
+            pts = np.stack([v, v + d1, v - d1, v + d2, v - d2])
+            wts = np.array([1 / 3, 1 / 6, 1 / 6, 1 / 6, 1 / 6])
+    pts_a = pts * (step_s / cell_m)
     # world +x = +col, world +y = -row
     wc = _axis_weights(pts_a[:, 0])
     wr = _axis_weights(-pts_a[:, 1])
     st = (wr[:, :, None] * wc[:, None, :]).reshape(len(pts), 9)
-    return np.asarray(wts) @ st
+    return wts @ st
 
 
 class _Counts:
@@ -184,6 +189,9 @@ class MarkovPredictor:
         self.grid = GridMap(blk.copy(), cell_m, (xmin, ymin))
         self._valid = stencil_valid(rows, cols, blk)
         self._global = np.zeros((rows, cols, 9))
+        self._global_mix = np.zeros((rows, cols, 9))  # G_s of the mixing rule, kept current
+        self._centres = self.grid.cell_to_world(
+            np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), axis=-1))
         self._tracks: dict[int, _Counts] = {}
         self._learned: dict[int, tuple[float, int, int]] = {}  # id -> (t, row, col) last sample
 
@@ -193,9 +201,10 @@ class MarkovPredictor:
         return self.rows, self.cols
 
     def cell_centres(self) -> np.ndarray:
-        """(rows, cols, 2) world (x, y) of every cell centre (m)."""
-        r, c = np.mgrid[0:self.rows, 0:self.cols]
-        return self.grid.cell_to_world(np.stack([c, r], axis=-1))
+        """(rows, cols, 2) world (x, y) of every cell centre (m); read-only view."""
+        v = self._centres.view()
+        v.flags.writeable = False
+        return v
 
     def _frac_rc(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fractional (row, col) of world points in cell-centre units."""
@@ -245,6 +254,12 @@ class MarkovPredictor:
         dc = np.clip(c1[inside] - c0, -1, 1)
         k = (dr + 1) * 3 + (dc + 1)
         np.add.at(self._global, (r0, c0, k), 1.0)
+        if len(r0):
+            g = self.global_weight * self._global[r0, c0]
+            tot = g.sum(axis=-1, keepdims=True)
+            scale = np.where(tot > self.global_max_pseudo,
+                             self.global_max_pseudo / np.maximum(tot, 1e-300), 1.0)
+            self._global_mix[r0, c0] = g * scale
         self._tracks.setdefault(track_id, _Counts()).add((r0 * self.cols + c0) * 9 + k)
 
     def forget(self, track_id: int) -> None:
@@ -265,15 +280,7 @@ class MarkovPredictor:
     # ------------------------------------------------------------------ model
     def _weights(self, track: Track | None, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         """Row-normalised (wr, wc, 9) stencil for the window rows r0:r1, cols c0:c1."""
-        wr, wc = r1 - r0, c1 - c0
-        W = np.full((wr, wc, 9), self.smoothing)
-        G = self._global[r0:r1, c0:c1]
-        if self.global_weight > 0 and G.any():
-            g = self.global_weight * G
-            tot = g.sum(axis=-1, keepdims=True)
-            scale = np.where(tot > self.global_max_pseudo,
-                             self.global_max_pseudo / np.maximum(tot, 1e-300), 1.0)
-            W += g * scale
+        W = self._global_mix[r0:r1, c0:c1] + self.smoothing
         if track is not None:
             c = self._tracks.get(track.id)
             if c is not None and len(c.keys):
