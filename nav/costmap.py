@@ -292,14 +292,14 @@ class Costmap:
         n = np.maximum(np.ceil(np.maximum(np.abs(du), np.abs(dw))).astype(np.int64), 1)
         steps = n + last_u.astype(np.int64)  # sample k = 0..n-1 (and k = n for clearing rays)
         total = int(steps.sum())
-        ray = np.repeat(np.arange(len(n)), steps)
-        offs = np.arange(total) - np.repeat(np.cumsum(steps) - steps, steps)
-        t = offs / n[ray]
-        cu = np.floor(u0 + du[ray] * t).astype(np.int64)
-        cw = np.floor(w0 + dw[ray] * t).astype(np.int64)
+        offs = np.arange(total, dtype=np.float64)
+        offs -= np.repeat((np.cumsum(steps) - steps).astype(np.float64), steps)
+        # sample k of ray i: (u0, w0) + k * (du_i, dw_i) / n_i
+        cu = np.floor(offs * np.repeat(du / n, steps) + u0).astype(np.int64)
+        cw = np.floor(offs * np.repeat(dw / n, steps) + w0).astype(np.int64)
         ok = (cu >= 0) & (cu < cols) & (cw >= 0) & (cw < rows)
         free_cells = np.zeros((rows, cols), bool)
-        free_cells[rows - 1 - cw[ok], cu[ok]] = True
+        free_cells.ravel()[(rows - 1 - cw[ok]) * cols + cu[ok]] = True
         free_cells &= ~hit_cells
 
         lo = self.log_odds
