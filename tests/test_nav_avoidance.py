@@ -152,3 +152,56 @@ def test_blocked_mask_matches_cells():
     m = w.blocked_mask(grid.shape)
     assert m.sum() == len(w.blocked_cells)
     assert m[w.blocked_cells[:, 1], w.blocked_cells[:, 0]].all()
+
+
+def _cv_prediction(pose, goal, v_nom, m0, mv, t, r_sum, horizon_s=4.0, step_s=0.1):
+    """Test-side predictor: the robot along its straight path at the nominal
+    speed against a constant-velocity mover; the first time they are closer
+    than ``r_sum``, with the point where the mover crosses the path."""
+    p = np.asarray(pose[:2], float)
+    d = np.asarray(goal, float) - p
+    L = float(np.hypot(*d))
+    u = d / max(L, 1e-9)
+    for tau in np.arange(0.0, horizon_s, step_s):
+        rp = p + u * min(v_nom * tau, L)
+        mp = m0 + mv * (t + tau)
+        if np.hypot(*(rp - mp)) < r_sum:
+            return PredictedCollision(float(tau), (float(mp[0]), float(rp[1])), 0.25, tuple(mv))
+    return None
+
+
+@pytest.mark.parametrize("avoid", [False, True])
+def test_closed_loop_with_the_controller_avoids_a_crossing_mover(avoid):
+    from nav.controller import APFController
+
+    dt = 1.0 / 30.0
+    goal = np.array([8.0, 0.0])
+    path = np.array([[0.0, 0.0], goal])
+    m0, mv = np.array([4.0, -4.1]), np.array([0.0, 0.5])  # reaches the path with the robot
+    ctrl = APFController()
+    params = AvoidanceParams(lead_time_s=3.0)
+    pose = np.zeros(3)
+    scale, d_min, actions = 1.0, math.inf, set()
+    for k in range(int(40 / dt)):
+        t = k * dt
+        if avoid:
+            pc = _cv_prediction(pose, goal, 0.5, m0, mv, t, R)
+            if pc is None:
+                scale = 1.0
+            else:
+                d = decide(pc, np.vstack([pose[:2], goal]), 0.5, params)
+                actions.add(d.action)
+                if d.action != "none":
+                    scale = d.scale
+        v, w = ctrl.command(pose, path, None, dt, speed_scale=scale)
+        pose = pose + [v * dt * math.cos(pose[2]), v * dt * math.sin(pose[2]), w * dt]
+        d_min = min(d_min, float(np.hypot(*(pose[:2] - (m0 + mv * (t + dt))))))
+        if ctrl.reached(pose, goal):
+            break
+    assert ctrl.reached(pose, goal)
+    contact = 0.18 + 0.25
+    if avoid:
+        assert "slow_down" in actions
+        assert d_min > contact
+    else:
+        assert d_min < contact
