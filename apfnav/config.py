@@ -494,7 +494,9 @@ class SessionSection(_Section):
 
 
 class OutputSection(_Section):
-    dir: str = "runs/session"
+    dir: str | None = None
+    """Output directory (relative to the working directory); default: the CLI's
+    ``--out``, else ``runs/<config file name>``."""
     plot: bool = True
     gif: bool = False
     gif_fps: Annotated[int, Field(gt=0, le=60)] = 10
