@@ -37,6 +37,7 @@ Reference for the schema shape: ir-sim's YAML-first experiments; pydantic's
 from __future__ import annotations
 
 import math
+import re
 import typing
 from collections.abc import Sequence
 from pathlib import Path
@@ -704,14 +705,19 @@ def _message(err: dict[str, Any]) -> str:
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
     if kind == "missing":
+        if loc and isinstance(loc[-1], int):
+            return f"too few items (item {loc[-1]} missing)"
         return "required key missing"
-    return msg
+    return re.sub(r" or instance of \w+", "", msg)
 
 
-def _clean_loc(loc: Sequence[Any]) -> Loc:
+def _clean_loc(err: dict[str, Any]) -> Loc:
     # pydantic adds pseudo-steps for tagged unions and function validators; keep real keys.
-    return tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(
+    loc = tuple(p for p in err["loc"] if isinstance(p, int) or not str(p).startswith(
         ("function-", "tagged-union")))
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+        loc = loc[:-1]  # a short tuple: report the tuple, not the absent item
+    return loc
 
 
 def format_errors(errors: Sequence[tuple[Loc, str]], src: SourceMap) -> str:
@@ -741,7 +747,7 @@ def validate_data(data: dict[str, Any], src: SourceMap | None = None,
     try:
         cfg = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        errs = [(_clean_loc(e["loc"]), _message(e)) for e in exc.errors()]
+        errs = [(_clean_loc(e), _message(e)) for e in exc.errors()]
         raise InputError(format_errors(errs, src)) from None
     if source_path is not None:
         cfg._source_path = source_path

@@ -92,6 +92,8 @@ BAD = [
     ("driver:\n  kind: serial\n", [], 1, "driver.serial.port", "required when"),
     ("robot:\n  kinect:\n    range_min_m: 4\n    range_max_m: 1\n", [], 2, "robot.kinect",
      "range_min_m (4.0) must be < range_max_m"),
+    ("session:\n  start: {xy_m: [1]}\n", [], 2, "session.start.xy_m", "too few items"),
+    ("nav: 3\n", [], 1, "nav", "Input should be a valid dictionary"),
     ("nav:\n  g: 1\n", ["nav.max_sped_m_s=0.4"], None, "nav.max_sped_m_s",
      "unknown key, did you mean max_speed_m_s?"),
     ("nav:\n  g: 1\n", ["session.control_rate_hz=50"], None, "session.control_rate_hz",
