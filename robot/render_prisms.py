@@ -103,6 +103,21 @@ def column_intervals(cam_xy: np.ndarray, fwd: np.ndarray, right: np.ndarray, a_u
     return np.vstack(outs_in), np.vstack(outs_out), np.concatenate(heights)
 
 
+def _in_view(centers: np.ndarray, radii: np.ndarray, cam_xy: np.ndarray, fwd: np.ndarray,
+             right: np.ndarray, a_max: float, far_m: float) -> np.ndarray:
+    """Conservative culling of footprints (bounding circles) against the view wedge.
+
+    Keep a prism unless its bounding circle lies wholly behind the camera,
+    beyond ``far_m`` in depth, or outside the wedge ``|lateral| <= a_max * depth``.
+    """
+    rel = centers - cam_xy
+    z = rel @ fwd
+    x = rel @ right
+    # distance from the centre to the wedge edge lines |x| = a_max z
+    edge = (np.abs(x) - a_max * z) / math.sqrt(1.0 + a_max * a_max)
+    return (z > -radii) & (z - radii < far_m) & (edge < radii)
+
+
 def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
                  cam_yaw_rad: float, boxes: np.ndarray, cylinders: np.ndarray,
                  far_m: float = 10.0, floor: bool = True) -> np.ndarray:
@@ -138,8 +153,13 @@ def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, floa
         img = np.full((h, w), np.inf, dtype=np.float32)
     boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
     cylinders = np.asarray(cylinders, dtype=float).reshape(-1, 4)
-    zin_all, zout_all, heights = column_intervals(
-        np.array(cam_xyz[:2], dtype=float), fwd, right, a_u, boxes, cylinders)
+    cam_xy = np.array(cam_xyz[:2], dtype=float)
+    a_max = max(abs(a_u[0]), abs(a_u[-1]))
+    boxes = boxes[_in_view(boxes[:, :2], np.hypot(boxes[:, 2], boxes[:, 3]), cam_xy, fwd,
+                           right, a_max, far_m)]
+    cylinders = cylinders[_in_view(cylinders[:, :2], cylinders[:, 2], cam_xy, fwd, right,
+                                   a_max, far_m)]
+    zin_all, zout_all, heights = column_intervals(cam_xy, fwd, right, a_u, boxes, cylinders)
     for k in range(len(heights)):
         zin = zin_all[k]
         cols = np.flatnonzero(zin < far_m)

@@ -51,6 +51,7 @@ CAMERA_LINK = "camera_link"
 WHEEL_JOINTS = ("wheel_left_joint", "wheel_right_joint")
 CASTER_LINKS = ("caster_front_link", "caster_back_link")
 _FLOOR_TILE_HALF_M = 10.0
+_GRID_TILE_CELLS = 32
 
 
 def _load_egl_plugin(client: int) -> bool:
@@ -150,6 +151,8 @@ class SimWorld:
         self.dt_s = 1.0 / PHYSICS_RATE_HZ
         self._steps = 0
         self._prisms: dict[int, _Prism] = {}
+        self._compounds: dict[int, list[_Prism]] = {}   # grid-wall bodies: many boxes each
+        self._static_cache: tuple[np.ndarray, np.ndarray] | None = None
         self._movers: list[tuple[int, WaypointPath, float]] = []  # (body, path, radius)
         self._callbacks: list[Callable[[], None]] = []
         self._pre_callbacks: list[Callable[[], None]] = []
@@ -276,7 +279,7 @@ class SimWorld:
         """Visual floor tiles (no collision) covering the obstacles and the start +- 10 m."""
         c = self.client
         xs, ys = [0.0], [0.0]
-        for q in self._prisms.values():
+        for q in [*self._prisms.values(), *(q for g in self._compounds.values() for q in g)]:
             xs.append(q.x_m)
             ys.append(q.y_m)
         for m in _items(spec, "movers"):
@@ -315,9 +318,32 @@ class SimWorld:
         origin = _vec(occ.get("origin_m", [0.0, 0.0]), 2, "occupancy.origin_m")
         h = _num(occ.get("height_m", 1.0), "occupancy.height_m", positive=True)
         rects = grid_rectangles(cells.astype(bool))
-        for cx, cy, sx, sy in rectangles_to_boxes(rects, cells.shape[0], res,
-                                                  (origin[0], origin[1])):
-            self.add_box((cx, cy), (sx, sy, h), 0.0)
+        boxes = rectangles_to_boxes(rects, cells.shape[0], res, (origin[0], origin[1]))
+        # One compound body per tile of 32 x 32 cells: PyBullet's per-body cost
+        # dominates stepping with thousands of bodies (1800 boxes: 1.4 ms per
+        # step as bodies, 0.05 ms as 100 compounds).
+        tiles: dict[tuple[int, int], list[tuple[float, float, float, float]]] = {}
+        for (r0, c0, _, _), box in zip(rects, boxes, strict=True):
+            tiles.setdefault((r0 // _GRID_TILE_CELLS, c0 // _GRID_TILE_CELLS), []).append(box)
+        for tile_boxes in tiles.values():
+            self._add_compound([(cx, cy, 0.5 * sx, 0.5 * sy, h) for cx, cy, sx, sy in tile_boxes])
+
+    def _add_compound(self, boxes: list[tuple[float, float, float, float, float]]) -> int:
+        """One static body made of axis-aligned boxes ``(cx, cy, half_x, half_y, height)``."""
+        c = self.client
+        n = len(boxes)
+        half = [[hx, hy, 0.5 * h] for _, _, hx, hy, h in boxes]
+        pos = [[cx, cy, 0.5 * h] for cx, cy, _, _, h in boxes]
+        col = p.createCollisionShapeArray([p.GEOM_BOX] * n, halfExtents=half,
+                                          collisionFramePositions=pos, physicsClientId=c)
+        vis = p.createVisualShapeArray([p.GEOM_BOX] * n, halfExtents=half,
+                                       visualFramePositions=pos, physicsClientId=c)
+        # (no rgbaColors: it is buggy for arrays, bullet3 #4298, and crashed here)
+        body = p.createMultiBody(0, col, vis, [0, 0, 0], physicsClientId=c)
+        self._compounds[body] = [_Prism("box", cx, cy, hx, hy, 0.0, h)
+                                 for cx, cy, hx, hy, h in boxes]
+        self._static_cache = None
+        return body
 
     def _create_prism_body(self, kind: str, dims: tuple, xy: Sequence[float], yaw: float,
                            rgba: Sequence[float] = (0.55, 0.6, 0.7, 1)) -> int:
@@ -355,6 +381,7 @@ class SimWorld:
         body = self._create_prism_body("box", tuple(size), center, yaw)
         self._prisms[body] = _Prism("box", center[0], center[1], 0.5 * size[0], 0.5 * size[1],
                                     yaw, size[2])
+        self._static_cache = None
         return body
 
     def add_cylinder(self, center_m: Sequence[float], radius_m: float, height_m: float = 1.0
@@ -365,15 +392,18 @@ class SimWorld:
         h = _num(height_m, "add_cylinder.height_m", positive=True)
         body = self._create_prism_body("cylinder", (r, h), center, 0.0)
         self._prisms[body] = _Prism("cylinder", center[0], center[1], r, r, 0.0, h)
+        self._static_cache = None
         return body
 
     def remove_body(self, body_id: int) -> None:
         """Remove an obstacle (e.g. a door that opens); ValueError for unknown ids."""
-        if body_id not in self._prisms:
+        if body_id not in self._prisms and body_id not in self._compounds:
             raise ValueError(f"body_id {body_id!r} is not an obstacle of this world")
         p.removeBody(body_id, physicsClientId=self.client)
-        del self._prisms[body_id]
+        self._prisms.pop(body_id, None)
+        self._compounds.pop(body_id, None)
         self._movers = [m for m in self._movers if m[0] != body_id]
+        self._static_cache = None
         self._contacts.discard(body_id)
 
     # ------------------------------------------------------------- stepping
@@ -476,6 +506,10 @@ class SimWorld:
     def urdf_path(self) -> Path:
         return self._robot_urdf
 
+    @property
+    def _mover_ids(self) -> set[int]:
+        return {m[0] for m in self._movers}
+
     def prisms(self) -> tuple[np.ndarray, np.ndarray]:
         """Exact obstacle geometry now (movers at their current place).
 
@@ -484,12 +518,21 @@ class SimWorld:
         boxes: (N, 6) rows ``(cx_m, cy_m, half_x_m, half_y_m, yaw_rad, height_m)``.
         cylinders: (M, 4) rows ``(cx_m, cy_m, radius_m, height_m)``.
         """
-        boxes = [(q.x_m, q.y_m, q.half_x_m, q.half_y_m, q.yaw_rad, q.height_m)
-                 for q in self._prisms.values() if q.kind == "box"]
-        cyls = [(q.x_m, q.y_m, q.half_x_m, q.height_m)
-                for q in self._prisms.values() if q.kind == "cylinder"]
-        return (np.array(boxes, dtype=float).reshape(-1, 6),
-                np.array(cyls, dtype=float).reshape(-1, 4))
+        if self._static_cache is None:
+            static = [q for b, q in self._prisms.items() if b not in self._mover_ids]
+            static += [q for group in self._compounds.values() for q in group]
+            boxes = [(q.x_m, q.y_m, q.half_x_m, q.half_y_m, q.yaw_rad, q.height_m)
+                     for q in static if q.kind == "box"]
+            cyls = [(q.x_m, q.y_m, q.half_x_m, q.height_m)
+                    for q in static if q.kind == "cylinder"]
+            self._static_cache = (np.array(boxes, dtype=float).reshape(-1, 6),
+                                  np.array(cyls, dtype=float).reshape(-1, 4))
+        boxes, cyls = self._static_cache
+        if not self._movers:
+            return boxes.copy(), cyls.copy()
+        movers = np.array([(self._prisms[b].x_m, self._prisms[b].y_m, r,
+                            self._prisms[b].height_m) for b, _, r in self._movers])
+        return boxes.copy(), np.vstack([cyls, movers])
 
     # ------------------------------------------------------------- lifetime
     def close(self) -> None:

@@ -210,3 +210,41 @@ def test_custom_range_model():
     with wall_world(2.0) as w:
         cam = SimKinect(w, 80, 60, model=KinectModel(range_min_m=0.5, range_max_m=1.5))
         assert np.all(cam.read().depth_m[wall_rows(cam, 2.0)] == 0)
+
+
+def grid_world(**kw) -> SimWorld:
+    """A 6 x 6 m room from an occupancy grid (0.1 m cells) with a few pillars."""
+    cells = np.zeros((60, 60), bool)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = True
+    cells[20:24, 40:43] = True                   # pillar ahead-left
+    cells[35:38, 30:50] = True                   # a low-row bar ahead-right
+    spec = {"occupancy": {"cells": cells, "resolution_m": 0.1, "origin_m": [-3.0, -3.0],
+                          "height_m": 1.2},
+            "robot_start": {"xy_m": [-1.0, 0.0], "yaw_rad": 0.0}}
+    return SimWorld(spec, rng=np.random.default_rng(0), **kw)
+
+
+def test_grid_walls_prism_depth_equals_egl_render():
+    with grid_world(egl=True) as w:
+        if not w.egl_loaded:
+            pytest.skip("PyBullet eglRenderer plugin does not load here")
+        w.step(10)
+        prism = SimKinect(w, 160, 120, renderer="prism").render_true_depth()
+        egl = SimKinect(w, 160, 120, renderer="egl").render_true_depth()
+    both = np.isfinite(prism) & np.isfinite(egl)
+    assert np.mean(np.isfinite(prism) == np.isfinite(egl)) > 0.995
+    diff = np.abs(prism[both] - egl[both])
+    assert np.median(diff) < 0.003 and np.mean(diff > 0.02) < 0.01
+    # the far wall (inner face at x = 2.9, camera at x = -0.95) is seen at 3.85 m
+    assert np.max(prism[both]) == pytest.approx(3.85, abs=0.15)
+
+
+def test_grid_wall_depth_known_answer():
+    with grid_world() as w:
+        cam = SimKinect(w, 160, 120)
+        true = cam.render_true_depth()
+        # the pillar: cells rows 20-23, cols 40-42 -> x in [1.0, 1.3], y in [0.6, 1.0]
+        # its front face at x = 1.0 is 1.95 m ahead of the camera (x = -0.95)
+        K = cam.intrinsics
+        u = int(round(K.cx - K.fx * 0.8 / 1.95))  # column looking at y = 0.8 at that depth
+        assert true[40, u] == pytest.approx(1.95, abs=1e-4)

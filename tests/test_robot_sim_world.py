@@ -171,3 +171,25 @@ def test_unknown_urdf_path():
 def test_bad_step_count():
     with world() as w, pytest.raises(ValueError, match="n_steps"):
         w.step(-1)
+
+
+def test_grid_walls_are_solid_and_removable():
+    from robot.sim_base import SimDriveBase
+
+    cells = np.zeros((20, 20), bool)
+    cells[:, 12] = True                            # a wall at x in [1.2, 1.3]
+    spec = {"occupancy": {"cells": cells, "resolution_m": 0.1, "origin_m": [0.0, -1.0]},
+            "robot_start": {"xy_m": [0.5, 0.0], "yaw_rad": 0.0}}
+    with world(spec) as w:
+        base = SimDriveBase(w)
+        base.set_twist(0.3, 0.0)
+        for _ in range(120):
+            base.tick()
+        assert w.collisions == 1
+        assert w.robot_pose()[0] == pytest.approx(1.2 - 0.178, abs=0.02)
+        (body,) = w.contact_bodies()
+        w.remove_body(body)                         # the grid wall opens
+        assert len(w.prisms()[0]) == 0
+        for _ in range(60):
+            base.tick()
+        assert w.robot_pose()[0] > 1.3
