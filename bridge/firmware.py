@@ -232,7 +232,10 @@ class VirtualFirmware:
         if isinstance(msg, SetWheels):
             if self.flags() & StatusFlags.MOTOR_FAULT:
                 return self._refuse(seq, msg.TYPE, ErrorCode.MOTOR_FAULT)
-            self._command(seq, (msg.left_rad_s, msg.right_rad_s))
+            try:
+                self._command(seq, (msg.left_rad_s, msg.right_rad_s))
+            except ValueError:  # the motor model rejected the values
+                return self._refuse(seq, msg.TYPE, ErrorCode.OUT_OF_RANGE)
             if self.lockstep:
                 self._tick()
             reply = self._send(self.feedback_message())
@@ -242,14 +245,14 @@ class VirtualFirmware:
 
     def _command(self, seq: int, wheels_rad_s: tuple[float, float] | None) -> None:
         """Apply SET_WHEELS (velocities) or STOP (None) exactly as the host called them."""
-        self.stats.commands += 1
-        self._last_cmd_seq = seq
-        self._last_cmd_us = self.device_us
-        self._tripped = False
         if wheels_rad_s is None:
             self.base.stop()
         else:
             self.base.set_wheel_velocities(*wheels_rad_s)
+        self.stats.commands += 1
+        self._last_cmd_seq = seq
+        self._last_cmd_us = self.device_us
+        self._tripped = False
 
     def _tick(self) -> None:
         if not self._tripped and self.device_us - self._last_cmd_us >= self._wd_us:

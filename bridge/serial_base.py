@@ -316,9 +316,14 @@ class SerialDriveBase(DriveBase):
                 self._lose(port, str(exc))
                 continue
             now = time.monotonic()
-            if data:
-                self._process(data, now)
-            self._housekeeping(port, now)
+            try:
+                if data:
+                    self._process(data, now)
+                self._housekeeping(port, now)
+            except Exception as exc:  # noqa: BLE001 -- the reader must survive anything
+                with self._lock:
+                    self._counts["reader_errors"] += 1
+                    self._last_error_text = f"reader: {exc!r}"
 
     def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
         if not self._ready:

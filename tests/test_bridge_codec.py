@@ -37,6 +37,7 @@ from bridge.protocol import (
     wrap_i32,
     wrap_u32,
 )
+from robot.drive import StatusFlags
 
 # -- COBS ---------------------------------------------------------------------------------------
 
@@ -99,6 +100,19 @@ def test_set_wheels_frame_bytes_match_spec():
     # COBS by hand: [02 07] 0 (x7) [14 40] 0 (x6) [04 c0 38 2f] -> codes 03 01x6 03 01x5 05
     assert wire.hex(" ") == ("00 03 02 07 01 01 01 01 01 01 03 14 40 01 01 01 01 01 "
                              "05 04 c0 38 2f 00")
+
+
+def test_feedback_example_of_spec():
+    fb = Feedback(device_time_us=1_000_000, ticks_left=1234, ticks_right=-1234,
+                  flags=int(StatusFlags.BUMPER), ack_seq=7)
+    frame = (bytes([0x82, 0x2A, 0x00]) + (1_000_000).to_bytes(4, "little")
+             + (1234).to_bytes(4, "little", signed=True)
+             + (-1234).to_bytes(4, "little", signed=True) + bytes([0x04, 0x07, 0x00]))
+    frame += binascii.crc_hqx(frame, 0).to_bytes(2, "little")
+    assert encode_frame(fb, 42) == frame
+    assert frame[-2:] == bytes([0x53, 0x74])
+    assert encode(fb, 42).hex(" ") == ("00 03 82 2a 04 40 42 0f 03 d2 04 01 07 2e fb ff ff "
+                                       "04 07 03 53 74 00")
 
 
 def test_feedback_layout_little_endian():
