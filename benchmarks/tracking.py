@@ -146,15 +146,18 @@ def bench_prediction(eval_laps: float) -> dict:
 
 def bench_intrusion(trials: int) -> dict:
     rng = np.random.default_rng(42)
-    path = np.array([[-3.0, 0.0], [3.0, 0.0]])
     r_robot = 0.2
-    errs, errs_cv = [], []
+    errs, errs_cv, signed = [], [], []
     for _ in range(trials):
+        # the robot's path: a horizontal line at a random offset within one cell
+        # (its alignment with the grid aliases the entry by up to cell / 2 / speed)
+        yc = rng.uniform(0.0, 0.25)
+        path = np.array([[-3.0, yc], [3.0, yc]])
         speed, ang, side = rng.uniform(0.4, 1.0), rng.uniform(-0.5, 0.5), rng.choice([-1, 1])
         v = speed * np.array([np.sin(ang), -side * np.cos(ang)])
-        m = straight_mover([rng.uniform(-1.5, 1.5), side * 3.5], v, 12.0)
+        m = straight_mover([rng.uniform(-1.5, 1.5), yc + side * 3.5], v, 12.0)
         ts = np.arange(0, 12, DT)
-        t_entry = ts[np.argmax(np.abs(m.position(ts)[:, 1]) <= r_robot + m.radius_m)]
+        t_entry = ts[np.argmax(np.abs(m.position(ts)[:, 1] - yc) <= r_robot + m.radius_m)]
         trk = MultiTargetTracker()
         pred = MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25)
         for t in ts:
@@ -166,12 +169,14 @@ def bench_intrusion(trials: int) -> dict:
                 A = path_cells(pred, path, r_robot + tr.radius_m)
                 _, et = pred.first_entry(tr, A, 24)
                 errs.append(abs(et - (t_entry - t)))
-                gap = abs(tr.position[1]) - (r_robot + tr.radius_m)
-                vn = -np.sign(tr.position[1]) * tr.velocity[1]
+                signed.append(et - (t_entry - t))
+                gap = abs(tr.position[1] - yc) - (r_robot + tr.radius_m)
+                vn = -np.sign(tr.position[1] - yc) * tr.velocity[1]
                 errs_cv.append(abs((gap / vn if vn > 0 else np.inf) - (t_entry - t)))
                 break
     return {"intrusion_time_error_s": float(np.mean(errs)),
             "intrusion_time_error_p90_s": float(np.quantile(errs, 0.9)),
+            "intrusion_time_bias_s": float(np.mean(signed)),
             "intrusion_time_error_cv_s": float(np.mean(errs_cv)), "intrusion_trials": trials}
 
 
@@ -298,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
         ("FDE straight Markov / CV (m)", r["fde_straight_m"],
          f"CV {r['fde_cv_straight_m']:.3f}"),
         ("intrusion time error (s)", r["intrusion_time_error_s"],
-         f"CV {r['intrusion_time_error_cv_s']:.3f}, p90 {r['intrusion_time_error_p90_s']:.3f}"),
+         f"CV {r['intrusion_time_error_cv_s']:.3f}, p90 {r['intrusion_time_error_p90_s']:.3f}, "
+         f"bias {r['intrusion_time_bias_s']:+.3f}"),
         ("step 10 movers (ms)", r["step_ms_10_tracks"],
          f"detect {s10['detect_ms']:.2f} track {s10['track_ms']:.2f} "
          f"predict {s10['predict_ms']:.2f} (pruned {s10['predict_pruned_ms']:.2f}), "
