@@ -19,7 +19,11 @@ the known static map; clearing never removes known cells.
 Rays are traced with a vectorised DDA: a ray spanning ``n`` cells along its
 major axis is sampled at ``n`` equal steps, one cell per step (the cells
 Bresenham's algorithm picks, up to tie-breaking). End points are first merged
-by cell, so the cost is O(unique end cells x ray length), not O(points).
+by cell and each ray is traced to its end cell's centre (a shift of at most
+half a cell), so the cost is O(unique end cells x ray length), not O(points);
+a ray grazing a wall face can then cut a corner of a wall cell (about 0.2 %
+of the cleared cells in a Kinect frame of the u_trap scenario), which the hits
+of the same frame and the known map override.
 
 Cells follow :mod:`nav.grid`: ``grid[row, col]``, ``(0, 0)`` top-left,
 ``origin_m`` the lower-left corner.
