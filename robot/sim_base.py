@@ -204,10 +204,15 @@ class SimDriveBase(DriveBase):
 
 
 def make_sim(spec: Mapping | None = None, *, seed: int = 0, control_rate_hz: float = 30,
-             gui: bool = False, slip_noise_std: float = 0.0) -> tuple[SimWorld, SimDriveBase]:
-    """A world and its drive base from one seed (``numpy.random.default_rng(seed)``)."""
+             gui: bool = False, slip_noise_std: float = 0.0, egl: bool = False
+             ) -> tuple[SimWorld, SimDriveBase]:
+    """A world and its drive base from one seed (``numpy.random.default_rng(seed)``).
+
+    ``egl=True`` loads the EGL renderer plugin into the world (for
+    ``SimKinect(renderer="egl")``; the default ``prism`` renderer does not need it).
+    """
     rng = np.random.default_rng(seed)
-    world = SimWorld(spec, rng=rng, gui=gui)
+    world = SimWorld(spec, rng=rng, gui=gui, egl=egl)
     try:
         base = SimDriveBase(world, control_rate_hz=control_rate_hz,
                             slip_noise_std=slip_noise_std)

@@ -30,8 +30,8 @@ here; the robot itself senses only through its encoders and its camera.
 
 from __future__ import annotations
 
+import importlib.util
 import math
-import pkgutil
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -55,13 +55,16 @@ _GRID_TILE_CELLS = 32
 
 
 def _load_egl_plugin(client: int) -> bool:
-    """Load the EGL renderer plugin (``pkgutil.get_loader('eglRenderer')``); True if it loaded."""
-    loader = pkgutil.get_loader("eglRenderer")
-    if loader is None:
+    """Load the EGL renderer plugin (the ``eglRenderer`` module shipped with pybullet).
+
+    ``importlib.util.find_spec`` is the non-deprecated form of
+    ``pkgutil.get_loader('eglRenderer').get_filename()``. True if it loaded.
+    """
+    spec = importlib.util.find_spec("eglRenderer")
+    if spec is None or not spec.origin:
         return False
     try:
-        plugin_id = p.loadPlugin(loader.get_filename(), "_eglRendererPlugin",
-                                 physicsClientId=client)
+        plugin_id = p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=client)
     except p.error:
         return False
     return plugin_id >= 0

@@ -24,7 +24,7 @@ def test_drive_square_writes_json_and_plot(tmp_path, capsys):
 def test_drive_same_seed_same_result(tmp_path):
     runs = []
     for name in ("a", "b"):
-        assert main(["drive", "--out", str(tmp_path / name), "--seed", "5"]) == 0
+        assert main(["drive", "--out", str(tmp_path / name), "--seed", "5", "--side-m", "0.5"]) == 0
         runs.append(json.loads((tmp_path / name / "drive.json").read_text())["legs"])
     assert runs[0] == [dict(leg) for leg in runs[1]]
 
@@ -32,3 +32,14 @@ def test_drive_same_seed_same_result(tmp_path):
 def test_drive_bad_input_exit_2(tmp_path, capsys):
     assert main(["drive", "--out", str(tmp_path), "--side-m", "-1"]) == 2
     assert "--side-m" in capsys.readouterr().err
+
+
+def test_drive_with_camera_reports_frames(tmp_path):
+    out = tmp_path / "cam"
+    assert main(["drive", "--out", str(out), "--camera", "--camera-size", "80x60"]) == 0
+    summary = json.loads((out / "drive.json").read_text())
+    cam = summary["camera"]
+    assert cam["renderer"] == "prism" and cam["size"] == [80, 60]
+    # one frame per 1/30 s of simulated time, t = 0 included
+    assert cam["frames"] == int(round(summary["time_s"] * 30))
+    assert 0.3 < cam["mean_valid_fraction"] <= 1.0          # walls and floor in range

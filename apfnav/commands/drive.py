@@ -6,7 +6,7 @@ the seed. After each leg it prints the odometry pose, the true pose and their
 difference, with the odometry's 1-sigma position and heading uncertainty.
 Writes ``DIR/drive.json`` (every leg, final errors, timing) and ``DIR/drive.png``
 (the two trajectories). With ``--camera`` the simulated Kinect runs at
-640x480 / 30 Hz and the frame statistics are reported.
+30 Hz (640x480 unless ``--camera-size``) and the frame statistics are reported.
 """
 
 from __future__ import annotations
@@ -39,6 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--gui", action="store_true", help="show the PyBullet GUI")
     p.add_argument("--camera", action="store_true",
                    help="run the simulated Kinect (640x480 @ 30 Hz) during the drive")
+    p.add_argument("--camera-size", default="640x480", metavar="WxH",
+                   help="Kinect image size with --camera (default 640x480)")
     p.add_argument("--side-m", type=float, default=1.0, help="square side (m, default 1.0)")
     p.add_argument("--laps", type=int, default=1, help="laps of the square (default 1)")
     p.add_argument("--speed-m-s", type=float, default=0.3, help="forward speed (default 0.3)")
@@ -59,6 +61,13 @@ def _check(args: argparse.Namespace) -> None:
         raise ValueError(f"--speed-m-s must be <= 0.7 (Kobuki), got {args.speed_m_s!r}")
     if args.laps < 1:
         raise ValueError(f"--laps must be >= 1, got {args.laps!r}")
+    try:
+        w, h = (int(v) for v in args.camera_size.lower().split("x"))
+        if w <= 0 or h <= 0:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--camera-size must be WxH in pixels, got {args.camera_size!r}") from None
+    args.camera_wh = (w, h)
 
 
 def _wrap(a: float) -> float:
@@ -79,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
     world = SimWorld(ROOM, rng=np.random.default_rng(args.seed), gui=args.gui)
     try:
         base = SimDriveBase(world, control_rate_hz=30, slip_noise_std=args.slip)
-        kinect = SimKinect(world) if args.camera else None
+        kinect = SimKinect(world, *args.camera_wh) if args.camera else None
         odo = Odometry(base.wheel, x0=world.robot_pose())
         odo.update(base.latest_feedback())
         frames: list[float] = []
@@ -157,7 +166,7 @@ def main(args: argparse.Namespace) -> int:
             "collisions": world.collisions,
             "time_s": world.time_s, "wall_s": wall, "rtf": world.time_s / wall,
             "camera": None if kinect is None else {
-                "renderer": kinect.renderer, "frames": len(frames),
+                "renderer": kinect.renderer, "frames": len(frames), "size": list(args.camera_wh),
                 "mean_valid_fraction": float(np.mean(frames)) if frames else 0.0},
         }
         (args.out / "drive.json").write_text(json.dumps(summary, indent=2) + "\n")
