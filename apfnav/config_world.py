@@ -411,10 +411,17 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
                          f"({r} m) of {hit}"))
 
     for i, m in enumerate(cfg.world.movers):
+        outside = False
         for j, p in enumerate(m.waypoints_m):
             if not (0.0 <= p[0] <= w and 0.0 <= p[1] <= h):
+                outside = True
                 errs.append((("world", "movers", i, "waypoints_m", j),
                              f"waypoint {list(p)} is outside the world [0, {w:g}] x [0, {h:g}] m"))
+        if not outside:
+            hit = _mover_path_hit(cfg, m, perimeter)
+            if hit is not None:
+                errs.append((("world", "movers", i, "waypoints_m"),
+                             f"the mover (radius {m.radius_m} m) would pass through {hit}"))
 
     # rates and limits
     rate = cfg.session.control_rate_hz
@@ -449,6 +456,31 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
     if cfg.robot.urdf is not None and not cfg.resolve_path(cfg.robot.urdf).is_file():
         errs.append((("robot", "urdf"), f"no such URDF file: {cfg.resolve_path(cfg.robot.urdf)}"))
     return errs
+
+
+def _mover_path_hit(cfg: ExperimentConfig, mover: Any, perimeter: list[Any]) -> str | None:
+    """What static object (if any) the mover's disc overlaps along its route
+    (sampled every 5 cm, closing the loop for ``mode: loop``)."""
+    pts = np.asarray(mover.waypoints_m, float)
+    if mover.mode == "loop":
+        pts = np.vstack([pts, pts[:1]])
+    samples = [pts[-1:]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        n = max(int(math.ceil(float(np.hypot(*(b - a))) / 0.05)), 1)
+        samples.append(a + (b - a) * (np.arange(n) / n)[:, None])
+    xy = np.vstack(samples)
+    r = mover.radius_m
+    for wall in perimeter:
+        if (_shape_distance("wall", wall, xy) < r).any():
+            return "the perimeter wall"
+    for kind, i, obj in _inline_objects(cfg):
+        if (_shape_distance(kind, obj, xy) < r).any():
+            label = f" {obj.name!r}" if obj.name else ""
+            return f"{kind}{label} (world.{_KIND_LIST[kind]}.{i})"
+    grid = cfg.map_grid()
+    if grid is not None and any(_map_blocked(grid, tuple(p), r) for p in xy[::4]):
+        return "occupied cells of the map file"
+    return None
 
 
 def _map_blocked(grid: GridMap, p: tuple[float, float], r: float) -> bool:

@@ -85,6 +85,9 @@ BAD = [
      "world.movers.0.mode", "'loop', 'pingpong' or 'once'"),
     ("world:\n  movers:\n    - waypoints_m: [[1, 1]]\n", [], 3, "world.movers.0.waypoints_m",
      "at least 2"),
+    ("world:\n  boxes:\n    - {name: desk, center_m: [4, 3], size_m: [1, 1, 1]}\n  movers:\n"
+     "    - {radius_m: 0.3, waypoints_m: [[2, 2.4], [6, 2.4]]}\n", [], 5,
+     "world.movers.0.waypoints_m", "would pass through box 'desk'"),
     ("world:\n  changes:\n    - {at_s: 3, remove: dor}\n  walls:\n"
      "    - {name: door, start_m: [4, 0], end_m: [4, 1]}\n", [], 3,
      "world.changes.0.remove", "did you mean door?"),
