@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from tracking.collision import cv_time_to_collision, path_cells, predict_collision
+from tracking.collision import (
+    cv_time_to_collision,
+    path_cells,
+    predict_collision,
+    predict_intrusions,
+)
 from tracking.markov import MarkovPredictor
 from tracking.tracker import Track
 
@@ -97,3 +102,20 @@ def test_bad_input():
     with pytest.raises(ValueError, match="cell_m"):
         predict_collision(t, xy, 0.1, [track(1.0, 0.0, -1.0, 0.0, radius=0.1)], coarse)
     assert predict_collision(t, xy, 0.2, [], pred) is None
+
+
+def test_intrusion_time_and_point_of_a_crossing_mover():
+    pred = MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25)
+    path = np.array([[-3.0, 0.1], [3.0, 0.1]])
+    # mover at (0.5, 2.0) going -y at 0.6 m/s; disc radius 0.2 + 0.25: entry at y = 0.55
+    crossing = track(0.5, 2.0, 0.0, -0.6, pid=3)
+    parallel = track(0.0, 2.0, 0.6, 0.0, pid=4)
+    out = predict_intrusions(path, 0.2, [parallel, crossing], pred, horizon_s=5.0)
+    assert [i.track_id for i in out] == [3]
+    it = out[0]
+    assert it.probability > 0.95 and it.pmf.shape == (21,)
+    # grid aliasing bounds the error by half a cell / speed
+    assert abs(it.time_s - (2.0 - 0.55) / 0.6) <= 0.125 / 0.6 + 0.05
+    assert abs(it.point_m[0] - 0.5) < 0.1 and abs(it.point_m[1] - 0.55) < 0.2
+    with pytest.raises(ValueError, match="min_probability"):
+        predict_intrusions(path, 0.2, [crossing], pred, min_probability=2.0)

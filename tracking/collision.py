@@ -32,6 +32,26 @@ from tracking.tracker import Track
 
 
 @dataclass
+class IntrusionPrediction:
+    """Predicted first entry of a mover into the robot's path.
+
+    Attributes
+    ----------
+    track_id: the mover's track id.
+    time_s: expected first-entry time from now, conditional on entry within the horizon (s).
+    probability: probability of entering within the horizon.
+    point_m: (2,) expected entry point (m).
+    pmf: (steps + 1,) first-entry probability per chain step.
+    """
+
+    track_id: int
+    time_s: float
+    probability: float
+    point_m: np.ndarray
+    pmf: np.ndarray
+
+
+@dataclass
 class CollisionPrediction:
     """Predicted collision.
 
@@ -200,3 +220,37 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
                     and cand.probability > best.probability)):
             best = cand
     return best
+
+
+def predict_intrusions(path_xy_m: np.ndarray, robot_radius_m: float, tracks: Iterable[Track],
+                       predictor: MarkovPredictor, horizon_s: float = 4.0,
+                       min_probability: float = 0.05,
+                       confirmed_only: bool = True) -> list[IntrusionPrediction]:
+    """When and where each mover first enters the robot's path (the paper's T_{y,n}).
+
+    The target set is :func:`path_cells` of the polyline with radius
+    ``robot_radius_m + track.radius_m``; the first-entry pmf is the taboo
+    recursion of :meth:`MarkovPredictor.first_entry_where`. Tracks entering with
+    probability below ``min_probability`` within ``horizon_s`` are left out.
+
+    Returns
+    -------
+    list of :class:`IntrusionPrediction`, earliest expected entry first.
+    """
+    if not 0.0 <= min_probability <= 1.0:
+        raise ValueError(f"min_probability must be in [0, 1], got {min_probability!r}")
+    steps = predictor.steps_for(horizon_s)
+    out = []
+    cache: dict[float, np.ndarray] = {}
+    for tr in tracks:
+        if confirmed_only and not tr.confirmed:
+            continue
+        r = round(robot_radius_m + tr.radius_m, 3)
+        if r not in cache:
+            cache[r] = path_cells(predictor, path_xy_m, r)
+        pmf, t_s, where = predictor.first_entry_where(tr, cache[r], steps)
+        prob = float(pmf.sum())
+        if prob > 0 and prob >= min_probability:
+            out.append(IntrusionPrediction(tr.id, t_s, prob, where, pmf))
+    out.sort(key=lambda x: x.time_s)
+    return out

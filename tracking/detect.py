@@ -168,8 +168,11 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
     sensor = np.asarray(sensor_xy_m, dtype=float).reshape(-1)
     if sensor.shape != (2,) or not np.all(np.isfinite(sensor)):
         raise ValueError(f"sensor_xy_m must be a finite (2,) array, got {sensor_xy_m!r}")
-    keep = np.all(np.isfinite(pts), axis=1) & (pts[:, 2] > p.z_min_m) & (pts[:, 2] < p.z_max_m)
-    xy = pts[keep, :2]
+    z = pts[:, 2]
+    xy = pts[(z > p.z_min_m) & (z < p.z_max_m), :2]  # NaN z compares False
+    fin = np.isfinite(xy[:, 0]) & np.isfinite(xy[:, 1])
+    if not fin.all():
+        xy = xy[fin]
     if static_map is not None and len(xy):
         cells = static_map.world_to_cell(xy)
         col, row = cells[:, 0], cells[:, 1]
@@ -197,39 +200,39 @@ def _clusters_to_detections(xy: np.ndarray, sensor: np.ndarray,
     lab, n = ndimage.label(occ, structure=np.ones((3, 3), dtype=bool))
     pl = lab[ij[:, 0], ij[:, 1]]  # 1..n
     counts = np.bincount(pl, minlength=n + 1)
-    ids = np.nonzero(counts >= p.min_points)[0]
-    ids = ids[ids > 0]
-    if len(ids) == 0:
+    big = counts >= p.min_points
+    big[0] = False
+    sel = big[pl]
+    if not sel.any():
         return []
-    sx = np.bincount(pl, weights=xy[:, 0], minlength=n + 1)
-    sy = np.bincount(pl, weights=xy[:, 1], minlength=n + 1)
-    mean = np.stack([sx[ids], sy[ids]], axis=1) / counts[ids, None]
-    xmin = np.asarray(ndimage.minimum(xy[:, 0], pl, ids))
-    xmax = np.asarray(ndimage.maximum(xy[:, 0], pl, ids))
-    ymin = np.asarray(ndimage.minimum(xy[:, 1], pl, ids))
-    ymax = np.asarray(ndimage.maximum(xy[:, 1], pl, ids))
-    ext = np.stack([xmax - xmin, ymax - ymin], axis=1)
-    ok = ext.max(axis=1) <= p.max_extent_m
-    ids, mean, ext = ids[ok], mean[ok], ext[ok]
-    if len(ids) == 0:
-        return []
+    xy, pl = xy[sel], pl[sel]
+    # one sort by label, then per-cluster reductions over contiguous runs
+    order = np.argsort(pl, kind="stable")
+    xs, pls = xy[order], pl[order]
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(pls)) + 1])
+    ids = pls[starts]
+    cnt = np.diff(np.concatenate([starts, [len(pls)]]))
+    mean = np.add.reduceat(xs, starts, axis=0) / cnt[:, None]
+    lo_xy = np.minimum.reduceat(xs, starts, axis=0)
+    hi_xy = np.maximum.reduceat(xs, starts, axis=0)
+    ext = hi_xy - lo_xy
     ray = mean - sensor
     rng = np.hypot(ray[:, 0], ray[:, 1])
     u = ray / np.maximum(rng, 1e-9)[:, None]
     # lateral coordinate of each point across its cluster's viewing ray
-    pos = np.full(n + 1, -1)
-    pos[ids] = np.arange(len(ids))
-    sel = pos[pl] >= 0
-    k = pos[pl[sel]]
-    lat = (xy[sel, 0] - sensor[0]) * -u[k, 1] + (xy[sel, 1] - sensor[1]) * u[k, 0]
-    lat_min = np.asarray(ndimage.minimum(lat, k, np.arange(len(ids))))
-    lat_max = np.asarray(ndimage.maximum(lat, k, np.arange(len(ids))))
-    radius = np.maximum(0.5 * (lat_max - lat_min), p.min_radius_m)
+    k = np.repeat(np.arange(len(ids)), cnt)
+    lat = (xs[:, 0] - sensor[0]) * -u[k, 1] + (xs[:, 1] - sensor[1]) * u[k, 0]
+    lat_w = np.maximum.reduceat(lat, starts) - np.minimum.reduceat(lat, starts)
+    ok = ext.max(axis=1) <= p.max_extent_m
+    if not ok.any():
+        return []
+    ids, mean, ext, u, cnt, lat_w = ids[ok], mean[ok], ext[ok], u[ok], cnt[ok], lat_w[ok]
+    radius = np.maximum(0.5 * lat_w, p.min_radius_m)
     centre = mean + (p.centre_offset_factor * radius)[:, None] * u
     crange = np.hypot(centre[:, 0] - sensor[0], centre[:, 1] - sensor[1])
     cov = measurement_covariance(centre, sensor, p.centroid_sigma_m, p.fx_px)
-    order = np.argsort(-counts[ids], kind="stable")
+    order = np.argsort(-cnt, kind="stable")
     return [Detection(centroid_m=centre[i].copy(), extent_m=ext[i].copy(),
-                      covariance=cov[i].copy(), n_points=int(counts[ids[i]]),
+                      covariance=cov[i].copy(), n_points=int(cnt[i]),
                       range_m=float(crange[i]), radius_m=float(radius[i]))
             for i in order]

@@ -396,6 +396,16 @@ class MarkovPredictor:
         expected_time_s: ``E[T | T <= horizon] * step_s``, conditional on entering
             within the horizon; ``inf`` when the entry probability is zero.
         """
+        pmf, exp_t, _ = self.first_entry_where(track, target_cells, horizon_steps)
+        return pmf, exp_t
+
+    def first_entry_where(self, track: Track, target_cells: np.ndarray,
+                          horizon_steps: int) -> tuple[np.ndarray, float, np.ndarray]:
+        """:meth:`first_entry` plus the expected entry point (2,) in m (NaN if no entry).
+
+        The entry point is the mean of the cell centres weighted by the mass that
+        enters there (over all steps), i.e. ``E[X_T | T <= horizon]``.
+        """
         if int(horizon_steps) != horizon_steps or horizon_steps < 0:
             raise ValueError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
         steps = int(horizon_steps)
@@ -406,19 +416,26 @@ class MarkovPredictor:
             raise ValueError(f"target_cells must have shape {(self.rows, self.cols)} or "
                              f"{(steps + 1, self.rows, self.cols)}, got {np.shape(target_cells)}")
         pmf = np.zeros(steps + 1)
+        where = np.full(2, np.nan)
         chain = self._window_chain(track, steps)
         if chain is not None:
             r0, r1, c0, c1, PT, q = chain
             Aw = A[:, r0:r1, c0:c1].reshape(steps + 1, -1)
-            pmf[0] = q[Aw[0]].sum()
+            entered = np.where(Aw[0], q, 0.0)
+            pmf[0] = entered.sum()
             q[Aw[0]] = 0.0
             for n in range(1, steps + 1):
                 q = PT @ q
-                pmf[n] = q[Aw[n]].sum()
-                q[Aw[n]] = 0.0
+                a = Aw[n]
+                pmf[n] = q[a].sum()
+                entered[a] += q[a]
+                q[a] = 0.0
+            if entered.sum() > 0:
+                C = self._centres[r0:r1, c0:c1].reshape(-1, 2)
+                where = entered @ C / entered.sum()
         total = pmf.sum()
         exp_t = float(np.arange(steps + 1) @ pmf / total * self.step_s) if total > 0 else math.inf
-        return pmf, exp_t
+        return pmf, exp_t, where
 
 
 def stencil_offsets() -> np.ndarray:
