@@ -19,7 +19,10 @@ Prints a table and writes JSON with keys
   that cannot reach the robot skipped) in ``step_10`` / ``step_50``;
 * ``predict_ms``: :meth:`MarkovPredictor.predict` full-grid output, 3 s
   horizon, 200 x 200 grid (peer: ``propagate_full_grid_ms``, the same 12
-  mat-vecs on the whole 40 000-state sparse matrix instead of the reachable window).
+  mat-vecs on the whole 40 000-state sparse matrix instead of the reachable window);
+* ``detect_depth_640x480``: depth image -> points -> detections for an analytic
+  640x480 image (3 cylinders in a mapped room) at stride 1, 2, 4: min wall ms,
+  detections found, max centroid error.
 
     python benchmarks/tracking.py [--quick] [--json FILE]
 """
@@ -277,6 +280,34 @@ def bench_predict(reps: int) -> dict:
             "transition_matrix_full_grid_ms": med(lambda: pred.transition_matrix(tr))}
 
 
+def bench_detect_depth(reps: int) -> dict:
+    """Detection from an analytic 640x480 depth image: 3 cylinders in a mapped room."""
+    from robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, planar_pose_matrix, pose_matrix
+    from tracking.detect import points_from_depth
+    from tracking.synthetic import render_depth
+
+    K = CameraIntrinsics.from_fov(640, 480, 57.0, 43.0)
+    T = planar_pose_matrix(0.0, 0.0, 0.0, 0.5) @ pose_matrix(np.zeros(3), OPTICAL_TO_BODY)
+    room = (-1.0, -3.0, 5.0, 3.0)
+    cyl = [(2.5, 0.3, 0.2, 1.5), (1.8, -0.6, 0.25, 1.7), (3.4, 1.0, 0.2, 1.6)]
+    depth = render_depth(K, T, cyl, room_m=room)
+    occ = np.zeros((120, 120), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    static = GridMap(occ, 0.05, (-1.0, -3.0))
+    out = {}
+    for stride in (1, 2, 4):
+        ts, err = [], []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            dets = detect(points_from_depth(depth, K, T, stride=stride), static, np.zeros(2))
+            ts.append(time.perf_counter() - t0)
+        for cx, cy, _, _ in cyl:
+            err.append(min(np.hypot(*(d.centroid_m - [cx, cy])) for d in dets))
+        out[f"stride_{stride}"] = {"ms": 1e3 * float(np.min(ts)), "detections": len(dets),
+                                   "max_centroid_error_m": float(np.max(err))}
+    return {"detect_depth_640x480": out}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer runs")
@@ -292,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     r["step_ms_10_tracks"], r["step_ms_50_tracks"] = s10["total_ms"], s50["total_ms"]
     r["step_10"], r["step_50"] = s10, s50
     r.update(bench_predict(20 if q else 100))
+    r.update(bench_detect_depth(3 if q else 10))
 
     print("tracking benchmark" + (" (quick)" if q else ""))
     rows = [
@@ -317,6 +349,10 @@ def main(argv: list[str] | None = None) -> int:
          f"window only {r['predict_window_ms']:.3f}, full-grid propagate "
          f"{r['propagate_full_grid_ms']:.3f}"),
     ]
+    for s_, d in r["detect_depth_640x480"].items():
+        rows.append((f"depth->detections {s_} (ms)", d["ms"],
+                     f"{d['detections']} found, max centroid error "
+                     f"{d['max_centroid_error_m']:.3f} m (3 cylinders)"))
     for name, val, note in rows:
         print(f"{name:<30}{val:>10.4g}   {note}")
     if args.json:
