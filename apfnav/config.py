@@ -365,34 +365,69 @@ class NavSection(_Section):
 # --------------------------------------------------------------------------- tracking
 
 class DetectorSection(_Section):
+    """Detection from depth (see :class:`tracking.detect.DetectorParams`)."""
+
     height_min_m: NonNegFloat = 0.05
-    height_max_m: PosFloat = 1.8
+    """Height band kept (floor and ceiling removed), lower edge."""
+    height_max_m: PosFloat = 1.9
+    static_margin_m: NonNegFloat = 0.15
+    """Points this close to an occupied map cell are static, not movers."""
     cluster_cell_m: PosFloat = 0.1
     min_points: Annotated[int, Field(ge=1)] = 5
-    static_margin_m: NonNegFloat = 0.1
+    max_extent_m: PosFloat = 1.2
+    min_radius_m: NonNegFloat = 0.05
+    centroid_sigma_m: NonNegFloat = 0.02
+
+    @model_validator(mode="after")
+    def _band(self) -> DetectorSection:
+        if self.height_min_m >= self.height_max_m:
+            raise ValueError(f"height_min_m ({self.height_min_m}) must be < height_max_m "
+                             f"({self.height_max_m})")
+        return self
 
 
 class TrackerSection(_Section):
+    """Kalman multi-target tracker (see :class:`tracking.tracker.TrackerParams`)."""
+
+    process_noise_m_s2: PosFloat = 0.5
+    """White-acceleration standard deviation of the constant-velocity model."""
     gate_probability: Annotated[float, Field(gt=0, lt=1)] = 0.99
     confirm_hits: Annotated[int, Field(ge=1)] = 3
-    delete_misses: Annotated[int, Field(ge=1)] = 5
-    max_cov_trace_m2: PosFloat = 4.0
-    process_noise_m_s2: PosFloat = 1.0
-    measurement_noise_m: PosFloat = 0.05
+    """M: hits before a tentative track is confirmed."""
+    tentative_max_misses: Annotated[int, Field(ge=1)] = 2
+    delete_misses: Annotated[int, Field(ge=1)] = 10
+    """K: consecutive misses that delete a confirmed track."""
+    max_cov_trace_m2: PosFloat = 2.0
+    """Delete a track when the trace of its position covariance exceeds this."""
+    init_speed_sigma_m_s: PosFloat = 1.0
+    reacquire_dist_m: NonNegFloat = 0.5
 
 
 class PredictionSection(_Section):
+    """Markov-chain prediction (see :class:`tracking.markov.MarkovPredictor`)."""
+
     cell_m: PosFloat = 0.25
     step_s: PosFloat = 0.25
     horizon_s: PosFloat = 4.0
     collision_probability: Annotated[float, Field(gt=0, le=1)] = 0.3
-    smoothing: NonNegFloat = 0.1
-    """Dirichlet pseudo-count over each cell's 3x3 neighbourhood."""
+    """Collision probability that counts as a predicted collision."""
+    smoothing: NonNegFloat = 0.005
+    """Dirichlet pseudo-count per 3x3 stencil neighbour."""
+    prior_strength: NonNegFloat = 3.0
+    """Pseudo-counts of the Kalman-velocity prior."""
+    global_weight: NonNegFloat = 0.25
+    """Weight of the all-movers chain mixed into each track's."""
+    max_speed_m_s: PosFloat = 1.0
+    """Fastest mover represented; needs cell_m / step_s >= max_speed_m_s."""
 
     @model_validator(mode="after")
     def _steps(self) -> PredictionSection:
         if self.step_s > self.horizon_s:
             raise ValueError(f"step_s ({self.step_s}) must be <= horizon_s ({self.horizon_s})")
+        if self.cell_m / self.step_s < self.max_speed_m_s - 1e-12:
+            raise ValueError(f"cell_m / step_s = {self.cell_m / self.step_s:g} m/s must be >= "
+                             f"max_speed_m_s ({self.max_speed_m_s}): a mover may move at most "
+                             "one cell per step")
         return self
 
 
@@ -644,6 +679,40 @@ class ExperimentConfig(_Section):
             speed_scale_max=a.speed_scale_max, robot_radius_m=self.robot.radius_m,
             clearance_m=a.clearance_m, local_replan=w.enabled, along_factor=w.along_factor,
             across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
+
+    def detector_params(self):
+        """:class:`tracking.detect.DetectorParams` from ``tracking.detector`` (and the
+        Kinect's focal length)."""
+        import dataclasses
+
+        from robot.camera import CameraIntrinsics
+        from tracking.detect import DetectorParams
+        d, k = self.tracking.detector, self.robot.kinect
+        fx = CameraIntrinsics.from_fov(k.width, k.height, k.hfov_deg, k.vfov_deg).fx
+        names = {f.name for f in dataclasses.fields(DetectorParams)}
+        kw = {n: getattr(d, n) for n in type(d).model_fields if n in names}
+        kw["z_min_m"], kw["z_max_m"] = d.height_min_m, d.height_max_m
+        if "fx_px" in names:
+            kw["fx_px"] = fx / k.stride
+        return DetectorParams(**kw)
+
+    def tracker_params(self):
+        """:class:`tracking.tracker.TrackerParams` from ``tracking.tracker``."""
+        from tracking.tracker import TrackerParams
+        t = self.tracking.tracker
+        return TrackerParams(
+            accel_sigma_mps2=t.process_noise_m_s2, gate_probability=t.gate_probability,
+            confirm_hits=t.confirm_hits, tentative_max_misses=t.tentative_max_misses,
+            max_misses=t.delete_misses, max_position_trace_m2=t.max_cov_trace_m2,
+            init_speed_sigma_mps=t.init_speed_sigma_m_s, reacquire_dist_m=t.reacquire_dist_m)
+
+    def predictor_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`tracking.markov.MarkovPredictor` (bounds = the world)."""
+        p = self.tracking.prediction
+        w, h = self.size_m
+        return {"bounds_m": (0.0, 0.0, w, h), "cell_m": p.cell_m, "step_s": p.step_s,
+                "smoothing": p.smoothing, "prior_strength": p.prior_strength,
+                "global_weight": p.global_weight, "max_speed_mps": p.max_speed_m_s}
 
     def make_costmap(self, known=None):
         """A :class:`nav.costmap.Costmap` over the world grid with ``nav.costmap``'s

@@ -423,6 +423,13 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
                 errs.append((("world", "movers", i, "waypoints_m"),
                              f"the mover (radius {m.radius_m} m) would pass through {hit}"))
 
+    v_pred = cfg.tracking.prediction.max_speed_m_s
+    for i, m in enumerate(cfg.world.movers):
+        if cfg.tracking.enabled and m.speed_m_s > v_pred + 1e-12:
+            errs.append((("world", "movers", i, "speed_m_s"), f"{m.speed_m_s} m/s is faster "
+                         f"than the predictor represents (tracking.prediction.max_speed_m_s="
+                         f"{v_pred:g}; raise it with cell_m / step_s >= it)"))
+
     # rates and limits
     rate = cfg.session.control_rate_hz
     if cfg.nav.replan_rate_hz > rate:

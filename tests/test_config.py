@@ -322,3 +322,33 @@ def test_static_grid_matches_the_simulated_world(name):
     for cx, cy, r, _ in cyls:
         inside |= np.hypot(xy[..., 0] - cx, xy[..., 1] - cy) <= r + 1e-9
     assert (inside == grid.occupied).all()
+
+
+def test_params_for_tracking_pieces():
+    from tracking.detect import DetectorParams
+    from tracking.markov import MarkovPredictor
+    from tracking.tracker import MultiTargetTracker, TrackerParams
+
+    cfg = load_config(CONFIGS[0], ["tracking.tracker.delete_misses=7",
+                                   "tracking.detector.height_max_m=1.5",
+                                   "robot.kinect.width=320", "robot.kinect.height=240"])
+    tp = cfg.tracker_params()
+    assert isinstance(tp, TrackerParams) and tp.max_misses == 7
+    MultiTargetTracker(tp)
+    dp = cfg.detector_params()
+    assert isinstance(dp, DetectorParams) and dp.z_max_m == 1.5
+    assert dp.fx_px == pytest.approx(160 / math.tan(math.radians(57 / 2)))
+    pred = MarkovPredictor(**cfg.predictor_kwargs())
+    assert pred is not None
+
+
+def test_movers_faster_than_the_predictor_are_rejected(tmp_path):
+    path = write(tmp_path, "world:\n  movers:\n    - waypoints_m: [[1, 3], [6, 3]]\n"
+                 "      speed_m_s: 1.5\n")
+    with pytest.raises(InputError, match=r":4: world\.movers\.0\.speed_m_s: .*max_speed_m_s"):
+        load_config(path)
+    cfg = load_config(path, ["tracking.prediction.max_speed_m_s=1.6",
+                             "tracking.prediction.step_s=0.125"])
+    assert cfg.world.movers[0].speed_m_s == 1.5
+    with pytest.raises(InputError, match=r"tracking\.prediction: cell_m / step_s = 1 m/s"):
+        load_config(path, ["tracking.prediction.max_speed_m_s=1.6"])
