@@ -138,6 +138,8 @@ class SerialDriveBase(DriveBase):
         Lockstep: longest wait for the feedback answering a command (s).
     retransmit_interval_s:
         Lockstep: resend the same command (same sequence number) after this long (s).
+    read_timeout_s:
+        Longest blocking read of the reader thread (s); bounds heartbeat jitter.
 
     Raises
     ------
@@ -154,14 +156,16 @@ class SerialDriveBase(DriveBase):
                  link_timeout_s: float = 0.1, reconnect_interval_s: float = 0.2,
                  watchdog_timeout_s: float = 0.5, feedback_rate_hz: float = 50,
                  heartbeat_interval_s: float = 0.02, connect_timeout_s: float = 2.0,
-                 reply_timeout_s: float = 1.0, retransmit_interval_s: float = 0.05) -> None:
+                 reply_timeout_s: float = 1.0, retransmit_interval_s: float = 0.05,
+                 read_timeout_s: float = 0.01) -> None:
         check_control_rate(control_rate_hz)
         for name, value in (("link_timeout_s", link_timeout_s),
                             ("reconnect_interval_s", reconnect_interval_s),
                             ("heartbeat_interval_s", heartbeat_interval_s),
                             ("connect_timeout_s", connect_timeout_s),
                             ("reply_timeout_s", reply_timeout_s),
-                            ("retransmit_interval_s", retransmit_interval_s)):
+                            ("retransmit_interval_s", retransmit_interval_s),
+                            ("read_timeout_s", read_timeout_s)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         if not (isinstance(baud, int) and baud > 0):
@@ -176,6 +180,7 @@ class SerialDriveBase(DriveBase):
         self.heartbeat_interval_s = float(heartbeat_interval_s)
         self.reply_timeout_s = float(reply_timeout_s)
         self.retransmit_interval_s = float(retransmit_interval_s)
+        self.read_timeout_s = float(read_timeout_s)
         self._configure = Configure(round(watchdog_timeout_s * 1000), round(feedback_rate_hz))
 
         self._lock = threading.Lock()
@@ -230,7 +235,8 @@ class SerialDriveBase(DriveBase):
     def _open(self) -> None:
         try:
             port = serial.serial_for_url(self.url, baudrate=self.baud,
-                                         timeout=min(0.01, self.heartbeat_interval_s),
+                                         timeout=min(self.read_timeout_s,
+                                                     self.heartbeat_interval_s),
                                          write_timeout=self.link_timeout_s)
         except (OSError, ValueError) as exc:
             raise PortError(f"cannot open serial port {self.url!r}: {exc}") from None
@@ -470,7 +476,14 @@ class SerialDriveBase(DriveBase):
             return fb
 
     def tick(self) -> WheelFeedback | None:
-        """One control period (see :mod:`robot.drive`); never raises on a lost link."""
+        """One control period (see :mod:`robot.drive`); never raises on a lost link.
+
+        Lockstep: send the set-point, wait for the FEEDBACK answering it (retransmitting
+        every ``retransmit_interval_s``) for at most ``reply_timeout_s``; without an answer
+        the latest feedback is returned unchanged (same ``device_time_us``; LINK_DOWN set
+        when the link is down). Without a session it sleeps one period and returns.
+        Real time: keep-alive re-send, sleep to the next period, latest feedback.
+        """
         if self.lockstep:
             return self._tick_lockstep()
         return self._tick_realtime()
@@ -489,7 +502,11 @@ class SerialDriveBase(DriveBase):
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
-        if not self.link_up:
+        # A device that is merely slow (link_up flapping under load) is still waited for,
+        # up to reply_timeout_s: skipping an exchange would silently lose a step.
+        with self._lock:
+            session = self._port is not None and self._ready
+        if not session:
             time.sleep(self.control_period_s)  # pace a caller looping on a dead link
             return self.latest_feedback()
         seq, wire = self._send_command(SetWheels(*self._cmd))
@@ -500,7 +517,8 @@ class SerialDriveBase(DriveBase):
                 if self._reply_seq == seq or self._refused_seq == seq:
                     break
                 now = time.monotonic()
-                if now - start >= self.reply_timeout_s or not self._link_up_locked(now):
+                if (now - start >= self.reply_timeout_s or self._port is None
+                        or not self._ready):
                     break
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
