@@ -152,36 +152,47 @@ static inline int ukey(float u)
 static const int DX[8] = {1, -1, 0, 0, 1, 1, -1, -1};
 static const int DY[8] = {0, 0, 1, -1, 1, -1, 1, -1};
 
+/* Per-cell search record, packed so one cache line serves four cells. */
+typedef struct {
+    int s;   /* state relative to base = 4*sid (see above) */
+    float b; /* min of U on the tree path from the seed (bottleneck) */
+    int sad; /* the cell where that minimum is attained */
+    int nx;  /* next cell in the same bucket */
+} Rec;
+
 /* heads must be NB ints, all -1 on entry; they are all -1 again on return. */
 static PyObject *py_flood(PyObject *self, PyObject *args)
 {
-    Py_buffer blk, dbuf, allow, state, heads, nxt, vis, bbuf, sbuf;
-    int H, W, allow_id, sid, ax, ay, bx, by;
+    Py_buffer blk, dbuf, allow, recs, heads, vis;
+    int H, W, within, sid, ax, ay, bx, by;
     double g, gamma, dmin;
-    if (!PyArg_ParseTuple(args, "y*y*iiw*iw*iw*w*w*w*w*iiiiddd", &blk, &dbuf, &H, &W, &allow,
-                          &allow_id, &state, &sid, &heads, &nxt, &vis, &bbuf, &sbuf, &ax, &ay,
-                          &bx, &by, &g, &gamma, &dmin))
+    if (!PyArg_ParseTuple(args, "y*y*iiw*iw*iw*w*iiiiddd", &blk, &dbuf, &H, &W, &allow,
+                          &within, &recs, &sid, &heads, &vis, &ax, &ay, &bx, &by, &g,
+                          &gamma, &dmin))
         return NULL;
     const unsigned char *B = (const unsigned char *)blk.buf;
     const float *D = (const float *)dbuf.buf;
-    const int *A = (const int *)allow.buf;
-    int *S = (int *)state.buf;
+    /* owner[i] = id of the last search whose cluster took cell i; with within >= 0
+     * a search may only use cells whose owner id is >= within (the parent's cluster:
+     * every search since the parent ran inside the parent's subtree). */
+    int *A = (int *)allow.buf;
+    Rec *R = (Rec *)recs.buf;
     int *head = (int *)heads.buf;
-    int *next = (int *)nxt.buf;
     int *out = (int *)vis.buf;
-    float *bott = (float *)bbuf.buf; /* min of U on the tree path from the seed */
-    int *sad = (int *)sbuf.buf;      /* the cell where that minimum is attained */
     const int base = 4 * sid;
     int nvis = 0, found = 0, mid = -1;
     double tstar = INFINITY;
     int cur = NB - 1, lo = NB;
+    const float fg = (float)g, fgam = (float)gamma, fdmin = (float)dmin;
+    const int offs[8] = {1, -1, W, -W, W + 1, -W + 1, W - 1, -W - 1};
 
     Py_BEGIN_ALLOW_THREADS
     int ia = ay * W + ax, ib = by * W + bx;
-    S[ia] = base + 2;
-    S[ib] = base + 3;
-    bott[ia] = bott[ib] = INFINITY;
-    sad[ia] = sad[ib] = -1;
+    R[ia].s = base + 2;
+    R[ib].s = base + 3;
+    R[ia].b = R[ib].b = INFINITY;
+    R[ia].sad = R[ib].sad = -1;
+    A[ia] = A[ib] = sid;
     out[nvis++] = ia;
     out[nvis++] = ib;
     int seeds[2] = {ia, ib};
@@ -194,61 +205,55 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
             i = head[cur];
-            head[cur] = next[i];
-            side = S[i] - base; /* 0 or 1: frontier side */
-            int x = i % W, y = i / W;
-            int other = base + 3 - side;
-            S[i] = base + 2 + side;
+            head[cur] = R[i].nx;
+            side = R[i].s - base; /* 0 or 1: frontier side */
+            R[i].s = base + 2 + side;
+            A[i] = sid;
             out[nvis++] = i;
-            int hit = -1;
-            for (int k = 0; k < 8; k++) {
-                int nx = x + DX[k], ny = y + DY[k];
-                if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
-                int j = ny * W + nx;
-                if (S[j] != other) continue;
-                if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
-                if (hit < 0 || bott[j] > bott[hit]) hit = j;
-            }
-            if (hit >= 0) {
-                found = 1;
-                if (bott[i] <= bott[hit]) { tstar = bott[i]; mid = sad[i]; }
-                else { tstar = bott[hit]; mid = sad[hit]; }
-                break;
-            }
         }
-        int x = i % W, y = i / W;
+        const int y = i / W, x = i - y * W;
+        const int other = base + 3 - side;
+        const float bi = R[i].b;
+        const int sadi = R[i].sad;
+        int hit = -1;
         for (int k = 0; k < 8; k++) {
             int nx = x + DX[k], ny = y + DY[k];
-            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
-            int j = ny * W + nx;
+            if ((unsigned)nx >= (unsigned)W || (unsigned)ny >= (unsigned)H) continue;
+            int j = i + offs[k];
             if (B[j]) continue;
-            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
-            if (allow_id >= 0 && A[j] != allow_id) continue;
-            int sj = S[j];
+            if (k >= 4 && (B[i + DX[k]] || B[i + DY[k] * W])) continue;
+            int sj = R[j].s;
             if (sj >= base) {
-                if (step < 2 && sj == base + 3 - side) { found = 1; mid = -1; break; }
+                if (sj == other && (hit < 0 || R[j].b > R[hit].b)) hit = j;
                 continue;
             }
-            double dxa = nx - ax, dya = ny - ay, dxb = nx - bx, dyb = ny - by;
-            double Dv = D[j] > dmin ? D[j] : dmin;
-            float u = (float)(g / sqrt(dxa * dxa + dya * dya) + g / sqrt(dxb * dxb + dyb * dyb) -
-                              gamma / Dv);
-            if (u < bott[i]) { bott[j] = u; sad[j] = j; }
-            else { bott[j] = bott[i]; sad[j] = sad[i]; }
+            if (within >= 0 && A[j] < within) continue;
+            float dxa = (float)(nx - ax), dya = (float)(ny - ay);
+            float dxb = (float)(nx - bx), dyb = (float)(ny - by);
+            float Dv = D[j] > fdmin ? D[j] : fdmin;
+            float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                      fgam / Dv;
+            if (u < bi) { R[j].b = u; R[j].sad = j; }
+            else { R[j].b = bi; R[j].sad = sadi; }
             int q = ukey(u);
             if (q > cur) q = cur;
             if (q < lo) lo = q;
-            S[j] = base + side;
-            next[j] = head[q];
+            R[j].s = base + side;
+            R[j].nx = head[q];
             head[q] = j;
         }
-        if (found) break;
+        if (hit >= 0) {
+            found = 1;
+            if (step < 2) { mid = -1; tstar = INFINITY; }
+            else if (bi <= R[hit].b) { tstar = bi; mid = sadi; }
+            else { tstar = R[hit].b; mid = R[hit].sad; }
+            break;
+        }
     }
     for (int k = lo; k < NB; k++) head[k] = -1;
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
-    PyBuffer_Release(&state); PyBuffer_Release(&heads); PyBuffer_Release(&nxt);
-    PyBuffer_Release(&vis); PyBuffer_Release(&bbuf); PyBuffer_Release(&sbuf);
+    PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
     return Py_BuildValue("iidi", found, mid, tstar, nvis);
 }
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from nav.grid import GridMap
 from nav.lines import line_free
-from nav.planner import PlanResult, check_cell, endpoint_problem, make_result
+from nav.planner import PlanResult, check_cell, endpoint_problem, make_result, polyline_length
 from nav.potential import D_MIN_CELLS, InflatedMap, distance_transform, inflate
 from nav.threshold import SearchWorkspace, midpoint_search
 
@@ -57,17 +57,24 @@ class MidpointPlanner:
     g_scale : the factor of the scaled ``g`` (used when ``g`` is None).
     d_min : clamp of the obstacle distance in ``gamma / D`` (cells), > 0.
     max_depth : recursion depth after which a pair is joined by A* in its cluster.
-    smooth : run the final waypoint-dropping pass.
+    smooth : run the final waypoint-dropping pass: drop waypoints whose neighbours
+        see each other, then once more over the path resampled every
+        ``smooth_spacing_cells``, ``smooth_passes`` times (string pulling: each pass
+        pulls the corners closer to the obstacle corners).
     coarse_factor : block size of the coarse-to-fine stage (1 = off); None = the
         smallest power of two that brings the larger side under
         ``2 * coarse_target_cells``.
+    coarse_tolerance : a coarse-derived path longer than ``1 + coarse_tolerance`` times
+        the optimistic-coarse-grid lower bound is discarded for the next finer grid.
     """
 
     name = "midpoint"
 
     def __init__(self, g: float | None = None, gamma: float = 1.0, *, g_scale: float = 1.0,
                  d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
-                 coarse_factor: int | None = None, coarse_target_cells: int = 128) -> None:
+                 coarse_factor: int | None = None, coarse_target_cells: int = 128,
+                 smooth_spacing_cells: float = 4.0, smooth_passes: int = 1,
+                 coarse_tolerance: float = 0.05) -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
         if not g_scale > 0:
@@ -86,6 +93,11 @@ class MidpointPlanner:
         if coarse_factor is not None and coarse_factor < 1:
             raise ValueError(f"coarse_factor must be >= 1 or None, got {coarse_factor!r}")
         self.coarse_factor = coarse_factor
+        self.smooth_spacing_cells = float(smooth_spacing_cells)
+        self.smooth_passes = int(smooth_passes)
+        if not coarse_tolerance >= 0:
+            raise ValueError(f"coarse_tolerance must be >= 0, got {coarse_tolerance!r}")
+        self.coarse_tolerance = float(coarse_tolerance)
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
 
@@ -151,26 +163,61 @@ class MidpointPlanner:
             return
 
         stats = {"n": 0, "mid": []}
-        points: list[tuple[int, int]] | None = None
         factor = self._coarse_factor(field.shape)
-        while factor > 1 and points is None:
-            # coarse-to-fine: plan on the conservative coarse grid first, then refine
-            # the fine pairs that lack line of sight; a coarse grid that closes a
-            # narrow passage fails, and the next finer one is tried
-            points = yield from self._coarse_points(grid, field, a, b, factor, stats, t0)
-            factor //= 2
-        if points is None:
-            points = [a, b]
-        status = yield from self._refine(grid, field, points, stats, t0)
-        if status:
-            yield make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
-                              planner=name, midpoints=stats["mid"], n_searches=stats["n"],
-                              reason=status)
-            return
-        if self.smooth:
-            points = drop_redundant(blocked, points)
+        while True:
+            if factor > 1:
+                # coarse-to-fine: plan on the conservative coarse grid, then refine the
+                # fine pairs that lack line of sight. A coarse grid that closes a narrow
+                # passage either fails or detours; both send us to the next finer grid.
+                points = yield from self._coarse_points(grid, field, a, b, factor, stats, t0)
+                if points is None:
+                    factor //= 2
+                    continue
+            else:
+                points = [a, b]
+            status = yield from self._refine(grid, field, points, stats, t0)
+            if status:  # a fine pair is not connected: start and goal are not
+                yield make_result(grid, field, None, found=False, t0=t0,
+                                  now=time.perf_counter(), planner=name,
+                                  midpoints=stats["mid"], n_searches=stats["n"], reason=status)
+                return
+            if self.smooth:
+                points = drop_redundant(blocked, points)
+                for _ in range(self.smooth_passes):
+                    points = drop_redundant(blocked, densify(points, self.smooth_spacing_cells))
+            if factor > 1 and polyline_length(points) > self._detour_bound(field, a, b, factor):
+                stats["mid"].clear()
+                stats.setdefault("rejected", []).append(factor)
+                factor //= 2
+                continue
+            break
+        self.last_coarse_factor = factor
         yield make_result(grid, field, points, found=True, t0=t0, now=time.perf_counter(),
                           planner=name, midpoints=stats["mid"], n_searches=stats["n"])
+
+    def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
+        """Longest acceptable coarse-derived path (cells).
+
+        The optimistic coarse grid (a block is blocked only if all its cells are)
+        is a relaxation: every fine path crosses a chain of its free blocks, so its
+        octile optimum ``L_opt`` (x s) bounds the fine octile optimum from below up to
+        the end blocks. Accept ``(1 + coarse_tolerance) * s * L_opt + 2 sqrt(2) s``.
+        """
+        from nav.astar import astar_cells
+
+        cache = field.__dict__.setdefault("_optimistic", {})
+        if s not in cache:
+            rows, cols = field.shape
+            R, C = -(-rows // s), -(-cols // s)
+            pad = np.ones((R * s, C * s), dtype=bool)
+            pad[:rows, :cols] = field.blocked
+            cache[s] = np.ascontiguousarray(pad.reshape(R, s, C, s).all(axis=(1, 3)),
+                                            dtype=np.uint8)
+        opt = cache[s]
+        _, cost = astar_cells(opt, (a[0] // s, a[1] // s), (b[0] // s, b[1] // s))
+        if not np.isfinite(cost):
+            return float("inf")
+        return (1.0 + self.coarse_tolerance) * s * cost + 2.0 * np.sqrt(2.0) * s
 
     # -- internals -----------------------------------------------------------------
     def _coarse_factor(self, shape: tuple[int, int]) -> int:
@@ -189,11 +236,19 @@ class MidpointPlanner:
             ws = self._ws[shape] = SearchWorkspace(shape)
         return ws
 
-    def _search(self, field: InflatedMap, p, q, region):
+    def _search(self, field: InflatedMap, p, q, parent):
+        """Threshold search for pair (p, q) inside ``parent``'s cluster (None = all)."""
         g = self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
                                                                            p[1] - q[1]))
+        kw = {}
+        if parent is not None:
+            if parent.search_id is not None:
+                kw["within"] = parent.search_id
+            else:
+                kw["region"] = parent.visited
         return midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
-                               region=region, workspace=self._workspace(field.shape))
+                               workspace=self._workspace(field.shape), return_visited=False,
+                               **kw)
 
     def _refine(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
                 *, scale: int = 1, ends=None):
@@ -217,22 +272,22 @@ class MidpointPlanner:
                 segs[k] = "ok"
                 k += 1
                 continue
-            region, depth = seg
-            res = self._search(field, p, q, region)
+            parent, depth = seg
+            res = self._search(field, p, q, parent)
             stats["n"] += 1
-            if not res.found and region is None:
+            if not res.found and parent is None:
                 return "start and goal are not connected"
             if (not res.found or res.midpoint is None or res.midpoint in (p, q)
                     or depth >= self.max_depth):
                 # Guard (not expected): join the pair by A* inside its region.
-                chain = _astar_chain(field, p, q, region)
+                chain = _astar_chain(field, p, q, parent)
                 points[k + 1:k + 1] = chain
                 segs[k:k + 1] = ["ok"] * (len(chain) + 1)
                 continue
             m = res.midpoint
             stats["mid"].append(_fine_cell(m, scale))
             points.insert(k + 1, m)
-            segs[k:k + 1] = [(res.visited, depth + 1), (res.visited, depth + 1)]
+            segs[k:k + 1] = [(res, depth + 1), (res, depth + 1)]
             shown = points if ends is None else \
                 [ends[0], *(_fine_cell(c, scale) for c in points[1:-1]), ends[1]]
             yield make_result(grid, None, shown, found=True, t0=t0, now=time.perf_counter(),
@@ -259,10 +314,11 @@ class MidpointPlanner:
 
 
 def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
-    """Conservative coarse grid: a block of s x s cells is blocked if any cell is.
+    """Conservative coarse grid: a block of s x s cells is blocked if any of its cells is.
 
     Free coarse blocks are entirely free and 4-adjacent free blocks share a free edge,
-    so a coarse path is a fine path. Cached on ``field``. O(N).
+    so a coarse path is a fine path. Blocking may close passages narrower than a
+    block (handled by the detour bound). Map-only, cached on ``field``: O(N).
     """
     cache = field.__dict__.setdefault("_coarse", {})
     if s in cache:
@@ -273,8 +329,7 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     pad[:rows, :cols] = field.blocked
     blk = pad.reshape(R, s, C, s).any(axis=(1, 3))
     dist = distance_transform(blk)
-    cf = InflatedMap(blk, blk, dist, dist, 0.0)
-    cache[s] = cf
+    cf = cache[s] = InflatedMap(blk, blk, dist, dist, 0.0)
     return cf
 
 
@@ -301,16 +356,24 @@ def drop_redundant(blocked: np.ndarray, points: list[tuple[int, int]]) -> list[t
     return out
 
 
-def _astar_chain(field: InflatedMap, p, q, region) -> list[tuple[int, int]]:
-    """Interior cells of an A* path from p to q inside ``region`` (guard only)."""
+def densify(points: list[tuple[int, int]], spacing: float) -> list[tuple[int, int]]:
+    """Resample a polyline at about ``spacing`` cells, keeping its vertices (cells)."""
+    out = [points[0]]
+    for p, q in zip(points[:-1], points[1:], strict=True):
+        n = int(np.hypot(q[0] - p[0], q[1] - p[1]) // spacing)
+        for k in range(1, n):
+            t = k / n
+            c = (int(round(p[0] + t * (q[0] - p[0]))), int(round(p[1] + t * (q[1] - p[1]))))
+            if c != out[-1]:
+                out.append(c)
+        if q != out[-1]:
+            out.append(q)
+    return out
+
+
+def _astar_chain(field: InflatedMap, p, q, parent) -> list[tuple[int, int]]:
+    """Interior cells of an A* path from p to q (guard only, not expected to run)."""
     from nav.astar import astar_cells
 
-    blocked = field.blocked
-    if region is not None:
-        mask = np.ones(blocked.size, dtype=bool)
-        mask[region] = False
-        blocked = blocked | mask.reshape(blocked.shape)
-    cells, _ = astar_cells(blocked, p, q)
-    if cells is None:
-        cells, _ = astar_cells(field.blocked, p, q)
+    cells, _ = astar_cells(field.blocked, p, q)
     return [tuple(int(v) for v in c) for c in cells[1:-1]]

@@ -69,56 +69,61 @@ class SearchResult:
     found : a and b are connected in the allowed free cells.
     midpoint : (col, row) of the saddle cell, or None (not found, or a and b adjacent).
     threshold : t*, the potential of the midpoint (nan when not found).
-    visited : (V,) int64 flat indices (row * cols + col) of the cluster cells found.
+    visited : (V,) int64 flat indices (row * cols + col) of the cluster cells found
+        (None from the compiled search unless ``return_visited=True``).
+    n_visited : V.
+    search_id : id to pass as ``within`` to restrict a child search to this cluster
+        (compiled search only; None from the fallback, which uses ``visited``).
     """
 
     found: bool
     midpoint: tuple[int, int] | None
     threshold: float
-    visited: np.ndarray
+    visited: np.ndarray | None
+    n_visited: int = 0
+    search_id: int | None = None
 
 
 class SearchWorkspace:
     """Scratch arrays of the compiled search, reused across searches on one shape.
 
-    ``allow`` holds stamps: a search with ``allow_id = k`` may only use cells whose
-    stamp equals ``k`` (see :meth:`stamp`); ``allow_id = -1`` allows every free cell.
+    ``owner[i]`` is the id of the last search whose cluster took cell ``i``; a search
+    ``within`` a parent id may only use cells with ``owner >= parent`` -- the parent's
+    cluster, because with leftmost-first recursion every search run since the parent
+    belongs to the parent's subtree and stays inside its cluster. No per-child pass
+    over the parent's cells is needed.
     """
 
     def __init__(self, shape: tuple[int, int]) -> None:
         n = int(shape[0]) * int(shape[1])
         self.shape = (int(shape[0]), int(shape[1]))
-        self.state = np.zeros(n, dtype=np.int32)
-        self.allow = np.zeros(n, dtype=np.int32)
+        # packed per-cell records: (state, bottleneck, saddle, next in bucket)
+        self.records = np.zeros((n, 4), dtype=np.int32)
+        self.owner = np.zeros(n, dtype=np.int32)
         self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
-        self.next = np.empty(n, dtype=np.int32)
-        self.bottleneck = np.empty(n, dtype=np.float32)
-        self.saddle = np.empty(n, dtype=np.int32)
         self.visited = np.empty(n, dtype=np.int32)
         self.sid = 0
-        self.allow_id = 0
 
     def next_sid(self) -> int:
         self.sid += 1
         if self.sid >= (2**31 - 8) // 4:
-            self.state[:] = 0
+            self.records[:, 0] = 0
+            self.owner[:] = 0
             self.sid = 1
         return self.sid
 
     def stamp(self, cells: np.ndarray) -> int:
-        """Allow exactly ``cells`` (flat indices) for the next search; returns its id."""
-        self.allow_id += 1
-        if self.allow_id >= 2**31 - 2:
-            self.allow[:] = 0
-            self.allow_id = 1
-        self.allow[cells] = self.allow_id
-        return self.allow_id
+        """Mark exactly ``cells`` (flat indices) as a cluster; returns its id for ``within``."""
+        sid = self.next_sid()
+        self.owner[cells] = sid
+        return sid
 
 
 def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], *,
                     g: float = 1.0, gamma: float = 1.0, d_min: float = D_MIN_CELLS,
-                    region: np.ndarray | None = None, workspace: SearchWorkspace | None = None,
-                    use_native: bool | None = None) -> SearchResult:
+                    region: np.ndarray | None = None, within: int | None = None,
+                    workspace: SearchWorkspace | None = None, use_native: bool | None = None,
+                    return_visited: bool = True) -> SearchResult:
     """Find the widest-path threshold ``t*`` and the midpoint between ``a`` and ``b``.
 
     Parameters
@@ -128,7 +133,10 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
     g, gamma : potential weights, ``U = g/|x-a| + g/|x-b| - gamma/max(D, d_min)``.
     region : optional flat indices of the cells the search may use (the parent
         cluster); ``a`` and ``b`` must be in it. None = every free cell.
+    within : compiled search only: restrict to the cluster of the search with this
+        ``search_id`` (same workspace, see :class:`SearchWorkspace`).
     workspace : scratch arrays for ``field.shape`` (created when None).
+    return_visited : copy out the cluster cells (O(V)); the recursion does not need them.
 
     Returns
     -------
@@ -139,24 +147,29 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
                          f"d_min={d_min}")
     native = _native is not None if use_native is None else use_native
     if not native:
+        if within is not None:
+            raise ValueError("within= needs the compiled search; pass region= instead")
         return _search_numpy(field, a, b, g, gamma, d_min, region)
     rows, cols = field.shape
     ws = workspace if workspace is not None and workspace.shape == (rows, cols) \
         else SearchWorkspace((rows, cols))
-    allow_id = -1 if region is None else ws.stamp(region)
+    if region is not None:
+        within = ws.stamp(region)
+    within = -1 if within is None else int(within)
     sid = ws.next_sid()
     clearance = field.clearance
     if clearance.dtype != np.float32 or not clearance.flags.c_contiguous:
         clearance = np.ascontiguousarray(clearance, dtype=np.float32)
     found, mid, tmin, nvis = _native.flood(
-        field.blocked_u8, clearance, rows, cols, ws.allow, allow_id, ws.state, sid,
-        ws.heads, ws.next, ws.visited, ws.bottleneck, ws.saddle,
-        int(a[0]), int(a[1]), int(b[0]), int(b[1]), float(g), float(gamma), float(d_min))
-    visited = ws.visited[:nvis].astype(np.int64)
+        field.blocked_u8, clearance, rows, cols, ws.owner, within, ws.records, sid,
+        ws.heads, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
+        float(g), float(gamma), float(d_min))
+    visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
-        return SearchResult(False, None, float("nan"), visited)
+        return SearchResult(False, None, float("nan"), visited, nvis, sid)
     midpoint = None if mid < 0 else (mid % cols, mid // cols)
-    return SearchResult(True, midpoint, float(tmin) if mid >= 0 else float("inf"), visited)
+    return SearchResult(True, midpoint, float(tmin) if mid >= 0 else float("inf"), visited,
+                        nvis, sid)
 
 
 def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchResult:
@@ -183,7 +196,8 @@ def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchRe
 
     lab = labels_for(len(order))
     if lab[ia] != lab[ib]:
-        return SearchResult(False, None, float("nan"), np.flatnonzero(lab == lab[ia]))
+        cl = np.flatnonzero(lab == lab[ia])
+        return SearchResult(False, None, float("nan"), cl, len(cl))
     lo, hi = 2, len(order)  # smallest k with a, b connected lies in (lo, hi]
     while hi - lo > 1:
         k = (lo + hi) // 2
@@ -195,6 +209,6 @@ def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchRe
     lab = labels_for(hi)
     cluster = np.flatnonzero(lab == lab[ia])
     if hi == 2:  # a and b adjacent
-        return SearchResult(True, None, float("inf"), cluster)
+        return SearchResult(True, None, float("inf"), cluster, len(cluster))
     m = int(order[hi - 1])
-    return SearchResult(True, (m % cols, m // cols), float(u[m]), cluster)
+    return SearchResult(True, (m % cols, m // cols), float(u[m]), cluster, len(cluster))
