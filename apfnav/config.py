@@ -310,6 +310,9 @@ class CostmapSection(_Section):
     max_log_odds: float = 3.5
     height_min_m: NonNegFloat = 0.05
     height_max_m: PosFloat = 1.5
+    decay_half_life_s: NonNegFloat = 0.0
+    """Sensed evidence halves every this many seconds (0 = never); see
+    :meth:`nav.costmap.Costmap.decay`."""
 
     @model_validator(mode="after")
     def _order(self) -> CostmapSection:

@@ -313,6 +313,21 @@ class Costmap:
         self.observed |= free_cells | hit_cells
         return self._refresh()
 
+    def decay(self, dt_s: float, half_life_s: float) -> int:
+        """Fade sensed evidence towards unknown: ``l <- l * 2^(-dt / half_life)``.
+
+        Stale marks left by movers that were mapped before being tracked (or by
+        obstacles that went away out of view) drop below the occupied threshold
+        after ``half_life * log2(l / occupied_log_odds)`` seconds; known cells are
+        unaffected. ``half_life_s <= 0`` disables it. Returns the new version.
+        """
+        if not (math.isfinite(dt_s) and dt_s >= 0):
+            raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
+        if half_life_s <= 0 or dt_s == 0:
+            return self.version
+        self.log_odds *= np.float32(2.0 ** (-dt_s / half_life_s))
+        return self._refresh()
+
     def reset(self) -> None:
         """Forget all sensed evidence (the known map stays)."""
         self.log_odds[:] = 0.0

@@ -197,3 +197,22 @@ def test_obstacle_points_near_and_as_grid():
     assert len(c.obstacle_points_near(centre(10, 10), 0.3)) == 0
     g = c.as_grid()
     assert (g.occupied == c.occupied).all() and g.resolution_m == RES
+
+
+def test_decay_fades_sensed_marks_but_not_known_cells():
+    known = np.zeros((120, 160), bool)
+    known[10, 10] = True
+    c = cm(known=known)
+    for _ in range(4):
+        c.update(centre(50, 60)[None, :], centre(10, 60))
+    lo = c.log_odds[60, 50]
+    assert lo == pytest.approx(3.4, abs=1e-5)
+    # occupied while 3.4 * 2^(-t / 2) > 0.5, i.e. for t < 2 log2(6.8) = 5.53 s
+    t = 0.0
+    while c.occupied[60, 50]:
+        c.decay(0.1, 2.0)
+        t += 0.1
+    assert t == pytest.approx(2.0 * np.log2(3.4 / 0.5), abs=0.1)
+    assert c.occupied[10, 10]
+    v = c.version
+    assert c.decay(1.0, 0.0) == v  # disabled
