@@ -10,8 +10,10 @@ Prints a table and writes JSON with keys
   patrol-loop movers after 4 learned laps; ``*_turn_*`` restricted to windows
   with a turn of more than 60 deg, ``*_straight_*`` to straight movers;
 * ``intrusion_time_error_s``: |predicted expected first entry - true first
-  entry| into the robot's path at 2 s lead (peer ``intrusion_time_error_cv_s``:
-  distance to the corridor / normal speed);
+  entry| into the robot's path at 2 s lead, :func:`predict_intrusions`
+  (interpolated between two rasters; ``intrusion_time_error_raster_s`` with the
+  single half-cell raster; peer ``intrusion_time_error_cv_s``: distance to the
+  corridor / normal speed of the same Kalman track);
 * ``step_ms_10_tracks``, ``step_ms_50_tracks``: one frame of detection (from a
   synthetic ~20k-point cloud, static walls in the map) + tracking + learning +
   collision prediction (3 s horizon) with every confirmed track predicted, with
@@ -44,7 +46,7 @@ import numpy as np  # noqa: E402
 
 from nav.grid import GridMap  # noqa: E402
 from tracking.chain import propagate  # noqa: E402
-from tracking.collision import path_cells, predict_collision  # noqa: E402
+from tracking.collision import path_cells, predict_collision, predict_intrusions  # noqa: E402
 from tracking.detect import detect  # noqa: E402
 from tracking.markov import MarkovPredictor  # noqa: E402
 from tracking.metrics import MotAccumulator, ade_fde  # noqa: E402
@@ -150,7 +152,7 @@ def bench_prediction(eval_laps: float) -> dict:
 def bench_intrusion(trials: int) -> dict:
     rng = np.random.default_rng(42)
     r_robot = 0.2
-    errs, errs_cv, signed = [], [], []
+    errs, errs_cv, errs_raster, signed = [], [], [], []
     for _ in range(trials):
         # the robot's path: a horizontal line at a random offset within one cell
         # (its alignment with the grid aliases the entry by up to cell / 2 / speed)
@@ -170,7 +172,9 @@ def bench_intrusion(trials: int) -> dict:
             if t >= t_entry - 2.0:
                 tr = trk.confirmed_tracks[0]
                 A = path_cells(pred, path, r_robot + tr.radius_m)
-                _, et = pred.first_entry(tr, A, 24)
+                _, et_raster = pred.first_entry(tr, A, 24)
+                errs_raster.append(abs(et_raster - (t_entry - t)))
+                et = predict_intrusions(path, r_robot, [tr], pred, horizon_s=6.0)[0].time_s
                 errs.append(abs(et - (t_entry - t)))
                 signed.append(et - (t_entry - t))
                 gap = abs(tr.position[1] - yc) - (r_robot + tr.radius_m)
@@ -180,6 +184,7 @@ def bench_intrusion(trials: int) -> dict:
     return {"intrusion_time_error_s": float(np.mean(errs)),
             "intrusion_time_error_p90_s": float(np.quantile(errs, 0.9)),
             "intrusion_time_bias_s": float(np.mean(signed)),
+            "intrusion_time_error_raster_s": float(np.mean(errs_raster)),
             "intrusion_time_error_cv_s": float(np.mean(errs_cv)), "intrusion_trials": trials}
 
 
@@ -336,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
          f"CV {r['fde_cv_straight_m']:.3f}"),
         ("intrusion time error (s)", r["intrusion_time_error_s"],
          f"CV {r['intrusion_time_error_cv_s']:.3f}, p90 {r['intrusion_time_error_p90_s']:.3f}, "
-         f"bias {r['intrusion_time_bias_s']:+.3f}"),
+         f"bias {r['intrusion_time_bias_s']:+.3f}, one raster "
+         f"{r['intrusion_time_error_raster_s']:.3f}"),
         ("step 10 movers (ms)", r["step_ms_10_tracks"],
          f"detect {s10['detect_ms']:.2f} track {s10['track_ms']:.2f} "
          f"predict {s10['predict_ms']:.2f} (pruned {s10['predict_pruned_ms']:.2f}), "

@@ -119,3 +119,24 @@ def test_intrusion_time_and_point_of_a_crossing_mover():
     assert abs(it.point_m[0] - 0.5) < 0.1 and abs(it.point_m[1] - 0.55) < 0.2
     with pytest.raises(ValueError, match="min_probability"):
         predict_intrusions(path, 0.2, [crossing], pred, min_probability=2.0)
+
+
+def test_interpolated_intrusion_time_removes_grid_aliasing():
+    """Straight approach, exact state: the two-raster interpolation is exact up to the
+    smoothing drift; a single raster errs by up to half a cell / speed."""
+    rng = np.random.default_rng(5)
+    pred = MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25)
+    shrink = pred.prior_strength / (pred.prior_strength + 9 * pred.smoothing)
+    e_int, e_ras = [], []
+    for _ in range(12):
+        yc, v = rng.uniform(0.0, 0.25), rng.uniform(0.4, 0.9)
+        path = np.array([[-3.0, yc], [3.0, yc]])
+        tr = Track(id=1, x=np.array([rng.uniform(-1, 1), 0.0, yc + 0.45 + 2.0 * v, -v]),
+                   P=np.diag([1e-4, 0.0, 1e-4, 0.0]), confirmed=True, radius_m=0.25)
+        true_s = 2.0 / shrink  # the chain's mean moves at shrink * v
+        e_int.append(predict_intrusions(path, 0.2, [tr], pred, 6.0)[0].time_s - true_s)
+        e_ras.append(predict_intrusions(path, 0.2, [tr], pred, 6.0,
+                                        interpolate=False)[0].time_s - true_s)
+        assert abs(e_ras[-1]) <= 0.125 / v * 1.15 + 0.02
+    assert np.max(np.abs(e_int)) < 0.03
+    assert np.std(e_ras) > 3 * np.std(e_int)

@@ -112,19 +112,12 @@ def _disc_mask(centres_xy: np.ndarray, points_xy: np.ndarray, radius_m: float,
     return (dy[:, :, None] ** 2 + dx[:, None, :] ** 2) <= (radius_m + 0.5 * cell_m) ** 2
 
 
-def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
-    """(rows, cols) bool cells swept by a disc of ``radius_m`` along a polyline.
-
-    A cell is in the set when its centre is within ``radius_m + cell_m / 2``
-    of a segment of ``path_xy_m`` (K, 2) (see the rasterisation rule above).
-    """
+def path_distance(predictor: MarkovPredictor, path_xy_m: np.ndarray) -> np.ndarray:
+    """(rows, cols) distance (m) from every cell centre to the polyline ``path_xy_m`` (K, 2)."""
     P = np.asarray(path_xy_m, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 2 or len(P) < 1:
-        raise ValueError(f"path_xy_m must have shape (K, 2) with K >= 1, got {P.shape}")
-    if not (np.isfinite(radius_m) and radius_m >= 0):
-        raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+    if P.ndim != 2 or P.shape[1] != 2 or len(P) < 1 or not np.all(np.isfinite(P)):
+        raise ValueError(f"path_xy_m must be a finite (K, 2) array with K >= 1, got {P.shape}")
     C = predictor.cell_centres().reshape(-1, 2)
-    R2 = (radius_m + 0.5 * predictor.cell_m) ** 2
     best = np.full(len(C), np.inf)
     segs = [(P[0], P[0])] if len(P) == 1 else list(zip(P[:-1], P[1:], strict=True))
     for a, b in segs:
@@ -133,7 +126,18 @@ def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: floa
         t = np.zeros(len(C)) if L2 == 0 else np.clip((C - a) @ ab / L2, 0.0, 1.0)
         q = a + t[:, None] * ab
         best = np.minimum(best, ((C - q) ** 2).sum(axis=1))
-    return (best <= R2).reshape(predictor.rows, predictor.cols)
+    return np.sqrt(best).reshape(predictor.rows, predictor.cols)
+
+
+def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(rows, cols) bool cells swept by a disc of ``radius_m`` along a polyline.
+
+    A cell is in the set when its centre is within ``radius_m + cell_m / 2``
+    of a segment of ``path_xy_m`` (K, 2) (see the rasterisation rule above).
+    """
+    if not (np.isfinite(radius_m) and radius_m >= 0):
+        raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+    return path_distance(predictor, path_xy_m) <= radius_m + 0.5 * predictor.cell_m
 
 
 def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_radius_m: float,
@@ -224,14 +228,24 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
 
 def predict_intrusions(path_xy_m: np.ndarray, robot_radius_m: float, tracks: Iterable[Track],
                        predictor: MarkovPredictor, horizon_s: float = 4.0,
-                       min_probability: float = 0.05,
-                       confirmed_only: bool = True) -> list[IntrusionPrediction]:
+                       min_probability: float = 0.05, confirmed_only: bool = True,
+                       interpolate: bool = True) -> list[IntrusionPrediction]:
     """When and where each mover first enters the robot's path (the paper's T_{y,n}).
 
-    The target set is :func:`path_cells` of the polyline with radius
-    ``robot_radius_m + track.radius_m``; the first-entry pmf is the taboo
-    recursion of :meth:`MarkovPredictor.first_entry_where`. Tracks entering with
-    probability below ``min_probability`` within ``horizon_s`` are left out.
+    The region is the set of points within ``r = robot_radius_m + track.radius_m``
+    of the polyline; the first-entry pmf is the taboo recursion of
+    :meth:`MarkovPredictor.first_entry_where`.
+
+    Grid aliasing: the bilinear chain enters a cell set when the mover reaches
+    the centre of its first cell, so a hard raster is early or late by up to
+    half a cell. With ``interpolate`` the entry time is interpolated between two
+    rasters, ``A_in = {d <= r}`` and ``A_out = {d <= r + cell}`` (``d`` the
+    centre-to-path distance), at the mass-weighted entry distances
+    ``d_in <= r < d_out``: ``T(r) = T_in + (T_out - T_in) (r - d_in) / (d_out - d_in)``
+    (exact for a straight approach at constant speed). Without it,
+    :func:`path_cells` (``d <= r + cell / 2``) is used: unbiased on average.
+    Tracks entering with probability below ``min_probability`` within
+    ``horizon_s`` are left out (probability and pmf are those of ``A_in``).
 
     Returns
     -------
@@ -239,18 +253,36 @@ def predict_intrusions(path_xy_m: np.ndarray, robot_radius_m: float, tracks: Ite
     """
     if not 0.0 <= min_probability <= 1.0:
         raise ValueError(f"min_probability must be in [0, 1], got {min_probability!r}")
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
     steps = predictor.steps_for(horizon_s)
+    dist = path_distance(predictor, path_xy_m)
+    cell = predictor.cell_m
     out = []
-    cache: dict[float, np.ndarray] = {}
     for tr in tracks:
         if confirmed_only and not tr.confirmed:
             continue
-        r = round(robot_radius_m + tr.radius_m, 3)
-        if r not in cache:
-            cache[r] = path_cells(predictor, path_xy_m, r)
-        pmf, t_s, where = predictor.first_entry_where(tr, cache[r], steps)
+        r = robot_radius_m + tr.radius_m
+        if not interpolate:
+            pmf, t_s, where = predictor.first_entry_where(tr, dist <= r + 0.5 * cell, steps)
+        else:
+            pmf, e_in = predictor.first_entry_distribution(tr, dist <= r, steps)
+            pmf_out, e_out = predictor.first_entry_distribution(tr, dist <= r + cell, steps)
+            n = np.arange(steps + 1) * predictor.step_s
+            p_in, p_out = pmf.sum(), pmf_out.sum()
+            t_s, where = math.inf, np.full(2, np.nan)
+            if p_in > 0:
+                t_s = float(n @ pmf / p_in)
+                where = np.tensordot(e_in, predictor.cell_centres(), axes=([0, 1], [0, 1])) / p_in
+            if p_in > 0 and p_out > 0:
+                t_out = float(n @ pmf_out / p_out)
+                d_in = float((e_in * dist).sum() / p_in)
+                d_out = float((e_out * dist).sum() / p_out)
+                if d_out - d_in > 1e-6:
+                    frac = min(max((r - d_in) / (d_out - d_in), 0.0), 1.0)
+                    t_s = t_s + (t_out - t_s) * frac
         prob = float(pmf.sum())
         if prob > 0 and prob >= min_probability:
-            out.append(IntrusionPrediction(tr.id, t_s, prob, where, pmf))
+            out.append(IntrusionPrediction(tr.id, float(t_s), prob, where, pmf))
     out.sort(key=lambda x: x.time_s)
     return out

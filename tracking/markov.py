@@ -406,6 +406,23 @@ class MarkovPredictor:
         The entry point is the mean of the cell centres weighted by the mass that
         enters there (over all steps), i.e. ``E[X_T | T <= horizon]``.
         """
+        pmf, entry = self.first_entry_distribution(track, target_cells, horizon_steps)
+        total = pmf.sum()
+        if total > 0:
+            exp_t = float(np.arange(len(pmf)) @ pmf / total * self.step_s)
+            where = np.tensordot(entry, self._centres, axes=([0, 1], [0, 1])) / entry.sum()
+        else:
+            exp_t, where = math.inf, np.full(2, np.nan)
+        return pmf, exp_t, where
+
+    def first_entry_distribution(self, track: Track, target_cells: np.ndarray,
+                                 horizon_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """First-entry pmf (horizon_steps + 1,) and where the mass enters (rows, cols).
+
+        ``entry[r, c]`` is the probability that the first entry (within the
+        horizon) happens in cell (c, r); it sums to ``pmf.sum()``. See
+        :meth:`first_entry` for ``target_cells``.
+        """
         if int(horizon_steps) != horizon_steps or horizon_steps < 0:
             raise ValueError(f"horizon_steps must be an integer >= 0, got {horizon_steps!r}")
         steps = int(horizon_steps)
@@ -416,7 +433,7 @@ class MarkovPredictor:
             raise ValueError(f"target_cells must have shape {(self.rows, self.cols)} or "
                              f"{(steps + 1, self.rows, self.cols)}, got {np.shape(target_cells)}")
         pmf = np.zeros(steps + 1)
-        where = np.full(2, np.nan)
+        entry = np.zeros((self.rows, self.cols))
         chain = self._window_chain(track, steps)
         if chain is not None:
             r0, r1, c0, c1, PT, q = chain
@@ -430,12 +447,8 @@ class MarkovPredictor:
                 pmf[n] = q[a].sum()
                 entered[a] += q[a]
                 q[a] = 0.0
-            if entered.sum() > 0:
-                C = self._centres[r0:r1, c0:c1].reshape(-1, 2)
-                where = entered @ C / entered.sum()
-        total = pmf.sum()
-        exp_t = float(np.arange(steps + 1) @ pmf / total * self.step_s) if total > 0 else math.inf
-        return pmf, exp_t, where
+            entry[r0:r1, c0:c1] = entered.reshape(r1 - r0, c1 - c0)
+        return pmf, entry
 
 
 def stencil_offsets() -> np.ndarray:
