@@ -185,14 +185,15 @@ class SimWorld:
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         if self.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
-        # Floor: a 1 km collision slab without visual; its visual is added after the obstacles
-        # as tiles of at most 20 m (rasterisers lose depth precision on huge triangles).
-        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[500.0, 500.0, 0.05],
-                                     physicsClientId=c)
-        # (a tiny visual deep below, or renderers would draw the huge collision box)
+        # Floor: an infinite collision plane (cheaper contacts than a box); its visual
+        # is added after the obstacles as tiles of at most 20 m (rasterisers lose
+        # depth precision on huge triangles).
+        col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
+        # (a tiny visual deep below: without one the EGL plugin draws the collision
+        # shape, and with a plane and no visual it crashed)
         hidden = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.01] * 3,
                                      visualFramePosition=[0, 0, -5.0], physicsClientId=c)
-        self.floor_id = p.createMultiBody(0, col, hidden, [0, 0, -0.05], physicsClientId=c)
+        self.floor_id = p.createMultiBody(0, col, hidden, [0, 0, 0], physicsClientId=c)
         p.changeDynamics(self.floor_id, -1, lateralFriction=1.0, physicsClientId=c)
 
         for i, w in enumerate(_items(spec, "walls")):

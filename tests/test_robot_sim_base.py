@@ -120,19 +120,24 @@ def test_same_seed_bit_identical_other_seed_differs():
     assert poses_a == poses_c                              # slip is on the encoder side only
 
 
+def _arc_error(seed: int, slip: float) -> tuple[float, float]:
+    world, base = make_sim(seed=seed, slip_noise_std=slip)
+    with world, base:
+        odo = Odometry(base.wheel)
+        odo.update(base.latest_feedback())
+        base.set_twist(0.3, 0.5)                           # R = 0.6 m arc for 5 s
+        for _ in range(150):
+            odo.update(base.tick())
+        x, y, _ = world.robot_pose()
+        return math.hypot(odo.pose.x_m - x, odo.pose.y_m - y), odo.distance_m
+
+
 def test_slip_noise_makes_odometry_drift():
-    errs = []
-    for slip in (0.0, 0.2):
-        world, base = make_sim(seed=1, slip_noise_std=slip)
-        with world, base:
-            odo = Odometry(base.wheel)
-            odo.update(base.latest_feedback())
-            base.set_twist(0.3, 0.5)
-            for _ in range(150):
-                odo.update(base.tick())
-            x, y, th = world.robot_pose()
-            errs.append(math.hypot(odo.pose.x_m - x, odo.pose.y_m - y))
-    assert errs[0] < 0.01 < errs[1]
+    clean, dist = _arc_error(1, 0.0)
+    assert dist == pytest.approx(1.5, abs=0.05)
+    assert clean < 0.01 * dist                             # tight arc, no slip: < 1 %
+    slipping = np.mean([_arc_error(seed, 0.2)[0] for seed in (1, 2, 3)])
+    assert slipping > 3 * clean
 
 
 def test_watchdog_stops_the_wheels():
