@@ -8,8 +8,9 @@
   device ``apfnav virtual-base configs/serial_hil.yaml --link pty`` (the PyBullet
   simulated base, real time) in its own process -- the deployment setup. The same
   figures in lockstep mode (the reply then includes one simulated control period) are
-  reported as ``lockstep_rtt_*``. Peer in the same run: ``peer_raw_pty_echo_*``, a bare
-  24-byte echo through a pty by another Python process (the OS floor).
+  reported as ``lockstep_rtt_*``. Peer in the same run, interleaved in 0.5 s blocks so
+  both see the same machine load: ``peer_raw_pty_echo_*``, a bare 24-byte echo through
+  a pty by another Python process (the OS floor), and the ratios to it.
 * ``decode_frames_per_s``: :class:`bridge.protocol.FrameDecoder` over a stream of
   FEEDBACK frames fed in 64-byte reads (and ``decode_frames_per_s_bytewise`` fed one
   byte at a time, the worst case of ``read(in_waiting or 1)``); best of 3.
@@ -64,46 +65,6 @@ def percentile(values: list[float], q: float) -> float:
 
 # -- round-trip latency ------------------------------------------------------------------------
 
-def rtt_over_pty(duration_s: float, *, lockstep: bool, rate_hz: float = 100.0) -> dict:
-    """Command -> acknowledging feedback, device in a separate `apfnav virtual-base`."""
-    args = [sys.executable, "-m", "apfnav", "virtual-base", str(CONFIG), "--link", "pty"]
-    if lockstep:
-        args.append("--lockstep")
-    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    try:
-        url = proc.stdout.readline().strip()
-        with SerialDriveBase(url, lockstep=lockstep, control_rate_hz=30,
-                             connect_timeout_s=10.0) as base:
-            n = int(duration_s * rate_hz)
-            t0 = time.monotonic()
-            late = 0
-            for k in range(n):
-                delay = t0 + k / rate_hz - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    late += 1
-                v = 1.0 + 0.5 * math.sin(0.1 * k)
-                if lockstep:
-                    base.set_wheel_velocities(v, v)
-                    base.tick()  # one exchange (the device steps one 30 Hz period)
-                else:
-                    base.set_wheel_velocities(v, v)
-            time.sleep(0.1)
-            samples = base.rtt_samples_ms()
-            stats = base.stats
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-    return {
-        "commands": n, "rtt_count": len(samples), "late_sends": late,
-        "p50_ms": percentile(samples, 50), "p99_ms": percentile(samples, 99),
-        "max_ms": max(samples) if samples else math.nan,
-        "seq_gaps": stats.seq_gaps, "crc_errors": stats.crc_errors,
-    }
-
-
 _ECHO = """
 import os, sys
 fd = int(sys.argv[1])
@@ -115,35 +76,89 @@ while True:
 """
 
 
-def raw_pty_echo(duration_s: float, rate_hz: float = 100.0, size: int = 24) -> dict:
+class _RawEcho:
     """Peer: the floor of this machine's pty path -- a 24-byte write echoed by a bare
     Python process (os.read/os.write on the master), no protocol, no simulator."""
-    import tty
 
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    proc = subprocess.Popen([sys.executable, "-c", _ECHO, str(master)], pass_fds=(master,))
-    os.close(master)
-    samples = []
+    def __init__(self, size: int = 24) -> None:
+        import tty
+
+        master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.proc = subprocess.Popen([sys.executable, "-c", _ECHO, str(master)],
+                                     pass_fds=(master,))
+        os.close(master)
+        self.payload = bytes(range(1, size + 1))
+        self.samples: list[float] = []
+
+    def ping(self) -> None:
+        t = time.monotonic()
+        os.write(self.slave, self.payload)
+        got = 0
+        while got < len(self.payload):
+            got += len(os.read(self.slave, len(self.payload) - got))
+        self.samples.append((time.monotonic() - t) * 1e3)
+
+    def close(self) -> None:
+        self.proc.kill()
+        self.proc.wait()
+        os.close(self.slave)
+
+
+def _virtual_base_process(lockstep: bool) -> tuple[subprocess.Popen, str]:
+    args = [sys.executable, "-m", "apfnav", "virtual-base", str(CONFIG), "--link", "pty"]
+    if lockstep:
+        args.append("--lockstep")
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    return proc, proc.stdout.readline().strip()
+
+
+def rtt_over_pty(duration_s: float, *, lockstep: bool, rate_hz: float = 100.0,
+                 block_s: float = 0.5) -> dict:
+    """Command -> acknowledging feedback, device in a separate `apfnav virtual-base`,
+    interleaved in blocks of ``block_s`` with the raw pty echo peer (same load for both)."""
+    proc, url = _virtual_base_process(lockstep)
+    echo = _RawEcho()
+    late = 0
+    n = 0
     try:
-        payload = bytes(range(1, size + 1))
-        n = int(duration_s * rate_hz)
-        t0 = time.monotonic()
-        for k in range(n):
-            delay = t0 + k / rate_hz - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            t = time.monotonic()
-            os.write(slave, payload)
-            got = 0
-            while got < size:
-                got += len(os.read(slave, size - got))
-            samples.append((time.monotonic() - t) * 1e3)
+        with SerialDriveBase(url, lockstep=lockstep, control_rate_hz=30,
+                             connect_timeout_s=10.0) as base:
+            per_block = max(1, int(block_s * rate_hz))
+            n_blocks = max(1, int(round(duration_s / block_s)))
+            t0 = time.monotonic()
+            k = 0
+            for block in range(2 * n_blocks):
+                for _ in range(per_block):
+                    delay = t0 + k / rate_hz - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    else:
+                        late += 1
+                    k += 1
+                    if block % 2:
+                        echo.ping()
+                        continue
+                    n += 1
+                    v = 1.0 + 0.5 * math.sin(0.1 * k)
+                    base.set_wheel_velocities(v, v)
+                    if lockstep:
+                        base.tick()  # one exchange (the device steps one 30 Hz period)
+            time.sleep(0.1)
+            samples = base.rtt_samples_ms()
+            stats = base.stats
     finally:
-        proc.kill()
-        proc.wait()
-        os.close(slave)
-    return {"p50_ms": percentile(samples, 50), "p99_ms": percentile(samples, 99)}
+        echo.close()
+        proc.terminate()
+        proc.wait(timeout=20)
+    return {
+        "commands": n, "rtt_count": len(samples), "late_sends": late,
+        "p50_ms": percentile(samples, 50), "p99_ms": percentile(samples, 99),
+        "max_ms": max(samples) if samples else math.nan,
+        "echo_p50_ms": percentile(echo.samples, 50), "echo_p99_ms": percentile(echo.samples, 99),
+        "seq_gaps": stats.seq_gaps, "crc_errors": stats.crc_errors,
+    }
 
 
 # -- decoding ----------------------------------------------------------------------------------
@@ -251,6 +266,7 @@ def watchdog_trial(seed: int) -> dict:
                 base.set_wheel_velocities(1.5, 1.5)
                 for _ in range(10):
                     base.tick()
+                base.set_wheel_velocities(1.5, 1.5)  # the last command (sent at once)
                 t_last_wall = time.monotonic()
                 while not base.latest_feedback().flags & StatusFlags.WATCHDOG_TRIPPED:
                     time.sleep(0.001)
@@ -281,7 +297,6 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     duration = 3.0 if args.quick else 10.0
 
-    echo = raw_pty_echo(duration)
     rt = rtt_over_pty(duration, lockstep=False)
     ls = rtt_over_pty(duration / 2, lockstep=True)
     dec64 = decode_rate(5000 if args.quick else 20000, 64)
@@ -293,8 +308,10 @@ def main(argv: list[str] | None = None) -> int:
         "rtt_p50_ms": rt["p50_ms"], "rtt_p99_ms": rt["p99_ms"], "rtt_max_ms": rt["max_ms"],
         "rtt_commands": rt["commands"], "rtt_count": rt["rtt_count"],
         "rtt_late_sends": rt["late_sends"], "rtt_seq_gaps": rt["seq_gaps"],
-        "peer_raw_pty_echo_p50_ms": echo["p50_ms"], "peer_raw_pty_echo_p99_ms": echo["p99_ms"],
-        "rtt_p99_over_raw_echo_p99": rt["p99_ms"] / echo["p99_ms"],
+        "peer_raw_pty_echo_p50_ms": rt["echo_p50_ms"],
+        "peer_raw_pty_echo_p99_ms": rt["echo_p99_ms"],
+        "rtt_p50_over_raw_echo_p50": rt["p50_ms"] / rt["echo_p50_ms"],
+        "rtt_p99_over_raw_echo_p99": rt["p99_ms"] / rt["echo_p99_ms"],
         "lockstep_rtt_p50_ms": ls["p50_ms"], "lockstep_rtt_p99_ms": ls["p99_ms"],
         "decode_frames_per_s": dec64, "decode_frames_per_s_bytewise": dec1,
         "corrupted_detected_fraction": cor["corrupted_detected_fraction"],
@@ -327,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         ("commands / answered", f"{rt['commands']} / {rt['rtt_count']}"),
         ("peer: raw pty echo p50 (ms)", res["peer_raw_pty_echo_p50_ms"]),
         ("peer: raw pty echo p99 (ms)", res["peer_raw_pty_echo_p99_ms"]),
+        ("rtt p50 / raw echo p50", res["rtt_p50_over_raw_echo_p50"]),
         ("rtt p99 / raw echo p99", res["rtt_p99_over_raw_echo_p99"]),
         ("lockstep rtt p50 (ms)", res["lockstep_rtt_p50_ms"]),
         ("lockstep rtt p99 (ms)", res["lockstep_rtt_p99_ms"]),
