@@ -107,3 +107,28 @@ def test_kinect_noise_model_values_and_growth_with_depth():
     # the larger axis is along the viewing ray (here +y)
     w, v = np.linalg.eigh(R4)
     assert abs(abs(v[:, np.argmax(w)] @ [0.0, 1.0]) - 1.0) < 1e-9
+
+
+def test_end_to_end_depth_to_tracks():
+    """Rendered depth frames of two walking cylinders -> detections -> two stable tracks."""
+    from tracking.tracker import MultiTargetTracker
+
+    K2 = CameraIntrinsics.from_fov(320, 240, 57.0, 43.0)
+    T = camera_pose()
+    m = room_map()
+    trk = MultiTargetTracker()
+    errs = []
+    for k in range(45):
+        t = k / 15
+        a = (2.0 + 0.3 * t, -0.8 + 0.4 * t)
+        b = (3.5, 1.0 - 0.5 * t)
+        depth = render_depth(K2, T, [(*a, 0.22, 1.6), (*b, 0.2, 1.6)], room_m=ROOM)
+        trk.update(detect(points_from_depth(depth, K2, T), m, np.zeros(2)), t)
+        if k >= 10:
+            assert len(trk.confirmed_tracks) == 2
+            for tr in trk.confirmed_tracks:
+                errs.append(min(np.hypot(*(tr.position - a)), np.hypot(*(tr.position - b))))
+    assert {tr.id for tr in trk.tracks} == {1, 2}
+    assert np.sqrt(np.mean(np.square(errs))) < 0.04
+    v = sorted((tuple(np.round(tr.velocity, 1)) for tr in trk.tracks))
+    assert np.allclose(v, sorted([(0.3, 0.4), (0.0, -0.5)]), atol=0.15)

@@ -8,7 +8,9 @@ Per track a :class:`filterpy.kalman.KalmanFilter` with state ``x = [x, vx, y, vy
   piecewise-constant white acceleration, ``G G^T var`` with ``G = [dt^2/2, dt]``;
 * ``H = [[1, 0, 0, 0], [0, 0, 1, 0]]``, set by hand (filterpy's ``kinematic_kf``
   builds a wrong ``H`` for ``dim > 1``: filterpy issues #206 / #229);
-* ``R`` per detection, from :func:`tracking.noise.measurement_covariance`;
+* ``R`` per detection, from :func:`tracking.noise.measurement_covariance`,
+  plus ``(r_track - r_det)^2 I`` when the detection is narrower than the track
+  (partial view behind an occluder: the centre is uncertain by the unseen width);
 * filterpy's update uses the Joseph form
   ``P = (I - K H) P (I - K H)^T + K R K^T``, which stays symmetric positive
   definite even with a rounded gain.
@@ -78,6 +80,8 @@ class TrackerParams:
     max_history: history entries kept per track (oldest dropped).
     reacquire_dist_m: second-stage association distance for confirmed tracks
         that fail the gate (a manoeuvre); 0 disables.
+    partial_view_inflation: a detection narrower than the track (a partly
+        occluded body) gets ``R + (r_track - r_det)^2 I``; the radius is then not updated.
     """
 
     accel_sigma_mps2: float = 0.5
@@ -90,6 +94,7 @@ class TrackerParams:
     radius_alpha: float = 0.2
     max_history: int = 2000
     reacquire_dist_m: float = 0.5
+    partial_view_inflation: bool = True
 
     def validate(self) -> None:
         if not 0.0 < self.gate_probability < 1.0:
@@ -166,6 +171,7 @@ class MultiTargetTracker:
         """Tracks deleted by the most recent :meth:`update`."""
         self.t_s: float | None = None
         self._next_id = 1
+        self._det_radii: np.ndarray | None = None
 
     @property
     def confirmed_tracks(self) -> list[Track]:
@@ -201,6 +207,7 @@ class MultiTargetTracker:
         R = np.array([d.covariance for d in detections], dtype=float).reshape(-1, 2, 2)
         good = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(R), axis=(1, 2))
         det_idx = np.nonzero(good)[0]
+        self._det_radii = np.array([float(detections[j].radius_m or 0.0) for j in det_idx])
         d2 = self._mahalanobis2(z[det_idx], R[det_idx])
         assigned_t: set[int] = set()
         assigned_d: set[int] = set()
@@ -261,6 +268,11 @@ class MultiTargetTracker:
         xp = np.array([[t.x[0], t.x[2]] for t in self.tracks])
         Pp = np.array([t.P[np.ix_([0, 2], [0, 2])] for t in self.tracks])
         S = Pp[:, None] + R[None]
+        if self._det_radii is not None and self.params.partial_view_inflation:
+            miss = np.maximum(np.array([t.radius_m for t in self.tracks])[:, None]
+                              - self._det_radii[None, :], 0.0)
+            S[..., 0, 0] += miss**2
+            S[..., 1, 1] += miss**2
         nu = z[None] - xp[:, None]
         a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
         det = a * c - b * b
@@ -268,14 +280,21 @@ class MultiTargetTracker:
                 + a * nu[..., 1] ** 2) / det
 
     def _hit(self, tr: Track, det: Detection) -> None:
-        tr.kf.update(np.asarray(det.centroid_m, dtype=float), R=det.covariance, H=H_CV)
+        R = np.array(det.covariance, dtype=float)
+        r_det = float(det.radius_m or tr.radius_m)
+        miss = max(tr.radius_m - r_det, 0.0)
+        if self.params.partial_view_inflation and miss > 0:
+            # a partly occluded body: its centre is uncertain by the width not seen
+            R = R + miss**2 * np.eye(2)
+        tr.kf.update(np.asarray(det.centroid_m, dtype=float), R=R, H=H_CV)
         tr.x, tr.P = tr.kf.x, tr.kf.P
         tr.hits += 1
         tr.misses = 0
         if tr.hits >= self.params.confirm_hits:
             tr.confirmed = True
-        a = self.params.radius_alpha
-        tr.radius_m = (1 - a) * tr.radius_m + a * float(det.radius_m or tr.radius_m)
+        if tr.hits <= self.params.confirm_hits or r_det >= 0.7 * tr.radius_m:
+            a = self.params.radius_alpha
+            tr.radius_m = (1 - a) * tr.radius_m + a * r_det
         self._record(tr)
 
     def _record(self, tr: Track) -> None:
