@@ -163,13 +163,15 @@ typedef struct {
 /* heads must be NB ints, all -1 on entry; they are all -1 again on return. */
 static PyObject *py_flood(PyObject *self, PyObject *args)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, vis;
+    Py_buffer blk, dbuf, allow, recs, heads, vis, used;
     int H, W, within, sid, ax, ay, bx, by;
     double g, gamma, dmin;
-    if (!PyArg_ParseTuple(args, "y*y*iiw*iw*iw*w*iiiiddd", &blk, &dbuf, &H, &W, &allow,
-                          &within, &recs, &sid, &heads, &vis, &ax, &ay, &bx, &by, &g,
+    if (!PyArg_ParseTuple(args, "y*y*iiw*iw*iw*w*w*iiiiddd", &blk, &dbuf, &H, &W, &allow,
+                          &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
                           &gamma, &dmin))
         return NULL;
+    int *usedb = (int *)used.buf; /* buckets that were made non-empty (NB ints) */
+    int nused = 0;
     const unsigned char *B = (const unsigned char *)blk.buf;
     const float *D = (const float *)dbuf.buf;
     /* owner[i] = id of the last search whose cluster took cell i; with within >= 0
@@ -182,7 +184,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     const int base = 4 * sid;
     int nvis = 0, found = 0, mid = -1;
     double tstar = INFINITY;
-    int cur = NB - 1, lo = NB;
+    int cur = NB - 1;
     const float fg = (float)g, fgam = (float)gamma, fdmin = (float)dmin;
     const int offs[8] = {1, -1, W, -W, W + 1, -W + 1, W - 1, -W - 1};
 
@@ -237,7 +239,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             else { R[j].b = bi; R[j].sad = sadi; }
             int q = ukey(u);
             if (q > cur) q = cur;
-            if (q < lo) lo = q;
+            if (head[q] < 0) usedb[nused++] = q;
             R[j].s = base + side;
             R[j].nx = head[q];
             head[q] = j;
@@ -250,10 +252,11 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             break;
         }
     }
-    for (int k = lo; k < NB; k++) head[k] = -1;
+    for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+    PyBuffer_Release(&used);
     return Py_BuildValue("iidi", found, mid, tstar, nvis);
 }
 

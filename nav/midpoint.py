@@ -100,6 +100,7 @@ class MidpointPlanner:
         self.coarse_tolerance = float(coarse_tolerance)
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
+        self._partial = True
 
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
              robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -123,8 +124,8 @@ class MidpointPlanner:
         ------
         ValueError : start/goal outside the map or not integer cells.
         """
-        *_, result = self.iter_plan(grid, start, goal, robot_radius_cells=robot_radius_cells,
-                                    field=field, allowed=allowed)
+        *_, result = self._iter(grid, start, goal, robot_radius_cells, field, allowed,
+                                partial=False)
         return result
 
     def iter_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
@@ -136,7 +137,12 @@ class MidpointPlanner:
         point list (start, midpoints so far in path order, goal); consecutive points
         are not yet guaranteed to see each other. The last item is the final result.
         """
+        return self._iter(grid, start, goal, robot_radius_cells, field, allowed, partial=True)
+
+    def _iter(self, grid, start, goal, robot_radius_cells, field, allowed, *,
+              partial: bool) -> Iterator[PlanResult]:
         t0 = time.perf_counter()
+        self._partial = partial
         shape = grid.shape if field is None else field.shape
         a = check_cell(shape, start, "start")
         b = check_cell(shape, goal, "goal")
@@ -288,6 +294,8 @@ class MidpointPlanner:
             stats["mid"].append(_fine_cell(m, scale))
             points.insert(k + 1, m)
             segs[k:k + 1] = [(res, depth + 1), (res, depth + 1)]
+            if not self._partial:
+                continue
             shown = points if ends is None else \
                 [ends[0], *(_fine_cell(c, scale) for c in points[1:-1]), ends[1]]
             yield make_result(grid, None, shown, found=True, t0=t0, now=time.perf_counter(),

@@ -101,6 +101,7 @@ class SearchWorkspace:
         self.records = np.zeros((n, 4), dtype=np.int32)
         self.owner = np.zeros(n, dtype=np.int32)
         self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
+        self.used = np.empty(n + 8, dtype=np.int32)  # buckets made non-empty
         self.visited = np.empty(n, dtype=np.int32)
         self.sid = 0
 
@@ -162,7 +163,7 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
         clearance = np.ascontiguousarray(clearance, dtype=np.float32)
     found, mid, tmin, nvis = _native.flood(
         field.blocked_u8, clearance, rows, cols, ws.owner, within, ws.records, sid,
-        ws.heads, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
+        ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
         float(g), float(gamma), float(d_min))
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
