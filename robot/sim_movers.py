@@ -14,6 +14,7 @@ mover waits at the first waypoint.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 
@@ -65,6 +66,12 @@ class WaypointPath:
         self._seg_len = seg_len
         self._cum = np.concatenate([[0.0], np.cumsum(seg_len)])
         self.length_m = float(self._cum[-1])
+        # plain-float copies: state() runs every physics step, scalar numpy is slow
+        self._cum_list = self._cum.tolist()
+        self._len_list = seg_len.tolist()
+        self._pts_list = [tuple(q) for q in pts.tolist()]
+        self._seg_list = [tuple(q) for q in seg.tolist()]
+        self._n_seg = len(self._len_list)
         """Length of one cycle of the path (m) (for ``once``: of the whole path)."""
 
     @property
@@ -82,12 +89,13 @@ class WaypointPath:
                 return float(self._pts[-1, 0]), float(self._pts[-1, 1]), 0.0, 0.0
         else:
             s = s % self.length_m
-        i = int(np.searchsorted(self._cum, s, side="right")) - 1
-        i = min(max(i, 0), len(self._seg_len) - 1)
-        while self._seg_len[i] == 0.0 and i < len(self._seg_len) - 1:
+        i = bisect.bisect_right(self._cum_list, s) - 1
+        i = min(max(i, 0), self._n_seg - 1)
+        while self._len_list[i] == 0.0 and i < self._n_seg - 1:
             i += 1
-        frac = (s - self._cum[i]) / self._seg_len[i] if self._seg_len[i] > 0 else 0.0
-        p = self._pts[i] + frac * self._seg[i]
-        v = self._seg[i] / self._seg_len[i] * self.speed_m_s if self._seg_len[i] > 0 \
-            else np.zeros(2)
-        return float(p[0]), float(p[1]), float(v[0]), float(v[1])
+        (x0, y0), (dx, dy), length = self._pts_list[i], self._seg_list[i], self._len_list[i]
+        if length <= 0.0:
+            return x0, y0, 0.0, 0.0
+        frac = (s - self._cum_list[i]) / length
+        k = self.speed_m_s / length
+        return x0 + frac * dx, y0 + frac * dy, dx * k, dy * k

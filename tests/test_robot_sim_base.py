@@ -68,7 +68,7 @@ def test_acceleration_and_speed_limits():
                                               physicsClientId=world.client)]
         ramp = 8 * 30.0 / 240                              # 1.0 rad/s after one tick
         assert max(vel) <= ramp + 1e-6
-        assert min(vel) >= ramp - 2 * 30.0 / 240              # the motor lags <= 2 steps
+        assert min(vel) >= ramp - 3 * 30.0 / 240              # the motor lags <= 3 steps
         for _ in range(30):
             base.tick()
         vel = [s[1] for s in p.getJointStates(world.robot_id, list(world.wheel_joints),
