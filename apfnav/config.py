@@ -335,6 +335,8 @@ class ControllerSection(_Section):
     max_deviation_rad: Annotated[float, Field(gt=0, le=math.pi / 2)] = 0.8
     turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = 1.0
     slow_radius_m: PosFloat = 0.5
+    stop_margin_m: NonNegFloat = 0.05
+    """Brake to stand this far short of an obstacle straight ahead."""
 
 
 class NavSection(_Section):
@@ -671,7 +673,7 @@ class ExperimentConfig(_Section):
             influence_m=c.influence_m, k_heading=c.k_heading,
             max_deviation_rad=c.max_deviation_rad, turn_in_place_rad=c.turn_in_place_rad,
             goal_tolerance_m=n.goal_tolerance_m, slow_radius_m=c.slow_radius_m,
-            robot_radius_m=self.robot.radius_m)
+            robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m)
 
     def avoidance_params(self):
         """:class:`nav.avoidance.AvoidanceParams` from ``avoidance`` and ``robot.radius_m``."""

@@ -25,7 +25,11 @@ progress along the path):
    error to the commanded heading, ``v = v_max * cos(e)`` and
    ``omega = k_heading * e``, with ``v_max = max_speed_m_s * speed_scale``
    (the avoidance layer's factor). Near the goal ``v <= v_max * d / slow_radius_m``
-   and ``v <= sqrt(2 a_max d)`` so it can stop on the goal.
+   and ``v <= sqrt(2 a_max d)`` so it can stop on the goal; likewise
+   ``v <= sqrt(2 a_max (s - stop_margin_m))`` with ``s`` the free distance
+   straight ahead (:func:`free_distance_ahead`), so an obstacle across the
+   path -- which the deviation-only repulsion would not stop for -- makes it
+   brake and stand, leaving the way round to the planner.
 4. **Limits.** ``v`` is clipped to ``[0, v_max]`` (a lowered cap is reached
    within the deceleration limit, never faster), ``omega`` to
    ``+-omega_max``; both are rate-limited from the previous command by
@@ -57,6 +61,7 @@ class ControllerParams:
     goal_tolerance_m: the goal counts as reached within this distance.
     slow_radius_m: linear slow-down zone before the goal.
     robot_radius_m: robot footprint radius, subtracted from obstacle distances.
+    stop_margin_m: the robot brakes to stand this far short of an obstacle ahead.
     """
 
     max_speed_m_s: float = 0.5
@@ -73,6 +78,7 @@ class ControllerParams:
     goal_tolerance_m: float = 0.15
     slow_radius_m: float = 0.5
     robot_radius_m: float = 0.18
+    stop_margin_m: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("max_speed_m_s", "max_omega_rad_s", "max_accel_m_s2", "max_alpha_rad_s2",
@@ -82,7 +88,7 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
-        for name in ("k_rep", "robot_radius_m"):
+        for name in ("k_rep", "robot_radius_m", "stop_margin_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
@@ -149,6 +155,29 @@ def repulsive_force(p: np.ndarray, obstacles_xy_m: np.ndarray, k_rep: float, inf
     return (u * mag[:, None]).sum(axis=0), rho_min
 
 
+def free_distance_ahead(p: np.ndarray, theta: float, obstacles_xy_m: np.ndarray,
+                        robot_radius_m: float) -> float:
+    """How far the robot disc can drive straight ahead before touching a point (m).
+
+    A point at ``(f, l)`` in the robot frame (forward, left) with ``|l| < r`` is
+    touched after ``f - sqrt(r^2 - l^2)``; 0 if a point already overlaps the disc
+    in front, ``inf`` when nothing is in the swept corridor.
+    """
+    obs = np.asarray(obstacles_xy_m, float).reshape(-1, 2)
+    if len(obs) == 0:
+        return math.inf
+    c, s = math.cos(theta), math.sin(theta)
+    d = obs - p
+    f = d[:, 0] * c + d[:, 1] * s
+    lat = -d[:, 0] * s + d[:, 1] * c
+    r2 = robot_radius_m * robot_radius_m
+    inside = (lat * lat < r2) & (f > -robot_radius_m)
+    if not inside.any():
+        return math.inf
+    gap = f[inside] - np.sqrt(r2 - lat[inside] ** 2)
+    return float(max(gap.min(), 0.0))
+
+
 class APFController:
     """Waypoint follower with APF deviation for a unicycle (see the module docstring).
 
@@ -171,6 +200,8 @@ class APFController:
         """The lookahead target of the last command (for logs and plots)."""
         self.min_clearance_m = math.inf
         """Smallest obstacle surface distance seen by the last command (m)."""
+        self.free_ahead_m = math.inf
+        """Free straight-ahead distance of the last command (m), see :func:`free_distance_ahead`."""
 
     def advance_index(self, pose: tuple[float, float, float] | np.ndarray,
                       waypoints_m: np.ndarray, index: int) -> int:
@@ -280,6 +311,13 @@ class APFController:
                 v_des = v_max * max(math.cos(e), 0.0)
                 v_des = min(v_des, v_max * d_goal / P.slow_radius_m,
                             math.sqrt(2.0 * P.max_accel_m_s2 * d_goal))
+                # brake for anything in the swept corridor (the repulsion only deviates)
+                ahead = free_distance_ahead(p, theta, _or_empty(obstacles_xy_m),
+                                            P.robot_radius_m)
+                self.free_ahead_m = ahead
+                if math.isfinite(ahead):
+                    v_des = min(v_des, math.sqrt(2.0 * P.max_accel_m_s2
+                                                 * max(ahead - P.stop_margin_m, 0.0)))
         v_des = min(max(v_des, 0.0), v_max)
         w_des = max(-P.max_omega_rad_s, min(P.max_omega_rad_s, w_des))
 

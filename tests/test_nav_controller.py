@@ -10,6 +10,7 @@ import pytest
 from nav.controller import (
     APFController,
     ControllerParams,
+    free_distance_ahead,
     point_ahead,
     project_on_path,
     repulsive_force,
@@ -140,13 +141,17 @@ def test_passes_a_wall_gap_without_touching():
 
 
 def test_repulsion_deviates_around_a_post_beside_the_path():
-    post = np.array([[2.0, 0.12]])  # 12 cm left of the path: the robot would clip it
+    post = np.array([[2.0, 0.12]])  # 12 cm left of the path: in the robot's swept corridor
     path = np.array([[0.0, 0.0], [4.0, 0.0]])
-    plain, _ = run(APFController(ControllerParams(k_rep=0.0)), (0.0, 0.0, 0.0), path, post)
-    apf, _ = run(APFController(), (0.0, 0.0, 0.0), path, post)
-    d_plain = np.hypot(*(plain[:, :2] - post).T).min()
-    d_apf = np.hypot(*(apf[:, :2] - post).T).min()
-    assert d_plain < 0.18 < d_apf
+    plain = APFController(ControllerParams(k_rep=0.0))
+    traj_plain, _ = run(plain, (0.0, 0.0, 0.0), path, post, t_max_s=20.0)
+    apf = APFController()
+    traj_apf, _ = run(apf, (0.0, 0.0, 0.0), path, post, t_max_s=20.0)
+    # without repulsion it brakes and stands in front of the post; with it, it goes round
+    assert not plain.reached(traj_plain[-1], path[-1])
+    assert np.hypot(*(traj_plain[:, :2] - post).T).min() > 0.18
+    assert apf.reached(traj_apf[-1], path[-1])
+    assert np.hypot(*(traj_apf[:, :2] - post).T).min() > 0.18
 
 
 def test_path_helpers():
@@ -175,3 +180,25 @@ def test_advance_index_skips_passed_waypoints_only():
     assert c.advance_index((1.95, 0.0, 0.0), path, 1) == 3  # within tolerance of (2, 0)
     assert c.advance_index((2.0, 1.95, 0.0), path, 1) == 3  # the last is never passed
     assert c.advance_index((0.0, 0.0, 0.0), path, 2) == 2   # never goes back
+
+
+def test_brakes_and_stands_before_a_wall_across_the_path():
+    wall = np.array([[2.0, y] for y in np.arange(-1.0, 1.0001, 0.02)])
+    path = np.array([[0.0, 0.0], [4.0, 0.0]])  # straight through the wall
+    c = APFController()
+    traj, cmds = run(c, (0.0, 0.0, 0.0), path, wall, t_max_s=10.0, sense_m=0.7)
+    gap = 2.0 - traj[:, 0].max() - c.params.robot_radius_m
+    assert 0.0 < gap <= c.params.stop_margin_m + 0.02
+    assert cmds[-30:, 0] == pytest.approx(0.0)
+    assert (cmds[:, 0] <= cmds[:, 0].max()).all() and cmds[:, 0].max() == pytest.approx(0.5)
+
+
+def test_free_distance_ahead_known_answers():
+    r = 0.18
+    p = np.zeros(2)
+    assert free_distance_ahead(p, 0.0, np.array([[1.0, 0.0]]), r) == pytest.approx(0.82)
+    assert free_distance_ahead(p, 0.0, np.array([[1.0, 0.1]]), r) == pytest.approx(
+        1.0 - math.sqrt(r * r - 0.01))
+    assert free_distance_ahead(p, 0.0, np.array([[1.0, 0.2], [-1.0, 0.0]]), r) == math.inf
+    assert free_distance_ahead(p, math.pi / 2, np.array([[0.0, 0.5]]), r) == pytest.approx(0.32)
+    assert free_distance_ahead(p, 0.0, np.array([[0.1, 0.0]]), r) == 0.0
