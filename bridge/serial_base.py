@@ -337,7 +337,7 @@ class SerialDriveBase(DriveBase):
                 seq, wire = self._send(Hello())
                 with self._lock:
                     self._hello_seq, self._hello_sent_s = seq, now
-                self._write(b"\x00" + wire)
+                self._write(wire)
             return
         if now - self._last_hb_s >= self.heartbeat_interval_s:
             self._last_hb_s = now

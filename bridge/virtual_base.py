@@ -81,6 +81,13 @@ class VirtualBase:
         return self.link.url
 
     @property
+    def lock(self) -> threading.Lock:
+        """Held while the motor model is touched (ticks, commands). A caller that uses
+        the same PyBullet client from another thread (e.g. rendering the camera while
+        serving in real time) must hold it too: PyBullet clients are not thread-safe."""
+        return self._lock
+
+    @property
     def stats(self) -> FirmwareStats:
         return self.firmware.stats
 

@@ -138,13 +138,18 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("link", ["pty", "tcp:0"])
-def test_cli_serves_config_world_and_exits_cleanly(link):
+@pytest.mark.parametrize("link", ["pty", "tcp:0", "pty+symlink"])
+def test_cli_serves_config_world_and_exits_cleanly(link, tmp_path):
     cfg = REPO / "configs" / "serial_hil.yaml"
-    proc = _cli(str(cfg), "--link", link, "--lockstep")
+    extra = ["--symlink", str(tmp_path / "vbase")] if link == "pty+symlink" else []
+    proc = _cli(str(cfg), "--link", link.split("+")[0], "--lockstep", *extra)
     try:
         url = proc.stdout.readline().strip()
-        assert url.startswith("/dev/pts/" if link == "pty" else "socket://127.0.0.1:"), url
+        expected = {"pty": "/dev/pts/", "tcp:0": "socket://127.0.0.1:",
+                    "pty+symlink": str(tmp_path / "vbase")}[link]
+        assert url.startswith(expected), url
+        if extra:
+            assert os.path.realpath(url).startswith("/dev/pts/")
         from apfnav.config import load_config
         c = load_config(cfg)
         with SerialDriveBase(url, lockstep=True,
@@ -160,6 +165,8 @@ def test_cli_serves_config_world_and_exits_cleanly(link):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
         assert "stopped after" in proc.stderr.read()
+        if extra:
+            assert not os.path.lexists(url)  # the symlink is removed on exit
     finally:
         if proc.poll() is None:
             proc.kill()
