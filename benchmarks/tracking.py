@@ -23,8 +23,8 @@ Prints a table and writes JSON with keys
   horizon, 200 x 200 grid (peer: ``propagate_full_grid_ms``, the same 12
   mat-vecs on the whole 40 000-state sparse matrix instead of the reachable window);
 * ``detect_depth_640x480``: depth image -> points -> detections for an analytic
-  640x480 image (3 cylinders in a mapped room) at stride 1, 2, 4: min wall ms,
-  detections found, max centroid error.
+  640x480 image (3 cylinders in a mapped room) at stride 1, 2, 4: min wall ms
+  of ``detect`` and of ``points_from_depth``, detections found, max centroid error.
 
     python benchmarks/tracking.py [--quick] [--json FILE]
 """
@@ -301,14 +301,20 @@ def bench_detect_depth(reps: int) -> dict:
     static = GridMap(occ, 0.05, (-1.0, -3.0))
     out = {}
     for stride in (1, 2, 4):
-        ts, err = [], []
+        ts, tp, err = [], [], []
         for _ in range(reps):
             t0 = time.perf_counter()
-            dets = detect(points_from_depth(depth, K, T, stride=stride), static, np.zeros(2))
-            ts.append(time.perf_counter() - t0)
+            pts = points_from_depth(depth, K, T, stride=stride)
+            t1 = time.perf_counter()
+            dets = detect(pts, static, np.zeros(2))
+            t2 = time.perf_counter()
+            tp.append(t1 - t0)
+            ts.append(t2 - t1)
         for cx, cy, _, _ in cyl:
             err.append(min(np.hypot(*(d.centroid_m - [cx, cy])) for d in dets))
-        out[f"stride_{stride}"] = {"ms": 1e3 * float(np.min(ts)), "detections": len(dets),
+        out[f"stride_{stride}"] = {"ms": 1e3 * float(np.min(ts)),
+                                   "points_from_depth_ms": 1e3 * float(np.min(tp)),
+                                   "points": len(pts), "detections": len(dets),
                                    "max_centroid_error_m": float(np.max(err))}
     return {"detect_depth_640x480": out}
 
@@ -356,9 +362,10 @@ def main(argv: list[str] | None = None) -> int:
          f"{r['propagate_full_grid_ms']:.3f}"),
     ]
     for s_, d in r["detect_depth_640x480"].items():
-        rows.append((f"depth->detections {s_} (ms)", d["ms"],
-                     f"{d['detections']} found, max centroid error "
-                     f"{d['max_centroid_error_m']:.3f} m (3 cylinders)"))
+        rows.append((f"detect 640x480 {s_} (ms)", d["ms"],
+                     f"{d['points']} pts (+{d['points_from_depth_ms']:.1f} ms depth_to_points), "
+                     f"{d['detections']}/3 found, max centroid error "
+                     f"{d['max_centroid_error_m']:.3f} m"))
     for name, val, note in rows:
         print(f"{name:<30}{val:>10.4g}   {note}")
     if args.json:
