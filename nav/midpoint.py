@@ -98,9 +98,12 @@ class MidpointPlanner:
         if not coarse_tolerance >= 0:
             raise ValueError(f"coarse_tolerance must be >= 0, got {coarse_tolerance!r}")
         self.coarse_tolerance = float(coarse_tolerance)
+        self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
         self._partial = True
+        self._bound_key = None
+        self._bound_val = float("inf")
 
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
              robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -176,7 +179,10 @@ class MidpointPlanner:
                 # fine pairs that lack line of sight. A coarse grid that closes a narrow
                 # passage either fails or detours; both send us to the next finer grid.
                 points = yield from self._coarse_points(grid, field, a, b, factor, stats, t0)
-                if points is None:
+                if points is None or (polyline_length(points) > self.coarse_early_reject
+                                      * self._detour_bound(field, a, b, factor)):
+                    # coarse route already far too long: skip its fine refinement
+                    stats["mid"].clear()
                     factor //= 2
                     continue
             else:
@@ -202,6 +208,14 @@ class MidpointPlanner:
                           planner=name, midpoints=stats["mid"], n_searches=stats["n"])
 
     def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
+        key = (id(field), a, b, s)
+        if self._bound_key == key:
+            return self._bound_val
+        self._bound_val = self._detour_bound_uncached(field, a, b, s)
+        self._bound_key = key
+        return self._bound_val
+
+    def _detour_bound_uncached(self, field: InflatedMap, a, b, s: int) -> float:
         """Longest acceptable coarse-derived path (cells).
 
         The optimistic coarse grid (a block is blocked only if all its cells are)
