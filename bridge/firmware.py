@@ -121,7 +121,7 @@ class VirtualFirmware:
         self._last_cmd_us = 0
         self._tripped = False
         self._last_cmd_seq = 0
-        self._last_reply = b""
+        self._last_reply: Message | None = None
         self._last_reply_seq = -1
         self._t0_wall: float | None = None
         self._ticks_anchor = 0
@@ -201,15 +201,16 @@ class VirtualFirmware:
             self._wd_us = self._default_wd_us
             self._fb_hz = self._default_fb_hz
             self._next_fb_wall = None
-            self._last_reply, self._last_reply_seq = b"", -1
+            self._last_reply, self._last_reply_seq = None, -1
             return self._send(HelloReply(PROTOCOL_VERSION,
                                          Mode.LOCKSTEP if self.lockstep else Mode.REALTIME,
                                          self._wd_us // 1000, self._fb_hz,
                                          int(round(self.base.control_rate_hz))))
         if not self._rx_seq.accept(seq):
-            # A retransmitted wheel command in lockstep gets the same reply again (no step).
-            if self.lockstep and seq == self._last_reply_seq and self._last_reply:
-                return self._last_reply
+            # A retransmitted wheel command in lockstep gets the same reply again (no step),
+            # under a new sequence number: frames sent since would make the old one stale.
+            if self.lockstep and seq == self._last_reply_seq and self._last_reply is not None:
+                return self._send(self._last_reply)
             return b""
         if isinstance(msg, Heartbeat):
             return self._send(HeartbeatReply(msg.token, int(self.flags())))
@@ -226,9 +227,9 @@ class VirtualFirmware:
             return self._send(Ack(seq, msg.TYPE))
         if isinstance(msg, Stop):
             self._command(seq, None)
-            reply = self._send(Ack(seq, msg.TYPE))
+            reply = Ack(seq, msg.TYPE)
             self._last_reply, self._last_reply_seq = reply, seq
-            return reply
+            return self._send(reply)
         if isinstance(msg, SetWheels):
             if self.flags() & StatusFlags.MOTOR_FAULT:
                 return self._refuse(seq, msg.TYPE, ErrorCode.MOTOR_FAULT)
@@ -238,9 +239,9 @@ class VirtualFirmware:
                 return self._refuse(seq, msg.TYPE, ErrorCode.OUT_OF_RANGE)
             if self.lockstep:
                 self._tick()
-            reply = self._send(self.feedback_message())
+            reply = self.feedback_message()
             self._last_reply, self._last_reply_seq = reply, seq
-            return reply
+            return self._send(reply)
         return self._refuse(seq, msg.TYPE, ErrorCode.UNKNOWN_TYPE)  # pragma: no cover
 
     def _command(self, seq: int, wheels_rad_s: tuple[float, float] | None) -> None:

@@ -153,10 +153,13 @@ def test_lockstep_one_tick_per_command_and_retransmit_idempotent():
     # the same frame again (a host retransmission): same reply, no extra tick
     again = h.send(SetWheels(6.0, -3.0), seq=30)
     assert again == [reply] and motor.n_ticks == 30
-    assert fw.stats.duplicates == 1
-    # a gap of two lost frames is counted, the command still applies
+    h.send(Heartbeat(1), seq=31)  # frames in between make the retransmission stale ...
+    assert h.send(SetWheels(6.0, -3.0), seq=30) == [reply]  # ... still answered, no step
+    assert motor.n_ticks == 30
+    assert fw.stats.duplicates == 2
+    # a gap (seq 32 lost) is counted, the command still applies
     (r2,) = h.send(SetWheels(0.0, 0.0), seq=33)
-    assert r2.ack_seq == 33 and fw.stats.seq_gaps == 2 and motor.n_ticks == 31
+    assert r2.ack_seq == 33 and fw.stats.seq_gaps == 1 and motor.n_ticks == 31
     # STOP is acknowledged and does not step
     assert h.send(Stop(), seq=34) == [Ack(34, Stop.TYPE)]
     assert motor.n_ticks == 31 and motor.log[-1][1] == "stop"

@@ -275,3 +275,85 @@ def test_bad_input_over_pty_counted_and_device_keeps_serving():
             base.set_wheel_velocities(6.0, 0.0)
             fb = base.tick()
         assert fb.ticks_left == expected_ticks(6.0 / 60)
+
+
+class _LossyDevice:
+    """Firmware on a real pty with a byte pump that drops chosen reply chunks (a lossy
+    line). ``drop(fw, out)`` decides per chunk."""
+
+    def __init__(self, motor, drop, **fw_kw) -> None:
+        from bridge.firmware import VirtualFirmware
+
+        self.link = PtyLink()
+        self.fw = VirtualFirmware(motor, **fw_kw)
+        self.drop = drop
+        self.dropped = b""
+        self._done = threading.Event()
+        self._t = threading.Thread(target=self._pump, daemon=True)
+        self._t.start()
+
+    def _pump(self) -> None:
+        while not self._done.is_set():
+            data = self.link.receive(0.005)
+            now = time.monotonic()
+            out = (self.fw.receive(data, now) if data else b"") + self.fw.poll(now)
+            if out and self.drop(self.fw, out):
+                self.dropped += out
+                continue
+            self.link.send(out)
+
+    def close(self) -> None:
+        self._done.set()
+        self._t.join(2)
+        self.link.close()
+
+
+def test_lockstep_lost_reply_is_retransmitted_without_a_second_step():
+    motor = IntegratingMotor(60)
+    state = {"dropped": False}
+
+    def drop_first_step_reply(fw, out):
+        if fw.stats.ticks == 1 and not state["dropped"]:
+            state["dropped"] = True
+            return True
+        return False
+
+    dev = _LossyDevice(motor, drop_first_step_reply, lockstep=True)
+    try:
+        with SerialDriveBase(dev.link.url, lockstep=True, control_rate_hz=60) as base:
+            base.set_wheel_velocities(6.0, 3.0)
+            fb = base.tick()
+            assert fb.ticks_left == expected_ticks(6.0 / 60)
+            assert fb.ticks_right == expected_ticks(3.0 / 60)
+            assert motor.n_ticks == 1                 # the retransmission did not step
+            assert base.stats.retransmits >= 1
+            assert dev.fw.stats.duplicates >= 1
+            fb2 = base.tick()
+            assert motor.n_ticks == 2 and fb2.ticks_left == expected_ticks(12.0 / 60)
+            # the lost reply's sequence number shows as a gap on the host
+            assert base.stats.seq_gaps == 1
+    finally:
+        dev.close()
+
+
+def test_lost_device_frames_counted_as_sequence_gaps():
+    motor = IntegratingMotor(60)
+    state = {"n": 0}
+
+    def drop_some_feedback(fw, out):
+        # after the handshake, drop the 5th .. 7th outgoing chunks
+        if fw.session_open:
+            state["n"] += 1
+            return 5 <= state["n"] <= 7
+        return False
+
+    dev = _LossyDevice(motor, drop_some_feedback)
+    try:
+        with SerialDriveBase(dev.link.url, control_rate_hz=60) as base:
+            assert wait_for(lambda: state["n"] > 10)
+            lost = len([x for x in FrameDecoder().feed(dev.dropped) if isinstance(x, tuple)])
+            assert lost >= 3
+            assert wait_for(lambda: base.stats.seq_gaps == lost)
+            assert base.stats.duplicates == 0 and base.link_up
+    finally:
+        dev.close()
