@@ -335,7 +335,7 @@ class ControllerSection(_Section):
     max_deviation_rad: Annotated[float, Field(gt=0, le=math.pi / 2)] = 0.8
     turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = 1.0
     slow_radius_m: PosFloat = 0.5
-    stop_margin_m: NonNegFloat = 0.05
+    stop_margin_m: NonNegFloat = 0.10
     """Brake to stand this far short of an obstacle straight ahead."""
 
 

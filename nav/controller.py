@@ -78,7 +78,7 @@ class ControllerParams:
     goal_tolerance_m: float = 0.15
     slow_radius_m: float = 0.5
     robot_radius_m: float = 0.18
-    stop_margin_m: float = 0.05
+    stop_margin_m: float = 0.10
 
     def __post_init__(self) -> None:
         for name in ("max_speed_m_s", "max_omega_rad_s", "max_accel_m_s2", "max_alpha_rad_s2",
