@@ -336,3 +336,38 @@ def test_native_astar_equals_python_astar(seed, density):
         steps = np.abs(np.diff(c1, axis=0))
         assert steps.max() <= 1 and (steps.sum(axis=1) >= 1).all()
         assert cost1 == pytest.approx(float(np.hypot(*np.diff(c1, axis=0).T).sum()))
+
+
+@pytest.mark.skipif(not NATIVE, reason="compiled kernels not built")
+def test_child_search_stays_inside_parent_cluster():
+    grid = GridMap(u_trap())
+    field = inflate(grid)
+    ws = threshold.SearchWorkspace(field.shape)
+    parent = midpoint_search(field, (28, 20), (50, 20), g=20.0, workspace=ws)
+    m = parent.midpoint
+    child = midpoint_search(field, (28, 20), m, g=10.0, within=parent.search_id, workspace=ws)
+    assert child.found
+    assert set(child.visited.tolist()) <= set(parent.visited.tolist())
+    # the same search unrestricted may leave the parent's cluster, never the reverse
+    free = midpoint_search(field, (28, 20), m, g=10.0, workspace=ws)
+    assert free.found and free.n_visited >= child.n_visited
+
+
+def test_anytime_with_coarse_stage_reports_fine_cells():
+    rng = np.random.default_rng(5)
+    occ = np.zeros((300, 300), bool)
+    for _ in range(40):
+        x, y = rng.integers(0, 280, 2)
+        occ[y:y + 20, x:x + 20] = True
+    occ[:3, :3] = occ[-3:, -3:] = False
+    grid = GridMap(occ)
+    planner = MidpointPlanner()
+    steps = list(planner.iter_plan(grid, (1, 1), (298, 298)))
+    assert planner.last_coarse_factor == 2
+    for s in steps[:-1]:
+        assert not s.complete
+        assert tuple(s.waypoints[0]) == (1, 1) and tuple(s.waypoints[-1]) == (298, 298)
+        assert ((s.waypoints >= 0) & (s.waypoints < 300)).all()
+    final = planner.plan(grid, (1, 1), (298, 298))
+    np.testing.assert_array_equal(steps[-1].waypoints, final.waypoints)
+    assert_valid_path(inflate(grid), final, (1, 1), (298, 298))
