@@ -330,8 +330,9 @@ def test_lockstep_lost_reply_is_retransmitted_without_a_second_step():
             assert dev.fw.stats.duplicates >= 1
             fb2 = base.tick()
             assert motor.n_ticks == 2 and fb2.ticks_left == expected_ticks(12.0 / 60)
-            # the lost reply's sequence number shows as a gap on the host
-            assert base.stats.seq_gaps == 1
+            # the lost reply (and whatever shared its write) shows as a gap on the host
+            lost = len([x for x in FrameDecoder().feed(dev.dropped) if isinstance(x, tuple)])
+            assert lost >= 1 and base.stats.seq_gaps == lost
     finally:
         dev.close()
 
