@@ -157,6 +157,35 @@ class KinectModel:
         return self._pad_cache[key]
 
 
+def _norm_ppf(p: np.ndarray) -> np.ndarray:
+    """Inverse standard-normal CDF, P. J. Acklam's rational approximation (rel. error 1.2e-9).
+
+    Valid for 0 < p < 1; the lower and upper tails use the same expression by symmetry.
+    """
+    a = (-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+         1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00)
+    b = (-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+         6.680131188771972e+01, -1.328068155288572e+01)
+    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+         -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00)
+    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+         3.754408661907416e+00)
+    p = np.asarray(p, dtype=np.float64)
+    out = np.empty_like(p)
+    lo = p < 0.02425
+    hi = p > 1 - 0.02425
+    mid = ~(lo | hi)
+    q = p[mid] - 0.5
+    r = q * q
+    out[mid] = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / \
+        (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1)
+    for mask, sign, pp in ((lo, 1.0, p[lo]), (hi, -1.0, 1 - p[hi])):
+        q = np.sqrt(-2 * np.log(pp))
+        out[mask] = sign * (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / \
+            ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1)
+    return out
+
+
 def _normal_lut() -> np.ndarray:
     """65536 standard-normal quantiles at the mid-points of equal-probability bins (float32).
 
@@ -164,10 +193,8 @@ def _normal_lut() -> np.ndarray:
     table's resolution, tails cut at about 4.3 sigma), about 4x cheaper than
     ``Generator.standard_normal`` on a 640x480 image.
     """
-    from scipy.special import ndtri
-
     p = (np.arange(65536, dtype=np.float64) + 0.5) / 65536.0
-    lut = ndtri(p)
+    lut = _norm_ppf(p)
     lut /= lut.std()                                  # unit variance exactly
     return lut.astype(np.float32)
 

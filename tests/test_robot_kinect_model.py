@@ -95,3 +95,12 @@ def test_bad_parameters_named(kwargs, name):
 def test_non_2d_input_rejected():
     with pytest.raises(ValueError, match="depth_true_m"):
         KinectModel().apply(np.ones(10), np.random.default_rng(0))
+
+
+def test_normal_quantiles_known_values():
+    from robot.kinect import _NORMAL_LUT, _norm_ppf
+
+    np.testing.assert_allclose(_norm_ppf(np.array([0.5, 0.975, 0.001, 0.999999])),
+                               [0.0, 1.959963985, -3.090232306, 4.753424309], atol=2e-8)
+    assert _NORMAL_LUT.std() == pytest.approx(1.0, rel=1e-6)
+    assert abs(float(_NORMAL_LUT.mean())) < 1e-6
