@@ -15,7 +15,19 @@ Algorithm
    unresolved pair is refined first, so the robot's first leg settles first.
    Stop when every consecutive pair sees each other.
 5. Final pass: drop every waypoint whose neighbours see each other (greedy, from
-   the start: keep the farthest visible successor).
+   the start: keep the farthest visible successor), then once more over the path
+   resampled every ``smooth_spacing_cells`` (string pulling).
+
+Coarse-to-fine (maps with a side >= 2 x ``coarse_target_cells``): steps 2-5 first
+run on a conservative coarse grid (a block of s x s cells is blocked if any of
+them is; a coarse path is then a fine path), its waypoints become block-centre
+cells, and only the fine pairs without line of sight are refined. A conservative
+grid can close passages narrower than a block and detour; so the result is kept
+only if its length is within ``1 + coarse_tolerance`` of a lower bound, ``s`` x the
+A* cost on the optimistic coarse grid (blocked only if all cells are: a
+relaxation of the fine map, plus two blocks of slack); otherwise the next finer
+grid is tried, down to the plain fine planner. Whether a path exists is decided
+by fine searches only, so the planner finds a path exactly when A* does.
 
 Anytime: :meth:`MidpointPlanner.iter_plan` yields a partial :class:`PlanResult`
 (``complete=False``) after each midpoint -- the first yield already gives the
@@ -25,9 +37,10 @@ Complexity: the first search costs O(V1) for the V1 cells of the two clusters
 above ``t*`` (at most N); each child search is restricted to its parent's cluster
 and only floods the cells above its own (higher) threshold, so the searches of
 one recursion level cost about as much as the level above or less, and there are
-O(log K) levels for K waypoints in typical maps. Line-of-sight tests cost
-O(segment length). Memory O(N) (distance field, a few int32 scratch arrays).
-A guard (depth > ``max_depth``) connects a pair by A* inside its parent cluster
+O(log K) levels for K waypoints in typical maps; the coarse stage shrinks N by
+s^2 where it is accepted. Line-of-sight tests cost O(segment length). Memory
+O(N): distance fields (float32), 16-byte search records per cell, 2 MB of bucket
+heads. A guard (degenerate midpoint or depth > ``max_depth``) joins a pair by A*
 instead, so the planner always terminates with a valid path when one exists.
 """
 

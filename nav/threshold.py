@@ -14,29 +14,34 @@ with that of ``b`` in a sweep of all cells in descending ``U``.
 
 The paper sorts all cells (O(N log N)) and binary-searches ``t`` with a BFS per
 step (O(N log N) more). We instead grow the two clusters at once, as a
-*bidirectional descending flood*:
+*bidirectional maximin (bottleneck) Dijkstra*, i.e. a descending flood:
 
 1. Mark ``a`` as cluster A, ``b`` as cluster B; push their free neighbours.
-2. Pop the frontier cell ``x`` with the highest key, where a cell's key is
-   ``min(U(x), level when it was pushed)``; ``x`` joins the side that pushed it.
-   The running minimum of ``U`` over popped cells is the water level ``t``; the
-   cell that set it is the current saddle candidate ``m``.
-3. If ``x`` is adjacent to a cell of the other cluster, stop: ``t* = t`` and the
-   midpoint is ``m``. (Proof sketch: the popped cells form a path a..x..b whose
-   minimum is ``t``, so ``t* >= t``; when ``m`` was popped it was the highest
-   frontier cell, and every a-b path leaves cluster A or B through a frontier
-   cell, so every path has a cell ``<= U(m) = t``, hence ``t* <= t``.)
+2. Pop the frontier cell ``x`` with the highest key; a cell's key is its
+   bottleneck value ``beta(x) = min(U(x), beta(parent))``, the minimum of ``U`` on
+   its flood-tree path from its seed; ``x`` joins its parent's side. Each cell also
+   remembers where that minimum lies (its saddle).
+3. If ``x`` touches a popped cell ``y`` of the other cluster, stop:
+   ``t* = min(beta(x), beta(y))`` and the midpoint is the saddle of the smaller
+   one. (Proof sketch: the tree paths give an a-b path whose minimum is that value,
+   so ``t* >=`` it; keys are popped in descending order, so every cell of an a-b
+   path with a higher minimum would have been popped before ``x``, and that path
+   would have produced an A-B contact earlier.)
 4. If the frontier empties first, ``a`` and ``b`` are not connected.
 
-Each cell is pushed at most once (its key can only fall later, as the level only
-falls), so with a bucket queue (65 536 levels of ``U`` between ``-gamma/d_min``
-and ``2 g``, LIFO within a level) the search is O(V) for the V cells of the two
-clusters above ``t*`` -- it never touches the rest of the map, needs no sort and
-no repeated BFS, and the potential is evaluated only on the cells it touches
+Each cell is pushed at most once (the first push has the highest key, as the
+popped level only falls), so with a monotone bucket queue -- 2^19 buckets indexed
+by the top bits of the float's order-preserving bit pattern (relative resolution
+2^-10, about 0.1 %), LIFO within a bucket -- the search is O(V) for the V cells of
+the two clusters above ``t*``: it never touches the rest of the map, needs no sort
+and no repeated BFS, and the potential is evaluated only on the cells it touches
 (the map-only term ``gamma / D`` comes from the precomputed distance field).
-The visited cells are returned: they are the parent cluster to which the
-recursion restricts the children's searches, so deeper searches get cheaper.
-Quantisation makes ``t*`` exact to one bucket, ``(2 g + gamma / d_min) / 65535``.
+Every popped cell gets the search's id as *owner*; a child search ``within`` its
+parent's id only enters cells whose owner id is at least the parent's -- exactly
+the parent's cluster, because with leftmost-first recursion every search run
+since the parent belongs to its subtree -- so restricting to the parent cluster
+costs nothing, and deeper searches get cheaper. Per-cell search state is packed
+in 16-byte records; only the buckets used are reset after a search.
 
 The pure NumPy fallback (no compiled extension) is the paper's method made
 vectorised: sort the allowed cells by ``U`` once, binary-search the number of
