@@ -216,3 +216,20 @@ def test_bad_and_degenerate_input():
     assert pred.predict(outside, 1.0).sum() == 0.0
     pmf, et = pred.first_entry(outside, np.ones((16, 16), bool), 4)
     assert pmf.sum() == 0.0 and et == float("inf")
+
+
+def test_batched_windows_equal_single_predictions():
+    pred = MarkovPredictor((-3, -3, 3, 3), 0.25, 0.25)
+    hist = [(0.05 * k, -2.0 + 0.03 * k, 0.5) for k in range(100)]
+    tracks = [make_track(0.1, 0.2, 0.5, 0.1, pid=1, var_v=0.01, history=hist),
+              make_track(-2.9, 2.9, -0.3, 0.4, pid=2),  # at the corner: clipped window
+              make_track(9.0, 9.0, 0.0, 0.0, pid=3),  # outside the grid
+              make_track(1.0, -1.0, 0.0, 0.0, pid=4)]
+    pred.learn(tracks)
+    batch = pred.predict_windows(tracks, 2.0)
+    for tr, b in zip(tracks, batch, strict=True):
+        one = pred.predict_window(tr, 2.0)
+        assert (b.row0, b.col0) == (one.row0, one.col0) and b.probs.shape == one.probs.shape
+        assert np.allclose(b.probs, one.probs)
+    assert batch[2].probs.size == 0
+    assert np.allclose(batch[1].probs.sum(axis=(1, 2)), 1.0)

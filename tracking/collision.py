@@ -190,6 +190,7 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
     rob = np.stack([np.interp(tn, t, xy[:, 0]), np.interp(tn, t, xy[:, 1])], axis=1)
     centres = predictor.cell_centres()
     best: CollisionPrediction | None = None
+    todo = []
     for tr in tracks:
         if confirmed_only and not tr.confirmed:
             continue
@@ -203,7 +204,9 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
         reach = (np.arange(steps + 1) + 1.0) * predictor.cell_m + r_sum + 0.5 * predictor.cell_m
         if prune and not np.any(cheb <= reach):
             continue
-        win = predictor.predict_window(tr, horizon_s)
+        todo.append(tr)
+    for tr, win in zip(todo, predictor.predict_windows(todo, horizon_s), strict=True):
+        r_sum = robot_radius_m + tr.radius_m
         wr, wc = win.probs.shape[1:]
         if wr == 0:
             continue

@@ -44,9 +44,16 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from nav.grid import GridMap
-from tracking.chain import STENCIL_DC, STENCIL_DR, stencil_to_transpose, stencil_valid
+from tracking.chain import (
+    STENCIL_DC,
+    STENCIL_DR,
+    _stencil_structure,
+    stencil_to_transpose,
+    stencil_valid,
+)
 from tracking.tracker import Track
 
 
@@ -71,10 +78,10 @@ class PredictionWindow:
         return self.probs.shape[0] - 1
 
 
-def _axis_weights(a: np.ndarray) -> np.ndarray:
-    """(..., 3) weights of offsets (-1, 0, +1) for a per-step displacement ``a`` (cells)."""
-    a = np.clip(a, -1.0, 1.0)
-    return np.stack([np.maximum(-a, 0.0), 1.0 - np.abs(a), np.maximum(a, 0.0)], axis=-1)
+def _axis_weights(a: float) -> tuple[float, float, float]:
+    """Weights of offsets (-1, 0, +1) for a per-step displacement ``a`` (cells), clipped to 1."""
+    a = min(max(a, -1.0), 1.0)
+    return (max(-a, 0.0), 1.0 - abs(a), max(a, 0.0))
 
 
 def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
@@ -82,30 +89,34 @@ def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
     """(9,) prior transition stencil of a constant-velocity point (see module docstring).
 
     Averaged over the unscented sigma points ``v``, ``v +- sqrt(3) L e_i`` (kappa = 1,
-    weights 1/3 and 1/6; ``L`` the Cholesky factor of ``velocity_cov``).
+    weights 1/3 and 1/6; ``L`` the Cholesky factor of ``velocity_cov``). Scalar
+    code: it runs once per track and prediction.
     """
-    v = np.asarray(velocity_mps, dtype=float).reshape(2)
-    pts = v[None, :]
-    wts = np.ones(1)
+    vx, vy = (float(c) for c in np.asarray(velocity_mps, dtype=float).reshape(2))
+    pts = [(vx, vy, 1.0)]
     if velocity_cov is not None:
         C = np.asarray(velocity_cov, dtype=float)
-        a, b, c = C[0, 0], C[0, 1], C[1, 1]
-        if np.isfinite(a + b + c) and a > 0 and c > 0 and a * c - b * b > 0:
+        a, b, c = float(C[0, 0]), float(C[0, 1]), float(C[1, 1])
+        if math.isfinite(a + b + c) and a > 0 and c > 0 and a * c - b * b > 0:
             # closed-form 2x2 Cholesky: L = [[l11, 0], [l21, l22]]
             l11 = math.sqrt(a)
             l21 = b / l11
             l22 = math.sqrt(max(c - l21 * l21, 0.0))
             k = math.sqrt(3.0)
-            d1 = k * np.array([l11, l21])
-            d2 = k * np.array([0.0, l22])
-            pts = np.stack([v, v + d1, v - d1, v + d2, v - d2])
-            wts = np.array([1 / 3, 1 / 6, 1 / 6, 1 / 6, 1 / 6])
-    pts_a = pts * (step_s / cell_m)
-    # world +x = +col, world +y = -row
-    wc = _axis_weights(pts_a[:, 0])
-    wr = _axis_weights(-pts_a[:, 1])
-    st = (wr[:, :, None] * wc[:, None, :]).reshape(len(pts), 9)
-    return wts @ st
+            pts = [(vx, vy, 1 / 3),
+                   (vx + k * l11, vy + k * l21, 1 / 6), (vx - k * l11, vy - k * l21, 1 / 6),
+                   (vx, vy + k * l22, 1 / 6), (vx, vy - k * l22, 1 / 6)]
+    g = step_s / cell_m
+    st = [0.0] * 9
+    for px, py, w in pts:
+        wc = _axis_weights(px * g)   # world +x = +col
+        wr = _axis_weights(-py * g)  # world +y = -row
+        for i in range(3):
+            if wr[i] == 0.0:
+                continue
+            for j in range(3):
+                st[3 * i + j] += w * wr[i] * wc[j]
+    return np.array(st)
 
 
 class _Counts:
@@ -115,13 +126,15 @@ class _Counts:
         self.keys = np.zeros(0, dtype=np.int64)
         self.vals = np.zeros(0)
 
-    def add(self, keys: np.ndarray) -> None:
+    def add(self, keys: np.ndarray, cols: int) -> None:
         if len(keys) == 0:
             return
         allk = np.concatenate([self.keys, keys])
         allv = np.concatenate([self.vals, np.ones(len(keys))])
         self.keys, inv = np.unique(allk, return_inverse=True)
         self.vals = np.bincount(inv, weights=allv)
+        cell, self.k = np.divmod(self.keys, 9)
+        self.r, self.c = np.divmod(cell, cols)
 
     @property
     def total(self) -> float:
@@ -260,7 +273,8 @@ class MarkovPredictor:
             scale = np.where(tot > self.global_max_pseudo,
                              self.global_max_pseudo / np.maximum(tot, 1e-300), 1.0)
             self._global_mix[r0, c0] = g * scale
-        self._tracks.setdefault(track_id, _Counts()).add((r0 * self.cols + c0) * 9 + k)
+        self._tracks.setdefault(track_id, _Counts()).add((r0 * self.cols + c0) * 9 + k,
+                                                         self.cols)
 
     def forget(self, track_id: int) -> None:
         """Drop a track's own counts (its contribution to the global table stays)."""
@@ -284,10 +298,8 @@ class MarkovPredictor:
         if track is not None:
             c = self._tracks.get(track.id)
             if c is not None and len(c.keys):
-                cell, k = np.divmod(c.keys, 9)
-                r, cc = np.divmod(cell, self.cols)
-                m = (r >= r0) & (r < r1) & (cc >= c0) & (cc < c1)
-                np.add.at(W, (r[m] - r0, cc[m] - c0, k[m]), c.vals[m])
+                m = (c.r >= r0) & (c.r < r1) & (c.c >= c0) & (c.c < c1)
+                W[c.r[m] - r0, c.c[m] - c0, c.k[m]] += c.vals[m]  # keys are unique
             if self.prior_strength > 0:
                 V = velocity_stencil(track.velocity, track.velocity_covariance,
                                      self.step_s, self.cell_m)
@@ -354,6 +366,55 @@ class MarkovPredictor:
             pi = PT @ pi
             out[n + 1] = pi.reshape(r1 - r0, c1 - c0)
         return PredictionWindow(int(r0), int(c0), out, self.step_s)
+
+    def predict_windows(self, tracks: Iterable[Track], horizon_s: float
+                        ) -> list[PredictionWindow]:
+        """:meth:`predict_window` for many tracks in one block-diagonal sparse chain.
+
+        The per-track windows are stacked into one ``scipy.sparse`` CSR matrix
+        (block diagonal, the blocks never interact), so the ``steps`` mat-vecs
+        are done once for all tracks; results equal :meth:`predict_window`.
+        """
+        steps = self.steps_for(horizon_s)
+        tracks = list(tracks)
+        blocks, data, idx, ptr, pis = [], [], [], [], []
+        off = 0
+        for tr in tracks:
+            start = self._start(tr)
+            if start is None:
+                blocks.append(None)
+                continue
+            rows, cols, w = start
+            r0, r1 = max(0, rows.min() - steps), min(self.rows, rows.max() + steps + 1)
+            c0, c1 = max(0, cols.min() - steps), min(self.cols, cols.max() + steps + 1)
+            W = self._weights(tr, r0, r1, c0, c1)
+            indices, indptr, gather, valid = _stencil_structure(r1 - r0, c1 - c0)
+            n = (r1 - r0) * (c1 - c0)
+            data.append(W.reshape(-1)[gather] * valid)
+            idx.append(indices + off)
+            ptr.append(indptr[:-1] + 9 * off)
+            pi0 = np.zeros(n)
+            np.add.at(pi0, (rows - r0) * (c1 - c0) + (cols - c0), w)
+            pis.append(pi0)
+            blocks.append((int(r0), int(r1), int(c0), int(c1), off, n))
+            off += n
+        out_probs = np.empty((steps + 1, off))
+        if off:
+            PT = sp.csr_matrix((np.concatenate(data), np.concatenate(idx),
+                                np.concatenate(ptr + [np.array([9 * off], dtype=np.int32)])),
+                               shape=(off, off))
+            out_probs[0] = np.concatenate(pis)
+            for k in range(steps):
+                out_probs[k + 1] = PT @ out_probs[k]
+        res = []
+        for b in blocks:
+            if b is None:
+                res.append(PredictionWindow(0, 0, np.zeros((steps + 1, 0, 0)), self.step_s))
+                continue
+            r0, r1, c0, c1, o, n = b
+            res.append(PredictionWindow(r0, c0, out_probs[:, o:o + n].reshape(
+                steps + 1, r1 - r0, c1 - c0), self.step_s))
+        return res
 
     def predict(self, track: Track, horizon_s: float) -> np.ndarray:
         """(steps + 1, rows, cols) occupancy probabilities, step n at ``n step_s`` ahead.
