@@ -33,7 +33,8 @@ Prediction: the start distribution splits the track position bilinearly over
 the four nearest cell centres (its mean is the track position exactly), then
 ``pi <- P^T pi`` by sparse mat-vec on the window of cells reachable within the
 horizon (at most one cell per step), so the cost does not depend on the grid
-size. A track outside the grid (by more than half a cell) predicts all zeros.
+size. A track outside the grid (by more than half a cell) predicts all zeros; one
+within half a cell of the border starts at the border cell centres (clamped).
 """
 
 from __future__ import annotations
