@@ -233,3 +233,15 @@ def test_batched_windows_equal_single_predictions():
         assert np.allclose(b.probs, one.probs)
     assert batch[2].probs.size == 0
     assert np.allclose(batch[1].probs.sum(axis=(1, 2)), 1.0)
+
+
+def test_blocked_cells_get_no_mass():
+    blocked = np.zeros((16, 16), bool)
+    blocked[:, 10] = True  # a wall at x in [0.5, 0.75)
+    pred = MarkovPredictor((-2, -2, 2, 2), 0.25, 0.25, blocked=blocked)
+    tr = make_track(0.0, 0.0, 0.8, 0.0, var_v=0.01)  # walking into the wall
+    p = pred.predict(tr, 3.0)
+    assert np.all(p[:, blocked] == 0) and np.allclose(p.sum(axis=(1, 2)), 1.0)
+    assert p[-1][:, 11:].sum() == 0  # nothing passes through
+    with pytest.raises(ValueError, match="blocked"):
+        MarkovPredictor((-2, -2, 2, 2), 0.25, 0.25, blocked=np.zeros((3, 3), bool))
