@@ -116,6 +116,7 @@ class MidpointPlanner:
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
         self._partial = True
         self._bound_key = None
+        self._bound_field = None
         self._bound_val = float("inf")
 
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
@@ -209,7 +210,8 @@ class MidpointPlanner:
             if self.smooth:
                 points = drop_redundant(blocked, points)
                 for _ in range(self.smooth_passes):
-                    points = drop_redundant(blocked, densify(points, self.smooth_spacing_cells))
+                    points = drop_redundant(blocked, densify(blocked, points,
+                                                             self.smooth_spacing_cells))
             if factor > 1 and polyline_length(points) > self._detour_bound(field, a, b, factor):
                 stats["mid"].clear()
                 stats.setdefault("rejected", []).append(factor)
@@ -221,11 +223,11 @@ class MidpointPlanner:
                           planner=name, midpoints=stats["mid"], n_searches=stats["n"])
 
     def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
-        key = (id(field), a, b, s)
-        if self._bound_key == key:
+        key = (a, b, s)
+        if self._bound_key == key and self._bound_field is field:
             return self._bound_val
         self._bound_val = self._detour_bound_uncached(field, a, b, s)
-        self._bound_key = key
+        self._bound_key, self._bound_field = key, field
         return self._bound_val
 
     def _detour_bound_uncached(self, field: InflatedMap, a, b, s: int) -> float:
@@ -391,15 +393,22 @@ def drop_redundant(blocked: np.ndarray, points: list[tuple[int, int]]) -> list[t
     return out
 
 
-def densify(points: list[tuple[int, int]], spacing: float) -> list[tuple[int, int]]:
-    """Resample a polyline at about ``spacing`` cells, keeping its vertices (cells)."""
+def densify(blocked: np.ndarray, points: list[tuple[int, int]],
+            spacing: float) -> list[tuple[int, int]]:
+    """Resample a polyline at about ``spacing`` cells, keeping its vertices (cells).
+
+    The consecutive points of ``points`` must see each other; an inserted cell is
+    kept only if it sees both its predecessor and the segment's end, so the output
+    keeps that property (which :func:`drop_redundant` relies on).
+    """
     out = [points[0]]
     for p, q in zip(points[:-1], points[1:], strict=True):
         n = int(np.hypot(q[0] - p[0], q[1] - p[1]) // spacing)
         for k in range(1, n):
             t = k / n
             c = (int(round(p[0] + t * (q[0] - p[0]))), int(round(p[1] + t * (q[1] - p[1]))))
-            if c != out[-1]:
+            if c != out[-1] and c != q and line_free(blocked, out[-1], c) \
+                    and line_free(blocked, c, q):
                 out.append(c)
         if q != out[-1]:
             out.append(q)
