@@ -125,6 +125,7 @@ def test_life_cycle_birth_confirm_delete():
     assert 2 in log[6] and 2 not in log[7]  # tentative: dead after 2 misses
     assert log[28][1] == (True, 20, 9)  # coasting after the last hit at frame 19
     assert log[29] == {}  # 10th consecutive miss deletes it
+    assert trk.tracks_created == 2 and trk.next_id == 3
     assert [t.id for t in trk.deleted] == []
 
 

@@ -177,6 +177,16 @@ class MultiTargetTracker:
     def confirmed_tracks(self) -> list[Track]:
         return [t for t in self.tracks if t.confirmed]
 
+    @property
+    def next_id(self) -> int:
+        """Id the next new track will get."""
+        return self._next_id
+
+    @property
+    def tracks_created(self) -> int:
+        """Tracks created so far (tentative ones included)."""
+        return self._next_id - 1
+
     def update(self, detections: list[Detection], t_s: float) -> list[Track]:
         """Predict every track to ``t_s``, associate ``detections``, update, manage life cycle.
 
