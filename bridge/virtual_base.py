@@ -97,10 +97,13 @@ class VirtualBase:
         now = self._clock()
         wait = min(max_wait_s, max(fw.next_deadline_s(now) - now, 0.0))
         data = self.link.receive(wait)
-        now = self._clock()
+        if data:  # answer first: a due simulation tick must not delay the reply
+            with self._lock:
+                reply = fw.receive(data, self._clock())
+            if reply:
+                self.link.send(reply)
         with self._lock:
-            out = fw.receive(data, now) if data else b""
-            out += fw.poll(now)
+            out = fw.poll(self._clock())
         if out:
             self.link.send(out)
 
