@@ -358,3 +358,27 @@ def test_lost_device_frames_counted_as_sequence_gaps():
             assert base.stats.duplicates == 0 and base.link_up
     finally:
         dev.close()
+
+
+def test_device_clock_wrap_unwrapped_by_host_ticks_wrap_like_int32():
+    """u32 device time wraps after ~71.6 min: the host unwraps it (times equal the motor's
+    own, > 2**32 us); int32 tick counters wrap on the wire and are reported wrapped."""
+    from bridge.protocol import wrap_i32
+
+    motor = IntegratingMotor(60)
+    motor.n_ticks = (2**32 - 50_000) * 60 // 1_000_000   # 50 ms before the u32 wrap
+    motor.angle = [(2**31 - 200) * motor.wheel.rad_per_tick, 0.0]  # 200 ticks before int32 max
+    with VirtualBase(motor, PtyLink(), lockstep=True) as vb:
+        vb.start()
+        with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60) as base:
+            got = []
+            for _ in range(8):
+                base.set_wheel_velocities(5.0, -5.0)
+                fb = base.tick()
+                got.append((fb.device_time_us, fb.ticks_left, motor.time_us,
+                            motor.latest_feedback().ticks_left))
+    assert got[0][0] < 2**32 < got[-1][0]
+    for host_t, host_ticks, motor_t, motor_ticks in got:
+        assert host_t == motor_t
+        assert host_ticks == wrap_i32(motor_ticks)
+    assert got[-1][1] < 0 < got[0][1]   # the left counter wrapped through int32 max
