@@ -28,24 +28,44 @@
 
 /* 1-D squared distance transform of f (length n) into d, using v (int, n)
  * and z (double, n+1) as scratch. Felzenszwalb & Huttenlocher, Algorithm 1. */
-static void dt1d(const double *f, double *d, int n, int *v, double *z)
+static void dt1d(const double *f, double *d, int n, int *v, double *z, double *h)
 {
-    int k = 0;
-    v[0] = 0;
-    z[0] = -INFINITY;
-    z[1] = INFINITY;
-    for (int q = 1; q < n; q++) {
+    /* h[q] = f[q] + q^2, so the intersection of parabolas q and p is
+     * (h[q] - h[p]) / (2 (q - p)). Cells with f = BIG (no obstacle in the column)
+     * never enter the envelope unless nothing else does. */
+    int k = -1;
+    for (int q = 0; q < n; q++) {
+        if (f[q] >= BIG) continue;
+        h[q] = f[q] + (double)q * q;
+        if (k < 0) {
+            k = 0;
+            v[0] = q;
+            z[0] = -INFINITY;
+            z[1] = INFINITY;
+            continue;
+        }
         double s;
         for (;;) {
             int p = v[k];
-            s = ((f[q] + (double)q * q) - (f[p] + (double)p * p)) / (2.0 * q - 2.0 * p);
-            if (s <= z[k]) { k--; continue; }
+            s = (h[q] - h[p]) / (2.0 * (q - p));
+            if (s <= z[k]) { k--; if (k < 0) break; continue; }
             break;
+        }
+        if (k < 0) {
+            k = 0;
+            v[0] = q;
+            z[0] = -INFINITY;
+            z[1] = INFINITY;
+            continue;
         }
         k++;
         v[k] = q;
         z[k] = s;
         z[k + 1] = INFINITY;
+    }
+    if (k < 0) {
+        for (int q = 0; q < n; q++) d[q] = BIG;
+        return;
     }
     k = 0;
     for (int q = 0; q < n; q++) {
@@ -68,8 +88,9 @@ static PyObject *py_edt(PyObject *self, PyObject *args)
     double *d = (double *)malloc(sizeof(double) * n);
     double *z = (double *)malloc(sizeof(double) * (n + 1));
     int *v = (int *)malloc(sizeof(int) * n);
-    if (!colsq || !f || !d || !z || !v) {
-        free(colsq); free(f); free(d); free(z); free(v);
+    double *hh = (double *)malloc(sizeof(double) * n);
+    if (!colsq || !f || !d || !z || !v || !hh) {
+        free(colsq); free(f); free(d); free(z); free(v); free(hh);
         PyBuffer_Release(&occ); PyBuffer_Release(&out);
         return PyErr_NoMemory();
     }
@@ -115,13 +136,13 @@ static PyObject *py_edt(PyObject *self, PyObject *args)
             for (int c = 0; c < W; c++) f[c] = crow[c];
             m = W;
         }
-        dt1d(f, d, m, v, z);
+        dt1d(f, d, m, v, z, hh);
         const double *dd = border ? d + 1 : d;
         for (int c = 0; c < W; c++)
             orow[c] = dd[c] >= 1e19 ? (float)INFINITY : (float)sqrt(dd[c]);
     }
     Py_END_ALLOW_THREADS
-    free(colsq); free(f); free(d); free(z); free(v);
+    free(colsq); free(f); free(d); free(z); free(v); free(hh);
     PyBuffer_Release(&occ);
     PyBuffer_Release(&out);
     Py_RETURN_NONE;
