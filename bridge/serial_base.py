@@ -168,6 +168,11 @@ class SerialDriveBase(DriveBase):
                             ("read_timeout_s", read_timeout_s)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not (isinstance(watchdog_timeout_s, (int, float)) and 0.01 <= watchdog_timeout_s <= 60):
+            raise ValueError(
+                f"watchdog_timeout_s must be in [0.01, 60], got {watchdog_timeout_s!r}")
+        if not (isinstance(feedback_rate_hz, (int, float)) and 1 <= feedback_rate_hz <= 1000):
+            raise ValueError(f"feedback_rate_hz must be in [1, 1000], got {feedback_rate_hz!r}")
         if not (isinstance(baud, int) and baud > 0):
             raise ValueError(f"baud must be a positive integer, got {baud!r}")
         self.url = url
@@ -282,7 +287,8 @@ class SerialDriveBase(DriveBase):
             self._counts["frames_sent"] += 1
             return True
 
-    def _send(self, msg: Message) -> tuple[int, bytes]:
+    def _frame(self, msg: Message) -> tuple[int, bytes]:
+        """Number and encode a frame (not written)."""
         with self._seq_lock:
             seq = self._tx_seq
             self._tx_seq = (seq + 1) & 0xFFFF
@@ -290,7 +296,7 @@ class SerialDriveBase(DriveBase):
         return seq, wire
 
     def _send_command(self, msg: Message) -> tuple[int, bytes]:
-        seq, wire = self._send(msg)
+        seq, wire = self._frame(msg)
         now = time.monotonic()
         with self._lock:
             self._pending[seq] = now
@@ -334,14 +340,14 @@ class SerialDriveBase(DriveBase):
     def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
         if not self._ready:
             if now - self._hello_sent_s >= 0.1:
-                seq, wire = self._send(Hello())
+                seq, wire = self._frame(Hello())
                 with self._lock:
                     self._hello_seq, self._hello_sent_s = seq, now
                 self._write(wire)
             return
         if now - self._last_hb_s >= self.heartbeat_interval_s:
             self._last_hb_s = now
-            self._write(self._send(Heartbeat(self._tx_seq))[1])
+            self._write(self._frame(Heartbeat(self._tx_seq))[1])
         if now - self._last_rx_s > self.link_timeout_s:
             with self._cond:
                 self._cond.notify_all()  # wake a lockstep tick waiting on a dead link
@@ -400,7 +406,7 @@ class SerialDriveBase(DriveBase):
                 self._hello_sent_s = now + self.reconnect_interval_s  # retry slowly
                 self._cond.notify_all()
                 return
-            seq_cfg, wire = self._send(self._configure)
+            seq_cfg, wire = self._frame(self._configure)
             self._configure_seq = seq_cfg
         self._write(wire)
 
@@ -422,6 +428,9 @@ class SerialDriveBase(DriveBase):
     def _on_refuse(self, msg: Refuse) -> None:
         self._counts["refusals"] += 1
         self._refused_seq = msg.refused_seq
+        if msg.refused_seq == self._configure_seq and msg.refused_type == Configure.TYPE:
+            self._error = ProtocolMismatch(
+                f"device on {self.url!r} refused {self._configure} (error {msg.error})")
         if msg.error == ErrorCode.NOT_READY:  # the device restarted: handshake again
             self._ready = False
             self._hello_seq = None

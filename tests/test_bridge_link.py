@@ -55,6 +55,16 @@ def test_no_device_answering_names_port():
         SerialDriveBase("loop://", connect_timeout_s=0.3)
 
 
+@pytest.mark.parametrize("kw, name", [({"watchdog_timeout_s": 0.0}, "watchdog_timeout_s"),
+                                      ({"feedback_rate_hz": 5000}, "feedback_rate_hz"),
+                                      ({"control_rate_hz": 50}, "control_rate_hz"),
+                                      ({"link_timeout_s": -1}, "link_timeout_s"),
+                                      ({"baud": 0}, "baud")])
+def test_parameters_named_before_opening(kw, name):
+    with pytest.raises(ValueError, match=name):
+        SerialDriveBase("/dev/no-such-tty-apfnav", **kw)
+
+
 def test_open_link_spec_errors():
     with pytest.raises(ValueError, match="tcp:abc"):
         open_link("tcp:abc")
