@@ -132,3 +132,14 @@ def test_end_to_end_depth_to_tracks():
     assert np.sqrt(np.mean(np.square(errs))) < 0.04
     v = sorted((tuple(np.round(tr.velocity, 1)) for tr in trk.tracks))
     assert np.allclose(v, sorted([(0.3, 0.4), (0.0, -0.5)]), atol=0.15)
+
+
+def test_static_margin_matches_the_distance_transform():
+    from tracking.detect import _near_occupied, static_explained_mask
+
+    rng = np.random.default_rng(2)
+    m = GridMap(rng.random((60, 80)) < 0.03, 0.05, (-1.0, -2.0))
+    r, c = np.mgrid[0:60, 0:80]
+    for margin in (0.0, 0.05, 0.12, 0.2):
+        near = _near_occupied(m, r.ravel(), c.ravel(), margin).reshape(60, 80)
+        assert np.array_equal(near, static_explained_mask(m, margin))

@@ -5,9 +5,9 @@ Pipeline (each step a pure NumPy / SciPy array operation):
 1. depth image + intrinsics + camera pose -> world points
    (:func:`points_from_depth`, a thin wrapper of :func:`robot.camera.depth_to_points`);
 2. keep points with ``z_min_m < z < z_max_m`` (drops the floor and the ceiling);
-3. drop points explained by the static map: those within ``static_margin_m`` of
-   an occupied cell (Euclidean distance transform of the free space), and those
-   outside the map unless ``keep_outside_map``;
+3. drop points explained by the static map: those in a cell within
+   ``static_margin_m`` of an occupied cell (centre to centre, checked only for
+   the cells the points fall in), and those outside the map unless ``keep_outside_map``;
 4. rasterise the rest on a ``cluster_cell_m`` grid and label its 8-connected
    components (``scipy.ndimage.label``);
 5. one :class:`Detection` per component with at least ``min_points`` points and
@@ -23,9 +23,7 @@ shifted by ``centre_offset_factor * r`` (default pi/4; 0 disables) along the ray
 
 from __future__ import annotations
 
-import hashlib
 import math
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,31 +115,47 @@ def points_from_depth(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
     return depth_to_points(depth_m, intrinsics, T, stride=stride)
 
 
-_STATIC_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
-
-
 def static_explained_mask(static_map: GridMap, margin_m: float) -> np.ndarray:
     """(rows, cols) bool: cells within ``margin_m`` of an occupied cell (incl. occupied).
 
-    Distance between cell centres by ``scipy.ndimage.distance_transform_edt``.
-    Cached on the map's content, so repeated calls with the same map are cheap.
+    Whole-map reference of what :func:`detect` checks per point: centre-to-centre
+    distance by ``scipy.ndimage.distance_transform_edt``.
     """
     occ = static_map.occupied
-    key = (hashlib.blake2b(np.packbits(occ).tobytes(), digest_size=16).digest(), occ.shape,
-           static_map.resolution_m, margin_m)
-    hit = _STATIC_CACHE.get(key)
-    if hit is not None:
-        _STATIC_CACHE.move_to_end(key)
-        return hit
-    if occ.any():
-        dist_m = ndimage.distance_transform_edt(~occ) * static_map.resolution_m
-        mask = dist_m <= margin_m + 1e-9
-    else:
-        mask = np.zeros_like(occ)
-    _STATIC_CACHE[key] = mask
-    while len(_STATIC_CACHE) > 4:
-        _STATIC_CACHE.popitem(last=False)
-    return mask
+    if not occ.any():
+        return np.zeros_like(occ)
+    return ndimage.distance_transform_edt(~occ) * static_map.resolution_m <= margin_m + 1e-9
+
+
+def _near_occupied(static_map: GridMap, row: np.ndarray, col: np.ndarray,
+                   margin_m: float) -> np.ndarray:
+    """(K,) bool: cell (row, col) has an occupied cell within ``margin_m`` (centre to centre).
+
+    Only the distinct cells that points fall in are examined, each against the
+    disc of offsets ``dr^2 + dc^2 <= (margin / resolution)^2``: the cost grows
+    with the points, not with the map, and nothing is cached, so a costmap that
+    changes every frame is fine. Same cells as thresholding the Euclidean
+    distance transform (:func:`static_explained_mask`).
+    """
+    occ = static_map.occupied
+    rows, cols = occ.shape
+    flat = row * cols + col
+    touched = np.zeros(rows * cols, dtype=bool)
+    touched[flat] = True
+    uniq = np.flatnonzero(touched)  # distinct cells without a sort
+    ur, uc = np.divmod(uniq, cols)
+    m = int(math.floor(margin_m / static_map.resolution_m + 1e-9))
+    hit = occ[ur, uc].copy()
+    for dr in range(-m, m + 1):
+        for dc in range(-m, m + 1):
+            if (dr == 0 and dc == 0) or dr * dr + dc * dc > (margin_m / static_map.resolution_m
+                                                              ) ** 2 + 1e-9:
+                continue
+            r, c = ur + dr, uc + dc
+            ok = ~hit & (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+            hit[ok] = occ[r[ok], c[ok]]
+    touched[uniq] = hit
+    return touched[flat]
 
 
 def detect(points_world: np.ndarray, static_map: GridMap | None,
@@ -178,8 +192,7 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
         col, row = cells[:, 0], cells[:, 1]
         inb = (col >= 0) & (col < static_map.cols) & (row >= 0) & (row < static_map.rows)
         explained = np.zeros(len(xy), dtype=bool)
-        mask = static_explained_mask(static_map, p.static_margin_m)
-        explained[inb] = mask[row[inb], col[inb]]
+        explained[inb] = _near_occupied(static_map, row[inb], col[inb], p.static_margin_m)
         drop = explained | (~inb if not p.keep_outside_map else False)
         xy = xy[~drop]
     if len(xy) < p.min_points:
