@@ -330,6 +330,33 @@ def scaling(sizes, rng, reps: int = 3):
     return res, fit
 
 
+def session_sizes(rng, sizes=(100, 200, 400), radius_cells: float = 4.0, reps: int = 10):
+    """Costmaps of the session loop (5 cm cells, robot radius 4 cells = 0.2 m): time
+    of ``inflate`` (once per costmap update) and of a plan with that field."""
+    out = []
+    for n in sizes:
+        occ = random_rects(n, rng, 0.15)
+        grid = GridMap(occ, resolution_m=0.05)
+        planner = MidpointPlanner()
+        tf, tp, found, agree = [], [], 0, 0
+        astar = AStarPlanner()
+        for _ in range(reps):
+            t = time.perf_counter()
+            field = inflate(grid, radius_cells)
+            tf.append(time.perf_counter() - t)
+            free = np.argwhere(~field.blocked)
+            s = tuple(int(v) for v in free[rng.integers(len(free))][::-1])
+            g = tuple(int(v) for v in free[rng.integers(len(free))][::-1])
+            r = planner.plan(grid, s, g, field=field)
+            tp.append(r.time_s)
+            found += r.found
+            agree += r.found == astar.plan(grid, s, g, field=field).found
+        out.append({"n": n, "radius_cells": radius_cells, "inflate_ms": float(np.median(tf)) * 1e3,
+                    "plan_ms": float(np.median(tp)) * 1e3, "plan_max_ms": max(tp) * 1e3,
+                    "found": found, "astar_agrees": agree, "queries": reps})
+    return out
+
+
 def fmt(v, spec=".3f"):
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
 
@@ -371,6 +398,7 @@ def main(argv=None) -> int:
     overall = summarise(rows, ("n", "planner"))
     sc_sizes = [128, 256, 512] if args.quick else [128, 256, 512, 1024, 2048]
     sc, fit = scaling(sc_sizes, rng)
+    sess = session_sizes(rng)
     env = {"python": platform.python_version(), "machine": platform.machine(),
            "compiled_kernels": _native is not None, "pyastar2d": pyastar2d is not None,
            "seed": args.seed, "quick": args.quick, "midpoint_params": kw,
@@ -383,12 +411,19 @@ def main(argv=None) -> int:
              f"{r['peak_mem_mb']:.1f} |" for r in sc]
     text += ["", f"Exponents: midpoint time ~ N^{fit['time_ms']:.2f}, A* time ~ "
              f"N^{fit['astar_time_ms']:.2f}, midpoint memory ~ N^{fit['peak_mem_mb']:.2f}."]
+    text += ["", "### Session-size costmaps (random rectangles 15 %, robot radius 4 cells)", "",
+             "| N | inflate ms | plan ms (median) | plan ms (max) | found | A* agrees |",
+             "|---|---|---|---|---|---|"]
+    text += [f"| {r['n']}^2 | {r['inflate_ms']:.2f} | {r['plan_ms']:.2f} | "
+             f"{r['plan_max_ms']:.2f} | {r['found']}/{r['queries']} | "
+             f"{r['astar_agrees']}/{r['queries']} |" for r in sess]
     out = "\n".join(text)
     print(out)
     print(f"\n(env: {env})")
     if args.json:
         Path(args.json).write_text(json.dumps({"env": env, "summary": summ, "overall": overall,
                                                "scaling": sc, "scaling_exponents": fit,
+                                               "session_sizes": sess,
                                                "rows": rows}, indent=1))
     if args.md:
         Path(args.md).write_text(out + "\n")
