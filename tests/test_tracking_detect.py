@@ -130,7 +130,7 @@ def test_end_to_end_depth_to_tracks():
                 errs.append(min(np.hypot(*(tr.position - a)), np.hypot(*(tr.position - b))))
     assert {tr.id for tr in trk.tracks} == {1, 2}
     assert np.sqrt(np.mean(np.square(errs))) < 0.04
-    v = sorted((tuple(np.round(tr.velocity, 1)) for tr in trk.tracks))
+    v = sorted(tuple(np.round(tr.velocity, 1)) for tr in trk.tracks)
     assert np.allclose(v, sorted([(0.3, 0.4), (0.0, -0.5)]), atol=0.15)
 
 

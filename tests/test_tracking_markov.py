@@ -245,3 +245,10 @@ def test_blocked_cells_get_no_mass():
     assert p[-1][:, 11:].sum() == 0  # nothing passes through
     with pytest.raises(ValueError, match="blocked"):
         MarkovPredictor((-2, -2, 2, 2), 0.25, 0.25, blocked=np.zeros((3, 3), bool))
+
+
+def test_nan_state_is_handled():
+    pred = MarkovPredictor((-2, -2, 2, 2))
+    st = velocity_stencil(np.array([np.nan, 0.3]), None, 0.25, 0.25)
+    assert st[4] == 1.0 and st.sum() == pytest.approx(1.0)
+    assert pred.predict(make_track(np.nan, 0.0, 0.1, 0.1), 1.0).sum() == 0.0

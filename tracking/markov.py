@@ -94,6 +94,8 @@ def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
     code: it runs once per track and prediction.
     """
     vx, vy = (float(c) for c in np.asarray(velocity_mps, dtype=float).reshape(2))
+    if not (math.isfinite(vx) and math.isfinite(vy)):
+        vx = vy = 0.0  # an unknown velocity predicts "stay" (spread by the covariance)
     pts = [(vx, vy, 1.0)]
     if velocity_cov is not None:
         C = np.asarray(velocity_cov, dtype=float)
