@@ -12,6 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_bridge_codec import ANY_MESSAGE
 
 from bridge.cobs import cobs_encode
 from bridge.firmware import VirtualFirmware
@@ -264,3 +267,28 @@ def test_parameters_validated():
         VirtualFirmware(IntegratingMotor(), feedback_rate_hz=5000)
     with pytest.raises(ValueError, match="control_rate_hz"):
         VirtualFirmware(IntegratingMotor(control_rate_hz=50))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(ANY_MESSAGE, st.integers(0, 0xFFFF), st.binary(max_size=12)),
+                max_size=25),
+       st.booleans())
+def test_any_frame_sequence_never_raises_one_reply_at_most(items, lockstep):
+    """Arbitrary valid frames of every type (both directions), random sequence numbers and
+    interleaved garbage: the firmware never raises, answers each frame at most once, and
+    its refusals carry defined error codes."""
+    motor = IntegratingMotor(60)
+    fw = VirtualFirmware(motor, lockstep=lockstep)
+    dec = FrameDecoder()
+    t = 0.0
+    n_frames = 0
+    replies = []
+    for msg, seq, garbage in items:
+        replies += [m for _, m in dec.feed(fw.receive(garbage + encode(msg, seq), t))]
+        n_frames += 1
+        t += 0.01
+        dec.feed(fw.poll(t))  # real-time periodic output is not a reply
+    assert len(replies) <= n_frames
+    codes = {int(c) for c in ErrorCode}
+    assert all(r.error in codes for r in replies if isinstance(r, Refuse))
+    assert motor.n_ticks == fw.stats.ticks

@@ -50,6 +50,14 @@ def test_port_that_cannot_be_opened_names_it():
     assert isinstance(err.value, OSError)
 
 
+def test_refused_tcp_connection_names_url():
+    probe = TcpLink(0)
+    port = probe.port
+    probe.close()  # nothing listens there now
+    with pytest.raises(PortError, match=f"socket://127.0.0.1:{port}"):
+        SerialDriveBase(f"socket://127.0.0.1:{port}")
+
+
 def test_no_device_answering_names_port():
     with pytest.raises(PortError, match="loop://"):
         SerialDriveBase("loop://", connect_timeout_s=0.3)
