@@ -7,8 +7,11 @@
   predicted collision (earliest over tracks).
   Tracks that cannot reach the robot within the horizon (mass moves at most
   one cell per step) are skipped before predicting; the result is unchanged.
-* :func:`path_cells`: the cells of a path swept by a disc, the target set of
-  the intrusion (first-entry) prediction :meth:`MarkovPredictor.first_entry`.
+* :func:`predict_intrusions`: when, where and with what probability each mover
+  first enters the robot's planned path (first-entry / taboo probabilities,
+  interpolated between two rasters against grid aliasing);
+* :func:`path_cells`, :func:`path_distance`: the cells of a path swept by a
+  disc (a target set for :meth:`MarkovPredictor.first_entry`), centre-to-path distances;
 * :func:`cv_time_to_collision`: the constant-velocity disc time to collision
   (the velocity-obstacle / RVO cone test solved for time), the baseline.
 
