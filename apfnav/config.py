@@ -231,8 +231,19 @@ class KinectSection(_Section):
     range_min_m: PosFloat = 0.8
     range_max_m: PosFloat = 4.0
     noise: bool = True
-    stride: Annotated[int, Field(ge=1, le=64)] = 1
-    """Use every ``stride``-th pixel (in u and v) when back-projecting a frame."""
+    stride: Annotated[int, Field(ge=1, le=64)] | None = None
+    """Use every ``stride``-th pixel (in u and v) when back-projecting a frame;
+    default: about 160 columns whatever the resolution (4 at 640x480)."""
+    enabled: bool = True
+    """False: no camera (blind driving on the prior map, e.g. on real hardware)."""
+    renderer: Literal["auto", "prism", "egl", "tiny", "raster"] = "auto"
+    """Depth renderer of the simulated Kinect (see :mod:`robot.sim_kinect`):
+    ``auto``/``prism`` exact column ray casting; ``egl``/``tiny``/``raster`` PyBullet's
+    OpenGL or CPU rasteriser (reference, slower)."""
+
+    @property
+    def effective_stride(self) -> int:
+        return self.stride if self.stride is not None else max(1, self.width // 160)
 
     @field_validator("rate_hz")
     @classmethod
@@ -698,7 +709,7 @@ class ExperimentConfig(_Section):
         kw = {n: getattr(d, n) for n in type(d).model_fields if n in names}
         kw["z_min_m"], kw["z_max_m"] = d.height_min_m, d.height_max_m
         if "fx_px" in names:
-            kw["fx_px"] = fx / k.stride
+            kw["fx_px"] = fx / k.effective_stride
         return DetectorParams(**kw)
 
     def tracker_params(self):

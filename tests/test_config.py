@@ -331,7 +331,8 @@ def test_params_for_tracking_pieces():
 
     cfg = load_config(CONFIGS[0], ["tracking.tracker.delete_misses=7",
                                    "tracking.detector.height_max_m=1.5",
-                                   "robot.kinect.width=320", "robot.kinect.height=240"])
+                                   "robot.kinect.width=320", "robot.kinect.height=240",
+                                   "robot.kinect.stride=1"])
     tp = cfg.tracker_params()
     assert isinstance(tp, TrackerParams) and tp.max_misses == 7
     MultiTargetTracker(tp)
@@ -340,6 +341,11 @@ def test_params_for_tracking_pieces():
     assert dp.fx_px == pytest.approx(160 / math.tan(math.radians(57 / 2)))
     pred = MarkovPredictor(**cfg.predictor_kwargs())
     assert pred is not None
+    # default stride: about 160 columns, and the detector's focal length follows it
+    auto = load_config(CONFIGS[0], ["robot.kinect.width=640", "robot.kinect.height=480"])
+    assert auto.robot.kinect.effective_stride == 4
+    assert auto.detector_params().fx_px == pytest.approx(
+        320 / math.tan(math.radians(57 / 2)) / 4)
 
 
 def test_movers_faster_than_the_predictor_are_rejected(tmp_path):
