@@ -38,7 +38,8 @@ from robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams
 
 
 class IntegratingMotor(DriveBase):
-    """Ideal motors: wheel angle += commanded velocity * period each tick (no limits).
+    """Ideal motors: wheel angle += commanded velocity * period each tick (speed clipped to
+    ``max_wheel_speed_rad_s``, no acceleration limit).
 
     Records ``(device_time_us, kind)`` of every command so tests can read when the
     device stopped the wheels.
@@ -59,7 +60,8 @@ class IntegratingMotor(DriveBase):
         return round(self.n_ticks * 1e6 / self.control_rate_hz)
 
     def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
-        self.cmd = (left_rad_s, right_rad_s)
+        lim = self.wheel.max_wheel_speed_rad_s  # clipped like any base (the sim does too)
+        self.cmd = (min(max(left_rad_s, -lim), lim), min(max(right_rad_s, -lim), lim))
         self.log.append((self.time_us, "set", self.cmd))
 
     def stop(self) -> None:
