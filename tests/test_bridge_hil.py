@@ -183,3 +183,27 @@ def test_cli_bad_input_exit_2(argv, message):
     assert proc.returncode == 2
     assert message in err and "Traceback" not in err
     assert out == ""
+
+
+@pytest.mark.slow
+def test_session_over_serial_lockstep_equals_direct_sim_session(tmp_path):
+    """Switching the driver is one line of config: `apfnav run configs/serial_hil.yaml`
+    (virtual base on a pty, lockstep) and the same with driver.kind=sim give the same
+    session, to the last bit of every summary figure."""
+    import json
+
+    summaries = {}
+    for kind in ("serial", "sim"):
+        out = tmp_path / kind
+        res = subprocess.run(
+            [sys.executable, "-m", "apfnav", "run", "configs/serial_hil.yaml", "--out",
+             str(out), "--set", f"driver.kind={kind}", "--set", "output.plot=false",
+             "--set", "output.progress=false"],
+            cwd=REPO, capture_output=True, text=True, timeout=240)
+        assert res.returncode in (0, 1), res.stderr[-2000:]
+        summaries[kind] = json.loads((out / "summary.json").read_text())
+    serial, sim = summaries["serial"], summaries["sim"]
+    assert serial["driver"].startswith("serial") and sim["driver"] == "sim"
+    for key in ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m",
+                "replans", "odometry_error_m"):
+        assert serial[key] == sim[key], key
