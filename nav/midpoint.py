@@ -67,7 +67,10 @@ class MidpointPlanner:
         with each pair's separation, ``g = g_scale * |a - b|``, which makes the trade-off
         between detour and clearance the same at every scale and recursion level.
     gamma : obstacle weight (cells), >= 0.
-    g_scale : the factor of the scaled ``g`` (used when ``g`` is None).
+    g_scale : the factor of the scaled ``g`` (used when ``g`` is None). At the straight
+        line's midpoint the attraction is then ``4 g_scale`` against ``gamma / D``
+        for a cell ``D`` cells from an obstacle; 10 (default) gave the shortest paths in
+        benchmarks/planner.py (1 favours clearance: caves 1.1-1.2x longer).
     d_min : clamp of the obstacle distance in ``gamma / D`` (cells), > 0.
     max_depth : recursion depth after which a pair is joined by A* in its cluster.
     smooth : run the final waypoint-dropping pass: drop waypoints whose neighbours
@@ -83,10 +86,10 @@ class MidpointPlanner:
 
     name = "midpoint"
 
-    def __init__(self, g: float | None = None, gamma: float = 1.0, *, g_scale: float = 1.0,
+    def __init__(self, g: float | None = None, gamma: float = 1.0, *, g_scale: float = 10.0,
                  d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
                  coarse_factor: int | None = None, coarse_target_cells: int = 128,
-                 smooth_spacing_cells: float = 4.0, smooth_passes: int = 1,
+                 smooth_spacing_cells: float = 2.0, smooth_passes: int = 2,
                  coarse_tolerance: float = 0.05) -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
