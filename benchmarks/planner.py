@@ -232,6 +232,8 @@ def run_query(occ, field, weights, s, g, planners):
     out["midpoint+edt"] = planners["midpoint"].plan(grid, s, g)
     out["midpoint+edt"].time_s = time.perf_counter() - t
     out["apf"] = planners["apf"].plan(grid, s, g, field=field)
+    first = next(iter(planners["midpoint"].iter_plan(grid, s, g, field=field)))
+    out["first_direction_ms"] = first.time_s * 1e3  # anytime: first (partial) result
     return out
 
 
@@ -273,6 +275,7 @@ def bench(sizes, n_pairs, rng, midpoint_kw=None):
                     "time_ms": r.time_s * 1e3,
                     "pyastar2d_ms": res.get("pyastar2d_s", float("nan")) * 1e3,
                     "n_midpoints": r.n_midpoints, "n_searches": r.n_threshold_searches,
+                    "first_direction_ms": res["first_direction_ms"] if pl == "midpoint" else None,
                 })
     return rows
 
@@ -297,6 +300,9 @@ def summarise(rows, key_fields=("n", "family", "planner")):
             "median_time_ms": float(np.median([r["time_ms"] for r in rs])),
             "median_pyastar2d_ms": float(np.median([r["pyastar2d_ms"] for r in rs])),
             "median_time_ratio": float(np.median(tr)) if tr else float("nan"),
+            "median_first_direction_ms": float(np.median(fd)) if (
+                fd := [r["first_direction_ms"] for r in rs if r["first_direction_ms"] is not None]
+            ) else float("nan"),
         })
     return out
 
@@ -411,6 +417,10 @@ def main(argv=None) -> int:
              f"{r['peak_mem_mb']:.1f} |" for r in sc]
     text += ["", f"Exponents: midpoint time ~ N^{fit['time_ms']:.2f}, A* time ~ "
              f"N^{fit['astar_time_ms']:.2f}, midpoint memory ~ N^{fit['peak_mem_mb']:.2f}."]
+    text += ["", "### Anytime: time to the first direction (first partial result, midpoint)", "",
+             "| N | first direction ms (median) | full plan ms (median) |", "|---|---|---|"]
+    text += [f"| {o['n']}^2 | {o['median_first_direction_ms']:.2f} | {o['median_time_ms']:.2f} |"
+             for o in sorted(overall, key=lambda o: o["n"]) if o["planner"] == "midpoint"]
     text += ["", "### Session-size costmaps (random rectangles 15 %, robot radius 4 cells)", "",
              "| N | inflate ms | plan ms (median) | plan ms (max) | found | A* agrees |",
              "|---|---|---|---|---|---|"]
