@@ -181,8 +181,9 @@ def test_precomputed_field_gives_the_same_plan():
 
 # --- threshold search: the max-min (widest path) property -------------------------
 
-def _connected(mask: np.ndarray, blocked: np.ndarray, a, b) -> bool:
-    """BFS over 8-neighbours without corner cutting, restricted to mask."""
+def _connected(mask: np.ndarray, blocked: np.ndarray, a, b, diagonal: bool = True) -> bool:
+    """BFS over 8-neighbours without corner cutting (4-neighbours if not diagonal),
+    restricted to mask."""
     rows, cols = mask.shape
     seen = np.zeros_like(mask)
     seen[a[1], a[0]] = True
@@ -196,7 +197,7 @@ def _connected(mask: np.ndarray, blocked: np.ndarray, a, b) -> bool:
                 nx, ny = x + dx, y + dy
                 if (dx or dy) and 0 <= nx < cols and 0 <= ny < rows and mask[ny, nx] \
                         and not seen[ny, nx]:
-                    if dx and dy and (blocked[y, nx] or blocked[ny, x]):
+                    if dx and dy and (not diagonal or blocked[y, nx] or blocked[ny, x]):
                         continue
                     seen[ny, nx] = True
                     dq.append((nx, ny))
@@ -220,9 +221,10 @@ def test_threshold_is_the_widest_path_value(seed):
     mx, my = res.midpoint
     assert u[my, mx] == pytest.approx(t, rel=1e-5)
     # {U >= t*} connects a and b; slightly above t* (beyond one queue bucket) it does not
-    assert _connected(u >= t - 1e-6 * abs(t), field.blocked, a, b)
+    # (the NumPy fallback labels 4-connected components)
+    assert _connected(u >= t - 1e-6 * abs(t), field.blocked, a, b, diagonal=NATIVE)
     eps = 4e-3 * abs(t) + 1e-9 if NATIVE else 1e-9
-    assert not _connected(u > t + eps, field.blocked, a, b)
+    assert not _connected(u > t + eps, field.blocked, a, b, diagonal=NATIVE)
 
 
 def test_fallback_threshold_search_agrees(monkeypatch):
