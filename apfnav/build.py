@@ -134,6 +134,33 @@ class SessionParts:
         reach = self.cfg.nav.controller.influence_m + self.cfg.robot.radius_m + 0.1
         return self.costmap.obstacle_points_near(xy, reach)
 
+    def observable(self, pose: Any):
+        """Predicate on a world point (2,): could the Kinect see a mover there now?
+
+        Inside the horizontal field of view by a body radius and inside the valid
+        range with a margin (the Kinect reads 0 closer than ``range_min_m``: a mover
+        right next to the robot is invisible, not gone).
+        """
+        k = self.cfg.robot.kinect
+        half = math.radians(k.hfov_deg) / 2.0
+        x, y, th = pose.x_m, pose.y_m, pose.theta_rad
+
+        def visible(xy: np.ndarray) -> bool:
+            dx, dy = float(xy[0]) - x, float(xy[1]) - y
+            d = math.hypot(dx, dy)
+            if not (k.range_min_m + 0.3 <= d <= k.range_max_m - 0.3):
+                return False
+            bearing = math.atan2(dy, dx) - th
+            bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+            return abs(bearing) <= half - math.atan2(0.3, d)
+
+        return visible
+
+    def track_cleanup(self) -> None:
+        """Forget the Markov counts of deleted tracks (the global model keeps them)."""
+        for t in self.tracker.deleted:
+            self.predictor.forget(t.id)
+
     # ------------------------------------------------------------ prediction
     def predict_collision(self, times_s: np.ndarray, traj_xy: np.ndarray,
                           tracks: list[Track]) -> CollisionPrediction | None:
@@ -391,6 +418,12 @@ def _serial_base(cfg: Any, sim_base: DriveBase, closers: list) -> tuple[DriveBas
     url = s.port
     if s.virtual_base:
         from bridge.virtual_base import VirtualBase, open_link
+        if not s.lockstep:
+            # the device thread would step the PyBullet client while the session's
+            # Kinect renders from it; PyBullet clients are not thread-safe
+            raise InputError("driver.serial.lockstep: an in-process virtual base "
+                             "(virtual_base: true) needs lockstep: true; serve a "
+                             "real-time base with 'apfnav virtual-base' in another process")
         vb = VirtualBase(sim_base, open_link("pty"), lockstep=s.lockstep,
                          watchdog_timeout_s=s.command_timeout_s).start()
         closers.append(vb.close)
@@ -400,6 +433,7 @@ def _serial_base(cfg: Any, sim_base: DriveBase, closers: list) -> tuple[DriveBas
     base = SerialDriveBase(url, wheel=cfg.robot.wheel.params(),
                            control_rate_hz=cfg.session.control_rate_hz, baud=s.baud,
                            lockstep=s.lockstep, link_timeout_s=s.link_timeout_s,
-                           watchdog_timeout_s=s.command_timeout_s)
+                           watchdog_timeout_s=s.command_timeout_s,
+                           read_timeout_s=s.read_timeout_s)
     closers.append(base.close)
     return base, f"serial:{'virtual' if s.virtual_base else url}"

@@ -174,7 +174,9 @@ class Session:
                     if frame is not None:
                         with timer.phase("track"):
                             detections = parts.detect(pts, xy)
-                            tracks = parts.tracker.update(detections, t)
+                            tracks = parts.tracker.update(detections, t,
+                                                          parts.observable(pose))
+                            parts.track_cleanup()
                         with timer.phase("costmap"):
                             static_pts = parts.exclude_movers(pts[:, :2], detections, tracks)
                             parts.costmap.update(static_pts, xy)

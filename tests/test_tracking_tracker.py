@@ -165,3 +165,27 @@ def test_bad_params():
         MultiTargetTracker(TrackerParams(gate_probability=1.0))
     with pytest.raises(ValueError, match="confirm_hits"):
         MultiTargetTracker(TrackerParams(confirm_hits=0))
+
+
+def test_unobservable_track_coasts_without_misses():
+    """A mover that leaves the field of view is not forgotten while it cannot be seen:
+    its track coasts on the constant-velocity prediction and counts no misses. Where it
+    could have been seen and was not, misses count as usual."""
+    p = TrackerParams(confirm_hits=3, max_misses=5)
+    dt = 0.1
+
+    def walk(observable, frames_unseen):
+        trk = MultiTargetTracker(p)
+        for k in range(10):  # 0.5 m/s in +x, detected
+            trk.update([det_at([0.05 * k, 0.0])], k * dt, observable=observable)
+        for k in range(10, 10 + frames_unseen):
+            trk.update([], k * dt, observable=observable)
+        return trk
+
+    coast = walk(lambda xy: xy[0] < 0.0, 20)  # out of view from x = 0 on
+    (tr,) = coast.tracks
+    assert tr.confirmed and tr.misses == 0
+    assert tr.position[0] == pytest.approx(0.05 * 29, abs=0.15)  # 0.5 m/s for 2 s more
+    seen = walk(None, 5)  # observable everywhere: 5 misses delete it
+    assert seen.tracks == [] and [t.id for t in seen.deleted] == [1]
+    assert walk(None, 4).tracks[0].misses == 4

@@ -37,6 +37,7 @@ when the trace of its position covariance exceeds ``max_position_trace_m2``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -187,13 +188,20 @@ class MultiTargetTracker:
         """Tracks created so far (tentative ones included)."""
         return self._next_id - 1
 
-    def update(self, detections: list[Detection], t_s: float) -> list[Track]:
+    def update(self, detections: list[Detection], t_s: float,
+               observable: Callable[[np.ndarray], bool] | None = None) -> list[Track]:
         """Predict every track to ``t_s``, associate ``detections``, update, manage life cycle.
 
         Parameters
         ----------
         detections: this frame's detections (may be empty: every track coasts).
         t_s: frame time (s); must not decrease.
+        observable: optional predicate on a predicted position (2,) in m: could the
+            sensor have seen a body there (inside the field of view and the valid
+            range)? A confirmed track that is not observable and not detected
+            coasts without counting a miss (detection probability 0 there); it is
+            still deleted when its covariance trace passes ``max_position_trace_m2``.
+            ``None``: every track is observable.
 
         Returns
         -------
@@ -251,7 +259,8 @@ class MultiTargetTracker:
                     self._hit(tr, detections[det_idx[ci]])
         for i, tr in enumerate(self.tracks):
             tr.age += 1
-            if i not in assigned_t:
+            if i not in assigned_t and (not tr.confirmed or observable is None
+                                        or observable(tr.position)):
                 tr.misses += 1
         # births: unassigned detections outside every confirmed track's gate and
         # not overlapping any track's disc (two bodies cannot interpenetrate)
