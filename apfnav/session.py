@@ -261,6 +261,7 @@ class Session:
                                              "track_id": prediction.track_id,
                                              "probability": prediction.probability}),
                     "collisions": collisions_seen,
+                    "movers_true": [[int(m[0]), m[1], m[2], m[5]] for m in movers],
                 })
                 bar.update_to(t, rtf=t / max(time.perf_counter() - wall0, 1e-9),
                               dist_m=dist_goal)
