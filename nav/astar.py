@@ -16,8 +16,8 @@ import time
 import numpy as np
 
 from nav.grid import GridMap
-from nav.planner import PlanResult, check_cell, endpoint_problem, make_result
-from nav.potential import InflatedMap, inflate
+from nav.planner import PlanResult, make_result, prepare_query
+from nav.potential import InflatedMap
 
 try:
     from nav import _native
@@ -105,11 +105,8 @@ class AStarPlanner:
              allowed: np.ndarray | None = None) -> PlanResult:
         """Plan; ``waypoints`` are all the cells of the optimal path, ``length`` its cost."""
         t0 = time.perf_counter()
-        a = check_cell(grid.shape, start, "start")
-        b = check_cell(grid.shape, goal, "goal")
-        field = (field if field is not None else inflate(grid, robot_radius_cells))
-        field = field.restrict(allowed)
-        problem = endpoint_problem(field, a, b)
+        a, b, field, problem = prepare_query(grid, start, goal, robot_radius_cells, field,
+                                             allowed)
         if problem:
             return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
                                planner=self.name, reason=problem)

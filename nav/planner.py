@@ -15,7 +15,7 @@ import numpy as np
 
 from nav.grid import GridMap
 from nav.lines import line_min
-from nav.potential import InflatedMap
+from nav.potential import InflatedMap, inflate
 
 
 @dataclass
@@ -112,6 +112,19 @@ def endpoint_problem(field: InflatedMap, start: tuple[int, int], goal: tuple[int
         if field.blocked[r, c]:
             return f"{what} {(c, r)} is within the robot radius of an obstacle or not allowed"
     return ""
+
+
+def prepare_query(grid: GridMap, start, goal, robot_radius_cells: float,
+                  field: InflatedMap | None, allowed: np.ndarray | None
+                  ) -> tuple[tuple[int, int], tuple[int, int], InflatedMap, str]:
+    """The common first steps of a baseline's ``plan``: checked end cells, the
+    (given or computed) inflated field restricted to ``allowed``, and
+    :func:`endpoint_problem`'s reason ('' when the query can be searched)."""
+    a = check_cell(grid.shape, start, "start")
+    b = check_cell(grid.shape, goal, "goal")
+    field = field if field is not None else inflate(grid, robot_radius_cells)
+    field = field.restrict(allowed)
+    return a, b, field, endpoint_problem(field, a, b)
 
 
 def polyline_length(points: np.ndarray) -> float:
