@@ -7,15 +7,15 @@ and blitted onto that background, the frame is reduced to a 256-colour
 palette (Pillow's fast octree) and the frames are written as one GIF by
 Pillow, as :class:`matplotlib.animation.PillowWriter` does. (PillowWriter
 itself redraws the whole figure per frame through ``savefig``: about 90 ms a
-frame here, against a few ms blitted.)
+frame measured here, against about 10 ms a frame for this whole function.)
 
 Sampling rule (sim time): with period ``p = speedup / fps`` and ``t0`` the first
 logged time, frame ``k`` shows the first log line with
 ``t >= t0 + k * p - 1e-6 s`` (each line at most once; lines in between are
 skipped), for ``k = 0, 1, ...`` while ``t0 + k * p <= t_end + 1e-6 s``; the last
 line is appended as a final frame when it was not sampled, so the GIF always
-ends on the session's final state. If that gives more than ``max_frames``
-frames, the period is lengthened to ``p = (t_end - t0) / (max_frames - 1)`` so
+ends on the session's final state. If that could give more than
+``max_frames`` frames, the period is lengthened to ``p = (t_end - t0) / (max_frames - 1)`` so
 the whole session still fits (the GIF then plays faster than ``speedup``).
 Example: 10 s of log at 30 Hz with ``fps=5`` gives frames at 0, 0.2, ..., 10 s,
 i.e. 51 frames.
