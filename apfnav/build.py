@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import math
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -256,13 +257,37 @@ class SessionParts:
         if start is None or goal is None:
             return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
                               planner=self.planner.name, reason="start or goal enclosed")
-        res = self.planner.plan(grid, start, goal, field=f)
+        res = self._anytime_plan(grid, start, goal, f)
         if res.found:
             wp = np.asarray(res.waypoints_m, dtype=float)
             wp[0] = xy
             wp[-1] = goal_xy
             res.waypoints_m = wp
         return res
+
+    def _anytime_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int],
+                      f: Any) -> PlanResult:
+        """Plan within ``nav.plan_budget_ms`` of wall time.
+
+        With an anytime planner (``iter_plan``), once the budget is spent the latest
+        partial refinement is returned (``complete=False``) if its first leg is
+        collision-free -- a direction to start moving in; the caller finishes the
+        plan on its next tick. Otherwise the planner runs to completion.
+        """
+        if not hasattr(self.planner, "iter_plan"):
+            return self.planner.plan(grid, start, goal, field=f)
+        budget_s = self.cfg.nav.plan_budget_ms * 1e-3
+        t0 = time.perf_counter()
+        result = None
+        for result in self.planner.iter_plan(grid, start, goal, field=f):
+            if result.complete:
+                return result
+            wp = np.asarray(result.waypoints)
+            if (time.perf_counter() - t0 > budget_s and len(wp) >= 2
+                    and line_free(f.blocked, tuple(map(int, wp[0])), tuple(map(int, wp[1])))):
+                result.found = True
+                return result
+        return result
 
     # ------------------------------------------------------------ stats
     def tracking_stats(self) -> dict[str, Any]:

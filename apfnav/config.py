@@ -358,6 +358,11 @@ class NavSection(_Section):
     """Obstacle inflation; default: robot.radius_m + one cell."""
     replan_rate_hz: NonNegFloat = 1.0
     """Periodic replanning (0 = only on triggers)."""
+    plan_budget_ms: PosFloat = 25.0
+    """Wall-clock budget of one global plan. The midpoint planner is anytime: past
+    the budget the robot takes the latest partial refinement whose first leg is
+    free (the first midpoint already gives a direction) and finishes the plan on
+    the next tick."""
     replan: ReplanSection = Field(default_factory=ReplanSection)
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)

@@ -81,6 +81,7 @@ class _PlanState:
     midpoints: int = 0
     threshold_searches: int = 0
     force: bool = False
+    provisional: int = 0
 
 
 class Session:
@@ -333,6 +334,7 @@ class Session:
             "timing_ms": timer.table(),
             "planner": {"name": cfg.nav.planner, "plans": plan.plans,
                         "failures": plan.failures,
+                        "provisional_plans": plan.provisional,
                         "mean_ms": float(np.mean(plan.plan_ms)) if plan.plan_ms else 0.0,
                         "max_ms": float(np.max(plan.plan_ms)) if plan.plan_ms else 0.0,
                         "midpoints": plan.midpoints,
@@ -381,7 +383,12 @@ class Session:
         forced, plan.force = plan.force or not plan.found, False
         if result.found:
             new = np.asarray(result.waypoints_m, dtype=float)
-            if not forced:
+            if not result.complete:
+                # an anytime partial plan: follow its first leg, finish next tick
+                plan.provisional += 1
+                plan.force = True
+                plan.last_plan_t = -math.inf
+            elif not forced:
                 current = polyline_length(remaining_path(xy, plan.waypoints_m, plan.index))
                 if polyline_length(new) > HYSTERESIS * current:
                     return

@@ -185,3 +185,13 @@ def test_sweep_runs_every_combination(tmp_path, capsys):
     assert all(r["end_reason"] == "timeout" for r in rows)
     assert (tmp_path / "sw" / "run_003" / "summary.json").exists()
     assert (tmp_path / "sw" / "results.csv").read_text().startswith("run,")
+
+
+@pytest.mark.slow
+def test_anytime_partial_plans_still_reach_the_goal():
+    """With a plan budget too small to finish any plan, the robot drives on the
+    midpoint planner's partial refinements (first leg collision-free) and the
+    trap is still escaped."""
+    s = run("u_trap", "nav.plan_budget_ms=0.01")
+    assert s["planner"]["provisional_plans"] > 0
+    assert s["reached_goal"] and s["collisions"] == 0
