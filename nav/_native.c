@@ -2,8 +2,8 @@
  *
  * Pure C over flat row-major buffers (Python buffer protocol, no NumPy headers),
  * so it builds from the project's own files with any C compiler. Every function
- * has a pure NumPy/Python twin in nav/_fallback.py that gives the same answers;
- * tests compare the two.
+ * has a pure NumPy/Python twin (nav/potential.py, nav/threshold.py,
+ * nav/midpoint.py, nav/lines.py, nav/astar.py); tests compare the two.
  *
  *   edt(occ u8[H*W], H, W, border, out f32[H*W])
  *       Exact Euclidean distance transform (Felzenszwalb & Huttenlocher 2012,
@@ -17,6 +17,14 @@
  *       the minimum of vals over its cells (0.0 when vals is None).
  *   astar(blocked u8, H, W, sx, sy, gx, gy, out_path i32[2*N]) -> (cost, n)
  *       8-connected A*, octile heuristic, no corner cutting.
+ *   chamfer(occ u8, H, W, out f32) -> any obstacle
+ *       Chamfer 5-7-11 distance / 5 (Borgefors), two raster passes; within
+ *       -1.6 % / +2.0 % of the Euclidean distance.
+ *   block_reduce(blocked u8, H, W, s, any u8, all u8)   coarse grids, one pass.
+ *   path_clearance(occ u8, chamfer f32, H, W, pts i32[2K], K) -> float
+ *       exact min obstacle distance along a polyline's supercover cells.
+ *   smooth(blocked u8, H, W, pts i32[2K], K, spacing, passes) -> [(x, y)]
+ *       the planner's waypoint dropping / string pulling.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -470,7 +478,405 @@ static PyObject *py_astar(PyObject *self, PyObject *args)
     return Py_BuildValue("di", cost, npath);
 }
 
+
+/* ---------------------------------------------------------------------------
+ * Chamfer 5-7-11 distance (Borgefors 1986, "Distance transformations in digital
+ * images"): two raster passes over a 5x5 mask with integer weights 5 (axial),
+ * 7 (diagonal), 11 (knight). The result is exact for the chamfer norm
+ *     |(dx, dy)|_c = 5 max + min        if min <= max / 2
+ *                  = 4 max + 3 min      otherwise
+ * which lies within [0.9839, 1.0198] x 5 x the Euclidean norm. Per row, the
+ * terms from the rows above are a vectorisable min; the left (forward) / right
+ * (backward) neighbour is a sequential scan. out = chamfer / 5 (cells), inf when
+ * the map has no obstacle. */
+#define CBIG 0x3fffffff
+/* d[c] = min(d[c] or seed, n1[c] + 5, n1[c +- 1] + 7, n1[c +- 2] + 11, n2[c +- 1] + 11):
+ * the terms of the 5x5 mask from the previous one or two rows (vectorisable). */
+static void cham_rows(int *restrict d, const int *restrict n1, const int *restrict n2,
+                      const unsigned char *restrict orow, int W)
+{
+    for (int c = 0; c < W; c++) {
+        int v = orow ? (orow[c] ? 0 : CBIG) : d[c];
+        int t;
+        t = n1[c] + 5; v = t < v ? t : v;
+        t = n1[c - 1] + 7; v = t < v ? t : v;
+        t = n1[c + 1] + 7; v = t < v ? t : v;
+        t = n1[c - 2] + 11; v = t < v ? t : v;
+        t = n1[c + 2] + 11; v = t < v ? t : v;
+        t = n2[c - 1] + 11; v = t < v ? t : v;
+        t = n2[c + 1] + 11; v = t < v ? t : v;
+        d[c] = v;
+    }
+}
+static PyObject *py_chamfer(PyObject *self, PyObject *args)
+{
+    Py_buffer occ, out;
+    int H, W;
+    if (!PyArg_ParseTuple(args, "y*iiw*", &occ, &H, &W, &out)) return NULL;
+    const unsigned char *o = (const unsigned char *)occ.buf;
+    float *res = (float *)out.buf;
+    const int P = W + 4; /* two padding columns each side */
+    int *buf = (int *)malloc(sizeof(int) * (size_t)(H + 4) * P);
+    if (!buf) {
+        PyBuffer_Release(&occ); PyBuffer_Release(&out);
+        return PyErr_NoMemory();
+    }
+    int any = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (size_t k = 0; k < (size_t)(H + 4) * P; k++) buf[k] = CBIG;
+    /* forward: rows top to bottom, neighbours above and to the left */
+    for (int r = 0; r < H; r++) {
+        int *restrict d = buf + (size_t)(r + 2) * P + 2;
+        cham_rows(d, d - P, d - 2 * P, o + (size_t)r * W, W);
+        int prev = CBIG; /* left neighbour, branch-free running min */
+        for (int c = 0; c < W; c++) {
+            int t = prev + 5, v = d[c];
+            prev = t < v ? t : v;
+            d[c] = prev;
+        }
+    }
+    /* backward: rows bottom to top, neighbours below and to the right */
+    for (int r = H - 1; r >= 0; r--) {
+        int *restrict d = buf + (size_t)(r + 2) * P + 2;
+        cham_rows(d, d + P, d + 2 * P, NULL, W);
+        int prev = CBIG;
+        for (int c = W - 1; c >= 0; c--) {
+            int t = prev + 5, v = d[c];
+            prev = t < v ? t : v;
+            d[c] = prev;
+        }
+        float *orow = res + (size_t)r * W;
+        int z = 0;
+        for (int c = 0; c < W; c++) {
+            orow[c] = d[c] >= CBIG / 2 ? (float)INFINITY : 0.2f * (float)d[c];
+            z |= d[c] == 0;
+        }
+        any |= z;
+    }
+    Py_END_ALLOW_THREADS
+    free(buf);
+    PyBuffer_Release(&occ);
+    PyBuffer_Release(&out);
+    return PyBool_FromLong(any);
+}
+
+/* ---------------------------------------------------------------------------
+ * Block reduction for the coarse grids: for blocks of s x s cells (cells outside
+ * the map count as blocked), any_out = some cell blocked, all_out = every cell
+ * blocked. One pass over the input. */
+static PyObject *py_block_reduce(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, oany, oall;
+    int H, W, s;
+    if (!PyArg_ParseTuple(args, "y*iiiw*w*", &blk, &H, &W, &s, &oany, &oall)) return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf;
+    unsigned char *NA = (unsigned char *)oany.buf, *NL = (unsigned char *)oall.buf;
+    const int R = (H + s - 1) / s, C = (W + s - 1) / s;
+    Py_BEGIN_ALLOW_THREADS
+    for (int k = 0; k < R * C; k++) { NA[k] = 0; NL[k] = 1; }
+    for (int r = 0; r < H; r++) {
+        const unsigned char *row = B + (size_t)r * W;
+        unsigned char *ra = NA + (size_t)(r / s) * C, *rl = NL + (size_t)(r / s) * C;
+        for (int bc = 0; bc < C; bc++) {
+            int c0 = bc * s, c1 = c0 + s < W ? c0 + s : W;
+            unsigned char a = 0, l = 1;
+            for (int c = c0; c < c1; c++) { a |= row[c] != 0; l &= row[c] != 0; }
+            ra[bc] |= a;
+            rl[bc] &= l;
+        }
+    }
+    /* blocks reaching outside the map hold (virtual) blocked cells */
+    if (W % s) for (int br = 0; br < R; br++) NA[(size_t)br * C + C - 1] = 1;
+    if (H % s) for (int bc = 0; bc < C; bc++) NA[(size_t)(R - 1) * C + bc] = 1;
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&blk); PyBuffer_Release(&oany); PyBuffer_Release(&oall);
+    Py_RETURN_NONE;
+}
+
+/* ---------------------------------------------------------------------------
+ * Supercover walk shared by the line tests below (same cells as py_line_min). */
+static int sc_free(const unsigned char *B, int H, int W, int x0, int y0, int x1, int y1)
+{
+#define SCV(cx, cy)                                                                      \
+    do {                                                                                 \
+        int _x = (cx), _y = (cy);                                                        \
+        if (_x < 0 || _y < 0 || _x >= W || _y >= H || B[_y * W + _x]) return 0;          \
+    } while (0)
+    int x = x0, y = y0;
+    int dx = x1 - x0, dy = y1 - y0;
+    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
+    dx = abs(dx); dy = abs(dy);
+    long ddx = 2L * dx, ddy = 2L * dy;
+    SCV(x, y);
+    if (ddx >= ddy) {
+        long err = dx, errprev = dx;
+        for (int i = 0; i < dx; i++) {
+            x += xs; err += ddy;
+            if (err > ddx) {
+                y += ys; err -= ddx;
+                if (err + errprev < ddx) SCV(x, y - ys);
+                else if (err + errprev > ddx) SCV(x - xs, y);
+                else { SCV(x, y - ys); SCV(x - xs, y); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    } else {
+        long err = dy, errprev = dy;
+        for (int i = 0; i < dy; i++) {
+            y += ys; err += ddx;
+            if (err > ddy) {
+                x += xs; err -= ddy;
+                if (err + errprev < ddy) SCV(x - xs, y);
+                else if (err + errprev > ddy) SCV(x, y - ys);
+                else { SCV(x - xs, y); SCV(x, y - ys); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    }
+#undef SCV
+    return 1;
+}
+
+/* Supercover cells of a segment into buf (capacity 2 (|dx| + |dy|) + 2); count. */
+static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
+{
+    int n = 0;
+#define SCP(cx, cy) do { buf[2 * n] = (cx); buf[2 * n + 1] = (cy); n++; } while (0)
+    int x = x0, y = y0;
+    int dx = x1 - x0, dy = y1 - y0;
+    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
+    dx = abs(dx); dy = abs(dy);
+    long ddx = 2L * dx, ddy = 2L * dy;
+    SCP(x, y);
+    if (ddx >= ddy) {
+        long err = dx, errprev = dx;
+        for (int i = 0; i < dx; i++) {
+            x += xs; err += ddy;
+            if (err > ddx) {
+                y += ys; err -= ddx;
+                if (err + errprev < ddx) SCP(x, y - ys);
+                else if (err + errprev > ddx) SCP(x - xs, y);
+                else { SCP(x, y - ys); SCP(x - xs, y); }
+            }
+            SCP(x, y);
+            errprev = err;
+        }
+    } else {
+        long err = dy, errprev = dy;
+        for (int i = 0; i < dy; i++) {
+            y += ys; err += ddx;
+            if (err > ddy) {
+                x += xs; err -= ddy;
+                if (err + errprev < ddy) SCP(x - xs, y);
+                else if (err + errprev > ddy) SCP(x, y - ys);
+                else { SCP(x - xs, y); SCP(x, y - ys); }
+            }
+            SCP(x, y);
+            errprev = err;
+        }
+    }
+#undef SCP
+    return n;
+}
+
+/* ---------------------------------------------------------------------------
+ * Exact minimum clearance of a polyline without a full EDT:
+ * path_clearance(occ u8, approx f32, H, W, pts i32[2K], K) -> float
+ * = min over the supercover cells of every segment of the Euclidean distance
+ * (centre to centre) to the nearest occupied cell; inf when there is none.
+ * approx is the chamfer 5-7-11 distance / 5, so the exact distance is
+ * >= approx / 1.0198 (see py_chamfer): cells whose bound cannot beat the best
+ * so far are skipped, the others get an exact ring search (Chebyshev ring k only
+ * holds cells at distance >= k) stopped as soon as k^2 >= the best squared
+ * distance. */
+static PyObject *py_path_clearance(PyObject *self, PyObject *args)
+{
+    Py_buffer occ, apx, pts;
+    int H, W, K;
+    if (!PyArg_ParseTuple(args, "y*y*iiy*i", &occ, &apx, &H, &W, &pts, &K)) return NULL;
+    const unsigned char *O = (const unsigned char *)occ.buf;
+    const float *A = (const float *)apx.buf;
+    const int *Pt = (const int *)pts.buf;
+    long best = -1; /* squared distance; -1 = none yet (inf) */
+    const double LB = 0.98; /* < 1 / 1.0198, the chamfer's largest over-estimate */
+    int maxk = H > W ? H : W;
+    int cap = 0;
+    int *cells = NULL;
+    int err = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (int s = 0; s + 1 < K || (K == 1 && s == 0); s++) {
+        int x0 = Pt[2 * s], y0 = Pt[2 * s + 1];
+        int x1 = K == 1 ? x0 : Pt[2 * s + 2], y1 = K == 1 ? y0 : Pt[2 * s + 3];
+        int need = 2 * (abs(x1 - x0) + abs(y1 - y0)) + 2;
+        if (need > cap) {
+            int *nc = (int *)realloc(cells, sizeof(int) * 2 * (size_t)need);
+            if (!nc) { err = 1; break; }
+            cells = nc; cap = need;
+        }
+        int n = sc_cells(x0, y0, x1, y1, cells);
+        for (int k = 0; k < n; k++) {
+            int x = cells[2 * k], y = cells[2 * k + 1];
+            if (x < 0 || y < 0 || x >= W || y >= H) continue;
+            float a = A[(size_t)y * W + x];
+            if (isinf(a)) continue; /* no obstacle in the map */
+            double lb = LB * (double)a;
+            if (best >= 0 && lb * lb >= (double)best) continue;
+            if (O[(size_t)y * W + x]) { best = 0; continue; }
+            long cur = best;
+            for (int r = 1; r <= maxk; r++) {
+                if (cur >= 0 && (long)r * r >= cur) break;
+                int ya = y - r, yb = y + r, xa = x - r, xb = x + r;
+                for (int xx = xa; xx <= xb; xx++) {
+                    if (xx < 0 || xx >= W) continue;
+                    long ddx = (long)(xx - x) * (xx - x);
+                    if (ya >= 0 && O[(size_t)ya * W + xx] && (cur < 0 || ddx + (long)r * r < cur))
+                        cur = ddx + (long)r * r;
+                    if (yb < H && O[(size_t)yb * W + xx] && (cur < 0 || ddx + (long)r * r < cur))
+                        cur = ddx + (long)r * r;
+                }
+                for (int yy = ya + 1; yy < yb; yy++) {
+                    if (yy < 0 || yy >= H) continue;
+                    long ddy = (long)(yy - y) * (yy - y);
+                    if (xa >= 0 && O[(size_t)yy * W + xa] && (cur < 0 || ddy + (long)r * r < cur))
+                        cur = ddy + (long)r * r;
+                    if (xb < W && O[(size_t)yy * W + xb] && (cur < 0 || ddy + (long)r * r < cur))
+                        cur = ddy + (long)r * r;
+                }
+            }
+            if (cur >= 0 && (best < 0 || cur < best)) best = cur;
+        }
+        if (K == 1) break;
+    }
+    Py_END_ALLOW_THREADS
+    free(cells);
+    PyBuffer_Release(&occ); PyBuffer_Release(&apx); PyBuffer_Release(&pts);
+    if (err) return PyErr_NoMemory();
+    return PyFloat_FromDouble(best < 0 ? INFINITY : sqrt((double)best));
+}
+
+/* ---------------------------------------------------------------------------
+ * Waypoint smoothing, the compiled twin of nav.midpoint.drop_redundant and
+ * densify (same operations in the same order, same floating point: identical
+ * output). smooth(blocked u8, H, W, pts i32[2K], K, spacing, passes) -> list of
+ * (x, y): drop_redundant, then passes x (densify, drop_redundant). */
+static int drop_red(const unsigned char *B, int H, int W, const int *in, int n, int *out)
+{
+    if (n <= 2) { memcpy(out, in, sizeof(int) * 2 * (size_t)n); return n; }
+    int m = 0, i = 0;
+    out[2 * m] = in[0]; out[2 * m + 1] = in[1]; m++;
+    while (i < n - 1) {
+        int j = i + 1;
+        while (j + 1 < n && sc_free(B, H, W, in[2 * i], in[2 * i + 1], in[2 * j + 2], in[2 * j + 3]))
+            j++;
+        out[2 * m] = in[2 * j]; out[2 * m + 1] = in[2 * j + 1]; m++;
+        i = j;
+    }
+    return m;
+}
+
+static double py_floordiv(double vx, double wx)
+{
+    /* CPython's float floor division (Objects/floatobject.c, float_divmod) */
+    double mod = fmod(vx, wx);
+    double div = (vx - mod) / wx;
+    if (mod) {
+        if ((wx < 0) != (mod < 0)) div -= 1.0;
+    }
+    double fd;
+    if (div) {
+        fd = floor(div);
+        if (div - fd > 0.5) fd += 1.0;
+    } else {
+        fd = copysign(0.0, vx / wx);
+    }
+    return fd;
+}
+
+static int densify_c(const unsigned char *B, int H, int W, const int *in, int n, double spacing,
+                     int *out, size_t cap)
+{
+    int m = 0;
+    out[0] = in[0]; out[1] = in[1]; m = 1;
+    for (int s = 0; s + 1 < n; s++) {
+        int px = in[2 * s], py = in[2 * s + 1], qx = in[2 * s + 2], qy = in[2 * s + 3];
+        int k_n = (int)py_floordiv(hypot((double)(qx - px), (double)(qy - py)), spacing);
+        for (int k = 1; k < k_n; k++) {
+            double t = (double)k / (double)k_n;
+            int cx = (int)nearbyint((double)px + t * (double)(qx - px));
+            int cy = (int)nearbyint((double)py + t * (double)(qy - py));
+            int lx = out[2 * m - 2], ly = out[2 * m - 1];
+            if ((size_t)m + 2 >= cap) return -1;
+            if ((cx != lx || cy != ly) && (cx != qx || cy != qy) &&
+                sc_free(B, H, W, lx, ly, cx, cy) && sc_free(B, H, W, cx, cy, qx, qy)) {
+                out[2 * m] = cx; out[2 * m + 1] = cy; m++;
+            }
+        }
+        if ((size_t)m + 2 >= cap) return -1;
+        if (qx != out[2 * m - 2] || qy != out[2 * m - 1]) {
+            out[2 * m] = qx; out[2 * m + 1] = qy; m++;
+        }
+    }
+    return m;
+}
+
+static PyObject *py_smooth(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, pts;
+    int H, W, K, passes;
+    double spacing;
+    if (!PyArg_ParseTuple(args, "y*iiy*idi", &blk, &H, &W, &pts, &K, &spacing, &passes))
+        return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf;
+    const int *P = (const int *)pts.buf;
+    /* capacity: densify emits at most floor(len / spacing) + 1 points per segment */
+    double total = 0.0;
+    for (int s = 0; s + 1 < K; s++)
+        total += hypot((double)(P[2 * s + 2] - P[2 * s]), (double)(P[2 * s + 3] - P[2 * s + 1]));
+    if (!(spacing >= 0.5)) {
+        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+        PyErr_SetString(PyExc_ValueError, "smooth: spacing must be >= 0.5 cells");
+        return NULL;
+    }
+    /* densified points are rounded to cells, so later passes may be a little
+     * longer: generous capacity, and densify_c checks it (-1 = overflow). */
+    size_t cap = 2 * (size_t)(total / spacing) + 4 * (size_t)K + 64;
+    int *a = (int *)malloc(sizeof(int) * 2 * cap), *b = (int *)malloc(sizeof(int) * 2 * cap);
+    if (!a || !b || K < 1) {
+        free(a); free(b);
+        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+        if (K < 1) { PyErr_SetString(PyExc_ValueError, "smooth needs >= 1 point"); return NULL; }
+        return PyErr_NoMemory();
+    }
+    int n, over = 0;
+    Py_BEGIN_ALLOW_THREADS
+    n = drop_red(B, H, W, P, K, a);
+    for (int p = 0; p < passes; p++) {
+        int m = densify_c(B, H, W, a, n, spacing, b, cap);
+        if (m < 0) { over = 1; break; }
+        n = drop_red(B, H, W, b, m, a);
+    }
+    Py_END_ALLOW_THREADS
+    if (over) {
+        free(a); free(b);
+        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+        PyErr_SetString(PyExc_RuntimeError, "smooth: point buffer overflow");
+        return NULL;
+    }
+    PyObject *lst = PyList_New(n);
+    for (int k = 0; lst && k < n; k++)
+        PyList_SET_ITEM(lst, k, Py_BuildValue("(ii)", a[2 * k], a[2 * k + 1]));
+    free(a); free(b);
+    PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    return lst;
+}
+
 static PyMethodDef methods[] = {
+    {"chamfer", py_chamfer, METH_VARARGS, "Chamfer 5-7-11 distance / 5 (cells)."},
+    {"block_reduce", py_block_reduce, METH_VARARGS, "Any/all of s x s blocks (outside = blocked)."},
+    {"path_clearance", py_path_clearance, METH_VARARGS, "Exact min obstacle distance along a polyline."},
+    {"smooth", py_smooth, METH_VARARGS, "drop_redundant + passes x (densify, drop_redundant)."},
     {"edt", py_edt, METH_VARARGS, "Exact Euclidean distance transform (Felzenszwalb-Huttenlocher)."},
     {"flood", py_flood, METH_VARARGS, "Bidirectional descending flood (widest-path midpoint)."},
     {"line_min", py_line_min, METH_VARARGS, "Supercover line: -1 if blocked else min of vals."},

@@ -54,8 +54,20 @@ import numpy as np
 from nav.grid import GridMap
 from nav.lines import line_free
 from nav.planner import PlanResult, check_cell, endpoint_problem, make_result, polyline_length
-from nav.potential import D_MIN_CELLS, InflatedMap, distance_transform, inflate
+from nav.potential import (
+    D_MIN_CELLS,
+    InflatedMap,
+    _as_u8,
+    chamfer_distance,
+    inflate,
+    path_min_distance,
+)
 from nav.threshold import SearchWorkspace, midpoint_search
+
+try:
+    from nav import _native
+except ImportError:  # pragma: no cover
+    _native = None
 
 
 class MidpointPlanner:
@@ -109,6 +121,10 @@ class MidpointPlanner:
         if coarse_factor is not None and coarse_factor < 1:
             raise ValueError(f"coarse_factor must be >= 1 or None, got {coarse_factor!r}")
         self.coarse_factor = coarse_factor
+        if not smooth_spacing_cells >= 0.5:
+            raise ValueError(f"smooth_spacing_cells must be >= 0.5, got {smooth_spacing_cells!r}")
+        if smooth_passes < 0:
+            raise ValueError(f"smooth_passes must be >= 0, got {smooth_passes!r}")
         self.smooth_spacing_cells = float(smooth_spacing_cells)
         self.smooth_passes = int(smooth_passes)
         if not coarse_tolerance >= 0:
@@ -211,10 +227,8 @@ class MidpointPlanner:
                                   midpoints=stats["mid"], n_searches=stats["n"], reason=status)
                 return
             if self.smooth:
-                points = drop_redundant(blocked, points)
-                for _ in range(self.smooth_passes):
-                    points = drop_redundant(blocked, densify(blocked, points,
-                                                             self.smooth_spacing_cells))
+                points = smooth_path(blocked, points, self.smooth_spacing_cells,
+                                     self.smooth_passes)
             if factor > 1 and polyline_length(points) > self._detour_bound(field, a, b, factor):
                 stats["mid"].clear()
                 stats.setdefault("rejected", []).append(factor)
@@ -222,8 +236,13 @@ class MidpointPlanner:
                 continue
             break
         self.last_coarse_factor = factor
-        yield make_result(grid, field, points, found=True, t0=t0, now=time.perf_counter(),
+        # the clearance from path_min_distance: exact, without a full EDT when the
+        # field only has the chamfer distance (same value as make_result's)
+        res = make_result(grid, None, points, found=True, t0=t0, now=t0,
                           planner=name, midpoints=stats["mid"], n_searches=stats["n"])
+        res.min_clearance = path_min_distance(field, res.waypoints.astype(np.int64))
+        res.time_s = time.perf_counter() - t0
+        yield res
 
     def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
         key = (a, b, s)
@@ -243,15 +262,7 @@ class MidpointPlanner:
         """
         from nav.astar import astar_cells
 
-        cache = field.__dict__.setdefault("_optimistic", {})
-        if s not in cache:
-            rows, cols = field.shape
-            R, C = -(-rows // s), -(-cols // s)
-            pad = np.ones((R * s, C * s), dtype=bool)
-            pad[:rows, :cols] = field.blocked
-            cache[s] = np.ascontiguousarray(pad.reshape(R, s, C, s).all(axis=(1, 3)),
-                                            dtype=np.uint8)
-        opt = cache[s]
+        opt = block_reduce(field, s)[1]
         _, cost = astar_cells(opt, (a[0] // s, a[1] // s), (b[0] // s, b[1] // s))
         if not np.isfinite(cost):
             return float("inf")
@@ -343,7 +354,7 @@ class MidpointPlanner:
             return None
         blk = cf.blocked.copy()
         blk[ca[1], ca[0]] = blk[cb[1], cb[0]] = False  # end blocks may hold obstacles
-        cfe = InflatedMap(blk, blk, cf.distance, cf.clearance, 0.0)
+        cfe = InflatedMap(blk, blk, None, None, 0.0, potential_distance=cf.potential_distance)
         cpts = [ca, cb]
         status = yield from self._refine(grid, cfe, cpts, stats, t0, scale=s, ends=(a, b))
         if status:
@@ -353,28 +364,68 @@ class MidpointPlanner:
         return [a] + [_fine_cell(c, s) for c in cpts[1:-1]] + [b]
 
 
+def block_reduce(field: InflatedMap, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """(any, all) of ``field.blocked`` over blocks of s x s cells, as (R, C) uint8.
+
+    Cells outside the map count as blocked. Both in one pass over the map
+    (compiled; NumPy reshape otherwise); cached on ``field``.
+    """
+    cache = field.__dict__.setdefault("_blocks", {})
+    if s not in cache:
+        b = field.blocked_u8
+        rows, cols = b.shape
+        R, C = -(-rows // s), -(-cols // s)
+        if _native is not None:
+            cany, call = np.empty((R, C), np.uint8), np.empty((R, C), np.uint8)
+            _native.block_reduce(b, rows, cols, s, cany, call)
+        else:
+            pad = np.ones((R * s, C * s), dtype=bool)
+            pad[:rows, :cols] = field.blocked
+            blocks = pad.reshape(R, s, C, s)
+            cany = blocks.any(axis=(1, 3)).view(np.uint8)
+            call = blocks.all(axis=(1, 3)).view(np.uint8)
+        cache[s] = (cany, call)
+    return cache[s]
+
+
 def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     """Conservative coarse grid: a block of s x s cells is blocked if any of its cells is.
 
     Free coarse blocks are entirely free and 4-adjacent free blocks share a free edge,
     so a coarse path is a fine path. Blocking may close passages narrower than a
-    block (handled by the detour bound). Map-only, cached on ``field``: O(N).
+    block (handled by the detour bound). The potential's obstacle distance on it is
+    the chamfer distance of the coarse blocks. Map-only, cached on ``field``: O(N).
     """
     cache = field.__dict__.setdefault("_coarse", {})
     if s in cache:
         return cache[s]
-    rows, cols = field.shape
-    R, C = -(-rows // s), -(-cols // s)
-    pad = np.ones((R * s, C * s), dtype=bool)
-    pad[:rows, :cols] = field.blocked
-    blk = pad.reshape(R, s, C, s).any(axis=(1, 3))
-    dist = distance_transform(blk)
-    cf = cache[s] = InflatedMap(blk, blk, dist, dist, 0.0)
+    blk = block_reduce(field, s)[0].view(bool)
+    cf = cache[s] = InflatedMap(blk, blk, None, None, 0.0,
+                                potential_distance=chamfer_distance(blk))
     return cf
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:
     return (c[0] * s + s // 2, c[1] * s + s // 2) if s > 1 else c
+
+
+def smooth_path(blocked: np.ndarray, points: list[tuple[int, int]], spacing: float,
+                passes: int) -> list[tuple[int, int]]:
+    """The final pass: :func:`drop_redundant`, then ``passes`` x (:func:`densify` at
+    ``spacing`` cells, :func:`drop_redundant`). Compiled (``_native.smooth``, the same
+    operations and rounding) when built; consecutive input points must see each other.
+    """
+    if not spacing >= 0.5:
+        raise ValueError(f"smooth spacing must be >= 0.5 cells, got {spacing!r}")
+    if _native is not None and len(points) >= 1:
+        b = _as_u8(blocked)
+        pts = np.ascontiguousarray(points, dtype=np.int32).reshape(-1, 2)
+        return _native.smooth(b, b.shape[0], b.shape[1], pts, len(pts), float(spacing),
+                              int(passes))
+    points = drop_redundant(blocked, points)
+    for _ in range(passes):
+        points = drop_redundant(blocked, densify(blocked, points, spacing))
+    return points
 
 
 def drop_redundant(blocked: np.ndarray, points: list[tuple[int, int]]) -> list[tuple[int, int]]:

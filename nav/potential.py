@@ -25,8 +25,6 @@ distance_transform_edt`` gives the same values.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from nav.grid import GridMap
@@ -53,7 +51,7 @@ def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) 
     (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
     map has no obstacle.
     """
-    occ = np.ascontiguousarray(occupied, dtype=np.uint8)
+    occ = _as_u8(occupied)
     if occ.ndim != 2:
         raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
     native = _native is not None if use_native is None else use_native
@@ -70,7 +68,87 @@ def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) 
     return ndimage.distance_transform_edt(occ == 0).astype(np.float32)
 
 
-@dataclass
+CHAMFER_LOW, CHAMFER_HIGH = 0.9838699, 1.0198039  # chamfer / Euclidean, min and max
+
+
+def chamfer_distance(occupied: np.ndarray, *, use_native: bool | None = None) -> np.ndarray:
+    """Approximate (chamfer 5-7-11) distance from every cell to the nearest occupied cell.
+
+    Two raster passes (Borgefors, "Distance transformations in digital images",
+    CVGIP 34, 1986) with integer weights 5 (axial step), 7 (diagonal), 11 (knight
+    move), divided by 5. The result is exactly ``min`` over the obstacle cells ``o``
+    of the chamfer norm of ``x - o``,
+
+        |(dx, dy)|_c = (5 M + m) / 5        if 2 m <= M
+                     = (4 M + 3 m) / 5      otherwise      (M, m = max, min of |dx|, |dy|)
+
+    which is between ``CHAMFER_LOW = 0.98387`` (direction (2, 1)) and
+    ``CHAMFER_HIGH = 1.01980`` (direction (5, 1)) times the Euclidean norm: the
+    exact EDT to within -1.7 % / +2.0 %, at the cost of two passes of integer
+    min/add (no square roots, no parabola envelopes).
+
+    Parameters
+    ----------
+    occupied : (rows, cols) bool array, True = obstacle.
+    use_native : force (True) or forbid (False) the compiled kernel; None = use it
+        when built. The NumPy version (one vectorised step per row: the
+        in-row scan is ``5 c + cumulative min(d - 5 c)``) gives the same values.
+
+    Returns
+    -------
+    (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
+    map has no obstacle.
+    """
+    occ = _as_u8(occupied)
+    if occ.ndim != 2:
+        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
+    native = _native is not None if use_native is None else use_native
+    out = np.empty(occ.shape, dtype=np.float32)
+    if native:
+        if _native is None:
+            raise ValueError("use_native=True but nav._native is not built")
+        _native.chamfer(occ, occ.shape[0], occ.shape[1], out)
+        return out
+    return _chamfer_numpy(occ, out)
+
+
+_CBIG = 0x3FFFFFFF
+
+
+def _chamfer_numpy(occ: np.ndarray, out: np.ndarray) -> np.ndarray:
+    rows, cols = occ.shape
+    d = np.full((rows + 4, cols + 4), _CBIG, dtype=np.int64)
+    ramp = 5 * np.arange(cols, dtype=np.int64)
+
+    def mask_terms(v, n1, n2):
+        for off, w in ((0, 5), (-1, 7), (1, 7), (-2, 11), (2, 11)):
+            np.minimum(v, n1[2 + off:2 + off + cols] + w, out=v)
+        for off in (-1, 1):
+            np.minimum(v, n2[2 + off:2 + off + cols] + 11, out=v)
+        return v
+
+    for r in range(rows):  # forward: rows above, then the left neighbour
+        v = np.where(occ[r] != 0, 0, _CBIG).astype(np.int64)
+        v = mask_terms(v, d[r + 1], d[r])
+        d[r + 2, 2:cols + 2] = np.minimum.accumulate(v - ramp) + ramp
+    for r in range(rows - 1, -1, -1):  # backward: rows below, then the right neighbour
+        v = mask_terms(d[r + 2, 2:cols + 2].copy(), d[r + 3], d[r + 4])
+        rv = v[::-1]
+        d[r + 2, 2:cols + 2] = (np.minimum.accumulate(rv - ramp) + ramp)[::-1]
+    core = d[2:rows + 2, 2:cols + 2]
+    out[...] = np.where(core >= _CBIG // 2, np.float32(np.inf),
+                        core.astype(np.float32) * np.float32(0.2))  # as the C kernel
+    return out
+
+
+def _as_u8(a: np.ndarray) -> np.ndarray:
+    """uint8 view (no copy) of a contiguous bool/uint8 array, else a converted copy."""
+    a = np.asarray(a)
+    if a.flags.c_contiguous and a.dtype in (np.bool_, np.uint8):
+        return a.view(np.uint8)
+    return np.ascontiguousarray(a, dtype=np.uint8)
+
+
 class InflatedMap:
     """Map-only part of the planning problem, computed once per costmap update.
 
@@ -79,43 +157,96 @@ class InflatedMap:
     occupied : (rows, cols) bool, the raw (non-inflated) obstacles.
     blocked : (rows, cols) bool, cells the robot centre may not occupy: raw obstacles,
         cells within the robot radius of one, and cells outside ``allowed``.
-    distance : (rows, cols) float32, EDT of the raw obstacles (cells, centre to centre).
-    clearance : (rows, cols) float32, ``D(x, c)`` = distance to the inflated obstacles,
-        ``max(distance - radius_cells, 0)`` (cells).
+    distance : (rows, cols) float32, exact EDT of the raw obstacles (cells, centre to
+        centre). Computed on first access when the map was built without it.
+    clearance : (rows, cols) float32, distance to the inflated obstacles,
+        ``max(distance - radius_cells, 0)`` (cells); on first access when not given.
+    potential_distance : (rows, cols) float32, the obstacle distance ``D(x, c)`` that
+        the potential's term ``-gamma / D`` uses: ``clearance`` when it is given or the
+        radius is > 0, else (radius 0, from :func:`inflate`) the chamfer distance of
+        the obstacles, within -1.7 % / +2.0 % of the exact one (``approximate`` True).
     radius_cells : robot radius used for the inflation (cells).
     """
 
-    occupied: np.ndarray
-    blocked: np.ndarray
-    distance: np.ndarray
-    clearance: np.ndarray
-    radius_cells: float
-
-    def __post_init__(self) -> None:
-        self.blocked_u8 = np.ascontiguousarray(self.blocked, dtype=np.uint8)
+    def __init__(self, occupied: np.ndarray, blocked: np.ndarray,
+                 distance: np.ndarray | None, clearance: np.ndarray | None,
+                 radius_cells: float, *, potential_distance: np.ndarray | None = None) -> None:
+        self.occupied = occupied
+        self.blocked = blocked
+        self.radius_cells = float(radius_cells)
+        self._distance = distance
+        self._clearance = clearance
+        if potential_distance is None and clearance is None and distance is None:
+            raise ValueError("InflatedMap needs distance, clearance or potential_distance")
+        self.approximate = potential_distance is not None and clearance is None
+        self._potential = potential_distance
+        self.blocked_u8 = _as_u8(blocked)
+        self._base: InflatedMap | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.blocked.shape  # type: ignore[return-value]
 
+    @property
+    def distance(self) -> np.ndarray:
+        if self._distance is None:
+            if self._base is not None:
+                self._distance = self._base.distance
+            else:
+                self._distance = distance_transform(self.occupied)
+        return self._distance
+
+    @property
+    def has_exact_distance(self) -> bool:
+        """The exact EDT is already there (reading ``distance`` costs nothing)."""
+        return self._distance is not None or (self._base is not None
+                                              and self._base.has_exact_distance)
+
+    @property
+    def clearance(self) -> np.ndarray:
+        if self._clearance is None:
+            if self._base is not None:
+                self._clearance = self._base.clearance
+            elif self.radius_cells > 0:
+                self._clearance = np.maximum(self.distance - np.float32(self.radius_cells),
+                                             np.float32(0.0))
+            else:
+                self._clearance = self.distance
+        return self._clearance
+
+    @property
+    def potential_distance(self) -> np.ndarray:
+        if self._potential is None:
+            d = self.clearance
+            if d.dtype != np.float32 or not d.flags.c_contiguous:
+                d = np.ascontiguousarray(d, dtype=np.float32)
+            self._potential = d
+        return self._potential
+
     def restrict(self, allowed: np.ndarray | None) -> InflatedMap:
-        """Copy that also blocks every cell where ``allowed`` is False (same shape)."""
+        """Copy that also blocks every cell where ``allowed`` is False (same shape).
+
+        The distance fields are shared with this map (also when computed later)."""
         if allowed is None:
             return self
         allowed = np.asarray(allowed, dtype=bool)
         if allowed.shape != self.shape:
             raise ValueError(f"allowed has shape {allowed.shape}, map has {self.shape}")
-        return InflatedMap(self.occupied, self.blocked | ~allowed, self.distance,
-                           self.clearance, self.radius_cells)
+        out = InflatedMap(self.occupied, self.blocked | ~allowed, self._distance,
+                          self._clearance, self.radius_cells,
+                          potential_distance=self.potential_distance)
+        out.approximate = self.approximate
+        out._base = self
+        return out
 
 
 def inflate(grid: GridMap | np.ndarray, radius_cells: float = 0.0) -> InflatedMap:
     """Inflate the obstacles by the robot radius and compute the distance fields.
 
     A cell is blocked when its centre is closer than ``radius_cells`` to the edge of
-    an obstacle cell along the EDT, i.e. ``distance - 0.5 < radius_cells`` (so a robot
-    of diameter ``w`` cells passes a straight gap ``w`` cells wide). ``radius_cells = 0``
-    blocks only the obstacles themselves.
+    an obstacle cell along the exact EDT, i.e. ``distance - 0.5 < radius_cells`` (so a
+    robot of diameter ``w`` cells passes a straight gap ``w`` cells wide and no
+    narrower). ``radius_cells = 0`` blocks only the obstacles themselves.
 
     Parameters
     ----------
@@ -124,19 +255,51 @@ def inflate(grid: GridMap | np.ndarray, radius_cells: float = 0.0) -> InflatedMa
 
     Returns
     -------
-    InflatedMap; one EDT pass plus O(N) element-wise work.
+    InflatedMap. ``radius_cells > 0``: one exact EDT pass (Felzenszwalb-Huttenlocher)
+    plus O(N) element-wise work; the potential uses the exact clearance.
+    ``radius_cells = 0``: nothing needs a distance to decide what is blocked, so only
+    the chamfer distance for the potential's shape term is computed (two cheap
+    integer passes); the exact EDT (``distance``, ``clearance``) is computed on first
+    access, and the planners' minimum-clearance report does not need it
+    (:func:`path_min_distance`).
     """
     if not (np.isfinite(radius_cells) and radius_cells >= 0):
         raise ValueError(f"radius_cells must be a finite number >= 0, got {radius_cells!r}")
     occ = grid.occupied if isinstance(grid, GridMap) else np.asarray(grid, dtype=bool)
-    dist = distance_transform(occ)
+    if occ.ndim != 2:
+        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
+    occ = np.array(occ, dtype=bool, order="C")  # own copy: the caller may edit its grid
     if radius_cells > 0:
-        blocked = occ | (dist - 0.5 < radius_cells)
+        dist = distance_transform(occ)
+        blocked = occ | (dist - np.float32(0.5) < np.float32(radius_cells))
         clearance = np.maximum(dist - np.float32(radius_cells), np.float32(0.0))
-    else:
-        blocked = occ.copy()
-        clearance = dist
-    return InflatedMap(occ, blocked, dist, clearance.astype(np.float32), float(radius_cells))
+        return InflatedMap(occ, blocked, dist, clearance, float(radius_cells))
+    return InflatedMap(occ, occ, None, None, 0.0, potential_distance=chamfer_distance(occ))
+
+
+def path_min_distance(field: InflatedMap, points) -> float:
+    """Minimum over a polyline's supercover cells of the exact raw-obstacle distance.
+
+    Same value as :func:`nav.planner.path_clearance` (centre-to-centre cells; ``inf``
+    when the map has no obstacle), without computing the full EDT when ``field``
+    only has the chamfer distance: a cell whose chamfer lower bound
+    ``chamfer / CHAMFER_HIGH`` cannot beat the best distance so far is skipped, the
+    others get an exact search over square rings of obstacle cells, stopped at the
+    best distance so far. O(path cells) plus the rings near the minimum.
+
+    Parameters
+    ----------
+    field : from :func:`inflate`.
+    points : (K, 2) cells (col, row), K >= 1.
+    """
+    from nav.planner import path_clearance
+
+    pts = np.ascontiguousarray(np.asarray(points).reshape(-1, 2), dtype=np.int32)
+    if field.has_exact_distance or not field.approximate or _native is None:
+        return path_clearance(field, pts)
+    rows, cols = field.shape
+    return _native.path_clearance(_as_u8(field.occupied), field.potential_distance, rows, cols,
+                                  pts, len(pts))
 
 
 def potential(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], *, g: float = 1.0,
@@ -158,7 +321,8 @@ def potential(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], *, g: 
     with np.errstate(divide="ignore"):
         da = np.hypot(xx - a[0], yy - a[1])
         db = np.hypot(xx - b[0], yy - b[1])
-        u = g / da + g / db - gamma / np.maximum(field.clearance.astype(np.float64), d_min)
+        u = g / da + g / db - gamma / np.maximum(field.potential_distance.astype(np.float64),
+                                                   d_min)
     u[field.blocked] = -np.inf
     u[a[1], a[0]] = np.inf
     u[b[1], b[0]] = np.inf

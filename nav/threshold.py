@@ -35,7 +35,8 @@ by the top bits of the float's order-preserving bit pattern (relative resolution
 2^-10, about 0.1 %), LIFO within a bucket -- the search is O(V) for the V cells of
 the two clusters above ``t*``: it never touches the rest of the map, needs no sort
 and no repeated BFS, and the potential is evaluated only on the cells it touches
-(the map-only term ``gamma / D`` comes from the precomputed distance field).
+(the map-only term ``gamma / D`` comes from the precomputed
+``InflatedMap.potential_distance``).
 Every popped cell gets the search's id as *owner*; a child search ``within`` its
 parent's id only enters cells whose owner id is at least the parent's -- exactly
 the parent's cluster, because with leftmost-first recursion every search run
@@ -134,7 +135,8 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
 
     Parameters
     ----------
-    field : the inflated map (blocked cells, obstacle distance ``D``).
+    field : the inflated map (blocked cells, obstacle distance ``D`` =
+        ``field.potential_distance``).
     a, b : distinct free cells (col, row).
     g, gamma : potential weights, ``U = g/|x-a| + g/|x-b| - gamma/max(D, d_min)``.
     region : optional flat indices of the cells the search may use (the parent
@@ -163,11 +165,8 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
         within = ws.stamp(region)
     within = -1 if within is None else int(within)
     sid = ws.next_sid()
-    clearance = field.clearance
-    if clearance.dtype != np.float32 or not clearance.flags.c_contiguous:
-        clearance = np.ascontiguousarray(clearance, dtype=np.float32)
     found, mid, tmin, nvis = _native.flood(
-        field.blocked_u8, clearance, rows, cols, ws.owner, within, ws.records, sid,
+        field.blocked_u8, field.potential_distance, rows, cols, ws.owner, within, ws.records, sid,
         ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
         float(g), float(gamma), float(d_min))
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None

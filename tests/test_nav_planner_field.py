@@ -1,0 +1,219 @@
+"""The map-only field of the midpoint planner: chamfer distance, lazy exact EDT,
+exact path clearance without the EDT, coarse block grids, compiled smoothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from nav import lines, midpoint, potential, threshold
+from nav.astar import AStarPlanner, astar_cells
+from nav.grid import GridMap
+from nav.lines import line_free
+from nav.midpoint import MidpointPlanner, block_reduce, densify, drop_redundant, smooth_path
+from nav.planner import path_clearance
+from nav.potential import (
+    CHAMFER_HIGH,
+    CHAMFER_LOW,
+    InflatedMap,
+    chamfer_distance,
+    distance_transform,
+    inflate,
+    path_min_distance,
+)
+
+NATIVE = potential._native is not None
+needs_native = pytest.mark.skipif(not NATIVE, reason="compiled kernels not built")
+
+
+def chamfer_brute(occ: np.ndarray) -> np.ndarray:
+    """min over obstacle cells of the 5-7-11 chamfer norm / 5 (its closed form)."""
+    rows, cols = occ.shape
+    yy, xx = np.mgrid[0:rows, 0:cols]
+    best = np.full(occ.shape, np.inf)
+    for y, x in np.argwhere(occ):
+        dx, dy = np.abs(xx - x), np.abs(yy - y)
+        big, small = np.maximum(dx, dy), np.minimum(dx, dy)
+        best = np.minimum(best, np.where(2 * small <= big, 5 * big + small, 4 * big + 3 * small))
+    return best / 5
+
+
+def exact_field(occ: np.ndarray) -> InflatedMap:
+    d = distance_transform(occ, use_native=False)
+    return InflatedMap(occ, occ, d, d, 0.0)
+
+
+@pytest.mark.parametrize("native", [pytest.param(True, marks=needs_native), False])
+@pytest.mark.parametrize("shape,p", [((37, 53), 0.05), ((20, 9), 0.02), ((1, 17), 0.2),
+                                     ((40, 40), 0.004), ((16, 16), 0.5)])
+def test_chamfer_is_the_chamfer_norm_and_within_its_bound_of_the_edt(native, shape, p):
+    rng = np.random.default_rng(11)
+    occ = rng.random(shape) < p
+    occ.flat[rng.integers(occ.size)] = True
+    d = chamfer_distance(occ, use_native=native)
+    assert d.dtype == np.float32 and d.shape == shape
+    np.testing.assert_allclose(d, chamfer_brute(occ), rtol=1e-6, atol=1e-6)
+    e = distance_transform(occ, use_native=False)
+    m = e > 0
+    ratio = d[m] / e[m]
+    assert ratio.min() >= CHAMFER_LOW - 1e-6 and ratio.max() <= CHAMFER_HIGH + 1e-6
+    assert (d[occ] == 0).all()
+
+
+def test_chamfer_bounds_are_attained_and_empty_map_is_inf():
+    occ = np.zeros((12, 12), bool)
+    occ[0, 0] = True
+    d = chamfer_distance(occ, use_native=False)
+    assert d[1, 2] / np.hypot(2, 1) == pytest.approx(CHAMFER_LOW, rel=1e-6)  # (2, 1)
+    assert d[1, 5] / np.hypot(5, 1) == pytest.approx(CHAMFER_HIGH, rel=1e-6)  # (5, 1)
+    assert d[0, 7] == pytest.approx(7.0) and d[6, 6] == pytest.approx(6 * 1.4)
+    assert np.isinf(chamfer_distance(np.zeros((3, 4), bool), use_native=False)).all()
+    if NATIVE:
+        assert np.isinf(chamfer_distance(np.zeros((3, 4), bool), use_native=True)).all()
+
+
+@needs_native
+def test_native_and_numpy_chamfer_are_identical():
+    rng = np.random.default_rng(5)
+    occ = rng.random((70, 45)) < 0.1
+    np.testing.assert_array_equal(chamfer_distance(occ, use_native=True),
+                                  chamfer_distance(occ, use_native=False))
+
+
+def test_inflate_radius_zero_has_lazy_exact_distance_and_no_alias():
+    rng = np.random.default_rng(2)
+    occ = rng.random((30, 40)) < 0.15
+    f = inflate(occ)
+    np.testing.assert_array_equal(f.blocked, occ)
+    assert f.approximate and not f.has_exact_distance
+    np.testing.assert_allclose(f.distance, distance_transform(occ, use_native=False), atol=1e-5)
+    assert f.has_exact_distance
+    np.testing.assert_array_equal(f.clearance, f.distance)
+    occ[:] = True  # the caller edits its grid: the field keeps its own copy
+    assert not f.blocked.all() and not f.occupied.all()
+    # radius > 0 stays exact: blocked iff EDT - 0.5 < r, the potential uses the clearance
+    g = inflate(rng.random((30, 40)) < 0.05, 1.5)
+    assert not g.approximate
+    np.testing.assert_array_equal(g.blocked, g.occupied | (g.distance - 0.5 < 1.5))
+    np.testing.assert_array_equal(g.potential_distance, np.maximum(g.distance - 1.5, 0))
+
+
+def test_restricted_field_shares_the_distance():
+    occ = np.zeros((10, 10), bool)
+    occ[5, 5] = True
+    f = inflate(occ)
+    allowed = np.ones_like(occ)
+    allowed[0] = False
+    r = f.restrict(allowed)
+    assert r.blocked[0].all() and not f.blocked[0].any()
+    assert r.distance[5, 8] == pytest.approx(3.0)
+    assert f.has_exact_distance  # computed once, on the base map
+
+
+@pytest.mark.parametrize("native", [pytest.param(True, marks=needs_native), False])
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.3), k=st.integers(1, 5))
+def test_path_min_distance_equals_the_edt_clearance(native, seed, density, k):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((25, 33)) < density
+    pts = rng.integers(0, [33, 25], size=(k, 2))
+    f = inflate(occ)
+    saved = potential._native
+    try:
+        if not native:
+            potential._native = None
+        got = path_min_distance(f, pts)
+    finally:
+        potential._native = saved
+    want = path_clearance(exact_field(occ), pts)
+    assert got == pytest.approx(want, rel=1e-6, abs=1e-6) or (np.isinf(got) and np.isinf(want))
+
+
+@pytest.mark.parametrize("s", [2, 3, 4, 8])
+def test_block_reduce_any_all(s, monkeypatch):
+    rng = np.random.default_rng(s)
+    occ = rng.random((29, 35)) < 0.3
+    occ[:8, :8] = True
+    rows, cols = occ.shape
+    R, C = -(-rows // s), -(-cols // s)
+    want_any = np.zeros((R, C), bool)
+    want_all = np.zeros((R, C), bool)
+    for i in range(R):
+        for j in range(C):
+            blk = np.ones((s, s), bool)  # outside the map counts as blocked
+            part = occ[i * s:(i + 1) * s, j * s:(j + 1) * s]
+            blk[:part.shape[0], :part.shape[1]] = part
+            want_any[i, j], want_all[i, j] = blk.any(), blk.all()
+    for nat in ([True, False] if NATIVE else [False]):
+        if not nat:
+            monkeypatch.setattr(midpoint, "_native", None)
+        cany, call = block_reduce(inflate(occ), s)
+        np.testing.assert_array_equal(cany.astype(bool), want_any)
+        np.testing.assert_array_equal(call.astype(bool), want_all)
+
+
+@needs_native
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.35),
+       spacing=st.sampled_from([0.5, 1.0, 2.0, 3.5]), passes=st.integers(0, 3))
+def test_compiled_smoothing_equals_python(seed, density, spacing, passes):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((30, 36)) < density
+    occ[0, 0] = occ[29, 35] = False
+    cells, _ = astar_cells(occ, (0, 0), (35, 29))
+    if cells is None:
+        return
+    pts = [tuple(int(v) for v in c) for c in cells]
+    blocked = occ.view(np.uint8)
+    want = drop_redundant(blocked, pts)
+    for _ in range(passes):
+        want = drop_redundant(blocked, densify(blocked, want, spacing))
+    got = smooth_path(blocked, pts, spacing, passes)
+    assert got == want
+    for p, q in zip(got[:-1], got[1:], strict=True):
+        assert line_free(blocked, p, q)
+
+
+def test_plan_at_radius_zero_reports_exact_clearance_without_the_edt():
+    rng = np.random.default_rng(9)
+    occ = np.zeros((300, 300), bool)
+    for _ in range(40):
+        x, y = rng.integers(0, 280, 2)
+        occ[y:y + 20, x:x + 20] = True
+    occ[:3, :3] = occ[-3:, -3:] = False
+    grid = GridMap(occ)
+    field = inflate(grid)
+    r = MidpointPlanner().plan(grid, (1, 1), (298, 298), field=field)
+    assert r.found
+    assert not field.has_exact_distance  # the query never needed the full EDT
+    assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints),
+                                            rel=1e-6)
+
+
+def _block_extension(monkeypatch):
+    for mod in (potential, midpoint, threshold, lines):
+        monkeypatch.setattr(mod, "_native", None)
+
+
+def test_planner_without_extension_matches_astar_and_clearance(monkeypatch):
+    _block_extension(monkeypatch)
+    rng = np.random.default_rng(4)
+    for trial in range(6):
+        occ = rng.random((40, 46)) < 0.2 + 0.03 * trial
+        free = np.argwhere(~occ)
+        i, j = rng.choice(len(free), 2, replace=False)
+        s, g = tuple(free[i][::-1].tolist()), tuple(free[j][::-1].tolist())
+        grid = GridMap(occ)
+        for radius in (0.0, 1.0):
+            field = inflate(grid, radius)
+            r = MidpointPlanner(coarse_factor=2 if trial % 2 else 1).plan(grid, s, g, field=field)
+            a = AStarPlanner().plan(grid, s, g, field=field)
+            assert r.found == a.found
+            if r.found:
+                w = r.waypoints.astype(int)
+                for p, q in zip(w[:-1], w[1:], strict=True):
+                    assert line_free(field.blocked, tuple(p), tuple(q))
+                assert r.min_clearance == pytest.approx(
+                    path_clearance(exact_field(occ), r.waypoints), rel=1e-6)
