@@ -49,6 +49,20 @@ class AvoidanceState:
         return t_s < self.local_plan_until_s
 
 
+def splice_path(path_m: np.ndarray, window: Any, local_m: np.ndarray) -> np.ndarray:
+    """Replace the part of ``path_m`` (K, 2) inside a replanning window by ``local_m``.
+
+    ``window.entry_index`` / ``window.exit_index`` are the waypoints just before the
+    path enters and just after it leaves the window (:class:`nav.avoidance.ReplanWindow`);
+    the result runs ``path[:entry+1] -> entry point -> local path -> exit point ->
+    path[exit:]`` and so still ends at the goal.
+    """
+    path = np.asarray(path_m, dtype=float).reshape(-1, 2)
+    return np.vstack([path[:window.entry_index + 1], np.asarray(window.entry_m)[None],
+                      np.asarray(local_m, dtype=float).reshape(-1, 2),
+                      np.asarray(window.exit_m)[None], path[window.exit_index:]])
+
+
 def avoidance_step(state: AvoidanceState, parts: Any, plan: Any, t_s: float, xy: np.ndarray,
                    moving: list, release_s: float = 0.5) -> Any:
     """One tick of predictive avoidance; returns the prediction (or ``None``).

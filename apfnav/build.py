@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from apfnav.avoid import splice_path
 from apfnav.errors import InputError
 from nav.avoidance import PredictedCollision, decide
 from nav.controller import APFController
@@ -206,10 +207,7 @@ class SessionParts:
         res = self.planner.plan(self.costmap.as_grid(), a, b, field=f, allowed=allowed)
         if not res.found:
             return None
-        head = path_ahead[:window.entry_index + 1]
-        tail = path_ahead[window.exit_index + 1:]
-        return np.vstack([head, np.asarray(window.entry_m)[None], res.waypoints_m,
-                          np.asarray(window.exit_m)[None], tail])
+        return splice_path(path_ahead, window, res.waypoints_m)
 
     # ------------------------------------------------------------ planning
     def _field(self, inflation_m: float, blocked: np.ndarray | None = None):

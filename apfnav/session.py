@@ -199,6 +199,8 @@ class Session:
 
                 # 6. plan -------------------------------------------------
                 with timer.phase("plan"):
+                    if plan.found and not np.allclose(plan.waypoints_m[-1], goals[goal_i]):
+                        plan.found = False  # a path that does not end at the goal is no plan
                     if self._needs_replan(plan, parts, t, xy, inflation_m, avoid):
                         self._replan(plan, parts, xy, goals[goal_i], t, inflation_m, trace)
 
@@ -348,6 +350,12 @@ class Session:
                 title = (f"{reason}: t={t:.1f} s, collisions={summary['collisions']}, "
                          f"replans={plan.plans}, predicted={avoid.episodes}")
                 plot_session(trace, self.out_dir / "session.png", title=title)
+            if cfg.output.gif and cfg.output.log and log.lines > 0:
+                from apfnav.animation import write_gif
+                write_gif(self.out_dir / "log.jsonl", parts.static_grid,
+                          self.out_dir / "session.gif", fps=cfg.output.gif_fps,
+                          robot_radius_m=cfg.robot.radius_m,
+                          goals_xy=[tuple(g) for g in goals])
         return SessionOutcome(summary=summary, reached_goal=reached,
                               collisions=int(collisions_seen), interrupted=interrupted)
 

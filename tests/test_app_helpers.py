@@ -67,3 +67,16 @@ def test_jsonl_log_is_valid_after_each_line(tmp_path):
 
 def test_to_jsonable_nested():
     assert to_jsonable({"a": (np.int64(3), np.bool_(True))}) == {"a": [3, True]}
+
+
+def test_splice_keeps_the_path_to_the_goal():
+    from apfnav.avoid import splice_path
+    from nav.avoidance import ReplanWindow
+
+    path = np.array([[0.0, 0.0], [10.0, 0.0]])
+    win = ReplanWindow((0, 0, 1, 1), np.zeros((0, 2), int), (5.0, 0.0), (0.0, 1.0), 1.0, 1.0,
+                       entry_m=(4.0, 0.0), exit_m=(6.0, 0.0), entry_index=0, exit_index=1)
+    out = splice_path(path, win, np.array([[4.0, 0.0], [5.0, 1.0], [6.0, 0.0]]))
+    np.testing.assert_allclose(out[0], [0.0, 0.0])
+    np.testing.assert_allclose(out[-1], [10.0, 0.0])  # the goal survives the splice
+    assert [5.0, 1.0] in out.tolist()
