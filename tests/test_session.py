@@ -93,8 +93,13 @@ def test_serial_hil_equals_direct_sim_session():
 def test_cli_run_writes_outputs_and_exit_codes(tmp_path, capsys):
     out = tmp_path / "ok"
     code = main(["run", str(CONFIGS / "u_trap.yaml"), "--out", str(out), "--quiet",
-                 "--set", "robot.kinect.width=160", "--set", "robot.kinect.height=120"])
+                 "--set", "robot.kinect.width=160", "--set", "robot.kinect.height=120",
+                 "--set", "output.gif=true"])
     assert code == 0
+    from PIL import Image
+
+    with Image.open(out / "session.gif") as gif:
+        assert gif.n_frames > 10
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reached_goal"] is True and summary["collisions"] == 0
     assert "u_trap.yaml: goal_reached" in capsys.readouterr().out
