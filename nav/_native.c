@@ -157,6 +157,106 @@ static PyObject *py_edt(PyObject *self, PyObject *args)
 }
 
 /* ---------------------------------------------------------------------------
+ * Lazy capped chamfer distance, by tiles of TILE x TILE cells:
+ *     D(x) = min(cap, chamfer 5-7-11 distance / 5)      (see py_chamfer below)
+ * computed for a tile the first time a kernel reads one of its cells. The chamfer
+ * path to an obstacle stays inside the bounding box of the two cells, and an
+ * obstacle more than m >= cap cells away (Chebyshev) is at chamfer distance > cap,
+ * so the two-pass chamfer over the tile grown by m cells on each side gives the
+ * capped value exactly: the same numbers as the whole-map pass, capped. */
+#define TILE_SHIFT 6
+#define TILE (1 << TILE_SHIFT)
+#define CBIG 0x3fffffff
+static void cham_rows(int *restrict d, const int *restrict n1, const int *restrict n2,
+                      const unsigned char *restrict orow, int W);
+
+static void cham_tile(const unsigned char *O, float *D, int H, int W, int m, float cap,
+                      int tr, int tc, int *buf)
+{
+    int r0 = tr * TILE, c0 = tc * TILE;
+    int r1 = r0 + TILE < H ? r0 + TILE : H, c1 = c0 + TILE < W ? c0 + TILE : W;
+    int wr0 = r0 - m > 0 ? r0 - m : 0, wc0 = c0 - m > 0 ? c0 - m : 0;
+    int wr1 = r1 + m < H ? r1 + m : H, wc1 = c1 + m < W ? c1 + m : W;
+    int h = wr1 - wr0, w = wc1 - wc0, P = w + 4;
+    for (int k = 0; k < (h + 4) * P; k++) buf[k] = CBIG;
+    for (int r = 0; r < h; r++) {
+        int *restrict d = buf + (size_t)(r + 2) * P + 2;
+        cham_rows(d, d - P, d - 2 * P, O + (size_t)(wr0 + r) * W + wc0, w);
+        int prev = CBIG;
+        for (int c = 0; c < w; c++) {
+            int t = prev + 5, v = d[c];
+            prev = t < v ? t : v;
+            d[c] = prev;
+        }
+    }
+    for (int r = h - 1; r >= 0; r--) {
+        int *restrict d = buf + (size_t)(r + 2) * P + 2;
+        cham_rows(d, d + P, d + 2 * P, NULL, w);
+        int prev = CBIG;
+        for (int c = w - 1; c >= 0; c--) {
+            int t = prev + 5, v = d[c];
+            prev = t < v ? t : v;
+            d[c] = prev;
+        }
+    }
+    for (int r = r0; r < r1; r++) {
+        const int *d = buf + (size_t)(r - wr0 + 2) * P + 2 + (c0 - wc0);
+        float *orow = D + (size_t)r * W;
+        for (int c = c0; c < c1; c++) {
+            int v = d[c - c0];
+            float f = v >= CBIG / 2 ? cap : 0.2f * (float)v;
+            orow[c] = f < cap ? f : cap;
+        }
+    }
+}
+
+static int *tile_scratch(int m)
+{
+    size_t n = (size_t)(TILE + 2 * m + 4) * (TILE + 2 * m + 4);
+    return (int *)malloc(sizeof(int) * n);
+}
+
+#define ENSURE_TILE(x, y)                                                                 \
+    do {                                                                                  \
+        if (TS) {                                                                         \
+            int _t = ((y) >> TILE_SHIFT) * TCOLS + ((x) >> TILE_SHIFT);                    \
+            if (!TS[_t]) {                                                                \
+                cham_tile(OC, (float *)D, H, W, MARG, CAP, (y) >> TILE_SHIFT,              \
+                          (x) >> TILE_SHIFT, SCR);                                        \
+                TS[_t] = 1;                                                               \
+            }                                                                             \
+        }                                                                                 \
+    } while (0)
+
+/* lazy_fill(occ u8, D f32, tiles u8, H, W, margin, cap): compute every missing tile. */
+static PyObject *py_lazy_fill(PyObject *self, PyObject *args)
+{
+    Py_buffer occ, dbuf, tiles;
+    int H, W, m;
+    double cap;
+    if (!PyArg_ParseTuple(args, "y*w*w*iiid", &occ, &dbuf, &tiles, &H, &W, &m, &cap)) return NULL;
+    int *scr = tile_scratch(m);
+    if (!scr) {
+        PyBuffer_Release(&occ); PyBuffer_Release(&dbuf); PyBuffer_Release(&tiles);
+        return PyErr_NoMemory();
+    }
+    unsigned char *TS = (unsigned char *)tiles.buf;
+    int TR = (H + TILE - 1) / TILE, TC = (W + TILE - 1) / TILE;
+    Py_BEGIN_ALLOW_THREADS
+    for (int tr = 0; tr < TR; tr++)
+        for (int tc = 0; tc < TC; tc++)
+            if (!TS[tr * TC + tc]) {
+                cham_tile((const unsigned char *)occ.buf, (float *)dbuf.buf, H, W, m,
+                          (float)cap, tr, tc, scr);
+                TS[tr * TC + tc] = 1;
+            }
+    Py_END_ALLOW_THREADS
+    free(scr);
+    PyBuffer_Release(&occ); PyBuffer_Release(&dbuf); PyBuffer_Release(&tiles);
+    Py_RETURN_NONE;
+}
+
+/* ---------------------------------------------------------------------------
  * Bidirectional descending flood (widest-path threshold search).
  *
  * state[i] relative to base = 4*sid: <base unseen, base+0 frontier of a,
@@ -192,13 +292,25 @@ typedef struct {
 /* heads must be NB ints, all -1 on entry; they are all -1 again on return. */
 static PyObject *py_flood(PyObject *self, PyObject *args)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, vis, used;
-    int H, W, within, sid, ax, ay, bx, by;
-    double g, gamma, dmin;
-    if (!PyArg_ParseTuple(args, "y*y*iiw*iw*iw*w*w*iiiiddd", &blk, &dbuf, &H, &W, &allow,
+    Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
+    int H, W, within, sid, ax, ay, bx, by, MARG;
+    double g, gamma, dmin, capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*id", &blk, &dbuf, &H, &W, &allow,
                           &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
-                          &gamma, &dmin))
+                          &gamma, &dmin, &occb, &tilb, &MARG, &capd))
         return NULL;
+    /* lazy distance tiles: tiles[t] = 0 until tile t of D is computed */
+    const unsigned char *OC = (const unsigned char *)occb.buf;
+    unsigned char *TS = (unsigned char *)tilb.buf;
+    const int TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = (float)capd;
+    int *SCR = tile_scratch(MARG);
+    if (!SCR) {
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+        PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+        PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+        return PyErr_NoMemory();
+    }
     int *usedb = (int *)used.buf; /* buckets that were made non-empty (NB ints) */
     int nused = 0;
     const unsigned char *B = (const unsigned char *)blk.buf;
@@ -261,6 +373,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             if (within >= 0 && A[j] < within) continue;
             float dxa = (float)(nx - ax), dya = (float)(ny - ay);
             float dxb = (float)(nx - bx), dyb = (float)(ny - by);
+            ENSURE_TILE(nx, ny);
             float Dv = D[j] > fdmin ? D[j] : fdmin;
             float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
                       fgam / Dv;
@@ -285,7 +398,8 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
-    PyBuffer_Release(&used);
+    PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+    free(SCR);
     return Py_BuildValue("iidi", found, mid, tstar, nvis);
 }
 
@@ -489,7 +603,6 @@ static PyObject *py_astar(PyObject *self, PyObject *args)
  * terms from the rows above are a vectorisable min; the left (forward) / right
  * (backward) neighbour is a sequential scan. out = chamfer / 5 (cells), inf when
  * the map has no obstacle. */
-#define CBIG 0x3fffffff
 /* d[c] = min(d[c] or seed, n1[c] + 5, n1[c +- 1] + 7, n1[c +- 2] + 11, n2[c +- 1] + 11):
  * the terms of the 5x5 mask from the previous one or two rows (vectorisable). */
 static void cham_rows(int *restrict d, const int *restrict n1, const int *restrict n2,
@@ -693,11 +806,23 @@ static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
  * distance. */
 static PyObject *py_path_clearance(PyObject *self, PyObject *args)
 {
-    Py_buffer occ, apx, pts;
-    int H, W, K;
-    if (!PyArg_ParseTuple(args, "y*y*iiy*i", &occ, &apx, &H, &W, &pts, &K)) return NULL;
-    const unsigned char *O = (const unsigned char *)occ.buf;
-    const float *A = (const float *)apx.buf;
+    Py_buffer occ, apx, pts, tilb;
+    int H, W, K, MARG;
+    double capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iw*id", &occ, &apx, &H, &W, &pts, &K, &tilb, &MARG,
+                          &capd))
+        return NULL;
+    const unsigned char *O = (const unsigned char *)occ.buf, *OC = O;
+    const float *A = (const float *)apx.buf, *D = A;
+    unsigned char *TS = (unsigned char *)tilb.buf;
+    const int TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = (float)capd;
+    int *SCR = tile_scratch(MARG);
+    if (!SCR) {
+        PyBuffer_Release(&occ); PyBuffer_Release(&apx); PyBuffer_Release(&pts);
+        PyBuffer_Release(&tilb);
+        return PyErr_NoMemory();
+    }
     const int *Pt = (const int *)pts.buf;
     long best = -1; /* squared distance; -1 = none yet (inf) */
     const double LB = 0.98; /* < 1 / 1.0198, the chamfer's largest over-estimate */
@@ -719,6 +844,7 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
         for (int k = 0; k < n; k++) {
             int x = cells[2 * k], y = cells[2 * k + 1];
             if (x < 0 || y < 0 || x >= W || y >= H) continue;
+            ENSURE_TILE(x, y);
             float a = A[(size_t)y * W + x];
             if (isinf(a)) continue; /* no obstacle in the map */
             double lb = LB * (double)a;
@@ -746,12 +872,15 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
                 }
             }
             if (cur >= 0 && (best < 0 || cur < best)) best = cur;
+            if (cur < 0) { s = K; break; } /* a full search found no obstacle at all */
         }
         if (K == 1) break;
     }
     Py_END_ALLOW_THREADS
     free(cells);
+    free(SCR);
     PyBuffer_Release(&occ); PyBuffer_Release(&apx); PyBuffer_Release(&pts);
+    PyBuffer_Release(&tilb);
     if (err) return PyErr_NoMemory();
     return PyFloat_FromDouble(best < 0 ? INFINITY : sqrt((double)best));
 }
@@ -874,6 +1003,7 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"chamfer", py_chamfer, METH_VARARGS, "Chamfer 5-7-11 distance / 5 (cells)."},
+    {"lazy_fill", py_lazy_fill, METH_VARARGS, "Compute every missing tile of a lazy capped chamfer."},
     {"block_reduce", py_block_reduce, METH_VARARGS, "Any/all of s x s blocks (outside = blocked)."},
     {"path_clearance", py_path_clearance, METH_VARARGS, "Exact min obstacle distance along a polyline."},
     {"smooth", py_smooth, METH_VARARGS, "drop_redundant + passes x (densify, drop_redundant)."},

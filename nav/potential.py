@@ -35,6 +35,8 @@ except ImportError:  # pragma: no cover - exercised only without a C compiler
     _native = None
 
 D_MIN_CELLS = 0.5
+DISTANCE_CAP_CELLS = 16.0  # radius 0: D = min(chamfer, cap), computed by tiles on demand
+TILE_CELLS = 64  # tile side of the lazy distance (TILE in nav/_native.c)
 
 
 def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) -> np.ndarray:
@@ -170,18 +172,37 @@ class InflatedMap:
 
     def __init__(self, occupied: np.ndarray, blocked: np.ndarray,
                  distance: np.ndarray | None, clearance: np.ndarray | None,
-                 radius_cells: float, *, potential_distance: np.ndarray | None = None) -> None:
+                 radius_cells: float, *, potential_distance: np.ndarray | None = None,
+                 lazy_cap_cells: float | None = None) -> None:
         self.occupied = occupied
         self.blocked = blocked
         self.radius_cells = float(radius_cells)
         self._distance = distance
         self._clearance = clearance
-        if potential_distance is None and clearance is None and distance is None:
-            raise ValueError("InflatedMap needs distance, clearance or potential_distance")
-        self.approximate = potential_distance is not None and clearance is None
-        self._potential = potential_distance
         self.blocked_u8 = _as_u8(blocked)
         self._base: InflatedMap | None = None
+        rows, cols = blocked.shape
+        tiles = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
+        self.approximate = lazy_cap_cells is not None or (potential_distance is not None
+                                                          and clearance is None)
+        self.cap_cells = float("inf") if lazy_cap_cells is None else float(lazy_cap_cells)
+        if lazy_cap_cells is not None:
+            if not lazy_cap_cells >= 1:
+                raise ValueError(f"lazy_cap_cells must be >= 1, got {lazy_cap_cells!r}")
+            self._pd = np.empty((rows, cols), dtype=np.float32)
+            self._tiles = np.zeros(tiles, dtype=np.uint8)
+            if _native is None:  # no lazy kernels: the whole capped field now
+                self._pd = np.minimum(chamfer_distance(occupied, use_native=False),
+                                      np.float32(self.cap_cells))
+                self._tiles[:] = 1
+        else:
+            if potential_distance is None:
+                if clearance is None and distance is None:
+                    raise ValueError("InflatedMap needs distance, clearance or "
+                                     "potential_distance")
+                potential_distance = clearance if clearance is not None else distance
+            self._pd = np.ascontiguousarray(potential_distance, dtype=np.float32)
+            self._tiles = np.ones(tiles, dtype=np.uint8)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -216,12 +237,21 @@ class InflatedMap:
 
     @property
     def potential_distance(self) -> np.ndarray:
-        if self._potential is None:
-            d = self.clearance
-            if d.dtype != np.float32 or not d.flags.c_contiguous:
-                d = np.ascontiguousarray(d, dtype=np.float32)
-            self._potential = d
-        return self._potential
+        """The whole (rows, cols) ``D`` of the potential (computes any missing tiles)."""
+        if not self._tiles.all():
+            rows, cols = self.shape
+            _native.lazy_fill(_as_u8(self.occupied), self._pd, self._tiles, rows, cols,
+                              self.margin_cells, self.cap_cells)
+        return self._pd
+
+    @property
+    def margin_cells(self) -> int:
+        return int(np.ceil(self.cap_cells)) if np.isfinite(self.cap_cells) else 0
+
+    def lazy_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+        """(occupied u8, D f32, tile flags u8, margin, cap) for the compiled kernels,
+        which compute a tile of ``D`` when they first read it."""
+        return _as_u8(self.occupied), self._pd, self._tiles, self.margin_cells, self.cap_cells
 
     def restrict(self, allowed: np.ndarray | None) -> InflatedMap:
         """Copy that also blocks every cell where ``allowed`` is False (same shape).
@@ -233,9 +263,9 @@ class InflatedMap:
         if allowed.shape != self.shape:
             raise ValueError(f"allowed has shape {allowed.shape}, map has {self.shape}")
         out = InflatedMap(self.occupied, self.blocked | ~allowed, self._distance,
-                          self._clearance, self.radius_cells,
-                          potential_distance=self.potential_distance)
-        out.approximate = self.approximate
+                          self._clearance, self.radius_cells, potential_distance=self._pd)
+        out._pd, out._tiles = self._pd, self._tiles  # shared, also tiles computed later
+        out.approximate, out.cap_cells = self.approximate, self.cap_cells
         out._base = self
         return out
 
@@ -274,7 +304,7 @@ def inflate(grid: GridMap | np.ndarray, radius_cells: float = 0.0) -> InflatedMa
         blocked = occ | (dist - np.float32(0.5) < np.float32(radius_cells))
         clearance = np.maximum(dist - np.float32(radius_cells), np.float32(0.0))
         return InflatedMap(occ, blocked, dist, clearance, float(radius_cells))
-    return InflatedMap(occ, occ, None, None, 0.0, potential_distance=chamfer_distance(occ))
+    return InflatedMap(occ, occ, None, None, 0.0, lazy_cap_cells=DISTANCE_CAP_CELLS)
 
 
 def path_min_distance(field: InflatedMap, points) -> float:
@@ -298,8 +328,8 @@ def path_min_distance(field: InflatedMap, points) -> float:
     if field.has_exact_distance or not field.approximate or _native is None:
         return path_clearance(field, pts)
     rows, cols = field.shape
-    return _native.path_clearance(_as_u8(field.occupied), field.potential_distance, rows, cols,
-                                  pts, len(pts))
+    occ, pd, tiles, margin, cap = field.lazy_buffers()
+    return _native.path_clearance(occ, pd, rows, cols, pts, len(pts), tiles, margin, cap)
 
 
 def potential(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], *, g: float = 1.0,

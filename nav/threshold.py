@@ -165,10 +165,11 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
         within = ws.stamp(region)
     within = -1 if within is None else int(within)
     sid = ws.next_sid()
+    occ, dist, tiles, margin, cap = field.lazy_buffers()
     found, mid, tmin, nvis = _native.flood(
-        field.blocked_u8, field.potential_distance, rows, cols, ws.owner, within, ws.records, sid,
+        field.blocked_u8, dist, rows, cols, ws.owner, within, ws.records, sid,
         ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
-        float(g), float(gamma), float(d_min))
+        float(g), float(gamma), float(d_min), occ, tiles, margin, cap)
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
         return SearchResult(False, None, float("nan"), visited, nvis, sid)
