@@ -195,13 +195,11 @@ class MidpointPlanner:
                               planner=name, reason=problem)
             return
         if a == b:
-            yield make_result(grid, field, [a], found=True, t0=t0, now=time.perf_counter(),
-                              planner=name)
+            yield _found(grid, field, [a], t0, name, {"n": 0, "mid": []})
             return
         blocked = field.blocked_u8
         if line_free(blocked, a, b):
-            yield make_result(grid, field, [a, b], found=True, t0=t0, now=time.perf_counter(),
-                              planner=name)
+            yield _found(grid, field, [a, b], t0, name, {"n": 0, "mid": []})
             return
 
         stats = {"n": 0, "mid": []}
@@ -236,13 +234,7 @@ class MidpointPlanner:
                 continue
             break
         self.last_coarse_factor = factor
-        # the clearance from path_min_distance: exact, without a full EDT when the
-        # field only has the chamfer distance (same value as make_result's)
-        res = make_result(grid, None, points, found=True, t0=t0, now=t0,
-                          planner=name, midpoints=stats["mid"], n_searches=stats["n"])
-        res.min_clearance = path_min_distance(field, res.waypoints.astype(np.int64))
-        res.time_s = time.perf_counter() - t0
-        yield res
+        yield _found(grid, field, points, t0, name, stats)
 
     def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
         key = (a, b, s)
@@ -403,6 +395,17 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     cf = cache[s] = InflatedMap(blk, blk, None, None, 0.0,
                                 potential_distance=chamfer_distance(blk))
     return cf
+
+
+def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict) -> PlanResult:
+    """The final result; its clearance from :func:`nav.potential.path_min_distance`:
+    exact, without a whole-map EDT when the field has only the chamfer distance (the
+    same value as ``make_result``'s)."""
+    res = make_result(grid, None, points, found=True, t0=t0, now=t0, planner=name,
+                      midpoints=stats["mid"], n_searches=stats["n"])
+    res.min_clearance = path_min_distance(field, res.waypoints.astype(np.int64))
+    res.time_s = time.perf_counter() - t0
+    return res
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:

@@ -217,3 +217,57 @@ def test_planner_without_extension_matches_astar_and_clearance(monkeypatch):
                     assert line_free(field.blocked, tuple(p), tuple(q))
                 assert r.min_clearance == pytest.approx(
                     path_clearance(exact_field(occ), r.waypoints), rel=1e-6)
+
+
+@needs_native
+def test_lazy_tiles_equal_the_capped_whole_map_chamfer():
+    rng = np.random.default_rng(8)
+    occ = np.zeros((150, 201), bool)  # not a multiple of the 64-cell tile
+    occ[rng.integers(0, 150, 12), rng.integers(0, 201, 12)] = True  # sparse: D reaches the cap
+    f = inflate(occ)
+    assert f.approximate and f.cap_cells == potential.DISTANCE_CAP_CELLS
+    assert not f._tiles.any()
+    want = np.minimum(chamfer_distance(occ), np.float32(f.cap_cells))
+    assert want.max() == f.cap_cells
+    # a search computes only the tiles it reads, with the whole-map values
+    res = threshold.midpoint_search(f, (3, 3), (40, 30), g=50.0)
+    t = f._tiles.astype(bool)
+    assert t.any() and not t.all()
+    cells = np.kron(t, np.ones((64, 64), bool))[:150, :201]
+    np.testing.assert_array_equal(f._pd[cells], want[cells])
+    np.testing.assert_array_equal(f.potential_distance, want)  # fills the rest
+    # the same search on a field given the whole capped D gives the same answer
+    full = InflatedMap(occ, occ, None, None, 0.0, potential_distance=want)
+    ref = threshold.midpoint_search(full, (3, 3), (40, 30), g=50.0)
+    assert (res.found, res.midpoint, res.threshold) == (ref.found, ref.midpoint, ref.threshold)
+
+
+def test_lazy_field_plans_like_the_precomputed_field(monkeypatch):
+    rng = np.random.default_rng(12)
+    occ = rng.random((180, 170)) < 0.08
+    occ[60:120, 80:84] = True
+    occ[:2, :2] = occ[-2:, -2:] = False
+    grid = GridMap(occ)
+    want = np.minimum(chamfer_distance(occ), np.float32(potential.DISTANCE_CAP_CELLS))
+    full = InflatedMap(occ, occ, None, None, 0.0, potential_distance=want)
+    planner = MidpointPlanner(coarse_factor=1)
+    a = planner.plan(grid, (0, 0), (169, 179))
+    b = planner.plan(grid, (0, 0), (169, 179), field=full)
+    assert a.found and b.found
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    assert a.min_clearance == b.min_clearance
+    _block_extension(monkeypatch)  # the NumPy path computes the same capped field
+    c = inflate(occ)
+    np.testing.assert_array_equal(c.potential_distance, want)
+
+
+def test_straight_line_and_empty_map_clearance_without_the_edt():
+    occ = np.zeros((50, 70), bool)
+    f = inflate(occ)
+    r = MidpointPlanner().plan(GridMap(occ), (2, 3), (60, 40), field=f)
+    assert r.found and r.n_midpoints == 0 and np.isinf(r.min_clearance)
+    occ[45, 5] = True
+    f = inflate(occ)
+    r = MidpointPlanner().plan(GridMap(occ), (2, 3), (60, 40), field=f)
+    assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints))
+    assert not f.has_exact_distance
