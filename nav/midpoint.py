@@ -210,8 +210,8 @@ class MidpointPlanner:
                 # fine pairs that lack line of sight. A coarse grid that closes a narrow
                 # passage either fails or detours; both send us to the next finer grid.
                 points = yield from self._coarse_points(grid, field, a, b, factor, stats, t0)
-                if points is None or (polyline_length(points) > self.coarse_early_reject
-                                      * self._detour_bound(field, a, b, factor)):
+                if points is None or self._too_long(field, a, b, factor, polyline_length(points),
+                                                    self.coarse_early_reject):
                     # coarse route already far too long: skip its fine refinement
                     stats["mid"].clear()
                     factor //= 2
@@ -227,7 +227,7 @@ class MidpointPlanner:
             if self.smooth:
                 points = smooth_path(blocked, points, self.smooth_spacing_cells,
                                      self.smooth_passes)
-            if factor > 1 and polyline_length(points) > self._detour_bound(field, a, b, factor):
+            if factor > 1 and self._too_long(field, a, b, factor, polyline_length(points)):
                 stats["mid"].clear()
                 stats.setdefault("rejected", []).append(factor)
                 factor //= 2
@@ -235,6 +235,19 @@ class MidpointPlanner:
             break
         self.last_coarse_factor = factor
         yield _found(grid, field, points, t0, name, stats)
+
+    def _too_long(self, field: InflatedMap, a, b, s: int, length: float,
+                  k: float = 1.0) -> bool:
+        """``length > k x`` the detour bound. The bound's A* cost is at least the octile
+        distance between the end blocks, so a length within ``k x`` the bound computed
+        with that distance is accepted without running the A* (same decision)."""
+        dx, dy = abs(a[0] // s - b[0] // s), abs(a[1] // s - b[1] // s)
+        octile = max(dx, dy) + (np.sqrt(2.0) - 1.0) * min(dx, dy)
+        cheap = ((1.0 + self.coarse_tolerance) * s * octile + 2.0 * np.sqrt(2.0) * s) \
+            * (1.0 - 1e-9)  # below any rounding of the A* sum
+        if length <= k * cheap:
+            return False
+        return length > k * self._detour_bound(field, a, b, s)
 
     def _detour_bound(self, field: InflatedMap, a, b, s: int) -> float:
         key = (a, b, s)

@@ -271,3 +271,17 @@ def test_straight_line_and_empty_map_clearance_without_the_edt():
     r = MidpointPlanner().plan(GridMap(occ), (2, 3), (60, 40), field=f)
     assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints))
     assert not f.has_exact_distance
+
+
+def test_detour_check_shortcut_gives_the_bound_decision():
+    rng = np.random.default_rng(3)
+    occ = rng.random((96, 96)) < 0.25
+    occ[:2, :2] = occ[-2:, -2:] = False
+    field = inflate(occ)
+    for s in (2, 4, 8):
+        planner = MidpointPlanner()
+        bound = planner._detour_bound_uncached(field, (0, 0), (95, 95), s)
+        for length in np.linspace(0.5, 2.0, 31) * bound:
+            for k in (1.0, 1.3):
+                assert planner._too_long(field, (0, 0), (95, 95), s, length, k) == \
+                    (length > k * bound)
