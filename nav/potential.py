@@ -10,17 +10,26 @@ of the *inflated* map. It is high near the two end points and low near obstacles
 Singularities are guarded: ``U(a) = U(b) = +inf`` and ``D(x, c)`` is clamped to
 ``d_min`` (default 0.5 cell) so cells touching an obstacle stay finite.
 
-Everything that depends only on the map -- the Euclidean distance transform
-(EDT), the inflated obstacle mask and ``D`` -- is computed once per map (and
-robot radius) in :func:`inflate` and reused by every query and every level of
-the midpoint recursion: the query-dependent attractive terms are evaluated
-lazily, only on the cells the threshold search touches.
+Everything that depends only on the map is built once per map (and robot radius)
+by :func:`inflate` and reused by every query and every level of the midpoint
+recursion; the query-dependent attractive terms are evaluated lazily, only on the
+cells the threshold search touches. What the map part costs depends on the radius:
 
-EDT: the exact algorithm of Felzenszwalb & Huttenlocher ("Distance transforms
-of sampled functions", Theory of Computing 8, 2012), compiled in nav/_native.c,
-O(N) in two passes (column distances by two linear sweeps, then the lower
-envelope of parabolas along rows); without the extension ``scipy.ndimage.
-distance_transform_edt`` gives the same values.
+* ``radius_cells > 0``: the inflation must be exact (a robot of diameter ``w``
+  passes a gap ``w`` cells wide and no narrower), so the exact Euclidean distance
+  transform (EDT) is computed -- Felzenszwalb & Huttenlocher ("Distance transforms
+  of sampled functions", Theory of Computing 8, 2012), compiled in nav/_native.c,
+  O(N) in two passes; ``scipy.ndimage.distance_transform_edt`` without the
+  extension -- and ``D`` is the exact clearance ``EDT - r``.
+* ``radius_cells = 0``: blocked = occupied needs no distance at all, and ``D`` only
+  shapes the potential, so it is the chamfer 5-7-11 distance (within -1.7 % / +2.0 %
+  of the EDT, integer passes only) capped at ``DISTANCE_CAP_CELLS`` = 16 cells
+  (``gamma / D`` <= 1/16 beyond), and computed by 64 x 64 tiles the first time a
+  compiled kernel reads a cell of the tile (each tile grown by the cap on every
+  side: the same values as the whole-map pass). A query thus pays only for the
+  tiles its searches touch. The exact EDT (``distance``, ``clearance``) is still
+  there, computed on first access; the planners' minimum-clearance report does
+  not need it (:func:`path_min_distance`, exact).
 """
 
 from __future__ import annotations
@@ -164,9 +173,12 @@ class InflatedMap:
     clearance : (rows, cols) float32, distance to the inflated obstacles,
         ``max(distance - radius_cells, 0)`` (cells); on first access when not given.
     potential_distance : (rows, cols) float32, the obstacle distance ``D(x, c)`` that
-        the potential's term ``-gamma / D`` uses: ``clearance`` when it is given or the
-        radius is > 0, else (radius 0, from :func:`inflate`) the chamfer distance of
-        the obstacles, within -1.7 % / +2.0 % of the exact one (``approximate`` True).
+        the potential's term ``-gamma / D`` uses: the given ``potential_distance``,
+        else ``clearance`` (radius > 0); with ``lazy_cap_cells`` (radius 0, from
+        :func:`inflate`) ``min(chamfer distance, lazy_cap_cells)``, computed by tiles
+        on demand (reading this property computes the missing ones).
+    approximate : ``D`` is not the exact clearance (chamfer, possibly capped).
+    cap_cells : the cap of ``D`` (``inf`` when not capped).
     radius_cells : robot radius used for the inflation (cells).
     """
 
@@ -287,9 +299,9 @@ def inflate(grid: GridMap | np.ndarray, radius_cells: float = 0.0) -> InflatedMa
     -------
     InflatedMap. ``radius_cells > 0``: one exact EDT pass (Felzenszwalb-Huttenlocher)
     plus O(N) element-wise work; the potential uses the exact clearance.
-    ``radius_cells = 0``: nothing needs a distance to decide what is blocked, so only
-    the chamfer distance for the potential's shape term is computed (two cheap
-    integer passes); the exact EDT (``distance``, ``clearance``) is computed on first
+    ``radius_cells = 0``: nothing needs a distance to decide what is blocked: O(N)
+    copy only. The potential's ``D`` (capped chamfer) is computed by tiles when the
+    searches first read them; the exact EDT (``distance``, ``clearance``) on first
     access, and the planners' minimum-clearance report does not need it
     (:func:`path_min_distance`).
     """
