@@ -31,6 +31,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <stdint.h>
 
 #define BIG 1e20
 
@@ -690,7 +691,31 @@ static PyObject *py_block_reduce(PyObject *self, PyObject *args)
     for (int r = 0; r < H; r++) {
         const unsigned char *row = B + (size_t)r * W;
         unsigned char *ra = NA + (size_t)(r / s) * C, *rl = NL + (size_t)(r / s) * C;
-        for (int bc = 0; bc < C; bc++) {
+        int bc0 = 0;
+        if (s == 8) { /* a block row is one 64-bit word: any = word != 0, all = no zero byte */
+            const uint64_t ONES = 0x0101010101010101ull, HIGH = 0x8080808080808080ull;
+            for (; bc0 < W / 8; bc0++) {
+                uint64_t w;
+                memcpy(&w, row + 8 * (size_t)bc0, 8);
+                ra[bc0] |= w != 0;
+                rl[bc0] &= ((w - ONES) & ~w & HIGH) == 0;
+            }
+        } else if (s == 2) {
+            for (; bc0 < W / 2; bc0++) {
+                unsigned char x = row[2 * bc0], y = row[2 * bc0 + 1];
+                ra[bc0] |= (x | y) != 0;
+                rl[bc0] &= x != 0 && y != 0;
+            }
+        } else if (s == 4) {
+            const uint32_t ONES = 0x01010101u, HIGH = 0x80808080u;
+            for (; bc0 < W / 4; bc0++) {
+                uint32_t w;
+                memcpy(&w, row + 4 * (size_t)bc0, 4);
+                ra[bc0] |= w != 0;
+                rl[bc0] &= ((w - ONES) & ~w & HIGH) == 0;
+            }
+        }
+        for (int bc = bc0; bc < C; bc++) {
             int c0 = bc * s, c1 = c0 + s < W ? c0 + s : W;
             unsigned char a = 0, l = 1;
             for (int c = c0; c < c1; c++) { a |= row[c] != 0; l &= row[c] != 0; }
