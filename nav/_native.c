@@ -856,7 +856,12 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
     int *cells = NULL;
     int err = 0;
     Py_BEGIN_ALLOW_THREADS
-    for (int s = 0; s + 1 < K || (K == 1 && s == 0); s++) {
+    /* phase 0: only cells whose distance tile exists (a good bound early, as
+     * paths run close to obstacles); phase 1: the rest -- with a bound of at most
+     * 10 cells a ring search is cheaper than computing the cell's tile. */
+    int done = 0;
+    for (int phase = 0; phase < 2 && !done && !err; phase++)
+    for (int s = 0; (s + 1 < K || (K == 1 && s == 0)) && !done; s++) {
         int x0 = Pt[2 * s], y0 = Pt[2 * s + 1];
         int x1 = K == 1 ? x0 : Pt[2 * s + 2], y1 = K == 1 ? y0 : Pt[2 * s + 3];
         int need = 2 * (abs(x1 - x0) + abs(y1 - y0)) + 2;
@@ -869,11 +874,15 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
         for (int k = 0; k < n; k++) {
             int x = cells[2 * k], y = cells[2 * k + 1];
             if (x < 0 || y < 0 || x >= W || y >= H) continue;
-            ENSURE_TILE(x, y);
-            float a = A[(size_t)y * W + x];
-            if (isinf(a)) continue; /* no obstacle in the map */
-            double lb = LB * (double)a;
-            if (best >= 0 && lb * lb >= (double)best) continue;
+            int have = !TS || TS[(y >> TILE_SHIFT) * TCOLS + (x >> TILE_SHIFT)];
+            if (phase == 0 && !have) continue;
+            if (have || best < 0 || best > 100) {
+                ENSURE_TILE(x, y);
+                float a = A[(size_t)y * W + x];
+                if (isinf(a)) continue; /* no obstacle in the map */
+                double lb = LB * (double)a;
+                if (best >= 0 && lb * lb >= (double)best) continue;
+            }
             if (O[(size_t)y * W + x]) { best = 0; continue; }
             long cur = best;
             for (int r = 1; r <= maxk; r++) {
@@ -897,9 +906,8 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
                 }
             }
             if (cur >= 0 && (best < 0 || cur < best)) best = cur;
-            if (cur < 0) { s = K; break; } /* a full search found no obstacle at all */
+            if (cur < 0) { done = 1; break; } /* a full search found no obstacle at all */
         }
-        if (K == 1) break;
     }
     Py_END_ALLOW_THREADS
     free(cells);

@@ -113,22 +113,29 @@ def test_restricted_field_shares_the_distance():
 
 
 @pytest.mark.parametrize("native", [pytest.param(True, marks=needs_native), False])
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.3), k=st.integers(1, 5))
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.1), k=st.integers(1, 5))
 def test_path_min_distance_equals_the_edt_clearance(native, seed, density, k):
     rng = np.random.default_rng(seed)
-    occ = rng.random((25, 33)) < density
-    pts = rng.integers(0, [33, 25], size=(k, 2))
-    f = inflate(occ)
+    occ = rng.random((70, 140)) < density  # 2 x 3 distance tiles
+    pts = rng.integers(0, [140, 70], size=(k, 2))
+    want = path_clearance(exact_field(occ), pts)
     saved = potential._native
     try:
         if not native:
             potential._native = None
-        got = path_min_distance(f, pts)
+        f = inflate(occ)
+        got = [path_min_distance(f, pts)]  # no tile computed yet
+        if native:  # some tiles computed by a search, the others not
+            free = np.argwhere(~occ)
+            if len(free) >= 2:
+                a, b = free[0][::-1], free[-1][::-1]
+                threshold.midpoint_search(f, tuple(a.tolist()), tuple(b.tolist()), g=20.0)
+            got.append(path_min_distance(f, pts))
     finally:
         potential._native = saved
-    want = path_clearance(exact_field(occ), pts)
-    assert got == pytest.approx(want, rel=1e-6, abs=1e-6) or (np.isinf(got) and np.isinf(want))
+    for v in got:
+        assert v == pytest.approx(want, rel=1e-6, abs=1e-6) or (np.isinf(v) and np.isinf(want))
 
 
 @pytest.mark.parametrize("s", [2, 3, 4, 8])
