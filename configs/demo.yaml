@@ -3,7 +3,11 @@
 # (7, 5) while two people walk back and forth across its path (one along
 # x = 3.4 m, one along y = 3.9 m). The Kalman tracker follows them, the Markov
 # predictor forecasts where they intrude into the planned path, and the robot
-# slows down, speeds up or replans locally. About 20 s of simulated time.
+# slows down, speeds up or replans locally. About 25 s of simulated time.
+# walker_a (0.25 m/s, from t = 4 s) reaches the robot's route at x = 3.4 m just
+# as the robot does and stays inside the Kinect's 57-degree field of view; a
+# perpendicular walker faster than v_robot * tan(28.5 deg) = 0.27 m/s would stay
+# on a constant bearing outside it until too late (see README, "Limits").
 name: demo
 description: office room with static furniture and two movers crossing the path
 world:
@@ -21,8 +25,9 @@ world:
     - name: walker_a
       radius_m: 0.25
       waypoints_m: [[3.4, 0.7], [3.4, 5.3]]
-      speed_m_s: 0.5
+      speed_m_s: 0.25
       mode: pingpong
+      start_time_s: 4.0
     - name: walker_b
       radius_m: 0.25
       waypoints_m: [[0.8, 3.9], [6.0, 3.9]]
@@ -35,7 +40,7 @@ session:
   goal_xy_m: [7.0, 5.0]
   timeout_s: 60
   control_rate_hz: 30
-  seed: 1
+  seed: 2
 output:
   dir: runs/demo
   plot: true

@@ -200,3 +200,14 @@ def test_anytime_partial_plans_still_reach_the_goal():
     s = run("u_trap", "nav.plan_budget_ms=0.01")
     assert s["planner"]["provisional_plans"] > 0
     assert s["reached_goal"] and s["collisions"] == 0
+
+
+@pytest.mark.slow
+def test_demo_main_job_predicts_and_avoids():
+    """The README's main job at the full Kinect resolution: walker_a reaches the
+    route as the robot does; the robot predicts it, gives way, arrives unharmed."""
+    cfg = load_config(CONFIGS / "demo.yaml")
+    s = Session(cfg, None, progress=False).run().summary
+    assert s["reached_goal"] and s["collisions"] == 0
+    assert s["predicted_collisions"] >= 1
+    assert s["avoidance_actions"]  # it acted on the prediction (slow down / wait ...)
