@@ -1034,6 +1034,87 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
     return lst;
 }
 
+/* ---------------------------------------------------------------------------
+ * astar57(blocked u8, H, W, sx, sy, gx, gy) -> cost / 5, or -1 if unreachable.
+ * A* with integer step costs 5 (axial) and 7 (diagonal, no corner cutting) and
+ * the consistent heuristic 5 max + 2 min of |dx|, |dy|; since 7 / 5 < sqrt 2 the
+ * result is a lower bound of the octile optimum, within 1.0 % of it. Integer
+ * keys allow Dial's bucket queue: f never decreases and a relaxation raises it by
+ * at most 14, so 16 circular LIFO buckets hold the open set (O(1) per push/pop). */
+typedef struct { int *a; int n, cap; } IVec;
+
+static int ivec_push(IVec *v, int x)
+{
+    if (v->n == v->cap) {
+        int nc = v->cap ? 2 * v->cap : 256;
+        int *na = (int *)realloc(v->a, sizeof(int) * (size_t)nc);
+        if (!na) return -1;
+        v->a = na; v->cap = nc;
+    }
+    v->a[v->n++] = x;
+    return 0;
+}
+
+static PyObject *py_astar57(PyObject *self, PyObject *args)
+{
+    Py_buffer blk;
+    int H, W, sx, sy, gx, gy;
+    if (!PyArg_ParseTuple(args, "y*iiiiii", &blk, &H, &W, &sx, &sy, &gx, &gy)) return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf;
+    size_t N = (size_t)H * W;
+    int *gc = (int *)malloc(sizeof(int) * N);
+    unsigned char *closed = (unsigned char *)calloc(N, 1);
+    IVec bk[16];
+    memset(bk, 0, sizeof(bk));
+    if (!gc || !closed) {
+        free(gc); free(closed);
+        PyBuffer_Release(&blk);
+        return PyErr_NoMemory();
+    }
+    long cost = -1;
+    int oom = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (size_t k = 0; k < N; k++) gc[k] = 0x7fffffff;
+    int is = sy * W + sx, ig = gy * W + gx;
+    gc[is] = 0;
+#define H57(x, y) (abs(gx - (x)) > abs(gy - (y)) ? 5 * abs(gx - (x)) + 2 * abs(gy - (y)) \
+                                                 : 5 * abs(gy - (y)) + 2 * abs(gx - (x)))
+    long f = H57(sx, sy);
+    int open = 1;
+    if (ivec_push(&bk[f & 15], is)) oom = 1;
+    while (open > 0 && !oom) {
+        IVec *b = &bk[f & 15];
+        if (b->n == 0) { f++; continue; }
+        int i = b->a[--b->n];
+        open--;
+        int x = i % W, y = i / W;
+        if (closed[i] || (long)gc[i] + H57(x, y) != f) continue; /* stale entry */
+        closed[i] = 1;
+        if (i == ig) { cost = gc[i]; break; }
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (B[j] || closed[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            int ng = gc[i] + (k >= 4 ? 7 : 5);
+            if (ng < gc[j]) {
+                gc[j] = ng;
+                long fj = (long)ng + H57(nx, ny);
+                if (ivec_push(&bk[fj & 15], j)) { oom = 1; break; }
+                open++;
+            }
+        }
+    }
+#undef H57
+    Py_END_ALLOW_THREADS
+    for (int k = 0; k < 16; k++) free(bk[k].a);
+    free(gc); free(closed);
+    PyBuffer_Release(&blk);
+    if (oom) return PyErr_NoMemory();
+    return PyFloat_FromDouble(cost < 0 ? -1.0 : (double)cost / 5.0);
+}
+
 static PyMethodDef methods[] = {
     {"chamfer", py_chamfer, METH_VARARGS, "Chamfer 5-7-11 distance / 5 (cells)."},
     {"lazy_fill", py_lazy_fill, METH_VARARGS, "Compute every missing tile of a lazy capped chamfer."},
@@ -1043,6 +1124,7 @@ static PyMethodDef methods[] = {
     {"edt", py_edt, METH_VARARGS, "Exact Euclidean distance transform (Felzenszwalb-Huttenlocher)."},
     {"flood", py_flood, METH_VARARGS, "Bidirectional descending flood (widest-path midpoint)."},
     {"line_min", py_line_min, METH_VARARGS, "Supercover line: -1 if blocked else min of vals."},
+    {"astar57", py_astar57, METH_VARARGS, "A* cost with 5/7 integer steps (octile lower bound)."},
     {"astar", py_astar, METH_VARARGS, "8-connected A*, octile heuristic, no corner cutting."},
     {NULL, NULL, 0, NULL},
 };

@@ -238,11 +238,12 @@ class MidpointPlanner:
 
     def _too_long(self, field: InflatedMap, a, b, s: int, length: float,
                   k: float = 1.0) -> bool:
-        """``length > k x`` the detour bound. The bound's A* cost is at least the octile
-        distance between the end blocks, so a length within ``k x`` the bound computed
-        with that distance is accepted without running the A* (same decision)."""
+        """``length > k x`` the detour bound. The bound's A* cost is at least the
+        5-7 chamfer distance between the end blocks, ``max + 0.4 min`` of ``|dx|, |dy|``
+        (<= octile), so a length within ``k x`` the bound computed with that distance
+        is accepted without running the A* (same decision)."""
         dx, dy = abs(a[0] // s - b[0] // s), abs(a[1] // s - b[1] // s)
-        octile = max(dx, dy) + (np.sqrt(2.0) - 1.0) * min(dx, dy)
+        octile = max(dx, dy) + 0.4 * min(dx, dy)
         cheap = ((1.0 + self.coarse_tolerance) * s * octile + 2.0 * np.sqrt(2.0) * s) \
             * (1.0 - 1e-9)  # below any rounding of the A* sum
         if length <= k * cheap:
@@ -264,11 +265,19 @@ class MidpointPlanner:
         is a relaxation: every fine path crosses a chain of its free blocks, so its
         octile optimum ``L_opt`` (x s) bounds the fine octile optimum from below up to
         the end blocks. Accept ``(1 + coarse_tolerance) * s * L_opt + 2 sqrt(2) s``.
+        Compiled: ``L_opt`` from integer steps 5 / 7 (``_native.astar57``), a lower
+        bound of the octile ``L_opt`` within 1 %; NumPy fallback: the octile A*.
         """
         from nav.astar import astar_cells
 
         opt = block_reduce(field, s)[1]
-        _, cost = astar_cells(opt, (a[0] // s, a[1] // s), (b[0] // s, b[1] // s))
+        ca, cb = (a[0] // s, a[1] // s), (b[0] // s, b[1] // s)
+        if _native is not None:
+            # integer 5/7 steps and a bucket queue: within 1 % below the octile cost
+            cost = _native.astar57(opt, opt.shape[0], opt.shape[1], *ca, *cb)
+            cost = float("inf") if cost < 0 else cost
+        else:
+            _, cost = astar_cells(opt, ca, cb)
         if not np.isfinite(cost):
             return float("inf")
         return (1.0 + self.coarse_tolerance) * s * cost + 2.0 * np.sqrt(2.0) * s

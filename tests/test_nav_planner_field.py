@@ -3,6 +3,9 @@ exact path clearance without the EDT, coarse block grids, compiled smoothing."""
 
 from __future__ import annotations
 
+import heapq
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -278,6 +281,42 @@ def test_straight_line_and_empty_map_clearance_without_the_edt():
     r = MidpointPlanner().plan(GridMap(occ), (2, 3), (60, 40), field=f)
     assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints))
     assert not f.has_exact_distance
+
+
+@needs_native
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.0, 0.45))
+def test_astar57_is_the_5_7_optimum_and_bounds_the_octile_cost(seed, density):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((17, 21)) < density
+    occ[0, 0] = occ[16, 20] = False
+    cells, cost = astar_cells(occ, (0, 0), (20, 16))
+    c57 = potential._native.astar57(occ.view(np.uint8), 17, 21, 0, 0, 20, 16)
+    if cells is None:
+        assert c57 == -1.0
+        return
+    # 7/5 < sqrt(2) < 7/5 x 1.0102: a lower bound within 1 % of the octile optimum
+    assert cost * 1.4 / math.sqrt(2) - 1e-9 <= c57 <= cost + 1e-9
+    # and exactly the 5/7 optimum: Dijkstra with those integer weights
+    rows, cols = occ.shape
+    dist = {(0, 0): 0}
+    heap = [(0, (0, 0))]
+    while heap:
+        d, (x, y) = heapq.heappop(heap)
+        if d > dist[(x, y)]:
+            continue
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                nx, ny = x + dx, y + dy
+                if not (dx or dy) or not (0 <= nx < cols and 0 <= ny < rows) or occ[ny, nx]:
+                    continue
+                if dx and dy and (occ[y, nx] or occ[ny, x]):
+                    continue
+                nd = d + (7 if dx and dy else 5)
+                if nd < dist.get((nx, ny), 1 << 30):
+                    dist[(nx, ny)] = nd
+                    heapq.heappush(heap, (nd, (nx, ny)))
+    assert c57 == pytest.approx(dist[(20, 16)] / 5)
 
 
 def test_detour_check_shortcut_gives_the_bound_decision():
