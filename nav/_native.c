@@ -327,6 +327,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     int nvis = 0, found = 0, mid = -1;
     double tstar = INFINITY;
     int cur = NB - 1;
+    int hi = -1; /* highest bucket ever filled: the scan for the next cell starts there */
     const float fg = (float)g, fgam = (float)gamma, fdmin = (float)dmin;
     const int offs[8] = {1, -1, W, -W, W + 1, -W + 1, W - 1, -W - 1};
 
@@ -346,6 +347,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             i = seeds[step];
             side = step;
         } else {
+            if (cur > hi) cur = hi;
             while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
             i = head[cur];
@@ -382,6 +384,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             else { R[j].b = bi; R[j].sad = sadi; }
             int q = ukey(u);
             if (q > cur) q = cur;
+            if (q > hi) hi = q;
             if (head[q] < 0) usedb[nused++] = q;
             R[j].s = base + side;
             R[j].nx = head[q];
