@@ -9,8 +9,12 @@ start/goal pairs and octile optima). For every query and planner: success (over
 queries where A* finds a path), path length / octile optimum (our A*), minimum
 clearance (cells), planning time, and time / pyastar2d time on the same grid in
 the same run. The midpoint planner is timed twice: "midpoint" with the map-only
-field (EDT + inflation) precomputed, as the session does once per costmap update,
-and "midpoint+edt" including it. pyastar2d gets its weight grid precomputed too.
+field (``inflate``) built once per map and reused by the map's queries, as the
+session does once per costmap update (at radius 0 its distance tiles are
+computed on demand, so the first query of a map pays for the tiles it reads), and
+"midpoint+edt" = the whole query from the occupancy grid to the path
+(``plan(grid, start, goal)``: inflation, distance tiles, coarse grids, search).
+pyastar2d gets its weight grid precomputed.
 Then the scaling exponents of time and peak memory in N (log-log fit).
 Prints a table and writes the same figures as JSON.
 """
@@ -411,7 +415,7 @@ def main(argv=None) -> int:
            "wall_s": time.perf_counter() - t0}
     text = ["### Per map family (medians over queries)", "", table(summ), "",
             "### All maps per size", "", table([{**o, "family": "all"} for o in overall]), "",
-            "### Scaling (random rectangles, cold plan incl. EDT; log-log slope in N)", "",
+            "### Scaling (random rectangles, cold plan incl. the field; log-log slope in N)", "",
             "| N | midpoint ms | A* (ours) ms | midpoint peak traced MB |", "|---|---|---|---|"]
     text += [f"| {r['n']}^2 | {r['time_ms']:.2f} | {r['astar_time_ms']:.2f} | "
              f"{r['peak_mem_mb']:.1f} |" for r in sc]

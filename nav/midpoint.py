@@ -2,8 +2,11 @@
 
 Algorithm
 ---------
-1. Map-only work, once per costmap (:func:`nav.potential.inflate`): EDT of the
-   obstacles, inflation by the robot radius, the obstacle distance ``D``. O(N).
+1. Map-only work, once per costmap (:func:`nav.potential.inflate`): at robot
+   radius > 0 the exact EDT, the inflation and the obstacle distance ``D``, O(N);
+   at radius 0 only a copy -- ``D`` (capped chamfer distance) is computed by tiles
+   as the searches read them, and the reported clearance is exact without an EDT
+   (:func:`nav.potential.path_min_distance`).
 2. If the start ``a`` sees the goal ``b`` (collision-free supercover line) the
    path is the straight segment and no midpoint is needed.
 3. Otherwise the threshold search (:mod:`nav.threshold`) finds the widest-path
