@@ -324,10 +324,11 @@ def path_min_distance(field: InflatedMap, points) -> float:
 
     Same value as :func:`nav.planner.path_clearance` (centre-to-centre cells; ``inf``
     when the map has no obstacle), without computing the full EDT when ``field``
-    only has the chamfer distance: a cell whose chamfer lower bound
-    ``chamfer / CHAMFER_HIGH`` cannot beat the best distance so far is skipped, the
-    others get an exact search over square rings of obstacle cells, stopped at the
-    best distance so far. O(path cells) plus the rings near the minimum.
+    only has the chamfer distance: a cell whose lower bound ``chamfer / CHAMFER_HIGH``
+    (or the exact EDT when it is already there) cannot beat the best distance so
+    far is skipped, the others get an exact search over square rings of obstacle
+    cells, stopped at the best distance so far. O(path cells) plus the rings near
+    the minimum (compiled; the NumPy fallback reads the exact EDT).
 
     Parameters
     ----------
@@ -337,10 +338,14 @@ def path_min_distance(field: InflatedMap, points) -> float:
     from nav.planner import path_clearance
 
     pts = np.ascontiguousarray(np.asarray(points).reshape(-1, 2), dtype=np.int32)
-    if field.has_exact_distance or not field.approximate or _native is None:
+    if _native is None:
         return path_clearance(field, pts)
     rows, cols = field.shape
-    occ, pd, tiles, margin, cap = field.lazy_buffers()
+    if field.approximate and not field.has_exact_distance:
+        occ, pd, tiles, margin, cap = field.lazy_buffers()
+    else:  # the exact EDT is its own lower bound
+        occ, pd = _as_u8(field.occupied), np.ascontiguousarray(field.distance, np.float32)
+        tiles, margin, cap = np.ones(field._tiles.shape, np.uint8), 0, float("inf")
     return _native.path_clearance(occ, pd, rows, cols, pts, len(pts), tiles, margin, cap)
 
 

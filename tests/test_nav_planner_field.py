@@ -135,6 +135,9 @@ def test_path_min_distance_equals_the_edt_clearance(native, seed, density, k):
                 a, b = free[0][::-1], free[-1][::-1]
                 threshold.midpoint_search(f, tuple(a.tolist()), tuple(b.tolist()), g=20.0)
             got.append(path_min_distance(f, pts))
+        f.distance  # noqa: B018 -- now with the exact EDT computed
+        got.append(path_min_distance(f, pts))
+        got.append(path_min_distance(inflate(occ, 0.5), pts))  # radius > 0: exact field
     finally:
         potential._native = saved
     for v in got:
