@@ -142,7 +142,8 @@ class Session:
         reason = "timeout"
         v_cmd = omega_cmd = 0.0
         tracks: list = []
-        bar = build.progress_bar(cfg.session.timeout_s, enabled=self.progress)
+        bar = build.progress_bar(cfg.session.timeout_s,
+                                 enabled=self.progress and cfg.output.progress)
         t = 0.0
         try:
             while True:
