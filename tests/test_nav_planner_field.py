@@ -200,7 +200,8 @@ def test_plan_at_radius_zero_reports_exact_clearance_without_the_edt():
     field = inflate(grid)
     r = MidpointPlanner().plan(grid, (1, 1), (298, 298), field=field)
     assert r.found
-    assert not field.has_exact_distance  # the query never needed the full EDT
+    if NATIVE:  # the compiled query never needs the full EDT (the fallback reads it)
+        assert not field.has_exact_distance
     assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints),
                                             rel=1e-6)
 
@@ -283,7 +284,7 @@ def test_straight_line_and_empty_map_clearance_without_the_edt():
     f = inflate(occ)
     r = MidpointPlanner().plan(GridMap(occ), (2, 3), (60, 40), field=f)
     assert r.min_clearance == pytest.approx(path_clearance(exact_field(occ), r.waypoints))
-    assert not f.has_exact_distance
+    assert f.has_exact_distance is not NATIVE
 
 
 @needs_native
