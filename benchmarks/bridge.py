@@ -52,7 +52,7 @@ from bridge.protocol import MESSAGE_TYPES, PROTOCOL_VERSION, Feedback, FrameDeco
 from bridge.protocol import encode as encode_msg  # noqa: E402
 from bridge.serial_base import SerialDriveBase  # noqa: E402
 from bridge.virtual_base import VirtualBase  # noqa: E402
-from robot.drive import DriveBase, StatusFlags  # noqa: E402
+from robot.drive import RecordingDriveBase, StatusFlags  # noqa: E402
 
 CONFIG = ROOT / "configs" / "serial_hil.yaml"
 
@@ -226,38 +226,11 @@ def corruption(n_frames: int, flip_fraction: float, rng: np.random.Generator) ->
 
 # -- watchdog ----------------------------------------------------------------------------------
 
-class _Recorder(DriveBase):
-    """Pass-through to the simulated base noting the sim time of each command."""
-
-    def __init__(self, sim) -> None:
-        self.sim = sim
-        self.wheel = sim.wheel
-        self.control_rate_hz = sim.control_rate_hz
-        self.log: list[tuple[float, str]] = []
-
-    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
-        self.log.append((self.sim.world.time_s, "set"))
-        self.sim.set_wheel_velocities(left_rad_s, right_rad_s)
-
-    def stop(self) -> None:
-        self.log.append((self.sim.world.time_s, "stop"))
-        self.sim.stop()
-
-    def latest_feedback(self):
-        return self.sim.latest_feedback()
-
-    def tick(self):
-        return self.sim.tick()
-
-    def close(self) -> None:
-        self.sim.close()
-
-
 def watchdog_trial(seed: int) -> dict:
     from robot.sim_base import make_sim
 
     world, sim = make_sim(seed=seed)
-    rec = _Recorder(sim)
+    rec = RecordingDriveBase(sim, lambda: sim.world.time_s)
     sim.feedback_log = []
     try:
         with VirtualBase(rec, PtyLink()) as vb:

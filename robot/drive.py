@@ -23,6 +23,7 @@ from __future__ import annotations
 import abc
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -181,3 +182,36 @@ class DriveBase(abc.ABC):
             self.stop()
         finally:
             self.close()
+
+
+class RecordingDriveBase(DriveBase):
+    """Pass-through to another base that records each command with a timestamp.
+
+    ``log`` holds ``(clock(), "set" | "stop")`` per command, e.g. with
+    ``clock=lambda: world.time_s`` to see in simulated time when a watchdog or a
+    host stopped the wheels. Everything else is delegated to ``base``.
+    """
+
+    def __init__(self, base: DriveBase, clock: Callable[[], float]) -> None:
+        self.base = base
+        self.clock = clock
+        self.wheel = base.wheel
+        self.control_rate_hz = base.control_rate_hz
+        self.log: list[tuple[float, str]] = []
+
+    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
+        self.log.append((self.clock(), "set"))
+        self.base.set_wheel_velocities(left_rad_s, right_rad_s)
+
+    def stop(self) -> None:
+        self.log.append((self.clock(), "stop"))
+        self.base.stop()
+
+    def latest_feedback(self) -> WheelFeedback | None:
+        return self.base.latest_feedback()
+
+    def tick(self) -> WheelFeedback | None:
+        return self.base.tick()
+
+    def close(self) -> None:
+        self.base.close()

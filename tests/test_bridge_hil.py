@@ -22,7 +22,7 @@ import pytest
 from bridge.links import PtyLink
 from bridge.serial_base import SerialDriveBase
 from bridge.virtual_base import VirtualBase
-from robot.drive import DriveBase, StatusFlags
+from robot.drive import DriveBase, RecordingDriveBase, StatusFlags
 from robot.sim_base import make_sim
 
 REPO = Path(__file__).resolve().parents[1]
@@ -71,37 +71,10 @@ def test_lockstep_over_pty_reproduces_direct_sim_exactly():
     assert stats.seq_gaps == 0 and stats.crc_errors == 0
 
 
-class _Recorder(DriveBase):
-    """Pass-through to the simulated base that notes the sim time of each command."""
-
-    def __init__(self, sim) -> None:
-        self.sim = sim
-        self.wheel = sim.wheel
-        self.control_rate_hz = sim.control_rate_hz
-        self.log: list[tuple[float, str]] = []
-
-    def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
-        self.log.append((self.sim.world.time_s, "set"))
-        self.sim.set_wheel_velocities(left_rad_s, right_rad_s)
-
-    def stop(self) -> None:
-        self.log.append((self.sim.world.time_s, "stop"))
-        self.sim.stop()
-
-    def latest_feedback(self):
-        return self.sim.latest_feedback()
-
-    def tick(self):
-        return self.sim.tick()
-
-    def close(self) -> None:
-        self.sim.close()
-
-
 @pytest.mark.slow
 def test_watchdog_stops_simulated_wheels_real_time():
     world, sim = make_sim(seed=0)
-    rec = _Recorder(sim)
+    rec = RecordingDriveBase(sim, lambda: sim.world.time_s)
     try:
         with VirtualBase(rec, PtyLink()) as vb:
             vb.start()

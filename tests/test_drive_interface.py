@@ -39,3 +39,47 @@ def test_control_rate_divides_physics(rate, steps):
 def test_bad_wheel_param_named():
     with pytest.raises(ValueError, match="radius_m"):
         WheelParams(radius_m=0.0)
+
+
+def test_recording_base_logs_commands_and_delegates():
+    from robot.drive import DriveBase, RecordingDriveBase, WheelFeedback
+
+    class Wheels(DriveBase):
+        """A base whose wheel angles integrate the command over one 0.1 s tick."""
+
+        wheel = WheelParams()
+        control_rate_hz = 10.0
+
+        def __init__(self):
+            self.cmd = (0.0, 0.0)
+            self.t_us = 0
+            self.ticks = [0.0, 0.0]
+
+        def set_wheel_velocities(self, left_rad_s, right_rad_s):
+            self.cmd = (left_rad_s, right_rad_s)
+
+        def stop(self):
+            self.cmd = (0.0, 0.0)
+
+        def latest_feedback(self):
+            return WheelFeedback(self.t_us, int(self.ticks[0]), int(self.ticks[1]))
+
+        def tick(self):
+            self.t_us += 100_000
+            for i in (0, 1):
+                self.ticks[i] += self.cmd[i] * 0.1 / self.wheel.rad_per_tick
+            return self.latest_feedback()
+
+        def close(self):
+            pass
+
+    inner = Wheels()
+    t = [0.0]
+    rec = RecordingDriveBase(inner, lambda: t[0])
+    rec.set_wheel_velocities(2 * math.pi, 2 * math.pi)  # one revolution per second
+    fb = rec.tick()
+    t[0] = 0.1
+    rec.stop()
+    assert rec.log == [(0.0, "set"), (0.1, "stop")]
+    assert fb.ticks_left == int(2578.33 / 10)  # a tenth of a revolution
+    assert rec.tick().ticks_left == fb.ticks_left  # stopped
