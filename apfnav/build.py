@@ -289,9 +289,12 @@ class SessionParts:
 
     # ------------------------------------------------------------ stats
     def tracking_stats(self) -> dict[str, Any]:
-        confirmed = {t.id for t in self.tracker.confirmed_tracks}
-        return {"tracks_confirmed_now": len(confirmed),
-                "tracks_total": getattr(self.tracker, "next_id", None),
+        """Tracker and predictor counters for ``summary.json``."""
+        counts = self.predictor.counts()
+        return {"tracks_created": self.tracker.tracks_created,
+                "tracks_confirmed_at_end": len(self.tracker.confirmed_tracks),
+                "markov_transitions_learned": float(counts.sum()),
+                "markov_cells_visited": int(np.count_nonzero(counts.sum(axis=2))),
                 "kinect_frames": getattr(self.camera, "frames", None)}
 
 

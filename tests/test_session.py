@@ -211,3 +211,13 @@ def test_demo_main_job_predicts_and_avoids():
     assert s["reached_goal"] and s["collisions"] == 0
     assert s["predicted_collisions"] >= 1
     assert s["avoidance_actions"]  # it acted on the prediction (slow down / wait ...)
+
+
+@pytest.mark.slow
+def test_patrol_markov_chain_learns_the_loop():
+    """The guard is seen on several legs of its loop: the chain gathers transitions
+    over many cells, and the robot still completes its three legs unharmed."""
+    s = run("patrol")
+    assert s["reached_goal"] and s["collisions"] == 0 and s["goals_reached"] == 3
+    assert s["tracking"]["markov_transitions_learned"] >= 30
+    assert s["tracking"]["markov_cells_visited"] >= 10
