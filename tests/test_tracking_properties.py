@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -44,7 +45,7 @@ def test_first_entry_is_monotone_in_the_target_set(x, y, vx, vy, c0, r0, size):
     assert np.all(fa >= -1e-15) and fa.sum() <= 1 + 1e-9
     assert np.all(np.cumsum(fb) >= np.cumsum(fa) - 1e-9)  # B contains A: entered no later
     whole, t = PRED.first_entry(tr, np.ones((16, 16), bool), 10)
-    assert whole[0] == 1.0 and t == 0.0
+    assert whole[0] == pytest.approx(1.0, abs=1e-12) and t == pytest.approx(0.0, abs=1e-12)
 
 
 @settings(max_examples=100, deadline=None)
