@@ -408,11 +408,8 @@ def build_session_parts(cfg: Any, rng: np.random.Generator, *, gui: bool = False
         detector_params = cfg.detector_params()
         controller = APFController(cfg.controller_params())
         planner = _planner(cfg)
-    except InputError:
-        for fn in reversed(closers):
-            fn()
-        raise
-    except Exception:
+    except BaseException:
+        # a part that fails to build (bad port, bad parameter) releases the ones built
         for fn in reversed(closers):
             fn()
         raise
