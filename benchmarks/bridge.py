@@ -48,7 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bridge.links import PtyLink  # noqa: E402
-from bridge.protocol import MESSAGE_TYPES, PROTOCOL_VERSION, Feedback, FrameDecoder  # noqa: E402
+from bridge.protocol import Feedback, FrameDecoder, random_message  # noqa: E402
 from bridge.protocol import encode as encode_msg  # noqa: E402
 from bridge.serial_base import SerialDriveBase  # noqa: E402
 from bridge.virtual_base import VirtualBase  # noqa: E402
@@ -179,18 +179,6 @@ def decode_rate(n_frames: int, chunk: int) -> float:
 
 
 # -- corruption --------------------------------------------------------------------------------
-
-def random_message(rng: np.random.Generator):
-    cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
-    values = []
-    for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
-        if r is None:
-            values.append(float(rng.normal(0.0, 10.0)))
-        else:
-            values.append(PROTOCOL_VERSION if name == "version"
-                          else int(rng.integers(r[0], r[1] + 1)))
-    return cls(*values)
-
 
 def corruption(n_frames: int, flip_fraction: float, rng: np.random.Generator) -> dict:
     msgs = [random_message(rng) for _ in range(n_frames)]

@@ -449,3 +449,18 @@ class SeqTracker:
         self.gaps += delta - 1
         self.last = seq
         return True
+
+
+def random_message(rng) -> Message:
+    """A message of a random type with random in-range field values, for fuzzing and
+    benchmarks: integer fields uniform over their ``RANGES``, float fields normal
+    (sd 10), ``version`` always :data:`PROTOCOL_VERSION`. ``rng``: a NumPy Generator."""
+    cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
+    values: list[float | int] = []
+    for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
+        if r is None:
+            values.append(float(rng.normal(0.0, 10.0)))
+        else:
+            values.append(PROTOCOL_VERSION if name == "version"
+                          else int(rng.integers(r[0], r[1] + 1)))
+    return cls(*values)

@@ -34,6 +34,7 @@ from bridge.protocol import (
     encode,
     encode_frame,
     parse_frame,
+    random_message,
     wrap_i32,
     wrap_u32,
 )
@@ -286,18 +287,6 @@ def test_burst_errors_up_to_16_bits_detected(msg, seq, data):
         decode(cobs_encode(bad))
 
 
-def _random_message(rng: np.random.Generator):
-    cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
-    values = []
-    for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
-        if r is None:
-            values.append(float(rng.normal(0.0, 10.0)))
-        else:
-            values.append(PROTOCOL_VERSION if name == "version"
-                          else int(rng.integers(r[0], r[1] + 1)))
-    return cls(*values)
-
-
 def test_fuzz_stream_valid_frames_after_garbage_all_decoded():
     """Random garbage, truncated and corrupted frames mixed with valid ones (seeded):
     exactly the valid frames come out, in order; every damaged one is counted."""
@@ -308,7 +297,7 @@ def test_fuzz_stream_valid_frames_after_garbage_all_decoded():
     seq = 0
     for _ in range(3000):
         kind = rng.choice(["valid", "garbage", "truncated", "corrupt"], p=[0.55, 0.15, 0.1, 0.2])
-        msg = _random_message(rng)
+        msg = random_message(rng)
         wire = encode(msg, seq)
         if kind == "valid":
             stream += wire
