@@ -8,9 +8,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
-from scipy import ndimage
 
 from nav.grid import GridMap
+from nav.potential import distance_transform
 
 
 class PhaseTimer:
@@ -64,20 +64,16 @@ class PhaseTimer:
 class ClearanceProbe:
     """Ground-truth clearance of a disc robot to the static map and to movers.
 
-    The static part is the Euclidean distance transform of the free space
-    (``scipy.ndimage.distance_transform_edt``) computed once, read at the true
-    robot position with bilinear-free nearest-cell lookup, minus the robot
-    radius and half a cell (cell centres to cell edge).
+    The static part is the exact Euclidean distance transform of the map
+    (:func:`nav.potential.distance_transform`, compiled where built) computed once,
+    read at the true robot position's cell, minus the robot radius and half a
+    cell (cell centres to cell edge).
     """
 
     def __init__(self, static_grid: GridMap, robot_radius_m: float) -> None:
         self.grid = static_grid
         self.robot_radius_m = robot_radius_m
-        occ = static_grid.occupied
-        if occ.any():
-            self._dist_m = ndimage.distance_transform_edt(~occ) * static_grid.resolution_m
-        else:
-            self._dist_m = np.full(occ.shape, np.inf)
+        self._dist_m = distance_transform(static_grid.occupied) * static_grid.resolution_m
 
     def static_clearance_m(self, xy_m: np.ndarray) -> float:
         col, row = self.grid.world_to_cell(np.asarray(xy_m, dtype=float))
@@ -93,11 +89,3 @@ class ClearanceProbe:
             d = float(np.hypot(m[1] - xy_m[0], m[2] - xy_m[1])) - m[5] - self.robot_radius_m
             best = min(best, d)
         return best
-
-
-def polyline_length(xy: np.ndarray) -> float:
-    """Length (m) of an (N, 2) polyline."""
-    a = np.asarray(xy, dtype=float)
-    if len(a) < 2:
-        return 0.0
-    return float(np.sum(np.hypot(*np.diff(a, axis=0).T)))

@@ -36,10 +36,11 @@ import numpy as np
 
 from apfnav import build
 from apfnav.avoid import AvoidanceState, avoidance_step
-from apfnav.metrics import ClearanceProbe, PhaseTimer, polyline_length
+from apfnav.metrics import ClearanceProbe, PhaseTimer
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.trajectory import remaining_path
+from nav.planner import polyline_length
 from robot.camera import depth_to_points, planar_pose_matrix
 from robot.drive import StatusFlags
 

@@ -5,10 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from apfnav.metrics import ClearanceProbe, PhaseTimer, polyline_length
+from apfnav.metrics import ClearanceProbe, PhaseTimer
 from apfnav.outputs import JsonlLog, to_jsonable
 from apfnav.trajectory import remaining_path, sample_along
 from nav.grid import GridMap
+from nav.planner import polyline_length
 
 
 def test_sample_along_constant_speed_and_stops_at_end():
