@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from nav.grid import GridMap
+from nav.grid import GridMap, world_to_cell
 
 
 def disc_offsets(radius_cells: float) -> np.ndarray:
@@ -231,10 +231,7 @@ class Costmap:
 
     def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
         """(..., 2) world (x, y) -> (..., 2) integer (col, row), as in :mod:`nav.grid`."""
-        p = np.asarray(xy, float)
-        col = np.floor((p[..., 0] - self.origin_m[0]) / self.resolution_m)
-        row = self.shape[0] - 1 - np.floor((p[..., 1] - self.origin_m[1]) / self.resolution_m)
-        return np.stack([col, row], axis=-1).astype(np.int64)
+        return world_to_cell(xy, self.shape[0], self.resolution_m, self.origin_m)
 
     # ------------------------------------------------------------------ update
     def update(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,

@@ -71,7 +71,14 @@ class GridMap:
 
     def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
         """(..., 2) world (x, y) in m -> (..., 2) integer cells (col, row), not clipped."""
-        p = np.asarray(xy, dtype=float)
-        col = np.floor((p[..., 0] - self.origin_m[0]) / self.resolution_m)
-        row = self.rows - 1 - np.floor((p[..., 1] - self.origin_m[1]) / self.resolution_m)
-        return np.stack([col, row], axis=-1).astype(np.int64)
+        return world_to_cell(xy, self.rows, self.resolution_m, self.origin_m)
+
+
+def world_to_cell(xy: np.ndarray, rows: int, resolution_m: float,
+                  origin_m: tuple[float, float]) -> np.ndarray:
+    """(..., 2) world (x, y) in m -> (..., 2) integer cells (col, row) of a grid with
+    ``rows`` rows placed as in the module docstring; not clipped."""
+    p = np.asarray(xy, dtype=float)
+    col = np.floor((p[..., 0] - origin_m[0]) / resolution_m)
+    row = rows - 1 - np.floor((p[..., 1] - origin_m[1]) / resolution_m)
+    return np.stack([col, row], axis=-1).astype(np.int64)
