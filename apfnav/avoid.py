@@ -41,7 +41,6 @@ class AvoidanceState:
     scale_events: int = 0
     local_replans: int = 0
     waits: int = 0
-    last: Any = None
     actions: dict[str, int] = field(default_factory=dict)
     _active: bool = False
 
@@ -80,7 +79,6 @@ def avoidance_step(state: AvoidanceState, parts: Any, plan: Any, t_s: float, xy:
         prediction = parts.predict_collision(times, traj, moving)
         if prediction is not None and prediction.time_s <= cfg.avoidance.lead_time_s:
             active = True
-            state.last = prediction
             d, R = parts.avoid(prediction, path_ahead, cruise, moving)
             action = d.action
             scale = d.scale
