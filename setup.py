@@ -11,7 +11,7 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "nav._native",
+            "apfnav.nav._native",
             sources=["nav/_native.c"],
             extra_compile_args=["-O3", "-ffp-contract=off"],
             optional=True,

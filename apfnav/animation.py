@@ -35,7 +35,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from PIL import Image
 
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 #: tolerance on sim-time comparisons when sampling (s)
 _T_EPS_S = 1e-6

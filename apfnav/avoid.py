@@ -3,7 +3,7 @@
 Each tick, the robot's plan is rolled out at the *nominal* cruise speed (the
 question asked is "if I drive as planned, do I meet a mover?") and the Markov
 predictor gives the earliest collision. Inside the lead time,
-:func:`nav.avoidance.decide` picks, as in the source paper, either
+:func:`apfnav.nav.avoidance.decide` picks, as in the source paper, either
 
 * a speed scale within ``[speed_scale_min, speed_scale_max]`` (slow down so the
   mover passes first, or speed up to pass before it), or
@@ -52,7 +52,7 @@ def splice_path(path_m: np.ndarray, window: Any, local_m: np.ndarray) -> np.ndar
     """Replace the part of ``path_m`` (K, 2) inside a replanning window by ``local_m``.
 
     ``window.entry_index`` / ``window.exit_index`` are the waypoints just before the
-    path enters and just after it leaves the window (:class:`nav.avoidance.ReplanWindow`);
+    path enters and just after it leaves the window (:class:`apfnav.nav.avoidance.ReplanWindow`);
     the result runs ``path[:entry+1] -> entry point -> local path -> exit point ->
     path[exit:]`` and so still ends at the goal.
     """

@@ -20,19 +20,19 @@ import numpy as np
 
 from apfnav.avoid import splice_path
 from apfnav.errors import InputError
-from nav.avoidance import PredictedCollision, decide
-from nav.controller import APFController
-from nav.costmap import Costmap
-from nav.grid import GridMap
-from nav.lines import line_free
-from nav.planner import PlanResult
-from nav.potential import inflate
-from robot.drive import DriveBase
-from robot.odometry import Odometry
-from tracking.collision import CollisionPrediction, predict_collision
-from tracking.detect import DetectorParams, detect
-from tracking.markov import MarkovPredictor
-from tracking.tracker import MultiTargetTracker, Track
+from apfnav.nav.avoidance import PredictedCollision, decide
+from apfnav.nav.controller import APFController
+from apfnav.nav.costmap import Costmap
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free
+from apfnav.nav.planner import PlanResult
+from apfnav.nav.potential import inflate
+from apfnav.robot.drive import DriveBase
+from apfnav.robot.odometry import Odometry
+from apfnav.tracking.collision import CollisionPrediction, predict_collision
+from apfnav.tracking.detect import DetectorParams, detect
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import MultiTargetTracker, Track
 
 MOVING_SPEED_M_S = 0.15
 """Confirmed tracks faster than this are movers: predicted, not mapped."""
@@ -173,7 +173,9 @@ class SessionParts:
 
     def avoid(self, prediction: CollisionPrediction, path_ahead: np.ndarray, cruise_m_s: float,
               tracks: list[Track]):
-        """:func:`nav.avoidance.decide` for a prediction -> (decision, conflict radius R in m)."""
+        """:func:`apfnav.nav.avoidance.decide` for a prediction.
+
+        Returns (decision, conflict radius R in m)."""
         track = next((t for t in tracks if t.id == prediction.track_id), None)
         pc = PredictedCollision(
             time_s=float(prediction.time_s), point_m=tuple(map(float, prediction.point_m)),
@@ -361,10 +363,10 @@ def progress_bar(total_s: float, enabled: bool = True):
 def build_session_parts(cfg: Any, rng: np.random.Generator, *, gui: bool = False
                         ) -> SessionParts:
     """Build the world, drive base, camera and the nav / tracking pipeline."""
-    from robot.kinect import KinectModel
-    from robot.sim_base import SimDriveBase
-    from robot.sim_kinect import SimKinect
-    from robot.sim_world import SimWorld
+    from apfnav.robot.kinect import KinectModel
+    from apfnav.robot.sim_base import SimDriveBase
+    from apfnav.robot.sim_kinect import SimKinect
+    from apfnav.robot.sim_world import SimWorld
 
     closers: list[Callable[[], None]] = []
     changes = cfg.scheduled_changes()
@@ -423,24 +425,24 @@ def build_session_parts(cfg: Any, rng: np.random.Generator, *, gui: bool = False
 def _planner(cfg: Any):
     name = cfg.nav.planner
     if name == "midpoint":
-        from nav.midpoint import MidpointPlanner
+        from apfnav.nav.midpoint import MidpointPlanner
         return MidpointPlanner(g=cfg.nav.g, gamma=cfg.nav.gamma)
     if name == "astar":
-        from nav.astar import AStarPlanner
+        from apfnav.nav.astar import AStarPlanner
         return AStarPlanner()
-    from nav.apf import ClassicAPFPlanner
+    from apfnav.nav.apf import ClassicAPFPlanner
     return ClassicAPFPlanner()
 
 
 def _serial_base(cfg: Any, sim_base: DriveBase, closers: list) -> tuple[DriveBase, str]:
     """The serial drive base; with ``virtual_base`` the simulated base is served on a
     pty by a thread of this process (hardware in the loop without hardware)."""
-    from bridge.serial_base import SerialDriveBase
+    from apfnav.bridge.serial_base import SerialDriveBase
 
     s = cfg.driver.serial
     url = s.port
     if s.virtual_base:
-        from bridge.virtual_base import VirtualBase, open_link
+        from apfnav.bridge.virtual_base import VirtualBase, open_link
         if not s.lockstep:
             # the device thread would step the PyBullet client while the session's
             # Kinect renders from it; PyBullet clients are not thread-safe

@@ -64,7 +64,7 @@ from apfnav.config_yaml import (
     parse_override,
 )
 from apfnav.errors import InputError
-from robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
+from apfnav.robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
 
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
@@ -205,7 +205,7 @@ class WorldSection(_Section):
 # --------------------------------------------------------------------------- robot
 
 class WheelSection(_Section):
-    """Wheels and encoders (defaults: Kobuki). Maps onto :class:`robot.drive.WheelParams`."""
+    """Wheels and encoders (defaults: Kobuki). Maps onto :class:`apfnav.robot.drive.WheelParams`."""
 
     radius_m: PosFloat = 0.035
     separation_m: PosFloat = 0.230
@@ -237,7 +237,7 @@ class KinectSection(_Section):
     enabled: bool = True
     """False: no camera (blind driving on the prior map, e.g. on real hardware)."""
     renderer: Literal["auto", "prism", "egl", "tiny", "raster"] = "auto"
-    """Depth renderer of the simulated Kinect (see :mod:`robot.sim_kinect`):
+    """Depth renderer of the simulated Kinect (see :mod:`apfnav.robot.sim_kinect`):
     ``auto``/``prism`` exact column ray casting; ``egl``/``tiny``/``raster`` PyBullet's
     OpenGL or CPU rasteriser (reference, slower)."""
 
@@ -323,7 +323,7 @@ class CostmapSection(_Section):
     height_max_m: PosFloat = 1.5
     decay_half_life_s: NonNegFloat = 0.0
     """Sensed evidence halves every this many seconds (0 = never); see
-    :meth:`nav.costmap.Costmap.decay`."""
+    :meth:`apfnav.nav.costmap.Costmap.decay`."""
 
     @model_validator(mode="after")
     def _order(self) -> CostmapSection:
@@ -335,7 +335,7 @@ class CostmapSection(_Section):
 
 
 class ControllerSection(_Section):
-    """APF local controller gains (see :mod:`nav.controller`)."""
+    """APF local controller gains (see :mod:`apfnav.nav.controller`)."""
 
     lookahead_m: PosFloat = 0.5
     k_att: PosFloat = 1.0
@@ -386,7 +386,7 @@ class NavSection(_Section):
 # --------------------------------------------------------------------------- tracking
 
 class DetectorSection(_Section):
-    """Detection from depth (see :class:`tracking.detect.DetectorParams`)."""
+    """Detection from depth (see :class:`apfnav.tracking.detect.DetectorParams`)."""
 
     height_min_m: NonNegFloat = 0.05
     """Height band kept (floor and ceiling removed), lower edge."""
@@ -408,7 +408,7 @@ class DetectorSection(_Section):
 
 
 class TrackerSection(_Section):
-    """Kalman multi-target tracker (see :class:`tracking.tracker.TrackerParams`)."""
+    """Kalman multi-target tracker (see :class:`apfnav.tracking.tracker.TrackerParams`)."""
 
     process_noise_m_s2: PosFloat = 0.5
     """White-acceleration standard deviation of the constant-velocity model."""
@@ -425,7 +425,7 @@ class TrackerSection(_Section):
 
 
 class PredictionSection(_Section):
-    """Markov-chain prediction (see :class:`tracking.markov.MarkovPredictor`)."""
+    """Markov-chain prediction (see :class:`apfnav.tracking.markov.MarkovPredictor`)."""
 
     cell_m: PosFloat = 0.25
     step_s: PosFloat = 0.25
@@ -483,7 +483,7 @@ class TrackingSection(_Section):
 # --------------------------------------------------------------------------- avoidance
 
 class LocalReplanSection(_Section):
-    """Sub-map window around a predicted collision point (see :mod:`nav.avoidance`)."""
+    """Sub-map window around a predicted collision point (see :mod:`apfnav.nav.avoidance`)."""
 
     enabled: bool = True
     along_factor: PosFloat = 2.0
@@ -639,7 +639,7 @@ class ExperimentConfig(_Section):
         return p
 
     def map_grid(self):
-        """The map file as a :class:`nav.grid.GridMap` (loaded once), or ``None``."""
+        """The map file as a :class:`apfnav.nav.grid.GridMap` (loaded once), or ``None``."""
         if self.world.map is None:
             return None
         if self._map_cache is None:
@@ -648,7 +648,7 @@ class ExperimentConfig(_Section):
         return self._map_cache
 
     def world_spec(self) -> dict[str, Any]:
-        """The plain mapping :class:`robot.sim_world.SimWorld` takes (m, rad).
+        """The plain mapping :class:`apfnav.robot.sim_world.SimWorld` takes (m, rad).
 
         Keys: ``walls``, ``boxes``, ``cylinders``, ``occupancy`` (or ``None``),
         ``movers``, ``robot_start``. The initial static world only; apply
@@ -668,7 +668,7 @@ class ExperimentConfig(_Section):
 
     def static_grid(self, t_s: float | None = None, resolution_m: float | None = None):
         """Rasterise the static world (as of time ``t_s``; ``None`` = initial) to a
-        :class:`nav.grid.GridMap` covering [0, w] x [0, h] at ``world.resolution_m``."""
+        :class:`apfnav.nav.grid.GridMap` covering [0, w] x [0, h] at ``world.resolution_m``."""
         from apfnav.config_world import static_grid
         return static_grid(self, t_s=t_s, resolution_m=resolution_m)
 
@@ -679,8 +679,8 @@ class ExperimentConfig(_Section):
 
     # ---- parameters of the nav pieces (nav/ knows nothing of this config)
     def controller_params(self):
-        """:class:`nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
-        from nav.controller import ControllerParams
+        """:class:`apfnav.nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
+        from apfnav.nav.controller import ControllerParams
         n, c = self.nav, self.nav.controller
         return ControllerParams(
             max_speed_m_s=n.max_speed_m_s, max_omega_rad_s=n.max_omega_rad_s,
@@ -692,8 +692,8 @@ class ExperimentConfig(_Section):
             robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m)
 
     def avoidance_params(self):
-        """:class:`nav.avoidance.AvoidanceParams` from ``avoidance`` and ``robot.radius_m``."""
-        from nav.avoidance import AvoidanceParams
+        """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
+        from apfnav.nav.avoidance import AvoidanceParams
         a, w = self.avoidance, self.avoidance.local_replan
         return AvoidanceParams(
             lead_time_s=a.lead_time_s, speed_scale_min=a.speed_scale_min,
@@ -702,12 +702,12 @@ class ExperimentConfig(_Section):
             across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
 
     def detector_params(self):
-        """:class:`tracking.detect.DetectorParams` from ``tracking.detector`` (and the
+        """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the
         Kinect's focal length)."""
         import dataclasses
 
-        from robot.camera import CameraIntrinsics
-        from tracking.detect import DetectorParams
+        from apfnav.robot.camera import CameraIntrinsics
+        from apfnav.tracking.detect import DetectorParams
         d, k = self.tracking.detector, self.robot.kinect
         fx = CameraIntrinsics.from_fov(k.width, k.height, k.hfov_deg, k.vfov_deg).fx
         names = {f.name for f in dataclasses.fields(DetectorParams)}
@@ -718,8 +718,8 @@ class ExperimentConfig(_Section):
         return DetectorParams(**kw)
 
     def tracker_params(self):
-        """:class:`tracking.tracker.TrackerParams` from ``tracking.tracker``."""
-        from tracking.tracker import TrackerParams
+        """:class:`apfnav.tracking.tracker.TrackerParams` from ``tracking.tracker``."""
+        from apfnav.tracking.tracker import TrackerParams
         t = self.tracking.tracker
         return TrackerParams(
             accel_sigma_mps2=t.process_noise_m_s2, gate_probability=t.gate_probability,
@@ -728,7 +728,7 @@ class ExperimentConfig(_Section):
             init_speed_sigma_mps=t.init_speed_sigma_m_s, reacquire_dist_m=t.reacquire_dist_m)
 
     def predictor_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`tracking.markov.MarkovPredictor` (bounds = the world)."""
+        """Keyword arguments of :class:`apfnav.tracking.markov.MarkovPredictor` (world bounds)."""
         p = self.tracking.prediction
         w, h = self.size_m
         return {"bounds_m": (0.0, 0.0, w, h), "cell_m": p.cell_m, "step_s": p.step_s,
@@ -736,9 +736,9 @@ class ExperimentConfig(_Section):
                 "global_weight": p.global_weight, "max_speed_mps": p.max_speed_m_s}
 
     def make_costmap(self, known=None):
-        """A :class:`nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
+        """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
         log-odds and the Kinect's range; ``known`` defaults to :meth:`known_grid`."""
-        from nav.costmap import Costmap
+        from apfnav.nav.costmap import Costmap
         grid = self.known_grid() if known is None else known
         c = self.nav.costmap
         return Costmap(grid.shape, grid.resolution_m, grid.origin_m, known=grid,

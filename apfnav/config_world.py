@@ -8,7 +8,7 @@ Geometry (all in the world frame, metres):
   the disc of ``radius_m``;
 * the perimeter (``world.enclose``) is four walls lying just inside
   ``[0, w] x [0, h]``;
-* a map file's occupied cells are placed with :class:`nav.grid.GridMap`'s
+* a map file's occupied cells are placed with :class:`apfnav.nav.grid.GridMap`'s
   convention (``origin_m`` = lower-left corner).
 
 Rasterising marks a cell when its centre lies in a shape; shapes thinner than
@@ -25,7 +25,7 @@ import numpy as np
 
 from apfnav.config_yaml import Loc, did_you_mean
 from apfnav.errors import InputError
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 if TYPE_CHECKING:
     from apfnav.config import ExperimentConfig
@@ -39,7 +39,7 @@ MAX_GRID_CELLS = 16_000_000
 def _wall_rect(w: Any) -> tuple[np.ndarray, float, float, float]:
     """Wall -> (centre (2,), half_length, half_width, yaw).
 
-    Like :class:`robot.sim_world.SimWorld`, the wall box extends half its
+    Like :class:`apfnav.robot.sim_world.SimWorld`, the wall box extends half its
     thickness beyond each end point (so walls meeting at a corner close it).
     """
     p0, p1 = np.asarray(w.start_m, float), np.asarray(w.end_m, float)
@@ -127,7 +127,7 @@ def _inline_objects(cfg: ExperimentConfig) -> list[tuple[str, int, Any]]:
 # --------------------------------------------------------------------------- map file
 
 def load_map_grid(cfg: ExperimentConfig) -> GridMap:
-    """Load ``world.map.file`` with :func:`nav.maps.load_map` and place it.
+    """Load ``world.map.file`` with :func:`apfnav.nav.maps.load_map` and place it.
 
     ``.yaml``/``.yml`` (ROS map_server) keep their own resolution and origin
     unless the config overrides them; other formats take ``map.resolution_m``
@@ -138,7 +138,7 @@ def load_map_grid(cfg: ExperimentConfig) -> GridMap:
     path = cfg.resolve_path(spec.file)
     if not path.is_file():
         raise InputError(f"no such map file: {path}")
-    from nav.maps import load_map  # lazy: only configs with a map file need it
+    from apfnav.nav.maps import load_map  # lazy: only configs with a map file need it
 
     try:
         loaded = load_map(path)

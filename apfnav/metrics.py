@@ -9,8 +9,8 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from nav.grid import GridMap
-from nav.potential import distance_transform
+from apfnav.nav.grid import GridMap
+from apfnav.nav.potential import distance_transform
 
 
 class PhaseTimer:
@@ -65,7 +65,7 @@ class ClearanceProbe:
     """Ground-truth clearance of a disc robot to the static map and to movers.
 
     The static part is the exact Euclidean distance transform of the map
-    (:func:`nav.potential.distance_transform`, compiled where built) computed once,
+    (:func:`apfnav.nav.potential.distance_transform`, compiled where built) computed once,
     read at the true robot position's cell, minus the robot radius and half a
     cell (cell centres to cell edge).
     """

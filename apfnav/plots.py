@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from nav.grid import GridMap  # noqa: E402
+from apfnav.nav.grid import GridMap  # noqa: E402
 
 
 @dataclass

@@ -37,12 +37,12 @@ import numpy as np
 from apfnav import build
 from apfnav.avoid import AvoidanceState, avoidance_step
 from apfnav.metrics import ClearanceProbe, PhaseTimer
+from apfnav.nav.planner import polyline_length
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
+from apfnav.robot.camera import depth_to_points, planar_pose_matrix
+from apfnav.robot.drive import StatusFlags
 from apfnav.trajectory import remaining_path
-from nav.planner import polyline_length
-from robot.camera import depth_to_points, planar_pose_matrix
-from robot.drive import StatusFlags
 
 MIN_REPLAN_S = 0.2
 """Shortest interval between two global plans (s)."""

@@ -4,14 +4,14 @@
 
 * ``rtt_p50_ms`` / ``rtt_p99_ms``: wheel command (SET_WHEELS) to the feedback frame that
   acknowledges it, at 100 Hz for 10 s (quick: 3 s), over a pty, host
-  :class:`bridge.serial_base.SerialDriveBase` (its reader thread) in this process and the
+  :class:`apfnav.bridge.serial_base.SerialDriveBase` (its reader thread) in this process and the
   device ``apfnav virtual-base configs/serial_hil.yaml --link pty`` (the PyBullet
   simulated base, real time) in its own process -- the deployment setup. The same
   figures in lockstep mode (the reply then includes one simulated control period) are
   reported as ``lockstep_rtt_*``. Peer in the same run, interleaved in 0.5 s blocks so
   both see the same machine load: ``peer_raw_pty_echo_*``, a bare 24-byte echo through
   a pty by another Python process (the OS floor), and the ratios to it.
-* ``decode_frames_per_s``: :class:`bridge.protocol.FrameDecoder` over a stream of
+* ``decode_frames_per_s``: :class:`apfnav.bridge.protocol.FrameDecoder` over a stream of
   FEEDBACK frames fed in 64-byte reads (and ``decode_frames_per_s_bytewise`` fed one
   byte at a time, the worst case of ``read(in_waiting or 1)``); best of 3.
 * ``corrupted_detected_fraction``: a stream of random valid frames with 1 % of its
@@ -47,12 +47,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bridge.links import PtyLink  # noqa: E402
-from bridge.protocol import Feedback, FrameDecoder, random_message  # noqa: E402
-from bridge.protocol import encode as encode_msg  # noqa: E402
-from bridge.serial_base import SerialDriveBase  # noqa: E402
-from bridge.virtual_base import VirtualBase  # noqa: E402
-from robot.drive import RecordingDriveBase, StatusFlags  # noqa: E402
+from apfnav.bridge.links import PtyLink  # noqa: E402
+from apfnav.bridge.protocol import Feedback, FrameDecoder, random_message  # noqa: E402
+from apfnav.bridge.protocol import encode as encode_msg  # noqa: E402
+from apfnav.bridge.serial_base import SerialDriveBase  # noqa: E402
+from apfnav.bridge.virtual_base import VirtualBase  # noqa: E402
+from apfnav.robot.drive import RecordingDriveBase, StatusFlags  # noqa: E402
 
 CONFIG = ROOT / "configs" / "serial_hil.yaml"
 
@@ -215,7 +215,7 @@ def corruption(n_frames: int, flip_fraction: float, rng: np.random.Generator) ->
 # -- watchdog ----------------------------------------------------------------------------------
 
 def watchdog_trial(seed: int) -> dict:
-    from robot.sim_base import make_sim
+    from apfnav.robot.sim_base import make_sim
 
     world, sim = make_sim(seed=seed)
     rec = RecordingDriveBase(sim, lambda: sim.world.time_s)

@@ -35,12 +35,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nav.apf import ClassicAPFPlanner  # noqa: E402
-from nav.astar import AStarPlanner  # noqa: E402
-from nav.grid import GridMap  # noqa: E402
-from nav.maps import load_map, load_scen, save_movingai  # noqa: E402
-from nav.midpoint import MidpointPlanner  # noqa: E402
-from nav.potential import _native, inflate  # noqa: E402
+from apfnav.nav.apf import ClassicAPFPlanner  # noqa: E402
+from apfnav.nav.astar import AStarPlanner  # noqa: E402
+from apfnav.nav.grid import GridMap  # noqa: E402
+from apfnav.nav.maps import load_map, load_scen, save_movingai  # noqa: E402
+from apfnav.nav.midpoint import MidpointPlanner  # noqa: E402
+from apfnav.nav.potential import _native, inflate  # noqa: E402
 
 try:
     import pyastar2d
@@ -190,7 +190,7 @@ BUNDLED = {"caves_256": (caves, 256), "city_512": (city, 512), "warehouse_1024":
 
 def make_maps(rng: np.random.Generator, pairs: int = 10) -> None:
     """Write the bundled MovingAI .map/.scen files (octile optima from our A*)."""
-    from nav.astar import astar_cells
+    from apfnav.nav.astar import astar_cells
 
     MAPS_DIR.mkdir(exist_ok=True)
     for name, (fn, n) in BUNDLED.items():

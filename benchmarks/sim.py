@@ -34,9 +34,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from robot.sim_base import SimDriveBase  # noqa: E402
-from robot.sim_kinect import SimKinect  # noqa: E402
-from robot.sim_world import SimWorld  # noqa: E402
+from apfnav.robot.sim_base import SimDriveBase  # noqa: E402
+from apfnav.robot.sim_kinect import SimKinect  # noqa: E402
+from apfnav.robot.sim_world import SimWorld  # noqa: E402
 
 TARGETS = {"rtf_physics": 20.0, "rtf_kinect_640x480_30hz": 1.0, "rtf_kinect_320x240_15hz": 3.0}
 

@@ -43,20 +43,19 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 import numpy as np  # noqa: E402
-
-from nav.grid import GridMap  # noqa: E402
-from tracking.chain import propagate  # noqa: E402
-from tracking.collision import path_cells, predict_collision, predict_intrusions  # noqa: E402
-from tracking.detect import detect  # noqa: E402
-from tracking.markov import MarkovPredictor  # noqa: E402
-from tracking.metrics import MotAccumulator, ade_fde  # noqa: E402
-from tracking.synthetic import (  # noqa: E402
+from apfnav.nav.grid import GridMap  # noqa: E402
+from apfnav.tracking.chain import propagate  # noqa: E402
+from apfnav.tracking.collision import path_cells, predict_collision, predict_intrusions  # noqa: E402
+from apfnav.tracking.detect import detect  # noqa: E402
+from apfnav.tracking.markov import MarkovPredictor  # noqa: E402
+from apfnav.tracking.metrics import MotAccumulator, ade_fde  # noqa: E402
+from apfnav.tracking.synthetic import (  # noqa: E402
     PolylineMover,
     noisy_detection,
     straight_mover,
     visible_cylinder_points,
 )
-from tracking.tracker import MultiTargetTracker  # noqa: E402
+from apfnav.tracking.tracker import MultiTargetTracker  # noqa: E402
 
 SENSOR = np.array([0.0, -4.5])
 DT = 1 / 30
@@ -261,7 +260,7 @@ def bench_step(n_movers: int, frames: int) -> dict:
 
 
 def bench_predict(reps: int) -> dict:
-    from tracking.tracker import Track
+    from apfnav.tracking.tracker import Track
 
     pred = MarkovPredictor((-25, -25, 25, 25), 0.25, 0.25)
     assert pred.shape == (200, 200)
@@ -287,9 +286,14 @@ def bench_predict(reps: int) -> dict:
 
 def bench_detect_depth(reps: int) -> dict:
     """Detection from an analytic 640x480 depth image: 3 cylinders in a mapped room."""
-    from robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, planar_pose_matrix, pose_matrix
-    from tracking.detect import points_from_depth
-    from tracking.synthetic import render_depth
+    from apfnav.robot.camera import (
+        OPTICAL_TO_BODY,
+        CameraIntrinsics,
+        planar_pose_matrix,
+        pose_matrix,
+    )
+    from apfnav.tracking.detect import points_from_depth
+    from apfnav.tracking.synthetic import render_depth
 
     K = CameraIntrinsics.from_fov(640, 480, 57.0, 43.0)
     T = planar_pose_matrix(0.0, 0.0, 0.0, 0.5) @ pose_matrix(np.zeros(3), OPTICAL_TO_BODY)

@@ -2,7 +2,7 @@
 
 Transport-free: :meth:`VirtualFirmware.receive` takes the bytes that arrived,
 :meth:`VirtualFirmware.poll` advances time; both return the bytes to send. The
-server in :mod:`bridge.virtual_base` moves bytes between this and a pty or TCP
+server in :mod:`apfnav.bridge.virtual_base` moves bytes between this and a pty or TCP
 socket. Nothing here raises on bad input: it is counted and skipped, and a
 command with a valid CRC that cannot be executed is answered with REFUSE.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from bridge.protocol import (
+from apfnav.bridge.protocol import (
     DEVICE_TO_HOST,
     PROTOCOL_VERSION,
     Ack,
@@ -52,7 +52,7 @@ from bridge.protocol import (
     wrap_i32,
     wrap_u32,
 )
-from robot.drive import DriveBase, StatusFlags, check_control_rate
+from apfnav.robot.drive import DriveBase, StatusFlags, check_control_rate
 
 WATCHDOG_MS_RANGE = (10, 60_000)
 FEEDBACK_HZ_RANGE = (1, 1000)
@@ -87,7 +87,7 @@ class VirtualFirmware:
     Parameters
     ----------
     base:
-        Motor model: any :class:`robot.drive.DriveBase` (the simulated base). Its
+        Motor model: any :class:`apfnav.robot.drive.DriveBase` (the simulated base). Its
         ``control_rate_hz`` is the device's control rate.
     lockstep:
         Advance one control period per SET_WHEELS exchange instead of the wall clock.

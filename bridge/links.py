@@ -1,6 +1,6 @@
 """Device-side byte links for the virtual motor base: a pty pair or a TCP socket.
 
-Both expose ``url`` (what the host passes to :class:`bridge.serial_base.SerialDriveBase`),
+Both expose ``url`` (what the host passes to :class:`apfnav.bridge.serial_base.SerialDriveBase`),
 ``receive(timeout_s) -> bytes`` and ``send(data)``. Sends never block: bytes that do not
 fit in the kernel buffer (nobody reading) are dropped and counted in ``tx_dropped``, like
 a UART transmitting into a disconnected cable -- no unbounded queue on the device side.

@@ -26,7 +26,7 @@ import struct
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
+from apfnav.bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
 
 PROTOCOL_VERSION = 1
 """Carried in HELLO / HELLO_REPLY; a device refuses any other value."""

@@ -1,4 +1,4 @@
-"""The serial drive base: :class:`robot.drive.DriveBase` over the apfnav protocol.
+"""The serial drive base: :class:`apfnav.robot.drive.DriveBase` over the apfnav protocol.
 
 Works over any pyserial URL (``serial.serial_for_url``): a device path
 (``/dev/ttyUSB0``), a pty path, ``socket://127.0.0.1:PORT``. A background reader
@@ -26,8 +26,7 @@ import time
 from dataclasses import dataclass
 
 import serial
-
-from bridge.protocol import (
+from apfnav.bridge.protocol import (
     Ack,
     Configure,
     ErrorCode,
@@ -46,7 +45,13 @@ from bridge.protocol import (
     Stop,
     encode,
 )
-from robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams, check_control_rate
+from apfnav.robot.drive import (
+    DriveBase,
+    StatusFlags,
+    WheelFeedback,
+    WheelParams,
+    check_control_rate,
+)
 
 _PENDING_RTT = 256
 _RTT_SAMPLES = 8192
@@ -485,7 +490,7 @@ class SerialDriveBase(DriveBase):
             return fb
 
     def tick(self) -> WheelFeedback | None:
-        """One control period (see :mod:`robot.drive`); never raises on a lost link.
+        """One control period (see :mod:`apfnav.robot.drive`); never raises on a lost link.
 
         Lockstep: send the set-point, wait for the FEEDBACK answering it (retransmitting
         every ``retransmit_interval_s``) for at most ``reply_timeout_s``; without an answer

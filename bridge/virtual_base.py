@@ -1,9 +1,9 @@
 """The simulator served as a virtual motor base (hardware in the loop).
 
-:class:`VirtualBase` moves bytes between a link (:class:`bridge.links.PtyLink` or
-:class:`bridge.links.TcpLink`) and the firmware state machine
-(:class:`bridge.firmware.VirtualFirmware`) backed by any
-:class:`robot.drive.DriveBase` -- normally :class:`robot.sim_base.SimDriveBase`.
+:class:`VirtualBase` moves bytes between a link (:class:`apfnav.bridge.links.PtyLink` or
+:class:`apfnav.bridge.links.TcpLink`) and the firmware state machine
+(:class:`apfnav.bridge.firmware.VirtualFirmware`) backed by any
+:class:`apfnav.robot.drive.DriveBase` -- normally :class:`apfnav.robot.sim_base.SimDriveBase`.
 One thread, one ``select`` loop: the wait is bounded by the next control tick or
 feedback deadline (real time) and by 50 ms so that a stop request is seen promptly.
 
@@ -24,9 +24,9 @@ import time
 from collections.abc import Callable
 from types import TracebackType
 
-from bridge.firmware import FirmwareStats, VirtualFirmware
-from bridge.links import PtyLink, TcpLink
-from robot.drive import DriveBase
+from apfnav.bridge.firmware import FirmwareStats, VirtualFirmware
+from apfnav.bridge.links import PtyLink, TcpLink
+from apfnav.robot.drive import DriveBase
 
 MAX_WAIT_S = 0.05
 
@@ -58,7 +58,7 @@ class VirtualBase:
     link:
         Device end of the byte link; closed by :meth:`close`.
     lockstep, watchdog_timeout_s, feedback_rate_hz:
-        See :class:`bridge.firmware.VirtualFirmware`.
+        See :class:`apfnav.bridge.firmware.VirtualFirmware`.
     clock:
         Wall clock in seconds (``time.monotonic``).
     """

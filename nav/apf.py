@@ -15,11 +15,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from nav.grid import GridMap
-from nav.lines import line_free
-from nav.planner import PlanResult, make_result, prepare_query
-from nav.potential import InflatedMap
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free
+from apfnav.nav.planner import PlanResult, make_result, prepare_query
+from apfnav.nav.potential import InflatedMap
 
 
 class ClassicAPFPlanner:

@@ -14,13 +14,12 @@ import math
 import time
 
 import numpy as np
-
-from nav.grid import GridMap
-from nav.planner import PlanResult, make_result, prepare_query
-from nav.potential import InflatedMap
+from apfnav.nav.grid import GridMap
+from apfnav.nav.planner import PlanResult, make_result, prepare_query
+from apfnav.nav.potential import InflatedMap
 
 try:
-    from nav import _native
+    from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
 
@@ -96,7 +95,7 @@ def _astar_py(blk, rows, cols, start, goal):
 
 
 class AStarPlanner:
-    """8-connected A* behind the :class:`nav.planner.Planner` interface (name "astar")."""
+    """8-connected A* behind the :class:`apfnav.nav.planner.Planner` interface (name "astar")."""
 
     name = "astar"
 

@@ -35,7 +35,7 @@ for the local plan: the mover's swept corridor (radius ``r_mover + clearance``
 around the segment it covers inside the window) and the path's entry and exit
 points of the window, between which the local planner runs.
 
-Pure functions on arrays; cells follow :mod:`nav.grid`.
+Pure functions on arrays; cells follow :mod:`apfnav.nav.grid`.
 """
 
 from __future__ import annotations
@@ -45,8 +45,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ a ray grazing a wall face can then cut a corner of a wall cell (about 0.2 %
 of the cleared cells in a Kinect frame of the u_trap scenario), which the hits
 of the same frame and the known map override.
 
-Cells follow :mod:`nav.grid`: ``grid[row, col]``, ``(0, 0)`` top-left,
+Cells follow :mod:`apfnav.nav.grid`: ``grid[row, col]``, ``(0, 0)`` top-left,
 ``origin_m`` the lower-left corner.
 """
 
@@ -34,8 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from nav.grid import GridMap, world_to_cell
+from apfnav.nav.grid import GridMap, world_to_cell
 
 
 def disc_offsets(radius_cells: float) -> np.ndarray:
@@ -230,7 +229,7 @@ class Costmap:
         return u, w
 
     def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
-        """(..., 2) world (x, y) -> (..., 2) integer (col, row), as in :mod:`nav.grid`."""
+        """(..., 2) world (x, y) -> (..., 2) integer (col, row), as in :mod:`apfnav.nav.grid`."""
         return world_to_cell(xy, self.shape[0], self.resolution_m, self.origin_m)
 
     # ------------------------------------------------------------------ update

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 try:
-    from nav import _native
+    from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
 

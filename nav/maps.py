@@ -1,4 +1,4 @@
-"""Map and scenario loaders; every loader returns a :class:`nav.grid.GridMap`.
+"""Map and scenario loaders; every loader returns a :class:`apfnav.nav.grid.GridMap`.
 
 * MovingAI ``.map`` (Sturtevant 2012, "Benchmarks for grid-based pathfinding"):
   header ``type octile`` / ``height H`` / ``width W`` / ``map``, then H rows of W
@@ -22,8 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")

@@ -2,14 +2,14 @@
 
 Algorithm
 ---------
-1. Map-only work, once per costmap (:func:`nav.potential.inflate`): at robot
+1. Map-only work, once per costmap (:func:`apfnav.nav.potential.inflate`): at robot
    radius > 0 the exact EDT, the inflation and the obstacle distance ``D``, O(N);
    at radius 0 only a copy -- ``D`` (capped chamfer distance) is computed by tiles
    as the searches read them, and the reported clearance is exact without an EDT
-   (:func:`nav.potential.path_min_distance`).
+   (:func:`apfnav.nav.potential.path_min_distance`).
 2. If the start ``a`` sees the goal ``b`` (collision-free supercover line) the
    path is the straight segment and no midpoint is needed.
-3. Otherwise the threshold search (:mod:`nav.threshold`) finds the widest-path
+3. Otherwise the threshold search (:mod:`apfnav.nav.threshold`) finds the widest-path
    threshold ``t*`` of ``U = g/|x-a| + g/|x-b| - gamma/D`` and its midpoint ``m``,
    plus the cells of the cluster it grew. No connection = no path (``found=False``).
 4. Recursion: every consecutive pair of points without line of sight gets its own
@@ -53,11 +53,16 @@ import time
 from collections.abc import Iterator
 
 import numpy as np
-
-from nav.grid import GridMap
-from nav.lines import line_free
-from nav.planner import PlanResult, check_cell, endpoint_problem, make_result, polyline_length
-from nav.potential import (
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free
+from apfnav.nav.planner import (
+    PlanResult,
+    check_cell,
+    endpoint_problem,
+    make_result,
+    polyline_length,
+)
+from apfnav.nav.potential import (
     D_MIN_CELLS,
     InflatedMap,
     _as_u8,
@@ -65,10 +70,10 @@ from nav.potential import (
     inflate,
     path_min_distance,
 )
-from nav.threshold import SearchWorkspace, midpoint_search
+from apfnav.nav.threshold import SearchWorkspace, midpoint_search
 
 try:
-    from nav import _native
+    from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
 
@@ -150,7 +155,7 @@ class MidpointPlanner:
         ----------
         grid : the occupancy map (its resolution/origin give ``waypoints_m``).
         robot_radius_cells : inflation radius (cells); ignored when ``field`` is given.
-        field : precomputed :func:`nav.potential.inflate` of ``grid`` (reuse it across
+        field : precomputed :func:`apfnav.nav.potential.inflate` of ``grid`` (reuse it across
             queries on the same costmap).
         allowed : optional (rows, cols) bool mask of the cells the plan may use
             (e.g. a local window for replanning).
@@ -271,7 +276,7 @@ class MidpointPlanner:
         Compiled: ``L_opt`` from integer steps 5 / 7 (``_native.astar57``), a lower
         bound of the octile ``L_opt`` within 1 %; NumPy fallback: the octile A*.
         """
-        from nav.astar import astar_cells
+        from apfnav.nav.astar import astar_cells
 
         opt = block_reduce(field, s)[1]
         ca, cb = (a[0] // s, a[1] // s), (b[0] // s, b[1] // s)
@@ -423,7 +428,7 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
 
 
 def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict) -> PlanResult:
-    """The final result; its clearance from :func:`nav.potential.path_min_distance`:
+    """The final result; its clearance from :func:`apfnav.nav.potential.path_min_distance`:
     exact, without a whole-map EDT when the field has only the chamfer distance (the
     same value as ``make_result``'s)."""
     res = make_result(grid, None, points, found=True, t0=t0, now=t0, planner=name,
@@ -499,7 +504,7 @@ def densify(blocked: np.ndarray, points: list[tuple[int, int]],
 
 def _astar_chain(field: InflatedMap, p, q, parent) -> list[tuple[int, int]]:
     """Interior cells of an A* path from p to q (guard only, not expected to run)."""
-    from nav.astar import astar_cells
+    from apfnav.nav.astar import astar_cells
 
     cells, _ = astar_cells(field.blocked, p, q)
     return [tuple(int(v) for v in c) for c in cells[1:-1]]

@@ -2,7 +2,7 @@
 baselines (A*, classic APF).
 
 Coordinates are cells ``(col, row)`` with ``(0, 0)`` the top-left cell, as in
-:mod:`nav.grid`; lengths and clearances are in cells (multiply by
+:mod:`apfnav.nav.grid`; lengths and clearances are in cells (multiply by
 ``GridMap.resolution_m`` for metres, or use the ``*_m`` properties).
 """
 
@@ -12,10 +12,9 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-
-from nav.grid import GridMap
-from nav.lines import line_min
-from nav.potential import InflatedMap, inflate
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_min
+from apfnav.nav.potential import InflatedMap, inflate
 
 
 @dataclass

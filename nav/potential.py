@@ -35,11 +35,10 @@ cells the threshold search touches. What the map part costs depends on the radiu
 from __future__ import annotations
 
 import numpy as np
-
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 try:  # compiled kernels (setup.py, optional); pure NumPy/SciPy otherwise
-    from nav import _native
+    from apfnav.nav import _native
 except ImportError:  # pragma: no cover - exercised only without a C compiler
     _native = None
 
@@ -322,7 +321,7 @@ def inflate(grid: GridMap | np.ndarray, radius_cells: float = 0.0) -> InflatedMa
 def path_min_distance(field: InflatedMap, points) -> float:
     """Minimum over a polyline's supercover cells of the exact raw-obstacle distance.
 
-    Same value as :func:`nav.planner.path_clearance` (centre-to-centre cells; ``inf``
+    Same value as :func:`apfnav.nav.planner.path_clearance` (centre-to-centre cells; ``inf``
     when the map has no obstacle), without computing the full EDT when ``field``
     only has the chamfer distance: a cell whose lower bound ``chamfer / CHAMFER_HIGH``
     (or the exact EDT when it is already there) cannot beat the best distance so
@@ -335,7 +334,7 @@ def path_min_distance(field: InflatedMap, points) -> float:
     field : from :func:`inflate`.
     points : (K, 2) cells (col, row), K >= 1.
     """
-    from nav.planner import path_clearance
+    from apfnav.nav.planner import path_clearance
 
     pts = np.ascontiguousarray(np.asarray(points).reshape(-1, 2), dtype=np.int32)
     if _native is None:

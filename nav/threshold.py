@@ -55,11 +55,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from nav.potential import D_MIN_CELLS, InflatedMap, potential
+from apfnav.nav.potential import D_MIN_CELLS, InflatedMap, potential
 
 try:
-    from nav import _native
+    from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
 

@@ -1,6 +1,6 @@
 """Depth-camera interface, frames and the depth -> point-cloud helper.
 
-Pure NumPy: the simulated Kinect (:mod:`robot.sim_kinect`) implements
+Pure NumPy: the simulated Kinect (:mod:`apfnav.robot.sim_kinect`) implements
 :class:`DepthCamera`, and so could a real driver (e.g. libfreenect's Python
 binding), so sensing swaps like driving does.
 

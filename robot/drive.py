@@ -3,7 +3,7 @@
 Navigation talks to a :class:`DriveBase` and never knows whether the wheels are
 simulated in PyBullet or turned by a motor controller on a serial line. Odometry
 is computed from the cumulative encoder ticks in :class:`WheelFeedback` by
-:mod:`robot.odometry`, whichever base produced them.
+:mod:`apfnav.robot.odometry`, whichever base produced them.
 
 Time model
 ----------
@@ -133,8 +133,8 @@ def check_control_rate(rate_hz: float, name: str = "control_rate_hz") -> int:
 class DriveBase(abc.ABC):
     """A differential-drive motor base: simulated or on a serial line.
 
-    Implementations: :class:`robot.sim_base.SimDriveBase` and
-    :class:`bridge.serial_base.SerialDriveBase`. Use as a context manager: the
+    Implementations: :class:`apfnav.robot.sim_base.SimDriveBase` and
+    :class:`apfnav.bridge.serial_base.SerialDriveBase`. Use as a context manager: the
     wheels are stopped and the base closed on exit, also on an exception.
     """
 

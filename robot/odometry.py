@@ -38,8 +38,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from robot.drive import WheelFeedback, WheelParams
+from apfnav.robot.drive import WheelFeedback, WheelParams
 
 _INT32_SPAN = 1 << 32
 _INT32_HALF = 1 << 31

@@ -29,8 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from robot.camera import CameraIntrinsics
+from apfnav.robot.camera import CameraIntrinsics
 
 
 def column_intervals(cam_xy: np.ndarray, fwd: np.ndarray, right: np.ndarray, a_u: np.ndarray,

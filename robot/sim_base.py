@@ -1,4 +1,6 @@
-"""The simulated Kobuki-class drive base: PyBullet wheels behind :class:`robot.drive.DriveBase`.
+"""The simulated Kobuki-class drive base: PyBullet wheels behind a DriveBase.
+
+Implements :class:`apfnav.robot.drive.DriveBase`.
 
 * Wheel velocity control: each physics step the wheel target velocity moves
   toward the command by at most ``max_wheel_accel_rad_s2 / 240`` (acceleration
@@ -27,8 +29,7 @@ from collections.abc import Mapping
 
 import numpy as np
 import pybullet as p
-
-from robot.drive import (
+from apfnav.robot.drive import (
     PHYSICS_RATE_HZ,
     DriveBase,
     StatusFlags,
@@ -36,7 +37,7 @@ from robot.drive import (
     WheelParams,
     check_control_rate,
 )
-from robot.sim_world import SimWorld
+from apfnav.robot.sim_world import SimWorld
 
 _INT32_SPAN = 1 << 32
 _INT32_HALF = 1 << 31

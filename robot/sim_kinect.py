@@ -3,7 +3,7 @@
 Renderers (``renderer=``):
 
 * ``"prism"`` -- exact column-wise ray casting of the world's prisms
-  (:mod:`robot.render_prisms`); the world is 2.5-D (vertical prisms on a floor)
+  (:mod:`apfnav.robot.render_prisms`); the world is 2.5-D (vertical prisms on a floor)
   and the camera level, so this gives the same metric depth as rasterising at a
   fraction of the cost. The camera's height and heading come from the true
   ``camera_link`` pose; its small pitch and roll (the base rocking when it
@@ -25,7 +25,7 @@ obstacles anyway).
 
 Frames are due at ``k / rate_hz`` of simulated time; :meth:`SimKinect.read`
 renders only when one is due and returns ``None`` otherwise. The noise model
-(:class:`robot.kinect.KinectModel`) is applied to each frame with the camera's
+(:class:`apfnav.robot.kinect.KinectModel`) is applied to each frame with the camera's
 own generator.
 """
 
@@ -37,18 +37,17 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as p
-
-from robot.camera import (
+from apfnav.robot.camera import (
     OPTICAL_TO_BODY,
     CameraIntrinsics,
     DepthCamera,
     DepthFrame,
     pose_matrix,
 )
-from robot.drive import check_control_rate
-from robot.kinect import KinectModel
-from robot.render_prisms import render_depth
-from robot.sim_world import CAMERA_LINK, SimWorld
+from apfnav.robot.drive import check_control_rate
+from apfnav.robot.kinect import KinectModel
+from apfnav.robot.render_prisms import render_depth
+from apfnav.robot.sim_world import CAMERA_LINK, SimWorld
 
 RENDERERS = ("auto", "prism", "egl", "tiny", "raster")
 _NEAR_M = 0.01

@@ -6,7 +6,7 @@ in :meth:`SimWorld.step`.
 
 Every obstacle is a vertical prism standing on the floor (box with a yaw, or
 cylinder). The world keeps their exact geometry (:meth:`SimWorld.prisms`), which
-the fast depth renderer (:mod:`robot.render_prisms`) uses instead of
+the fast depth renderer (:mod:`apfnav.robot.render_prisms`) uses instead of
 rasterising.
 
 Spec (plain mapping, all keys optional; metres, radians)::
@@ -22,7 +22,7 @@ Spec (plain mapping, all keys optional; metres, radians)::
 Walls are boxes from ``start_m`` to ``end_m`` extended by half their thickness
 at both ends, so walls meeting at a corner close it. Grid walls follow the
 ``nav.grid`` convention (row 0 at the top, ``origin_m`` = lower-left corner);
-runs of occupied cells are merged into few boxes (:mod:`robot.sim_occupancy`).
+runs of occupied cells are merged into few boxes (:mod:`apfnav.robot.sim_occupancy`).
 
 Ground truth (robot pose and velocity, mover states, collisions) is read from
 here; the robot itself senses only through its encoders and its camera.
@@ -41,10 +41,9 @@ from typing import Any
 
 import numpy as np
 import pybullet as p
-
-from robot.drive import PHYSICS_RATE_HZ
-from robot.sim_movers import WaypointPath
-from robot.sim_occupancy import grid_rectangles, rectangles_to_boxes
+from apfnav.robot.drive import PHYSICS_RATE_HZ
+from apfnav.robot.sim_movers import WaypointPath
+from apfnav.robot.sim_occupancy import grid_rectangles, rectangles_to_boxes
 
 SPEC_KEYS = ("walls", "boxes", "cylinders", "occupancy", "movers", "robot_start")
 CAMERA_LINK = "camera_link"
@@ -76,7 +75,7 @@ def _load_egl_plugin(client: int) -> bool:
 
 def default_urdf_path() -> Path:
     """Path of the bundled Kobuki URDF (package data ``robot/urdf/kobuki.urdf``)."""
-    return Path(str(resources.files("robot").joinpath("urdf", "kobuki.urdf")))
+    return Path(str(resources.files("apfnav.robot").joinpath("urdf", "kobuki.urdf")))
 
 
 @dataclass

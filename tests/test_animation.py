@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from apfnav.nav.grid import GridMap
 from PIL import Image
 
 from apfnav.animation import frame_pixel, read_log, sample_indices, write_gif
-from nav.grid import GridMap
 
 RATE_HZ = 30
 START = (1.0, 1.5)

@@ -4,12 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from apfnav.nav.grid import GridMap
+from apfnav.nav.planner import polyline_length
 
 from apfnav.metrics import ClearanceProbe, PhaseTimer
 from apfnav.outputs import JsonlLog, to_jsonable
 from apfnav.trajectory import remaining_path, sample_along
-from nav.grid import GridMap
-from nav.planner import polyline_length
 
 
 def test_sample_along_constant_speed_and_stops_at_end():
@@ -71,8 +71,9 @@ def test_to_jsonable_nested():
 
 
 def test_splice_keeps_the_path_to_the_goal():
+    from apfnav.nav.avoidance import ReplanWindow
+
     from apfnav.avoid import splice_path
-    from nav.avoidance import ReplanWindow
 
     path = np.array([[0.0, 0.0], [10.0, 0.0]])
     win = ReplanWindow((0, 0, 1, 1), np.zeros((0, 2), int), (5.0, 0.0), (0.0, 1.0), 1.0, 1.0,

@@ -11,11 +11,8 @@ import struct
 import numpy as np
 import pytest
 import serial
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
-from bridge.protocol import (
+from apfnav.bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
+from apfnav.bridge.protocol import (
     MAX_ENCODED_LEN,
     MAX_FRAME_LEN,
     MESSAGE_TYPES,
@@ -38,7 +35,9 @@ from bridge.protocol import (
     wrap_i32,
     wrap_u32,
 )
-from robot.drive import StatusFlags
+from apfnav.robot.drive import StatusFlags
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 # -- COBS ---------------------------------------------------------------------------------------
 

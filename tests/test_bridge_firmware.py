@@ -12,13 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from test_bridge_codec import ANY_MESSAGE
-
-from bridge.cobs import cobs_encode
-from bridge.firmware import VirtualFirmware
-from bridge.protocol import (
+from apfnav.bridge.cobs import cobs_encode
+from apfnav.bridge.firmware import VirtualFirmware
+from apfnav.bridge.protocol import (
     Ack,
     Configure,
     ErrorCode,
@@ -34,7 +30,10 @@ from bridge.protocol import (
     Stop,
     encode,
 )
-from robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams
+from apfnav.robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParams
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_bridge_codec import ANY_MESSAGE
 
 
 class IntegratingMotor(DriveBase):

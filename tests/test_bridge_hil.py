@@ -18,12 +18,11 @@ import time
 from pathlib import Path
 
 import pytest
-
-from bridge.links import PtyLink
-from bridge.serial_base import SerialDriveBase
-from bridge.virtual_base import VirtualBase
-from robot.drive import DriveBase, RecordingDriveBase, StatusFlags
-from robot.sim_base import make_sim
+from apfnav.bridge.links import PtyLink
+from apfnav.bridge.serial_base import SerialDriveBase
+from apfnav.bridge.virtual_base import VirtualBase
+from apfnav.robot.drive import DriveBase, RecordingDriveBase, StatusFlags
+from apfnav.robot.sim_base import make_sim
 
 REPO = Path(__file__).resolve().parents[1]
 SPEC = {  # a wall 0.5 m ahead of the robot: the run ends pushing against it (BUMPER)

@@ -15,13 +15,12 @@ import tty
 import numpy as np
 import pytest
 import serial
+from apfnav.bridge.links import PtyLink, TcpLink
+from apfnav.bridge.protocol import FrameDecoder, HelloReply, Refuse, SetWheels, encode
+from apfnav.bridge.serial_base import PortError, ProtocolMismatch, SerialDriveBase
+from apfnav.bridge.virtual_base import VirtualBase, open_link
+from apfnav.robot.drive import StatusFlags, WheelFeedback
 from test_bridge_firmware import IntegratingMotor, expected_ticks
-
-from bridge.links import PtyLink, TcpLink
-from bridge.protocol import FrameDecoder, HelloReply, Refuse, SetWheels, encode
-from bridge.serial_base import PortError, ProtocolMismatch, SerialDriveBase
-from bridge.virtual_base import VirtualBase, open_link
-from robot.drive import StatusFlags, WheelFeedback
 
 SCRIPT = [(5.0, 5.0)] * 25 + [(3.25, -2.5)] * 20 + [(0.0, 0.0)] * 5 + [(-4.0, 6.125)] * 15
 
@@ -300,7 +299,7 @@ class _LossyDevice:
     line). ``drop(fw, out)`` decides per chunk."""
 
     def __init__(self, motor, drop, **fw_kw) -> None:
-        from bridge.firmware import VirtualFirmware
+        from apfnav.bridge.firmware import VirtualFirmware
 
         self.link = PtyLink()
         self.fw = VirtualFirmware(motor, **fw_kw)
@@ -381,7 +380,7 @@ def test_lost_device_frames_counted_as_sequence_gaps():
 def test_device_clock_wrap_unwrapped_by_host_ticks_wrap_like_int32():
     """u32 device time wraps after ~71.6 min: the host unwraps it (times equal the motor's
     own, > 2**32 us); int32 tick counters wrap on the wire and are reported wrapped."""
-    from bridge.protocol import wrap_i32
+    from apfnav.bridge.protocol import wrap_i32
 
     motor = IntegratingMotor(60)
     motor.n_ticks = (2**32 - 50_000) * 60 // 1_000_000   # 50 ms before the u32 wrap

@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, depth_to_points, pose_matrix
+from apfnav.robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, depth_to_points, pose_matrix
 
 
 def test_fov_intrinsics_kinect():

@@ -305,7 +305,7 @@ def test_session_loop_shorthands():
 def test_static_grid_matches_the_simulated_world(name):
     """The rasterised ground truth and the PyBullet world built from world_spec()
     hold the same obstacles (cell centres inside the simulator's exact prisms)."""
-    from robot.sim_world import SimWorld
+    from apfnav.robot.sim_world import SimWorld
 
     cfg = load_config(next(p for p in CONFIGS if p.stem == name), ["world.movers=[]"])
     grid = cfg.static_grid()
@@ -325,9 +325,9 @@ def test_static_grid_matches_the_simulated_world(name):
 
 
 def test_params_for_tracking_pieces():
-    from tracking.detect import DetectorParams
-    from tracking.markov import MarkovPredictor
-    from tracking.tracker import MultiTargetTracker, TrackerParams
+    from apfnav.tracking.detect import DetectorParams
+    from apfnav.tracking.markov import MarkovPredictor
+    from apfnav.tracking.tracker import MultiTargetTracker, TrackerParams
 
     cfg = load_config(CONFIGS[0], ["tracking.tracker.delete_misses=7",
                                    "tracking.detector.height_max_m=1.5",

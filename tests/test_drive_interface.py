@@ -3,8 +3,7 @@
 import math
 
 import pytest
-
-from robot.drive import WheelParams, check_control_rate
+from apfnav.robot.drive import WheelParams, check_control_rate
 
 
 def test_twist_round_trip():
@@ -42,7 +41,7 @@ def test_bad_wheel_param_named():
 
 
 def test_recording_base_logs_commands_and_delegates():
-    from robot.drive import DriveBase, RecordingDriveBase, WheelFeedback
+    from apfnav.robot.drive import DriveBase, RecordingDriveBase, WheelFeedback
 
     class Wheels(DriveBase):
         """A base whose wheel angles integrate the command over one 0.1 s tick."""

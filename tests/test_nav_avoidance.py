@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from nav.avoidance import (
+from apfnav.nav.avoidance import (
     AvoidanceParams,
     PredictedCollision,
     arc_length_to,
@@ -16,7 +15,7 @@ from nav.avoidance import (
     replan_window,
     scale_bounds,
 )
-from nav.grid import GridMap
+from apfnav.nav.grid import GridMap
 
 PATH = np.array([[0.0, 0.0], [10.0, 0.0]])
 V = 0.5
@@ -172,7 +171,7 @@ def _cv_prediction(pose, goal, v_nom, m0, mv, t, r_sum, horizon_s=4.0, step_s=0.
 
 @pytest.mark.parametrize("avoid", [False, True])
 def test_closed_loop_with_the_controller_avoids_a_crossing_mover(avoid):
-    from nav.controller import APFController
+    from apfnav.nav.controller import APFController
 
     dt = 1.0 / 30.0
     goal = np.array([8.0, 0.0])

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from nav.controller import (
+from apfnav.nav.controller import (
     APFController,
     ControllerParams,
     free_distance_ahead,

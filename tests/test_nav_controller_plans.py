@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from apfnav.nav.controller import APFController
+from apfnav.nav.midpoint import MidpointPlanner
 from scipy import ndimage
 
 from apfnav.config import load_config
-from nav.controller import APFController
-from nav.midpoint import MidpointPlanner
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
 DT = 1.0 / 30.0

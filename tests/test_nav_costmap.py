@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from apfnav.nav.costmap import Costmap, dilate, disc_offsets
+from apfnav.nav.grid import GridMap
 from scipy import ndimage
-
-from nav.costmap import Costmap, dilate, disc_offsets
-from nav.grid import GridMap
 
 RES = 0.05
 

@@ -15,11 +15,12 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from apfnav.nav.costmap import Costmap, dilate  # noqa: E402
+from apfnav.robot.camera import depth_to_points, planar_pose_matrix  # noqa: E402
+from apfnav.robot.sim_kinect import SimKinect  # noqa: E402
+from apfnav.robot.sim_world import SimWorld  # noqa: E402
+
 from apfnav.config import load_config  # noqa: E402
-from nav.costmap import Costmap, dilate  # noqa: E402
-from robot.camera import depth_to_points, planar_pose_matrix  # noqa: E402
-from robot.sim_kinect import SimKinect  # noqa: E402
-from robot.sim_world import SimWorld  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from apfnav.nav.maps import load_map, load_scen, save_movingai
 
 from apfnav.cli import main as cli_main
-from nav.maps import load_map, load_scen, save_movingai
 
 DATA = Path(__file__).parent / "data"
 
@@ -80,7 +80,7 @@ def test_ros_yaml_pgm_thresholds_origin_negate(tmp_path):
     assert g.resolution_m == 0.05 and g.origin_m == (-1.0, 2.0)
     # p = (255 - v)/255: 254 -> 0.004 free; 0 -> 1 occ; 205 -> 0.196 unknown; 100 -> 0.61
     np.testing.assert_array_equal(g.occupied, [[0, 1, 1], [0, 0, 1]])
-    from nav.maps import load_ros_yaml
+    from apfnav.nav.maps import load_ros_yaml
 
     g2 = load_ros_yaml(tmp_path / "m.yaml", unknown_is_obstacle=False)
     np.testing.assert_array_equal(g2.occupied, [[0, 1, 0], [0, 0, 0]])

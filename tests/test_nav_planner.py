@@ -7,18 +7,17 @@ from collections import deque
 
 import numpy as np
 import pytest
+from apfnav.nav import lines, potential, threshold
+from apfnav.nav.apf import ClassicAPFPlanner
+from apfnav.nav.astar import AStarPlanner, astar_cells
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free, line_min, supercover
+from apfnav.nav.midpoint import MidpointPlanner
+from apfnav.nav.planner import Planner
+from apfnav.nav.potential import distance_transform, inflate
+from apfnav.nav.threshold import midpoint_search
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from nav import lines, potential, threshold
-from nav.apf import ClassicAPFPlanner
-from nav.astar import AStarPlanner, astar_cells
-from nav.grid import GridMap
-from nav.lines import line_free, line_min, supercover
-from nav.midpoint import MidpointPlanner
-from nav.planner import Planner
-from nav.potential import distance_transform, inflate
-from nav.threshold import midpoint_search
 
 NATIVE = potential._native is not None
 

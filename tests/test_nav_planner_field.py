@@ -8,16 +8,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from nav import lines, midpoint, potential, threshold
-from nav.astar import AStarPlanner, astar_cells
-from nav.grid import GridMap
-from nav.lines import line_free
-from nav.midpoint import MidpointPlanner, block_reduce, densify, drop_redundant, smooth_path
-from nav.planner import path_clearance
-from nav.potential import (
+from apfnav.nav import lines, midpoint, potential, threshold
+from apfnav.nav.astar import AStarPlanner, astar_cells
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free
+from apfnav.nav.midpoint import MidpointPlanner, block_reduce, densify, drop_redundant, smooth_path
+from apfnav.nav.planner import path_clearance
+from apfnav.nav.potential import (
     CHAMFER_HIGH,
     CHAMFER_LOW,
     InflatedMap,
@@ -26,6 +23,8 @@ from nav.potential import (
     inflate,
     path_min_distance,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 NATIVE = potential._native is not None
 needs_native = pytest.mark.skipif(not NATIVE, reason="compiled kernels not built")

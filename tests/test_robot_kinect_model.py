@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from robot.kinect import KinectModel, sigma_z
+from apfnav.robot.kinect import KinectModel, sigma_z
 
 
 def test_sigma_z_known_values():
@@ -98,7 +97,7 @@ def test_non_2d_input_rejected():
 
 
 def test_normal_quantiles_known_values():
-    from robot.kinect import _NORMAL_LUT, _norm_ppf
+    from apfnav.robot.kinect import _NORMAL_LUT, _norm_ppf
 
     np.testing.assert_allclose(_norm_ppf(np.array([0.5, 0.975, 0.001, 0.999999])),
                                [0.0, 1.959963985, -3.090232306, 4.753424309], atol=2e-8)

@@ -4,9 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.drive import WheelFeedback, WheelParams
-from robot.odometry import Odometry, sample_motion_odometry, tick_delta
+from apfnav.robot.drive import WheelFeedback, WheelParams
+from apfnav.robot.odometry import Odometry, sample_motion_odometry, tick_delta
 
 W = WheelParams()
 M_PER_TICK = W.radius_m * W.rad_per_tick

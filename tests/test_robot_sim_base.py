@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
-
-from robot.drive import StatusFlags, WheelParams
-from robot.odometry import Odometry
-from robot.sim_base import SimDriveBase, make_sim
-from robot.sim_world import SimWorld
+from apfnav.robot.drive import StatusFlags, WheelParams
+from apfnav.robot.odometry import Odometry
+from apfnav.robot.sim_base import SimDriveBase, make_sim
+from apfnav.robot.sim_world import SimWorld
 
 
 def wrap(a):

@@ -4,13 +4,12 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.camera import OPTICAL_TO_BODY, depth_to_points, planar_pose_matrix
-from robot.kinect import KinectModel, sigma_z
-from robot.render_prisms import render_depth
-from robot.sim_base import SimDriveBase
-from robot.sim_kinect import SimKinect, buffer_to_depth
-from robot.sim_world import SimWorld
+from apfnav.robot.camera import OPTICAL_TO_BODY, depth_to_points, planar_pose_matrix
+from apfnav.robot.kinect import KinectModel, sigma_z
+from apfnav.robot.render_prisms import render_depth
+from apfnav.robot.sim_base import SimDriveBase
+from apfnav.robot.sim_kinect import SimKinect, buffer_to_depth
+from apfnav.robot.sim_world import SimWorld
 
 CAM_X = 0.05            # camera_link in base_link (URDF)
 CAM_Z = 0.30
@@ -160,7 +159,7 @@ def test_prism_depth_equals_egl_render():
 
 
 def test_render_depth_box_top_and_cylinder_known_answers():
-    from robot.camera import CameraIntrinsics
+    from apfnav.robot.camera import CameraIntrinsics
 
     K = CameraIntrinsics.from_fov(160, 120, 57, 43)
     # a low box (top 0.1 m) 1 m ahead: the rays that pass over its front edge see its top

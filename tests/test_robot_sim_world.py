@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
-
-from robot.sim_movers import WaypointPath
-from robot.sim_occupancy import grid_rectangles, rectangles_to_boxes
-from robot.sim_world import SimWorld
+from apfnav.robot.sim_movers import WaypointPath
+from apfnav.robot.sim_occupancy import grid_rectangles, rectangles_to_boxes
+from apfnav.robot.sim_world import SimWorld
 
 
 def world(spec=None, seed=0, **kw):
@@ -60,8 +59,8 @@ def test_mover_in_world_follows_its_loop_at_its_speed():
 
 # ------------------------------------------------------------- collisions
 def test_driving_into_a_wall_counts_one_collision():
-    from robot.drive import StatusFlags
-    from robot.sim_base import SimDriveBase
+    from apfnav.robot.drive import StatusFlags
+    from apfnav.robot.sim_base import SimDriveBase
 
     spec = {"walls": [{"start_m": [0.8, -1], "end_m": [0.8, 1]}]}   # face at 0.75 m
     with world(spec) as w:
@@ -86,7 +85,7 @@ def test_driving_into_a_wall_counts_one_collision():
 
 
 def test_free_drive_has_no_collision():
-    from robot.sim_base import SimDriveBase
+    from apfnav.robot.sim_base import SimDriveBase
 
     with world({"walls": [{"start_m": [3, -1], "end_m": [3, 1]}]}) as w:
         base = SimDriveBase(w)
@@ -174,7 +173,7 @@ def test_bad_step_count():
 
 
 def test_grid_walls_are_solid_and_removable():
-    from robot.sim_base import SimDriveBase
+    from apfnav.robot.sim_base import SimDriveBase
 
     cells = np.zeros((20, 20), bool)
     cells[:, 12] = True                            # a wall at x in [1.2, 1.3]

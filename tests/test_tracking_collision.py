@@ -6,15 +6,14 @@ import math
 
 import numpy as np
 import pytest
-
-from tracking.collision import (
+from apfnav.tracking.collision import (
     cv_time_to_collision,
     path_cells,
     predict_collision,
     predict_intrusions,
 )
-from tracking.markov import MarkovPredictor
-from tracking.tracker import Track
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import Track
 
 
 def track(x, y, vx, vy, pid=1, radius=0.25, confirmed=True):

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from nav.grid import GridMap
-from robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, planar_pose_matrix, pose_matrix
-from tracking.detect import DetectorParams, detect, points_from_depth
-from tracking.noise import kinect_axial_sigma_m, kinect_lateral_sigma_m, measurement_covariance
-from tracking.synthetic import render_depth
+from apfnav.nav.grid import GridMap
+from apfnav.robot.camera import OPTICAL_TO_BODY, CameraIntrinsics, planar_pose_matrix, pose_matrix
+from apfnav.tracking.detect import DetectorParams, detect, points_from_depth
+from apfnav.tracking.noise import (
+    kinect_axial_sigma_m,
+    kinect_lateral_sigma_m,
+    measurement_covariance,
+)
+from apfnav.tracking.synthetic import render_depth
 
 ROOM = (-1.0, -3.0, 5.0, 3.0)
 K = CameraIntrinsics.from_fov(640, 480, 57.0, 43.0)
@@ -111,7 +114,7 @@ def test_kinect_noise_model_values_and_growth_with_depth():
 
 def test_end_to_end_depth_to_tracks():
     """Rendered depth frames of two walking cylinders -> detections -> two stable tracks."""
-    from tracking.tracker import MultiTargetTracker
+    from apfnav.tracking.tracker import MultiTargetTracker
 
     K2 = CameraIntrinsics.from_fov(320, 240, 57.0, 43.0)
     T = camera_pose()
@@ -135,7 +138,7 @@ def test_end_to_end_depth_to_tracks():
 
 
 def test_static_margin_matches_the_distance_transform():
-    from tracking.detect import _near_occupied, static_explained_mask
+    from apfnav.tracking.detect import _near_occupied, static_explained_mask
 
     rng = np.random.default_rng(2)
     m = GridMap(rng.random((60, 80)) < 0.03, 0.05, (-1.0, -2.0))

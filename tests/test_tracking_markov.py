@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-
-from tracking.chain import expected_first_entry_steps, first_entry_pmf, propagate
-from tracking.collision import path_cells
-from tracking.markov import MarkovPredictor, velocity_stencil
-from tracking.metrics import ade_fde
-from tracking.synthetic import PolylineMover, noisy_detection, straight_mover
-from tracking.tracker import MultiTargetTracker, Track
+from apfnav.tracking.chain import expected_first_entry_steps, first_entry_pmf, propagate
+from apfnav.tracking.collision import path_cells
+from apfnav.tracking.markov import MarkovPredictor, velocity_stencil
+from apfnav.tracking.metrics import ade_fde
+from apfnav.tracking.synthetic import PolylineMover, noisy_detection, straight_mover
+from apfnav.tracking.tracker import MultiTargetTracker, Track
 
 SENSOR = np.array([0.0, -4.0])
 # a 4-state chain, A = {2, 3}; from state 0 the taboo matrix is Q = P[{0,1}][:, {0,1}]

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from apfnav.tracking.collision import cv_time_to_collision
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import Track
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from tracking.collision import cv_time_to_collision
-from tracking.markov import MarkovPredictor
-from tracking.tracker import Track
 
 PRED = MarkovPredictor((-2, -2, 2, 2), 0.25, 0.25)
 coord = st.floats(-1.87, 1.87)  # inside the outermost cell centres (no clamping)

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from tracking.detect import Detection
-from tracking.metrics import MotAccumulator
-from tracking.synthetic import noisy_detection, straight_mover
-from tracking.tracker import (
+from apfnav.tracking.detect import Detection
+from apfnav.tracking.metrics import MotAccumulator
+from apfnav.tracking.synthetic import noisy_detection, straight_mover
+from apfnav.tracking.tracker import (
     H_CV,
     MultiTargetTracker,
     TrackerParams,

@@ -29,9 +29,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-
-from tracking.markov import MarkovPredictor
-from tracking.tracker import Track
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import Track
 
 
 @dataclass

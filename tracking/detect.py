@@ -3,7 +3,7 @@
 Pipeline (each step a pure NumPy / SciPy array operation):
 
 1. depth image + intrinsics + camera pose -> world points
-   (:func:`points_from_depth`, a thin wrapper of :func:`robot.camera.depth_to_points`);
+   (:func:`points_from_depth`, a thin wrapper of :func:`apfnav.robot.camera.depth_to_points`);
 2. keep points with ``z_min_m < z < z_max_m`` (drops the floor and the ceiling);
 3. drop points explained by the static map: those in a cell within
    ``static_margin_m`` of an occupied cell (centre to centre, checked only for
@@ -27,11 +27,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from apfnav.nav.grid import GridMap
+from apfnav.robot.camera import CameraIntrinsics, depth_to_points
+from apfnav.tracking.noise import KINECT_FX_PX, measurement_covariance
 from scipy import ndimage
-
-from nav.grid import GridMap
-from robot.camera import CameraIntrinsics, depth_to_points
-from tracking.noise import KINECT_FX_PX, measurement_covariance
 
 
 @dataclass
@@ -107,7 +106,7 @@ def points_from_depth(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
     """World-frame (N, 3) points of a depth image (m); NaN / zero pixels dropped.
 
     ``T_world_cam`` is the 4x4 pose of the optical frame in the world
-    (``T_world_base @ camera_in_base``). See :func:`robot.camera.depth_to_points`.
+    (``T_world_base @ camera_in_base``). See :func:`apfnav.robot.camera.depth_to_points`.
     """
     T = np.asarray(T_world_cam, dtype=float)
     if T.shape != (4, 4):

@@ -1,7 +1,7 @@
 """Markov-chain predictor of where a tracked obstacle will be, and when it enters a set of cells.
 
 States are the cells of a prediction grid (``cell_m``, e.g. 0.25 m) placed like
-:class:`nav.grid.GridMap` (``(col, row)``, row 0 at the top, ``origin_m`` =
+:class:`apfnav.nav.grid.GridMap` (``(col, row)``, row 0 at the top, ``origin_m`` =
 lower-left corner); a step is ``step_s`` seconds. A mover may only stay or move
 to one of its 8 neighbours per step (the 3x3 stencil), so the transition matrix
 has at most 9 entries per row and ``cell_m / step_s`` bounds the representable
@@ -46,16 +46,15 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-
-from nav.grid import GridMap
-from tracking.chain import (
+from apfnav.nav.grid import GridMap
+from apfnav.tracking.chain import (
     STENCIL_DC,
     STENCIL_DR,
     _stencil_structure,
     stencil_to_transpose,
     stencil_valid,
 )
-from tracking.tracker import Track
+from apfnav.tracking.tracker import Track
 
 
 @dataclass
@@ -456,7 +455,8 @@ class MarkovPredictor:
         Returns
         -------
         pmf: (horizon_steps + 1,) probability of first entry at step n
-            (taboo recursion, :func:`tracking.chain.first_entry_pmf`; step 0 = already inside).
+            (taboo recursion,
+            :func:`apfnav.tracking.chain.first_entry_pmf`; step 0 = already inside).
         expected_time_s: ``E[T | T <= horizon] * step_s``, conditional on entering
             within the horizon; ``inf`` when the entry probability is zero.
         """

@@ -12,9 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from apfnav.tracking.tracker import Track
 from scipy.optimize import linear_sum_assignment
-
-from tracking.tracker import Track
 
 
 @dataclass

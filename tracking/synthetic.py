@@ -8,10 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from robot.camera import CameraIntrinsics
-from tracking.detect import Detection
-from tracking.noise import measurement_covariance
+from apfnav.robot.camera import CameraIntrinsics
+from apfnav.tracking.detect import Detection
+from apfnav.tracking.noise import measurement_covariance
 
 
 @dataclass

@@ -8,7 +8,7 @@ Per track a :class:`filterpy.kalman.KalmanFilter` with state ``x = [x, vx, y, vy
   piecewise-constant white acceleration, ``G G^T var`` with ``G = [dt^2/2, dt]``;
 * ``H = [[1, 0, 0, 0], [0, 0, 1, 0]]``, set by hand (filterpy's ``kinematic_kf``
   builds a wrong ``H`` for ``dim > 1``: filterpy issues #206 / #229);
-* ``R`` per detection, from :func:`tracking.noise.measurement_covariance`,
+* ``R`` per detection, from :func:`apfnav.tracking.noise.measurement_covariance`,
   plus ``(r_track - r_det)^2 I`` when the detection is narrower than the track
   (partial view behind an occluder: the centre is uncertain by the unseen width);
 * filterpy's update uses the Joseph form
@@ -41,12 +41,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from apfnav.tracking.detect import Detection
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
-
-from tracking.detect import Detection
 
 H_CV = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 """Measurement matrix of the constant-velocity state [x, vx, y, vy] (position only)."""

@@ -78,10 +78,10 @@ def main(args: argparse.Namespace) -> int:
     _check(args)
     import numpy as np
 
-    from robot.odometry import Odometry
-    from robot.sim_base import SimDriveBase
-    from robot.sim_kinect import SimKinect
-    from robot.sim_world import SimWorld
+    from apfnav.robot.odometry import Odometry
+    from apfnav.robot.sim_base import SimDriveBase
+    from apfnav.robot.sim_kinect import SimKinect
+    from apfnav.robot.sim_world import SimWorld
 
     args.out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()

@@ -44,21 +44,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def make_planner(name: str):
     if name == "midpoint":
-        from nav.midpoint import MidpointPlanner
+        from apfnav.nav.midpoint import MidpointPlanner
 
         return MidpointPlanner()
     if name == "astar":
-        from nav.astar import AStarPlanner
+        from apfnav.nav.astar import AStarPlanner
 
         return AStarPlanner()
-    from nav.apf import ClassicAPFPlanner
+    from apfnav.nav.apf import ClassicAPFPlanner
 
     return ClassicAPFPlanner()
 
 
 def main(args: argparse.Namespace) -> int:
-    from nav.maps import load_map
-    from nav.planner import check_cell
+    from apfnav.nav.maps import load_map
+    from apfnav.nav.planner import check_cell
 
     grid = load_map(args.map)
     if not (args.robot_radius >= 0):
@@ -100,9 +100,9 @@ def plot_plan(path: str, grid, result, start, goal, *, robot_radius_cells: float
     import numpy as np
     from scipy import ndimage
 
-    from nav.midpoint import MidpointPlanner
-    from nav.potential import inflate, potential
-    from nav.threshold import midpoint_search
+    from apfnav.nav.midpoint import MidpointPlanner
+    from apfnav.nav.potential import inflate, potential
+    from apfnav.nav.threshold import midpoint_search
 
     field = inflate(grid, robot_radius_cells)
     mp = MidpointPlanner()

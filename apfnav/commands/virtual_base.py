@@ -47,7 +47,7 @@ def build_sim(config_path: str, *, gui: bool = False):
     ``session.control_rate_hz``, watchdog ``driver.serial.command_timeout_s``.
     """
     from apfnav.config import load_config
-    from robot.sim_base import make_sim
+    from apfnav.robot.sim_base import make_sim
 
     cfg = load_config(config_path)
     world, base = make_sim(spec=cfg.world_spec(), seed=cfg.session.seed,
@@ -60,7 +60,7 @@ def _raise_interrupt(signum, frame):  # SIGTERM -> the same clean exit as Ctrl-C
 
 
 def main(args: argparse.Namespace) -> int:
-    from bridge.virtual_base import VirtualBase, open_link
+    from apfnav.bridge.virtual_base import VirtualBase, open_link
 
     link = open_link(args.link, symlink_path=args.symlink)  # bad spec: ValueError -> exit 2
     try:
