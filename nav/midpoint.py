@@ -351,7 +351,7 @@ class MidpointPlanner:
             if (not res.found or res.midpoint is None or res.midpoint in (p, q)
                     or depth >= self.max_depth):
                 # Guard (not expected): join the pair by A* inside its region.
-                chain = _astar_chain(field, p, q, parent)
+                chain = _astar_chain(field, p, q, parent, self._workspace(field.shape))
                 points[k + 1:k + 1] = chain
                 segs[k:k + 1] = ["ok"] * (len(chain) + 1)
                 continue
@@ -502,9 +502,41 @@ def densify(blocked: np.ndarray, points: list[tuple[int, int]],
     return out
 
 
-def _astar_chain(field: InflatedMap, p, q, parent) -> list[tuple[int, int]]:
-    """Interior cells of an A* path from p to q (guard only, not expected to run)."""
+def _region_mask(shape: tuple[int, int], parent, ws: SearchWorkspace | None
+                 ) -> np.ndarray | None:
+    """(rows, cols) bool mask of a parent search's cluster, or None (no parent: all cells).
+
+    A compiled search is identified by its ``search_id``: its cluster is every cell
+    whose workspace owner is at least that id (see :class:`SearchWorkspace`); the
+    fallback search lists its cells in ``visited``."""
+    if parent is None:
+        return None
+    if parent.search_id is not None and ws is not None:
+        return (ws.owner >= parent.search_id).reshape(shape)
+    mask = np.zeros(shape[0] * shape[1], dtype=bool)
+    mask[np.asarray(parent.visited, dtype=np.int64)] = True
+    return mask.reshape(shape)
+
+
+def _astar_chain(field: InflatedMap, p, q, parent, ws: SearchWorkspace | None = None
+                 ) -> list[tuple[int, int]]:
+    """Interior cells of an A* path from p to q inside the parent's cluster.
+
+    A guard, not expected to run: the recursion only uses it when a threshold search
+    gives no usable midpoint. The path stays in the parent's cluster (the region the
+    recursion is confined to); only if the cluster holds no path (not expected
+    either) does it fall back to all free cells. Raises RuntimeError if p and q are
+    not connected at all: the recursion only pairs cells of one cluster."""
     from apfnav.nav.astar import astar_cells
 
-    cells, _ = astar_cells(field.blocked, p, q)
+    region = _region_mask(field.shape, parent, ws)
+    cells = None
+    if region is not None:
+        region = region.copy()
+        region[p[1], p[0]] = region[q[1], q[0]] = True
+        cells, _ = astar_cells(field.blocked | ~region, p, q)
+    if cells is None:
+        cells, _ = astar_cells(field.blocked, p, q)
+    if cells is None:
+        raise RuntimeError(f"midpoint recursion paired unconnected cells {p} and {q}")
     return [tuple(int(v) for v in c) for c in cells[1:-1]]

@@ -372,3 +372,27 @@ def test_anytime_with_coarse_stage_reports_fine_cells():
     final = planner.plan(grid, (1, 1), (298, 298))
     np.testing.assert_array_equal(steps[-1].waypoints, final.waypoints)
     assert_valid_path(inflate(grid), final, (1, 1), (298, 298))
+
+
+def test_astar_guard_stays_inside_the_parent_cluster():
+    """The recursion's A* guard joins a pair inside the region it is given: here the
+    parent's cluster excludes the short opening, so the chain takes the long one."""
+    from types import SimpleNamespace
+
+    from apfnav.nav.midpoint import _astar_chain
+    from apfnav.nav.potential import inflate
+
+    occ = np.zeros((9, 11), dtype=bool)
+    occ[:, 5] = True
+    occ[3, 5] = False          # short opening, beside the straight line
+    occ[8, 5] = False          # long way round
+    field = inflate(occ, 0.0)
+    region = ~occ
+    region[3, 5] = False       # the parent's cluster does not hold the short opening
+    parent = SimpleNamespace(search_id=None, visited=np.flatnonzero(region))
+    chain = _astar_chain(field, (1, 4), (9, 4), parent)
+    assert chain, "a path exists inside the region"
+    assert all(region[r, c] for c, r in chain)
+    assert (5, 8) in chain
+    # without a parent the guard may use every free cell: the short opening
+    assert (5, 3) in _astar_chain(field, (1, 4), (9, 4), None)
