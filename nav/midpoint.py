@@ -141,7 +141,6 @@ class MidpointPlanner:
         self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
-        self._partial = True
         self._bound_key = None
         self._bound_field = None
         self._bound_val = float("inf")
@@ -186,7 +185,6 @@ class MidpointPlanner:
     def _iter(self, grid, start, goal, robot_radius_cells, field, allowed, *,
               partial: bool) -> Iterator[PlanResult]:
         t0 = time.perf_counter()
-        self._partial = partial
         shape = grid.shape if field is None else field.shape
         a = check_cell(shape, start, "start")
         b = check_cell(shape, goal, "goal")
@@ -210,7 +208,7 @@ class MidpointPlanner:
             yield _found(grid, field, [a, b], t0, name, {"n": 0, "mid": []})
             return
 
-        stats = {"n": 0, "mid": []}
+        stats = {"n": 0, "mid": [], "partial": partial}
         factor = self._coarse_factor(field.shape)
         while True:
             if factor > 1:
@@ -359,7 +357,7 @@ class MidpointPlanner:
             stats["mid"].append(_fine_cell(m, scale))
             points.insert(k + 1, m)
             segs[k:k + 1] = [(res, depth + 1), (res, depth + 1)]
-            if not self._partial:
+            if not stats["partial"]:
                 continue
             shown = points if ends is None else \
                 [ends[0], *(_fine_cell(c, scale) for c in points[1:-1]), ends[1]]
@@ -392,7 +390,7 @@ def block_reduce(field: InflatedMap, s: int) -> tuple[np.ndarray, np.ndarray]:
     Cells outside the map count as blocked. Both in one pass over the map
     (compiled; NumPy reshape otherwise); cached on ``field``.
     """
-    cache = field.__dict__.setdefault("_blocks", {})
+    cache = field.derived.setdefault("blocks", {})
     if s not in cache:
         b = field.blocked_u8
         rows, cols = b.shape
@@ -418,7 +416,7 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     block (handled by the detour bound). The potential's obstacle distance on it is
     the chamfer distance of the coarse blocks. Map-only, cached on ``field``: O(N).
     """
-    cache = field.__dict__.setdefault("_coarse", {})
+    cache = field.derived.setdefault("coarse", {})
     if s in cache:
         return cache[s]
     blk = block_reduce(field, s)[0].view(bool)

@@ -191,6 +191,9 @@ class InflatedMap:
         self._distance = distance
         self._clearance = clearance
         self.blocked_u8 = _as_u8(blocked)
+        self.derived: dict[str, dict] = {}
+        """Products computed from this map by planners (block reductions, coarse
+        grids), keyed by kind then by parameter; they live and die with the map."""
         self._base: InflatedMap | None = None
         rows, cols = blocked.shape
         tiles = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
