@@ -691,6 +691,13 @@ class ExperimentConfig(_Section):
             goal_tolerance_m=n.goal_tolerance_m, slow_radius_m=c.slow_radius_m,
             robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m)
 
+    def planner_kwargs(self) -> dict[str, Any]:
+        """Keyword parameters of the planner named by ``nav.planner``
+        (:func:`apfnav.nav.registry.make_planner`)."""
+        if self.nav.planner == "midpoint":
+            return {"g": self.nav.g, "gamma": self.nav.gamma}
+        return {}
+
     def avoidance_params(self):
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
         from apfnav.nav.avoidance import AvoidanceParams

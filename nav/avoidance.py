@@ -348,3 +348,17 @@ def decide(c: PredictedCollision, path_xy_m: np.ndarray, speed_m_s: float,
         window = replan_window(c, grid, params, path, heading)
         return AvoidanceDecision("replan", 1.0, k_fast, k_slow, s_c, offset, win, window)
     return AvoidanceDecision("stop", 0.0, k_fast, k_slow, s_c, offset, win)
+
+
+def splice_path(path_m: np.ndarray, window: ReplanWindow, local_m: np.ndarray) -> np.ndarray:
+    """Replace the part of ``path_m`` (K, 2) inside a replanning window by ``local_m``.
+
+    ``window.entry_index`` / ``window.exit_index`` are the waypoints just before the
+    path enters and just after it leaves the window; the result runs
+    ``path[:entry+1] -> entry point -> local path -> exit point -> path[exit:]`` and
+    so still ends at the goal.
+    """
+    path = np.asarray(path_m, dtype=float).reshape(-1, 2)
+    return np.vstack([path[:window.entry_index + 1], np.asarray(window.entry_m)[None],
+                      np.asarray(local_m, dtype=float).reshape(-1, 2),
+                      np.asarray(window.exit_m)[None], path[window.exit_index:]])

@@ -8,6 +8,7 @@ Coordinates are cells ``(col, row)`` with ``(0, 0)`` the top-left cell, as in
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -81,12 +82,35 @@ class PlanResult:
 
 @runtime_checkable
 class Planner(Protocol):
-    """A grid planner: ``plan(grid, start, goal, robot_radius_cells=r) -> PlanResult``."""
+    """A grid planner (midpoint, A*, classic APF).
+
+    ``plan(grid, start, goal, robot_radius_cells=r, field=f, allowed=m)``: cells are
+    ``(col, row)``; ``field`` is a precomputed :func:`apfnav.nav.potential.inflate` of
+    ``grid`` (reused across queries on one costmap; ``robot_radius_cells`` is then
+    ignored); ``allowed`` an optional (rows, cols) bool mask of the cells the plan may
+    use (a local window). No path is a result (``found=False``), not an error.
+    """
 
     name: str
 
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
-             robot_radius_cells: float = 0.0) -> PlanResult: ...
+             robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
+             allowed: np.ndarray | None = None) -> PlanResult: ...
+
+
+@runtime_checkable
+class AnytimePlanner(Planner, Protocol):
+    """A planner that also hands out partial plans while it refines (the midpoint
+    planner: the first midpoint already gives a direction).
+
+    ``iter_plan`` takes ``plan``'s arguments and yields results with
+    ``complete=False`` (waypoints = the current point list, consecutive points not yet
+    guaranteed to see each other), the last one being the final result.
+    """
+
+    def iter_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
+                  robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
+                  allowed: np.ndarray | None = None) -> Iterator[PlanResult]: ...
 
 
 def check_cell(grid_shape: tuple[int, int], cell, what: str) -> tuple[int, int]:

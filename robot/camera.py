@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,3 +146,29 @@ class DepthCamera(abc.ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release the device."""
+
+
+def in_view_predicate(pose_xyt: tuple[float, float, float], hfov_rad: float,
+                      range_min_m: float, range_max_m: float, margin_m: float = 0.3
+                      ) -> Callable[[np.ndarray], bool]:
+    """Predicate on a world point (2,) in m: could a camera at ``pose_xyt`` see a body
+    of radius ``margin_m`` centred there?
+
+    True when the point lies inside the horizontal field of view by the body's
+    angular half-width ``atan2(margin_m, d)`` and inside the valid range by
+    ``margin_m`` on both ends: ``range_min_m + margin <= d <= range_max_m - margin``
+    (the Kinect reads 0 closer than ``range_min_m``: a body right next to the robot
+    is invisible, not gone).
+    """
+    half = hfov_rad / 2.0
+    x, y, th = (float(v) for v in pose_xyt)
+
+    def visible(xy: np.ndarray) -> bool:
+        dx, dy = float(xy[0]) - x, float(xy[1]) - y
+        d = math.hypot(dx, dy)
+        if not (range_min_m + margin_m <= d <= range_max_m - margin_m):
+            return False
+        bearing = (math.atan2(dy, dx) - th + math.pi) % (2 * math.pi) - math.pi
+        return abs(bearing) <= half - math.atan2(margin_m, d)
+
+    return visible

@@ -71,9 +71,7 @@ def test_to_jsonable_nested():
 
 
 def test_splice_keeps_the_path_to_the_goal():
-    from apfnav.nav.avoidance import ReplanWindow
-
-    from apfnav.avoid import splice_path
+    from apfnav.nav.avoidance import ReplanWindow, splice_path
 
     path = np.array([[0.0, 0.0], [10.0, 0.0]])
     win = ReplanWindow((0, 0, 1, 1), np.zeros((0, 2), int), (5.0, 0.0), (0.0, 1.0), 1.0, 1.0,

@@ -1,0 +1,133 @@
+"""What a session writes: one ``log.jsonl`` record per tick and ``summary.json``.
+
+The summary's keys follow docs/config.md; the figures for moving obstacles use
+the CrowdNav / Arena-Rosnav conventions: ``success`` (goal reached, no
+collision, no timeout), ``time_to_goal_s`` (``None`` unless reached),
+``min_separation_m`` (robot surface to walker surface), ``discomfort_fraction``
+(share of time closer than 0.2 m), ``goal_error_m`` (true distance to the final
+goal at the end).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from apfnav.metrics import PhaseTimer
+from apfnav.nav.planner import polyline_length
+from apfnav.stages.plan import PlanState
+from apfnav.stages.types import Command, Tick, TrackingOut
+from apfnav.tracking.collision import CollisionPrediction
+from apfnav.truth import TruthRecorder, TruthSample
+
+if TYPE_CHECKING:
+    from apfnav.build import SessionParts
+    from apfnav.config import ExperimentConfig
+    from apfnav.session import Stages
+
+
+def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int,
+               plan: PlanState, speed_scale: float, tracking: TrackingOut,
+               prediction: CollisionPrediction | None, goal_index: int) -> dict[str, Any]:
+    """One ``log.jsonl`` line (session time, poses, command, plan, tracks, truth)."""
+    return {
+        "t": tick.t_s,
+        "pose_true": list(truth.pose) if truth.pose is not None else None,
+        "pose_odom": [tick.pose.x_m, tick.pose.y_m, tick.pose.theta_rad],
+        "cmd": [command.v_m_s, command.omega_rad_s],
+        "cmd_source": command.source,
+        "speed_scale": speed_scale,
+        "waypoint": (plan.waypoints_m[min(plan.index, len(plan.waypoints_m) - 1)]
+                     if plan.found else None),
+        "goal_index": goal_index,
+        "tracks": [[tr.id, *tr.position, *tr.velocity] for tr in tracking.tracks
+                   if tr.confirmed],
+        "predicted_collision": (None if prediction is None else
+                                {"time_s": prediction.time_s,
+                                 "point_m": prediction.point_m,
+                                 "track_id": prediction.track_id,
+                                 "probability": prediction.probability}),
+        "collisions": collisions,
+        "movers_true": [[int(m[0]), m[1], m[2], m[5]] for m in truth.movers],
+    }
+
+
+def _tracking_stats(parts: SessionParts) -> dict[str, Any]:
+    counts = parts.predictor.counts()
+    return {"tracks_created": parts.tracker.tracks_created,
+            "tracks_confirmed_at_end": len(parts.tracker.confirmed_tracks),
+            "markov_transitions_learned": float(counts.sum()),
+            "markov_cells_visited": int(np.count_nonzero(counts.sum(axis=2))),
+            "kinect_frames": getattr(parts.camera, "frames", None)}
+
+
+def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: TruthRecorder,
+            timer: PhaseTimer, *, goals: list[np.ndarray], goals_reached: int, t_s: float,
+            wall_s: float, reason: str, interrupted: bool) -> dict[str, Any]:
+    """The ``summary.json`` mapping of a finished session.
+
+    The robot stops when it *believes* it is at the goal (odometry); with ground
+    truth the evaluation asks the truth: within twice the goal tolerance.
+    """
+    trace = truth.trace
+    plan = stages.plan.state
+    avoid = stages.avoid.stats
+    goal_error = (None if not trace.true_path else
+                  float(np.hypot(*(np.asarray(trace.true_path[-1]) - goals[-1]))))
+    believed = goals_reached == len(goals)
+    reached = believed and (goal_error is None
+                            or goal_error <= 2.0 * cfg.nav.goal_tolerance_m)
+    m = truth.metrics()
+    collisions = m["collisions"]
+    success = bool(reached and not collisions and not interrupted)
+    return {
+        "success": success,
+        "reached_goal": reached,
+        "goal_believed_reached": believed,
+        "goal_error_m": goal_error,
+        "goals_reached": goals_reached,
+        "goals_total": len(goals),
+        "collisions": collisions,
+        "time_s": t_s,
+        "time_to_goal_s": t_s if reached else None,
+        "path_length_m": polyline_length(np.asarray(trace.true_path or trace.odom_path)),
+        "min_clearance_m": m["min_clearance_m"],
+        "min_clearance_static_m": m["min_clearance_static_m"],
+        "min_clearance_movers_m": m["min_clearance_movers_m"],
+        "min_separation_m": m["min_separation_m"],
+        "discomfort_fraction": m["discomfort_fraction"],
+        "ghost_tracks": m["ghost_tracks"],
+        "replans": plan.plans,
+        "replan_triggers": dict(plan.triggers),
+        "plan_failures": plan.failures,
+        "predicted_collisions": avoid.episodes,
+        "speed_scale_events": avoid.scale_events,
+        "local_replans": avoid.local_replans,
+        "waits": avoid.waits,
+        "yields": avoid.yields,
+        "avoidance_actions": dict(avoid.actions),
+        "episodes_resolved_by": dict(avoid.resolved_by),
+        "bumper_backoffs": stages.control.bumps,
+        "driver": parts.driver_name,
+        "ground_truth": parts.driver_name in ("sim", "serial:virtual"),
+        "renderer": getattr(parts.camera, "renderer", None),
+        "seed": cfg.session.seed,
+        "wall_s": wall_s,
+        "rtf": t_s / wall_s if wall_s > 0 else None,
+        "interrupted": interrupted,
+        "end_reason": reason,
+        "odometry_error_m": (None if not trace.true_path else
+                             float(np.hypot(*(np.asarray(trace.true_path[-1])
+                                              - np.asarray(trace.odom_path[-1]))))),
+        "timing_ms": timer.table(),
+        "planner": {"name": cfg.nav.planner, "plans": plan.plans,
+                    "failures": plan.failures,
+                    "provisional_plans": plan.provisional,
+                    "mean_ms": float(np.mean(plan.plan_ms)) if plan.plan_ms else 0.0,
+                    "max_ms": float(np.max(plan.plan_ms)) if plan.plan_ms else 0.0,
+                    "midpoints": plan.midpoints,
+                    "threshold_searches": plan.threshold_searches},
+        "tracking": _tracking_stats(parts),
+        "ticks": len(timer.totals_ms),
+    }

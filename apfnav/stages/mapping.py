@@ -1,0 +1,48 @@
+"""Map stage: mark and clear the costmap from a frame, movers left out.
+
+Obstacle-band points are marked (log-odds hits, misses along each ray) except
+those :func:`apfnav.tracking.map_filter.points_to_map` keeps out as possible
+movers; rays to floor points (every ``floor_decimation``-th) clear free space;
+sensed evidence decays with ``decay_half_life_s`` (0 = never).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from apfnav.nav.costmap import Costmap
+from apfnav.stages.types import Perception, TrackingOut
+from apfnav.tracking.map_filter import MapFilterParams, points_to_map
+
+
+class MapStage:
+    """``run(perception, tracking)``: updates the costmap in place."""
+
+    def __init__(self, costmap: Costmap, *, filter_params: MapFilterParams,
+                 floor_decimation: int, decay_half_life_s: float) -> None:
+        self.costmap = costmap
+        self.filter_params = filter_params
+        self.floor_decimation = int(floor_decimation)
+        self.decay_half_life_s = float(decay_half_life_s)
+        self._last_frame_t: float | None = None
+
+    def _already_occupied(self, xy: np.ndarray) -> np.ndarray:
+        cells = self.costmap.world_to_cell(xy)
+        rows, cols = self.costmap.shape
+        inside = ((cells[:, 0] >= 0) & (cells[:, 0] < cols) & (cells[:, 1] >= 0)
+                  & (cells[:, 1] < rows))
+        out = np.zeros(len(xy), dtype=bool)
+        out[inside] = self.costmap.occupied[cells[inside, 1], cells[inside, 0]]
+        return out
+
+    def run(self, perception: Perception, tracking: TrackingOut) -> None:
+        xy = perception.obstacle_points_m[:, :2]
+        static_xy = points_to_map(xy, self._already_occupied(xy), tracking.detections,
+                                  tracking.tracks, self.filter_params)
+        self.costmap.update(static_xy, perception.sensor_xy_m)
+        # floor seen = the space between camera and floor is free
+        self.costmap.clear_rays(perception.floor_xy_m[::self.floor_decimation],
+                                perception.sensor_xy_m)
+        if self._last_frame_t is not None:
+            self.costmap.decay(perception.t_s - self._last_frame_t, self.decay_half_life_s)
+        self._last_frame_t = perception.t_s

@@ -1,0 +1,155 @@
+"""Plan stage: global replanning on its triggers.
+
+Triggers (``nav.replan`` and ``nav.replan_rate_hz``):
+
+* no plan yet, or the last one failed: plan, retrying at most every
+  ``MIN_REPLAN_S``;
+* ``on_blocked``: the costmap changed and the rest of the path now crosses a
+  blocked cell -> a *forced* replan (the new path is taken whatever its length);
+* ``on_map_change``: the costmap's occupied set changed -> replan; the new path
+  replaces a still-free one only when it is shorter by the hysteresis factor (a
+  door that opened gives a shorter way);
+* the periodic rate (0 = triggers only), with the same hysteresis.
+
+Map triggers are checked at most every ``MIN_REPLAN_S``. While avoidance holds a
+locally replanned path, only ``on_blocked`` may replace it. A plan that does not
+end at the current goal is no plan. Anytime partial plans (the midpoint planner
+past its budget) are followed and finished on the next tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from apfnav.nav.costmap import Costmap
+from apfnav.nav.costmap_planner import CostmapPlanner
+from apfnav.nav.planner import polyline_length
+from apfnav.plots import SessionTrace
+from apfnav.trajectory import remaining_path
+
+MIN_REPLAN_S = 0.2
+"""Shortest interval between two global plans triggered by the map or a failure (s)."""
+HYSTERESIS = 0.9
+"""A non-forced replan must be this much shorter than the rest of the current path."""
+
+
+@dataclass
+class PlanState:
+    """The current global plan and the planning counters (one owner: the plan stage;
+    avoidance may splice a local piece into ``waypoints_m``)."""
+
+    waypoints_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    index: int = 1
+    """Next waypoint to reach."""
+    found: bool = False
+    last_plan_t: float = -math.inf
+    costmap_version: int = -1
+    plans: int = 0
+    failures: int = 0
+    plan_ms: list[float] = field(default_factory=list)
+    midpoints: int = 0
+    threshold_searches: int = 0
+    force: bool = False
+    provisional: int = 0
+    triggers: dict[str, int] = field(default_factory=dict)
+    """Replans by trigger: initial, retry, blocked, map_change, periodic, provisional."""
+
+    def invalidate(self) -> None:
+        """Forget the plan (new goal, bumper contact): plan again on the next tick."""
+        self.found = False
+        self.last_plan_t = -math.inf
+
+
+@dataclass(frozen=True)
+class ReplanPolicy:
+    """``nav.replan`` flags and ``nav.replan_rate_hz`` (0 = triggers only)."""
+
+    on_blocked: bool = True
+    on_map_change: bool = True
+    rate_hz: float = 1.0
+
+
+class PlanStage:
+    """``run(t_s, xy, goal_xy, holding_local_plan) -> PlanState``."""
+
+    def __init__(self, planner: CostmapPlanner, costmap: Costmap, policy: ReplanPolicy,
+                 trace: SessionTrace | None = None) -> None:
+        self.planner = planner
+        self.costmap = costmap
+        self.policy = policy
+        self.trace = trace
+        self.state = PlanState()
+
+    def trigger(self, t_s: float, xy: np.ndarray, holding_local_plan: bool) -> str | None:
+        """The reason to replan now, or ``None`` (see the module docstring)."""
+        plan, pol = self.state, self.policy
+        if not plan.found:
+            if plan.plans == 0:
+                return "initial"
+            return "retry" if t_s - plan.last_plan_t >= MIN_REPLAN_S else None
+        if ((pol.on_blocked or pol.on_map_change)
+                and self.costmap.version != plan.costmap_version
+                and t_s - plan.last_plan_t >= MIN_REPLAN_S):
+            plan.costmap_version = self.costmap.version
+            if pol.on_blocked and self.planner.path_blocked(plan.waypoints_m, plan.index, xy):
+                plan.force = True
+                return "blocked"
+            if pol.on_map_change and not holding_local_plan:
+                return "map_change"
+        if holding_local_plan:
+            return None
+        if plan.force:
+            return "provisional"
+        period = 1.0 / pol.rate_hz if pol.rate_hz > 0 else math.inf
+        return "periodic" if t_s - plan.last_plan_t >= period else None
+
+    def run(self, t_s: float, xy: np.ndarray, goal_xy: np.ndarray,
+            holding_local_plan: bool = False) -> PlanState:
+        plan = self.state
+        if plan.found and not np.allclose(plan.waypoints_m[-1], goal_xy):
+            plan.found = False  # a path that does not end at the goal is no plan
+        reason = self.trigger(t_s, xy, holding_local_plan)
+        if reason is not None:
+            plan.triggers[reason] = plan.triggers.get(reason, 0) + 1
+            self._replan(t_s, xy, goal_xy)
+        return plan
+
+    def _replan(self, t_s: float, xy: np.ndarray, goal_xy: np.ndarray) -> None:
+        """Global plan. A non-forced replan replaces a still-free path only when it is
+        shorter by ``HYSTERESIS`` (no flip-flopping between equal homotopies)."""
+        plan = self.state
+        t0 = time.perf_counter()
+        result = self.planner.plan(xy, goal_xy)
+        plan.plan_ms.append((time.perf_counter() - t0) * 1e3)
+        plan.plans += 1
+        plan.last_plan_t = t_s
+        plan.costmap_version = self.costmap.version
+        forced, plan.force = plan.force or not plan.found, False
+        if not result.found:
+            plan.failures += 1
+            plan.found = False
+            return
+        new = np.asarray(result.waypoints_m, dtype=float)
+        if not result.complete:
+            # an anytime partial plan: follow its first leg, finish next tick
+            plan.provisional += 1
+            plan.force = True
+            plan.last_plan_t = -math.inf
+        elif not forced:
+            current = polyline_length(remaining_path(xy, plan.waypoints_m, plan.index))
+            if polyline_length(new) > HYSTERESIS * current:
+                return
+        plan.found = True
+        plan.waypoints_m = new
+        plan.index = 1
+        plan.midpoints += len(result.midpoints)
+        plan.threshold_searches += result.n_threshold_searches
+        if self.trace is not None:
+            self.trace.plans.append(new.copy())
+            grid = self.costmap.as_grid()
+            self.trace.midpoints.extend(tuple(p) for p in grid.cell_to_world(
+                np.asarray(result.midpoints, dtype=float).reshape(-1, 2)))

@@ -1,0 +1,60 @@
+"""Track stage: detections not explained by the costmap, the Kalman tracker update.
+
+A confirmed track that the Kinect cannot see (outside the field of view, or
+closer than its minimum range) coasts without counting misses
+(:func:`apfnav.robot.camera.in_view_predicate`). Tracks that count as *movers*
+(predicted, not mapped) are the confirmed ones faster than ``moving_speed_m_s``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from apfnav.nav.costmap import Costmap
+from apfnav.robot.camera import in_view_predicate
+from apfnav.stages.types import Perception, Tick, TrackingOut
+from apfnav.tracking.detect import DetectorParams, detect
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import MultiTargetTracker, Track
+
+
+class TrackStage:
+    """``run(tick, perception) -> TrackingOut``; between frames the last one stands."""
+
+    def __init__(self, tracker: MultiTargetTracker, predictor: MarkovPredictor,
+                 costmap: Costmap, detector: DetectorParams, *, hfov_deg: float,
+                 range_min_m: float, range_max_m: float, visibility_margin_m: float,
+                 moving_speed_m_s: float) -> None:
+        self.tracker = tracker
+        self.predictor = predictor
+        self.costmap = costmap
+        self.detector = detector
+        self.hfov_rad = math.radians(hfov_deg)
+        self.range_min_m = range_min_m
+        self.range_max_m = range_max_m
+        self.visibility_margin_m = visibility_margin_m
+        self.moving_speed_m_s = moving_speed_m_s
+        self.last = TrackingOut()
+
+    def is_moving(self, track: Track) -> bool:
+        """A confirmed track faster than ``moving_speed_m_s``."""
+        return track.confirmed and float(np.hypot(*track.velocity)) > self.moving_speed_m_s
+
+    def run(self, tick: Tick, perception: Perception | None) -> TrackingOut:
+        if perception is None:
+            self.last = TrackingOut(detections=[], tracks=self.last.tracks,
+                                    moving=self.last.moving)
+            return self.last
+        detections = detect(perception.obstacle_points_m, self.costmap.as_grid(),
+                            perception.sensor_xy_m, self.detector)
+        visible = in_view_predicate(tick.pose3, self.hfov_rad, self.range_min_m,
+                                    self.range_max_m, self.visibility_margin_m)
+        tracks = self.tracker.update(detections, perception.t_s, visible)
+        for t in self.tracker.deleted:
+            # the per-track counts go; the all-movers chain keeps what it learned
+            self.predictor.forget(t.id)
+        self.last = TrackingOut(detections=detections, tracks=tracks,
+                                moving=[t for t in tracks if self.is_moving(t)])
+        return self.last

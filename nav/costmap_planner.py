@@ -1,0 +1,187 @@
+"""Global planning on a live costmap: the planner, the inflated field and the
+robot's own position near walls, in world metres.
+
+A :class:`CostmapPlanner` owns the one piece of state a session's planning
+needs besides the plan itself: the inflated field of the costmap (cached per
+costmap version and inflation radius). It answers three questions:
+
+* :meth:`plan` -- a path from the robot to the goal (world metres), planned from
+  the nearest free cell when the robot (or the goal) stands within the inflation
+  margin of a wall, within a wall-clock budget when the planner is anytime
+  (:func:`plan_within_budget`);
+* :meth:`path_blocked` -- does the rest of the current path cross a blocked cell?
+* :meth:`local_plan` -- midpoints on the sub-map window around a predicted
+  collision (the source paper's local replanning), spliced into the path.
+
+Pure NumPy on :class:`apfnav.nav.costmap.Costmap`; cells follow :mod:`apfnav.nav.grid`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from apfnav.nav.avoidance import ReplanWindow, splice_path
+from apfnav.nav.costmap import Costmap
+from apfnav.nav.grid import GridMap
+from apfnav.nav.lines import line_free
+from apfnav.nav.planner import AnytimePlanner, Planner, PlanResult
+from apfnav.nav.potential import InflatedMap, inflate
+
+
+def nearest_free_cell(blocked: np.ndarray, cell: tuple[int, int], max_r: int = 12
+                      ) -> tuple[int, int] | None:
+    """The free cell nearest to ``cell`` (col, row) within a square of half-size
+    ``max_r`` cells (Euclidean distance between cell centres), ``cell`` itself when
+    free; ``None`` when none is free. ``cell`` is clipped into the map first."""
+    rows, cols = blocked.shape
+    c, r = int(np.clip(cell[0], 0, cols - 1)), int(np.clip(cell[1], 0, rows - 1))
+    if not blocked[r, c]:
+        return (c, r)
+    r0, r1 = max(r - max_r, 0), min(r + max_r + 1, rows)
+    c0, c1 = max(c - max_r, 0), min(c + max_r + 1, cols)
+    rr, cc = np.nonzero(~blocked[r0:r1, c0:c1])
+    if len(rr) == 0:
+        return None
+    d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+    k = int(np.argmin(d2))
+    return (int(cc[k] + c0), int(rr[k] + r0))
+
+
+def plan_within_budget(planner: Planner, grid: GridMap, start: tuple[int, int],
+                       goal: tuple[int, int], field: InflatedMap, budget_s: float
+                       ) -> PlanResult:
+    """Plan within ``budget_s`` of wall time.
+
+    With an anytime planner (:class:`apfnav.nav.planner.AnytimePlanner`), once the
+    budget is spent the latest partial refinement is returned (``complete=False``,
+    ``found=True``) if its first leg is collision-free -- a direction to start moving
+    in; the caller finishes the plan later. Otherwise the planner runs to completion.
+    """
+    if not isinstance(planner, AnytimePlanner):
+        return planner.plan(grid, start, goal, field=field)
+    t0 = time.perf_counter()
+    result = None
+    for result in planner.iter_plan(grid, start, goal, field=field):
+        if result.complete:
+            return result
+        wp = np.asarray(result.waypoints)
+        if (time.perf_counter() - t0 > budget_s and len(wp) >= 2
+                and line_free(field.blocked, tuple(map(int, wp[0])), tuple(map(int, wp[1])))):
+            result.found = True
+            return result
+    return result
+
+
+@dataclass(frozen=True)
+class CostmapPlannerParams:
+    """Parameters of :class:`CostmapPlanner`.
+
+    inflation_m : obstacle inflation radius (m) the robot centre keeps from obstacles.
+    budget_ms : wall-clock budget of one global plan (ms); see :func:`plan_within_budget`.
+    nearest_free_cells : how far (cells) to look for a free cell when the robot or the
+        goal stands in an inflated cell.
+    local_nearest_free_cells : the same for the entry and exit points of a local window.
+    """
+
+    inflation_m: float
+    budget_ms: float = 25.0
+    nearest_free_cells: int = 12
+    local_nearest_free_cells: int = 6
+
+
+class CostmapPlanner:
+    """A :class:`Planner` on a :class:`Costmap`, in world metres (see the module doc)."""
+
+    def __init__(self, planner: Planner, costmap: Costmap, params: CostmapPlannerParams
+                 ) -> None:
+        self.planner = planner
+        self.costmap = costmap
+        self.params = params
+        self._cache: tuple[int, float, InflatedMap] | None = None
+
+    @property
+    def name(self) -> str:
+        return self.planner.name
+
+    def field(self, extra_blocked: np.ndarray | None = None) -> InflatedMap:
+        """The inflated costmap, cached per costmap version while nothing extra is
+        blocked; ``extra_blocked`` (rows, cols) bool adds cells (e.g. a mover's corridor)."""
+        radius_cells = self.params.inflation_m / self.costmap.resolution_m
+        plain = extra_blocked is None or not extra_blocked.any()
+        if (plain and self._cache is not None and self._cache[0] == self.costmap.version
+                and self._cache[1] == radius_cells):
+            return self._cache[2]
+        occ = self.costmap.occupied if plain else (self.costmap.occupied | extra_blocked)
+        f = inflate(occ, radius_cells)
+        if plain:
+            self._cache = (self.costmap.version, radius_cells, f)
+        return f
+
+    def _cell(self, xy: np.ndarray) -> tuple[int, int]:
+        return tuple(self.costmap.world_to_cell(np.asarray(xy, dtype=float)))
+
+    def plan(self, xy: np.ndarray, goal_xy: np.ndarray) -> PlanResult:
+        """Global plan from the robot at ``xy`` (m) to ``goal_xy`` (m).
+
+        When the robot (or the goal) stands in an inflated cell -- within the
+        inflation margin of a wall -- the plan starts (ends) at the nearest free cell;
+        the waypoints (m) then begin at the robot's own position and end at the goal.
+        """
+        f = self.field()
+        grid = self.costmap.as_grid()
+        n = self.params.nearest_free_cells
+        start = nearest_free_cell(f.blocked, self._cell(xy), n)
+        goal = nearest_free_cell(f.blocked, self._cell(goal_xy), n)
+        if start is None or goal is None:
+            return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
+                              planner=self.planner.name, reason="start or goal enclosed")
+        res = plan_within_budget(self.planner, grid, start, goal, f,
+                                 self.params.budget_ms * 1e-3)
+        if res.found:
+            wp = np.asarray(res.waypoints_m, dtype=float)
+            wp[0] = xy
+            wp[-1] = goal_xy
+            res.waypoints_m = wp
+        return res
+
+    def path_blocked(self, waypoints_m: np.ndarray, index: int, xy: np.ndarray) -> bool:
+        """Does the rest of the path, from the robot on, cross a blocked cell of the
+        current inflated costmap? The robot's own cell counts from the nearest free
+        cell (it may stand within the inflation margin beside a wall)."""
+        f = self.field()
+        here = nearest_free_cell(f.blocked, self._cell(xy), self.params.nearest_free_cells)
+        if here is None:
+            return True
+        cells = self.costmap.world_to_cell(np.asarray(waypoints_m[max(index, 1):]))
+        rows, cols = self.costmap.shape
+        cells[:, 0] = np.clip(cells[:, 0], 0, cols - 1)
+        cells[:, 1] = np.clip(cells[:, 1], 0, rows - 1)
+        chain = [here, *map(tuple, cells)]
+        return any(not line_free(f.blocked, a, b) for a, b in zip(chain[:-1], chain[1:],
+                                                                   strict=False))
+
+    def local_plan(self, window: ReplanWindow | None, path_ahead: np.ndarray
+                   ) -> np.ndarray | None:
+        """Midpoints on the sub-map ``window`` between the path's entry and exit points,
+        with the mover's corridor blocked; the spliced path (robot first, m) or ``None``."""
+        if window is None or window.entry_m is None or window.exit_m is None:
+            return None
+        shape = self.costmap.shape
+        corridor = np.zeros(shape, dtype=bool)
+        cells = np.asarray(window.blocked_cells, dtype=int).reshape(-1, 2)
+        if len(cells):
+            corridor[cells[:, 1], cells[:, 0]] = True
+        f = self.field(corridor)
+        allowed = window.mask(shape)
+        n = self.params.local_nearest_free_cells
+        a = nearest_free_cell(f.blocked, self._cell(window.entry_m), n)
+        b = nearest_free_cell(f.blocked, self._cell(window.exit_m), n)
+        if a is None or b is None or not (allowed[a[1], a[0]] and allowed[b[1], b[0]]):
+            return None
+        res = self.planner.plan(self.costmap.as_grid(), a, b, field=f, allowed=allowed)
+        if not res.found:
+            return None
+        return splice_path(path_ahead, window, res.waypoints_m)
