@@ -52,9 +52,6 @@ class Pose2D:
     y_m: float
     theta_rad: float
 
-    def as_array(self) -> np.ndarray:
-        return np.array([self.x_m, self.y_m, self.theta_rad])
-
 
 def wrap_angle(theta_rad: float) -> float:
     """Wrap an angle to [-pi, pi)."""

@@ -136,10 +136,6 @@ class SimDriveBase(DriveBase):
         return self._latest
 
     @property
-    def steps_per_tick(self) -> int:
-        return self._steps_per_tick
-
-    @property
     def commanded_wheel_velocities(self) -> tuple[float, float]:
         return self._cmd[0], self._cmd[1]
 

@@ -15,6 +15,7 @@ from apfnav.nav.lines import line_free, line_min, supercover
 from apfnav.nav.midpoint import MidpointPlanner
 from apfnav.nav.planner import Planner
 from apfnav.nav.potential import distance_transform, inflate
+from apfnav.nav.synthetic import random_boxes
 from apfnav.nav.threshold import midpoint_search
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -355,12 +356,7 @@ def test_child_search_stays_inside_parent_cluster():
 
 
 def test_anytime_with_coarse_stage_reports_fine_cells():
-    rng = np.random.default_rng(5)
-    occ = np.zeros((300, 300), bool)
-    for _ in range(40):
-        x, y = rng.integers(0, 280, 2)
-        occ[y:y + 20, x:x + 20] = True
-    occ[:3, :3] = occ[-3:, -3:] = False
+    occ = random_boxes(np.random.default_rng(5))
     grid = GridMap(occ)
     planner = MidpointPlanner()
     steps = list(planner.iter_plan(grid, (1, 1), (298, 298)))

@@ -23,6 +23,7 @@ from apfnav.nav.potential import (
     inflate,
     path_min_distance,
 )
+from apfnav.nav.synthetic import random_boxes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -189,12 +190,7 @@ def test_compiled_smoothing_equals_python(seed, density, spacing, passes):
 
 
 def test_plan_at_radius_zero_reports_exact_clearance_without_the_edt():
-    rng = np.random.default_rng(9)
-    occ = np.zeros((300, 300), bool)
-    for _ in range(40):
-        x, y = rng.integers(0, 280, 2)
-        occ[y:y + 20, x:x + 20] = True
-    occ[:3, :3] = occ[-3:, -3:] = False
+    occ = random_boxes(np.random.default_rng(9))
     grid = GridMap(occ)
     field = inflate(grid)
     r = MidpointPlanner().plan(grid, (1, 1), (298, 298), field=field)
