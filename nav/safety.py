@@ -294,12 +294,14 @@ class RecentPoints:
         field of view (Kinect v1: 0.8 m, 4.0 m, 57 deg).
     bin_rad: bearing bin of the see-through test.
     see_through_tol_m: range tolerance of the see-through test (noise).
+    keep_within_m: forget points farther than this from the sensor at each
+        :meth:`add` (the memory is for the near field; ``None`` keeps all).
     """
 
     def __init__(self, memory_s: float = 2.0, cell_m: float = 0.05,
                  range_min_m: float = 0.8, range_max_m: float = 4.0,
                  hfov_rad: float = math.radians(57.0), bin_rad: float = math.radians(1.0),
-                 see_through_tol_m: float = 0.1) -> None:
+                 see_through_tol_m: float = 0.1, keep_within_m: float | None = 2.0) -> None:
         if memory_s < 0 or cell_m <= 0 or bin_rad <= 0 or see_through_tol_m < 0:
             raise ValueError("need memory_s >= 0, cell_m > 0, bin_rad > 0, "
                              "see_through_tol_m >= 0")
@@ -308,6 +310,7 @@ class RecentPoints:
         self.range_min_m, self.range_max_m = float(range_min_m), float(range_max_m)
         self.hfov_rad, self.bin_rad = float(hfov_rad), float(bin_rad)
         self.tol_m = float(see_through_tol_m)
+        self.keep_within_m = None if keep_within_m is None else float(keep_within_m)
         self._xy = np.zeros((0, 2))
         self._t = np.zeros(0)
 
@@ -349,9 +352,13 @@ class RecentPoints:
             xy, tt = xy[~drop], tt[~drop]
         xy = np.concatenate([pts, xy])
         tt = np.concatenate([np.full(len(pts), float(t_s)), tt])
+        if self.keep_within_m is not None and len(xy):
+            near = np.hypot(xy[:, 0] - sensor_xy_m[0], xy[:, 1] - sensor_xy_m[1])
+            xy, tt = xy[near <= self.keep_within_m], tt[near <= self.keep_within_m]
         if len(xy):
             cells = np.floor(xy / self.cell_m).astype(np.int64)
-            _, first = np.unique(cells, axis=0, return_index=True)  # newest first
+            key = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
+            _, first = np.unique(key, return_index=True)  # first = newest
             xy, tt = xy[first], tt[first]
         self._xy, self._t = xy, tt
 

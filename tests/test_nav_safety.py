@@ -98,7 +98,8 @@ def test_full_monitor_stops_short_of_the_box_and_counts_triggers() -> None:
     assert actions[-1] == "stop"
     assert {"approach", "stop"} <= set(actions)
     # rising edges: each action counted once per entry, not per tick
-    edges = sum(1 for a, b in zip(["none"] + actions[:-1], actions) if b != a and b != "none")
+    prev = ["none"] + actions[:-1]
+    edges = sum(1 for a, b in zip(prev, actions, strict=True) if b != a and b != "none")
     assert sum(mon.stats.triggers.values()) == edges
     assert mon.stats.ticks["stop"] == actions.count("stop")
 

@@ -1,0 +1,285 @@
+"""Anticipation: a speed limit that lets the robot stop before any unseen walker.
+
+Phantom walkers
+---------------
+``P`` (rows, cols) bool holds the cells where the centre of a walker the sensor
+has not seen could be. It starts as every cell not statically occupied
+(walkers could be anywhere unseen). Each :meth:`PhantomWalkers.update`:
+
+1. **grows** ``P`` at the top human speed ``v_h`` (``walker_speed_m_s``, 1.5 m/s)
+   over the elapsed time: ``n = ceil(debt)`` one-cell dilations, ``debt`` the
+   accumulated ``v_h dt / res`` minus the cells already grown (so the long-run
+   rate is exactly ``v_h`` and a front is never behind the true one). Each
+   dilation uses the 3x3 square and is masked by the free cells (geodesic: no
+   growth through walls thicker than one cell per step); the square over-reaches
+   diagonally by up to sqrt(2), the conservative side.
+2. **clears** every cell observed free this frame
+   (:func:`apfnav.nav.visibility.visible_free_mask`) and, with
+   ``walker_radius_m > 0``, every cell within ``walker_radius_m - res / 2`` of
+   one (centre to centre): a walker centred there would have blocked the rays
+   through its body, so those cells were seen free only because no one stands
+   there.
+
+This one rule covers occlusion edges (shadows behind obstacles), the blind
+flanks of the 57 degree view and the 0.8 m blind range.
+
+Occlusion speed limit
+---------------------
+Along the path ahead (arc length ``s`` from the robot), ``d`` is the first
+``s`` at which the disc of radius ``R = r_robot + r_walker`` around the path
+point touches a ``P`` cell (the centre-to-cell-centre distance <= ``R``),
+sampled every half cell. ``P`` cells within ``ignore_radius_m`` of the robot
+(default ``R + 0.1``) are ignored: a walker there is already in contact range,
+which the safety layer and the walker's own care handle; without the cut the
+robot's unseen flanks, which reach its own body, would pin the limit at 0.
+
+The allowed speed is the largest ``v`` whose stopping distance fits in the
+free arc: ``v t_r + v^2 / (2 a) <= max(d - margin, 0)``, i.e.
+
+    v_max = a * (-t_r + sqrt(t_r^2 + 2 max(d - margin, 0) / a))
+
+with ``t_r = reaction_s`` and ``a = decel_m_s2``; ``inf`` when nothing is
+touched along the given path.
+
+Learned flow (lanes)
+--------------------
+``flow`` (rows, cols) float is the learned walker flow per cell (e.g. visits of
+the Markov chain's global transitions, normalised to [0, 1]). Lane cells are
+``flow >= lane_threshold``; where the path disc first touches a lane cell that
+is also in ``P`` (a lane nobody can currently see), at ``d_lane``, the stricter
+limit ``v_lane = v_max(d_lane, margin + lane_margin_m)`` applies: people are
+*expected* to emerge there, so the robot keeps ``lane_margin_m`` more room. The
+result is ``min(v_occ, v_lane)`` with its source.
+
+Pure NumPy / SciPy; cells follow :mod:`apfnav.nav.grid`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from apfnav.nav.costmap import dilate
+from apfnav.nav.grid import GridMap, world_to_cell
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+_SQUARE = np.ones((3, 3), bool)
+
+
+@dataclass(frozen=True)
+class AnticipationParams:
+    """Parameters of the phantom-walker speed limit (m, s). See the module docstring.
+
+    Attributes
+    ----------
+    walker_speed_m_s: top human speed ``v_h`` at which unseen space spreads.
+    walker_radius_m: walker radius for the body rule of the update and ``R``.
+    decel_m_s2: the robot's braking deceleration ``a``.
+    reaction_s: reaction time ``t_r`` (control period plus latency).
+    margin_m: room kept short of the touching point.
+    ignore_radius_m: ``P`` this close to the robot is ignored (``None``: ``R + 0.1``).
+    lane_threshold: flow at or above which a cell is a lane cell.
+    lane_margin_m: extra margin before an unseen lane crossing.
+    """
+
+    walker_speed_m_s: float = 1.5
+    walker_radius_m: float = 0.25
+    decel_m_s2: float = 1.0
+    reaction_s: float = 0.1
+    margin_m: float = 0.1
+    ignore_radius_m: float | None = None
+    lane_threshold: float = 0.2
+    lane_margin_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("walker_speed_m_s", "decel_m_s2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("walker_radius_m", "reaction_s", "margin_m", "lane_margin_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.ignore_radius_m is not None and self.ignore_radius_m < 0:
+            raise ValueError(f"ignore_radius_m must be >= 0, got {self.ignore_radius_m!r}")
+
+
+def stopping_speed(free_m: float, decel_m_s2: float, reaction_s: float) -> float:
+    """Largest ``v`` with ``v t_r + v^2 / (2 a) <= max(free_m, 0)`` (m/s).
+
+    ``v = a (-t_r + sqrt(t_r^2 + 2 max(free, 0) / a))``; ``inf`` for ``free_m = inf``.
+    """
+    if math.isinf(free_m):
+        return math.inf
+    f = max(float(free_m), 0.0)
+    a, t = float(decel_m_s2), float(reaction_s)
+    return a * (-t + math.sqrt(t * t + 2.0 * f / a))
+
+
+class PhantomWalkers:
+    """The set ``P`` of cells where an unseen walker could be (module docstring).
+
+    Parameters
+    ----------
+    shape: (rows, cols) of the grid.
+    resolution_m: cell edge (m).
+    params: :class:`AnticipationParams` (``walker_speed_m_s``, ``walker_radius_m``).
+
+    Attributes
+    ----------
+    P: (rows, cols) bool, ``None`` before the first update.
+    """
+
+    def __init__(self, shape: tuple[int, int], resolution_m: float,
+                 params: AnticipationParams | None = None) -> None:
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.resolution_m = float(resolution_m)
+        self.params = params or AnticipationParams()
+        self.P: np.ndarray | None = None
+        self._t_s: float | None = None
+        self._debt_cells = 0.0
+        r_body = self.params.walker_radius_m - 0.5 * self.resolution_m
+        self._body_cells = r_body / self.resolution_m if r_body > 0 else 0.0
+
+    def update(self, t_s: float, visible_free: np.ndarray,
+               static_occupied: np.ndarray) -> np.ndarray:
+        """Grow ``P`` for the time since the last call, then clear what was seen free.
+
+        Parameters
+        ----------
+        t_s: time of the frame (s).
+        visible_free: (rows, cols) bool, cells observed free this frame.
+        static_occupied: (rows, cols) bool, cells no walker can enter (the static
+            map, not the sensed costmap: sensed cells include the walkers themselves).
+
+        Returns
+        -------
+        np.ndarray
+            ``P`` after the update (the attribute itself, do not modify).
+        """
+        vis = np.asarray(visible_free, bool)
+        occ = np.asarray(static_occupied, bool)
+        if vis.shape != self.shape or occ.shape != self.shape:
+            raise ValueError(f"masks must have shape {self.shape}, got {vis.shape}, "
+                             f"{occ.shape}")
+        free = ~occ
+        if self.P is None:
+            self.P = free.copy()
+        else:
+            dt = max(float(t_s) - float(self._t_s), 0.0)
+            self._debt_cells += self.params.walker_speed_m_s * dt / self.resolution_m
+            n = int(math.ceil(self._debt_cells - 1e-9))
+            if n > 0:
+                self.P = ndimage.binary_dilation(self.P, _SQUARE, iterations=n, mask=free)
+                self._debt_cells -= n
+            self.P &= free
+        self._t_s = float(t_s)
+        seen = dilate(vis, self._body_cells) if self._body_cells >= 1.0 else vis
+        self.P &= ~seen
+        return self.P
+
+
+@dataclass(frozen=True)
+class SpeedLimit:
+    """An anticipation speed limit.
+
+    Attributes
+    ----------
+    v_max_m_s: allowed speed (``inf`` = no limit).
+    distance_m: arc length ``d`` to the touching point (``inf`` if none).
+    point_m: world (x, y) of the path point where the disc touches, or ``None``.
+    source: ``'none'``, ``'occlusion'`` or ``'lane'``.
+    """
+
+    v_max_m_s: float
+    distance_m: float = math.inf
+    point_m: tuple[float, float] | None = None
+    source: Literal["none", "occlusion", "lane"] = "none"
+
+
+def _first_touch(samples: np.ndarray, mask: np.ndarray, grid: GridMap,
+                 radius_m: float, ignore_xy: np.ndarray, ignore_m: float) -> int | None:
+    """Index of the first sample whose ``radius_m`` disc touches a ``mask`` cell."""
+    res = grid.resolution_m
+    pad = radius_m + res
+    lo = samples.min(axis=0) - pad
+    hi = samples.max(axis=0) + pad
+    cl = world_to_cell(np.array([[lo[0], hi[1]], [hi[0], lo[1]]]), grid.rows, res,
+                       grid.origin_m)
+    c0, r0 = max(int(cl[0, 0]), 0), max(int(cl[0, 1]), 0)
+    c1, r1 = min(int(cl[1, 0]) + 1, grid.cols), min(int(cl[1, 1]) + 1, grid.rows)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    rr, cc = np.nonzero(mask[r0:r1, c0:c1])
+    if len(rr) == 0:
+        return None
+    cells = np.stack([cc + c0, rr + r0], axis=1)
+    xy = grid.cell_to_world(cells)
+    if ignore_m > 0:
+        xy = xy[np.hypot(xy[:, 0] - ignore_xy[0], xy[:, 1] - ignore_xy[1]) > ignore_m]
+        if len(xy) == 0:
+            return None
+    d, _ = cKDTree(xy).query(samples, k=1, distance_upper_bound=radius_m + 1e-9)
+    hit = np.isfinite(d)
+    if not hit.any():
+        return None
+    return int(np.argmax(hit))
+
+
+def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
+                          robot_radius_m: float, walker_radius_m: float,
+                          params: AnticipationParams | None = None,
+                          flow: np.ndarray | None = None) -> SpeedLimit:
+    """Speed limit from phantom walkers (and unseen lanes) along the path ahead.
+
+    Parameters
+    ----------
+    path_ahead_xy: (K, 2) world polyline from the robot's position onward (m).
+    P: (rows, cols) bool phantom cells (:attr:`PhantomWalkers.P`).
+    grid: the grid geometry (``resolution_m``, ``origin_m``, shape of ``P``).
+    robot_radius_m, walker_radius_m: the discs; ``R`` is their sum.
+    params: decel, reaction, margins (:class:`AnticipationParams`).
+    flow: optional (rows, cols) float learned flow; see the module docstring.
+
+    Returns
+    -------
+    SpeedLimit
+        The smaller of the occlusion and lane limits (module docstring formula).
+    """
+    p = params or AnticipationParams()
+    path = np.asarray(path_ahead_xy, float).reshape(-1, 2)
+    Pm = np.asarray(P, bool)
+    if Pm.shape != grid.shape:
+        raise ValueError(f"P has shape {Pm.shape}, grid has {grid.shape}")
+    if len(path) == 0:
+        return SpeedLimit(math.inf)
+    R = float(robot_radius_m) + float(walker_radius_m)
+    ignore = p.ignore_radius_m if p.ignore_radius_m is not None else R + 0.1
+    # samples every half cell along the polyline, with their arc length
+    step = grid.resolution_m / 2.0
+    seg = np.diff(path, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    arc = np.arange(0.0, cum[-1] + 1e-12, step)
+    if len(arc) == 0 or arc[-1] < cum[-1]:
+        arc = np.append(arc, cum[-1])
+    samples = np.stack([np.interp(arc, cum, path[:, 0]), np.interp(arc, cum, path[:, 1])],
+                       axis=1)
+    best = SpeedLimit(math.inf)
+    i = _first_touch(samples, Pm, grid, R, path[0], ignore)
+    if i is not None:
+        d = float(arc[i])
+        best = SpeedLimit(stopping_speed(d - p.margin_m, p.decel_m_s2, p.reaction_s), d,
+                          (float(samples[i, 0]), float(samples[i, 1])), "occlusion")
+    if flow is not None:
+        f = np.asarray(flow, float)
+        if f.shape != grid.shape:
+            raise ValueError(f"flow has shape {f.shape}, grid has {grid.shape}")
+        j = _first_touch(samples, Pm & (f >= p.lane_threshold), grid, R, path[0], ignore)
+        if j is not None:
+            d = float(arc[j])
+            v = stopping_speed(d - p.margin_m - p.lane_margin_m, p.decel_m_s2, p.reaction_s)
+            if v < best.v_max_m_s:
+                best = SpeedLimit(v, d, (float(samples[j, 0]), float(samples[j, 1])), "lane")
+    return best

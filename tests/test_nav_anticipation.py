@@ -1,0 +1,201 @@
+"""Anticipation: visibility of one frame, phantom-walker growth, occlusion speed limit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from apfnav.nav.anticipation import (
+    AnticipationParams,
+    PhantomWalkers,
+    occlusion_speed_limit,
+    stopping_speed,
+)
+from apfnav.nav.grid import GridMap
+from apfnav.nav.visibility import visible_free_mask
+
+RES = 0.05
+
+
+def ray_box(origin: tuple[float, float], bearings: np.ndarray,
+            box: tuple[float, float, float, float]) -> np.ndarray:
+    """(K,) range from ``origin`` along world bearings to the axis-aligned box
+    (xmin, ymin, xmax, ymax) by the slab method; ``inf`` when missed."""
+    ox, oy = origin
+    dx, dy = np.cos(bearings), np.sin(bearings)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx1, tx2 = (box[0] - ox) / dx, (box[2] - ox) / dx
+        ty1, ty2 = (box[1] - oy) / dy, (box[3] - oy) / dy
+    tmin = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+    tmax = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
+    return np.where((tmax >= tmin) & (tmax > 0), np.maximum(tmin, 0.0), np.inf)
+
+
+def box_cells(shape: tuple[int, int], box: tuple[float, float, float, float]) -> np.ndarray:
+    """Cells (grid origin (0, 0), RES) whose centre lies in the box."""
+    rows, cols = shape
+    x = (np.arange(cols) + 0.5) * RES
+    y = (rows - np.arange(rows) - 0.5) * RES
+    inx = (x >= box[0]) & (x <= box[2])
+    iny = (y >= box[1]) & (y <= box[3])
+    return iny[:, None] & inx[None, :]
+
+
+# --------------------------------------------------------------------------- visibility
+
+def test_visible_free_blind_range_fov_and_shadow() -> None:
+    shape = (80, 80)  # 4 m x 4 m
+    sensor = (2.0, 2.0)
+    bearings = np.linspace(-math.radians(28.5), math.radians(28.5), 200)
+    no_return = np.full(200, np.nan)
+    kw = dict(range_min_m=0.8, range_max_m=1.5, hfov_rad=math.radians(57.0))
+    grid = GridMap(np.zeros(shape, bool), RES)
+    cells = np.stack(np.meshgrid(np.arange(80), np.arange(80)), -1)  # (row, col, [col,row])
+    xy = grid.cell_to_world(cells)
+    dist = np.hypot(xy[..., 0] - 2.0, xy[..., 1] - 2.0)
+    bear = np.arctan2(xy[..., 1] - 2.0, xy[..., 0] - 2.0)
+    in_fov = np.abs(bear) <= math.radians(28.5)
+    m = visible_free_mask(shape, RES, (0, 0), sensor, 0.0, bearings, no_return, **kw)
+    # nothing returned: free between range_min and range_max (whole cells), blind not
+    expect = in_fov & (dist - RES / 2 >= 0.8) & (dist + RES / 2 <= 1.5)
+    assert np.array_equal(m, expect)
+    # every column hits at 1.2 m: the blind segment is crossed by the rays (cleared),
+    # the cells behind 1.2 m are shadowed
+    hits = np.full(200, 1.2)
+    m2 = visible_free_mask(shape, RES, (0, 0), sensor, 0.0, bearings, hits, **kw)
+    assert np.array_equal(m2, in_fov & (dist + RES / 2 <= 1.2))
+    m3 = visible_free_mask(shape, RES, (0, 0), sensor, 0.0, bearings, hits,
+                           blind_rays_clear=False, **kw)
+    assert np.array_equal(m3, in_fov & (dist - RES / 2 >= 0.8) & (dist + RES / 2 <= 1.2))
+    # turned by 180 deg: what was in view is not
+    m4 = visible_free_mask(shape, RES, (0, 0), sensor, math.pi, bearings, hits, **kw)
+    assert not (m4 & m2).any() and m4.sum() == m2.sum()
+
+
+# --------------------------------------------------------------------------- phantoms
+
+def test_phantom_growth_rate_is_walker_speed_with_subcell_steps() -> None:
+    shape = (1, 100)
+    occ = np.zeros(shape, bool)
+    seen = np.zeros(shape, bool)
+    seen[0, :60] = True
+    params = AnticipationParams(walker_speed_m_s=1.5, walker_radius_m=0.0)
+    for dt in (0.5, 0.01):  # one big step, or 50 steps of 0.3 cell each
+        ph = PhantomWalkers(shape, RES, params)
+        ph.update(0.0, seen, occ)
+        assert ph.P[0, :60].sum() == 0 and ph.P[0, 60:].all()
+        t = 0.0
+        for _ in range(round(0.5 / dt)):
+            t += dt
+            ph.update(t, np.zeros(shape, bool), occ)
+        # 1.5 m/s x 0.5 s = 0.75 m = 15 cells back into the seen part
+        assert np.flatnonzero(ph.P[0])[0] == 60 - 15
+
+
+def test_phantoms_do_not_cross_walls_and_respect_the_walker_body() -> None:
+    shape = (20, 40)
+    occ = np.zeros(shape, bool)
+    occ[:, 20] = True  # a full-height wall one cell thick
+    seen = np.zeros(shape, bool)
+    seen[:, :20] = True
+    ph = PhantomWalkers(shape, RES, AnticipationParams(walker_radius_m=0.0))
+    ph.update(0.0, seen, occ)
+    ph.update(10.0, np.zeros(shape, bool), occ)  # 15 m of growth
+    assert not ph.P[:, :21].any() and ph.P[:, 21:].all()
+    # body rule: a walker (0.25 m) centred within 0.25 - res/2 of a seen cell would
+    # have blocked that cell's ray: those centres are cleared too
+    ph2 = PhantomWalkers((1, 100), RES, AnticipationParams(walker_radius_m=0.25))
+    s = np.zeros((1, 100), bool)
+    s[0, :50] = True
+    ph2.update(0.0, s, np.zeros((1, 100), bool))
+    assert np.flatnonzero(ph2.P[0])[0] == 50 + 4  # 0.225 m = 4.5 cells
+
+
+# --------------------------------------------------------------------------- speed limit
+
+# Corner case: the robot at (1, 1) looks along +x, the path runs along y = 1.
+# A wall occupies x in [2, 3], y in [1.3, 3]; its far lower corner (3, 1.3) is
+# the occlusion edge: the shadow behind the wall starts there (the shadow line
+# rises at slope 0.15, so the corner is the shadow's point nearest the path).
+# The disc of radius R = 0.18 + 0.25 around the path point (x, 1) touches the
+# corner when (x - 3)^2 + 0.3^2 = R^2: x = 3 - sqrt(R^2 - 0.09), so
+# d = 2 - sqrt(R^2 - 0.09) from the robot.
+SHAPE = (60, 120)  # 6 m x 3 m
+WALL = (2.0, 1.3, 3.0, 3.0)
+ROBOT = (1.0, 1.0)
+R_ROBOT, R_WALKER = 0.18, 0.25
+D_CORNER = 2.0 - math.sqrt((R_ROBOT + R_WALKER) ** 2 - 0.3 ** 2)
+
+
+def corner_phantoms() -> tuple[np.ndarray, GridMap]:
+    occ = box_cells(SHAPE, WALL)
+    bearings = np.linspace(-math.radians(85), math.radians(85), 2000)
+    ranges = ray_box(ROBOT, bearings, WALL)
+    vis = visible_free_mask(SHAPE, RES, (0, 0), ROBOT, 0.0, bearings, ranges,
+                            range_min_m=0.1, range_max_m=10.0, hfov_rad=math.radians(170))
+    # no body rule: P is exactly the unseen free space (the shadow's edge is the
+    # ray through the corner)
+    ph = PhantomWalkers(SHAPE, RES, AnticipationParams(walker_radius_m=0.0))
+    ph.update(0.0, vis, occ)
+    return ph.P, GridMap(occ, RES)
+
+
+PATH = np.array([ROBOT, (5.5, 1.0)])
+
+
+def test_occlusion_limit_matches_the_stopping_formula_at_a_corner() -> None:
+    P, grid = corner_phantoms()
+    col, row = grid.world_to_cell(np.array([3.3, 2.0]))
+    assert P[row, col]  # behind the wall: unseen
+    col, row = grid.world_to_cell(np.array([3.3, 1.2]))
+    assert not P[row, col]  # beside the corner, in view
+    params = AnticipationParams(decel_m_s2=1.0, reaction_s=0.1, margin_m=0.1)
+    lim = occlusion_speed_limit(PATH, P, grid, R_ROBOT, R_WALKER, params)
+    assert lim.source == "occlusion"
+    # d within one cell diagonal plus the half-cell sampling of the path: the
+    # shadow's first cell centre lies up to a cell from the corner and
+    # dd/dy = 0.3 / sqrt(R^2 - 0.09) ~ 1
+    assert lim.distance_m == pytest.approx(D_CORNER, abs=RES * math.sqrt(2) + RES / 2)
+    a, t_r, m = 1.0, 0.1, 0.1
+    v = a * (-t_r + math.sqrt(t_r ** 2 + 2 * (lim.distance_m - m) / a))
+    assert lim.v_max_m_s == pytest.approx(v, rel=1e-12)
+    # the allowed speed's stopping distance uses exactly the free arc
+    assert v * t_r + v * v / (2 * a) == pytest.approx(lim.distance_m - m)
+    v_true = stopping_speed(D_CORNER - m, a, t_r)
+    assert lim.v_max_m_s == pytest.approx(v_true, abs=0.1 * v_true)
+    assert lim.point_m[1] == pytest.approx(1.0)
+
+
+def test_unseen_lane_crossing_gives_the_stricter_limit() -> None:
+    P, grid = corner_phantoms()
+    params = AnticipationParams(decel_m_s2=1.0, reaction_s=0.1, margin_m=0.1,
+                                lane_threshold=0.2, lane_margin_m=0.3)
+    no_lane = occlusion_speed_limit(PATH, P, grid, R_ROBOT, R_WALKER, params,
+                                    flow=np.zeros(SHAPE))
+    flow = np.zeros(SHAPE)
+    flow[:, 60:70] = 1.0  # a learned lane x in [3.0, 3.5], crossing the path
+    lane = occlusion_speed_limit(PATH, P, grid, R_ROBOT, R_WALKER, params, flow=flow)
+    assert no_lane.source == "occlusion" and lane.source == "lane"
+    # the lane's unseen part begins at the corner: same d, 0.3 m more margin
+    assert lane.distance_m == pytest.approx(no_lane.distance_m)
+    assert no_lane.v_max_m_s == pytest.approx(stopping_speed(no_lane.distance_m - 0.1, 1, 0.1))
+    assert lane.v_max_m_s == pytest.approx(stopping_speed(lane.distance_m - 0.4, 1, 0.1))
+    assert lane.v_max_m_s < no_lane.v_max_m_s
+    # a lane that lies in view adds nothing
+    seen_lane = np.zeros(SHAPE)
+    seen_lane[:, 30:34] = 1.0  # x in [1.5, 1.7], in front of the wall: seen free
+    same = occlusion_speed_limit(PATH, P, grid, R_ROBOT, R_WALKER, params, flow=seen_lane)
+    assert same == no_lane
+
+
+def test_no_phantom_no_limit_and_stopping_speed_edges() -> None:
+    grid = GridMap(np.zeros((20, 20), bool), RES)
+    lim = occlusion_speed_limit(np.array([[0.1, 0.5], [0.9, 0.5]]), np.zeros((20, 20), bool),
+                                grid, 0.18, 0.25)
+    assert lim.v_max_m_s == math.inf and lim.source == "none"
+    assert stopping_speed(0.0, 1.0, 0.1) == 0.0
+    assert stopping_speed(-1.0, 1.0, 0.1) == 0.0
+    assert stopping_speed(0.5, 2.0, 0.0) == pytest.approx(math.sqrt(2 * 2.0 * 0.5))
+    with pytest.raises(ValueError):
+        AnticipationParams(margin_m=-0.1)
