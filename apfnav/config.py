@@ -21,6 +21,8 @@ Sections (all lengths in metres, angles in radians unless the name says
              replanning, costmap, local controller and limits;
 ``tracking`` detector, tracker life cycle and Markov prediction;
 ``avoidance`` velocity scaling bounds, lead time, local replanning window;
+``safety``   collision monitor zones (stop, slowdown, approach) and point memory;
+``anticipation`` occlusion-aware speed (phantom walkers, learned lanes);
 ``session``  start pose, goal(s), timeout, control rate, seed;
 ``output``   directory, plot, GIF, log.
 
@@ -510,6 +512,90 @@ class AvoidanceSection(_Section):
     local_replan: LocalReplanSection = Field(default_factory=LocalReplanSection)
 
 
+# --------------------------------------------------------------------------- safety
+
+class SafetyMemorySection(_Section):
+    """Short point memory for the Kinect's blind range (see
+    :class:`apfnav.nav.safety.RecentPoints`)."""
+
+    enabled: bool = True
+    memory_s: NonNegFloat = 2.0
+    """Points are kept at most this long (a stale walker can hold a stop this long)."""
+    cell_m: PosFloat = 0.05
+    see_through_tol_m: NonNegFloat = 0.1
+    """A remembered point this far short of a newer frame's return is dropped."""
+    keep_within_m: PosFloat = 2.0
+    """Forget points farther than this from the sensor."""
+    bin_deg: Annotated[float, Field(gt=0, le=10)] = 1.0
+    """Bearing bin of the see-through test."""
+
+
+class SafetySection(_Section):
+    """Collision monitor, last in the command chain (see :mod:`apfnav.nav.safety`)."""
+
+    enabled: bool = True
+    footprint_radius_m: PosFloat | None = None
+    """Round footprint; default ``robot.radius_m``."""
+    stop_margin_m: NonNegFloat = 0.03
+    """Stop zone: footprint + this, stretched by the braking length ahead."""
+    slowdown_margin_m: NonNegFloat = 0.15
+    slowdown_ratio: Fraction = 0.5
+    min_points: Annotated[int, Field(ge=1)] = 3
+    time_before_collision_s: NonNegFloat = 2.0
+    """Approach bound on the time to collision (0 = approach off)."""
+    simulation_step_s: PosFloat = 0.1
+    max_decel_m_s2: PosFloat | None = None
+    """Braking deceleration; default ``nav.max_accel_m_s2``."""
+    reaction_s: NonNegFloat | None = None
+    """Command delay; default one control period ``1 / session.control_rate_hz``."""
+    stop_enabled: bool = True
+    slowdown_enabled: bool = True
+    memory: SafetyMemorySection = Field(default_factory=SafetyMemorySection)
+
+    @model_validator(mode="after")
+    def _order(self) -> SafetySection:
+        if self.slowdown_margin_m < self.stop_margin_m:
+            raise ValueError(f"slowdown_margin_m ({self.slowdown_margin_m}) must be >= "
+                             f"stop_margin_m ({self.stop_margin_m})")
+        if 0 < self.time_before_collision_s < self.simulation_step_s:
+            raise ValueError(f"simulation_step_s ({self.simulation_step_s}) must be <= "
+                             f"time_before_collision_s ({self.time_before_collision_s})")
+        return self
+
+
+# --------------------------------------------------------------------------- anticipation
+
+class LaneSection(_Section):
+    """Learned walker lanes crossing the path unseen (see :mod:`apfnav.nav.anticipation`)."""
+
+    enabled: bool = True
+    threshold: Fraction = 0.2
+    """Normalised flow at or above which a cell is a lane cell."""
+    margin_m: NonNegFloat = 0.3
+    """Extra margin kept before an unseen lane crossing."""
+
+
+class AnticipationSection(_Section):
+    """Occlusion-aware speed: stop before any cell an unseen walker could occupy
+    (see :mod:`apfnav.nav.anticipation` and :mod:`apfnav.nav.visibility`)."""
+
+    enabled: bool = True
+    walker_speed_m_s: PosFloat = 1.5
+    """Top human speed at which unseen space spreads."""
+    walker_radius_m: NonNegFloat = 0.25
+    decel_m_s2: PosFloat | None = None
+    """Braking deceleration; default ``nav.max_accel_m_s2``."""
+    reaction_s: NonNegFloat = 0.1
+    margin_m: NonNegFloat = 0.1
+    ignore_radius_m: NonNegFloat | None = None
+    """Phantoms this close to the robot are ignored; default robot + walker radius + 0.1."""
+    lookahead_m: PosFloat = 3.0
+    """Length of the path ahead checked each tick."""
+    blind_rays_clear: bool = True
+    """A depth column with a return also clears its blind range (the ray crossed it)."""
+    lane: LaneSection = Field(default_factory=LaneSection)
+
+
 # --------------------------------------------------------------------------- session
 
 class PoseSpec(_Section):
@@ -575,6 +661,8 @@ class ExperimentConfig(_Section):
     nav: NavSection = Field(default_factory=NavSection)
     tracking: TrackingSection = Field(default_factory=TrackingSection)
     avoidance: AvoidanceSection = Field(default_factory=AvoidanceSection)
+    safety: SafetySection = Field(default_factory=SafetySection)
+    anticipation: AnticipationSection = Field(default_factory=AnticipationSection)
     session: SessionSection = Field(default_factory=SessionSection)
     output: OutputSection = Field(default_factory=OutputSection)
 
@@ -700,6 +788,45 @@ class ExperimentConfig(_Section):
             speed_scale_max=a.speed_scale_max, robot_radius_m=self.robot.radius_m,
             clearance_m=a.clearance_m, local_replan=w.enabled, along_factor=w.along_factor,
             across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
+
+    def safety_params(self):
+        """:class:`apfnav.nav.safety.SafetyParams` from ``safety`` (footprint default
+        ``robot.radius_m``, deceleration ``nav.max_accel_m_s2``, reaction one control period)."""
+        from apfnav.nav.safety import SafetyParams
+        s = self.safety
+        return SafetyParams(
+            footprint_radius_m=(s.footprint_radius_m if s.footprint_radius_m is not None
+                                else self.robot.radius_m),
+            stop_margin_m=s.stop_margin_m, slowdown_margin_m=s.slowdown_margin_m,
+            slowdown_ratio=s.slowdown_ratio, min_points=s.min_points,
+            time_before_collision_s=s.time_before_collision_s,
+            simulation_step_s=s.simulation_step_s,
+            max_decel_m_s2=(s.max_decel_m_s2 if s.max_decel_m_s2 is not None
+                            else self.nav.max_accel_m_s2),
+            reaction_s=(s.reaction_s if s.reaction_s is not None
+                        else 1.0 / self.session.control_rate_hz),
+            stop_enabled=s.stop_enabled, slowdown_enabled=s.slowdown_enabled)
+
+    def make_recent_points(self):
+        """A :class:`apfnav.nav.safety.RecentPoints` from ``safety.memory`` and the Kinect."""
+        from apfnav.nav.safety import RecentPoints
+        m, k = self.safety.memory, self.robot.kinect
+        return RecentPoints(memory_s=m.memory_s, cell_m=m.cell_m, range_min_m=k.range_min_m,
+                            range_max_m=k.range_max_m, hfov_rad=math.radians(k.hfov_deg),
+                            bin_rad=math.radians(m.bin_deg),
+                            see_through_tol_m=m.see_through_tol_m,
+                            keep_within_m=m.keep_within_m)
+
+    def anticipation_params(self):
+        """:class:`apfnav.nav.anticipation.AnticipationParams` from ``anticipation``
+        (deceleration default ``nav.max_accel_m_s2``)."""
+        from apfnav.nav.anticipation import AnticipationParams
+        a = self.anticipation
+        return AnticipationParams(
+            walker_speed_m_s=a.walker_speed_m_s, walker_radius_m=a.walker_radius_m,
+            decel_m_s2=a.decel_m_s2 if a.decel_m_s2 is not None else self.nav.max_accel_m_s2,
+            reaction_s=a.reaction_s, margin_m=a.margin_m, ignore_radius_m=a.ignore_radius_m,
+            lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m)
 
     def detector_params(self):
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the

@@ -199,3 +199,23 @@ def test_no_phantom_no_limit_and_stopping_speed_edges() -> None:
     assert stopping_speed(0.5, 2.0, 0.0) == pytest.approx(math.sqrt(2 * 2.0 * 0.5))
     with pytest.raises(ValueError):
         AnticipationParams(margin_m=-0.1)
+
+
+def test_config_anticipation_section_defaults_and_bad_values(tmp_path) -> None:
+    from apfnav.config import ExperimentConfig, load_config
+    from apfnav.errors import InputError
+
+    cfg = ExperimentConfig.model_validate({"nav": {"max_accel_m_s2": 0.7}})
+    p = cfg.anticipation_params()
+    assert p.walker_speed_m_s == 1.5 and p.decel_m_s2 == 0.7
+    assert p.lane_threshold == cfg.anticipation.lane.threshold
+    for text, line, key in [
+        ("anticipation:\n  margin_m: -0.2\n", 2, "anticipation.margin_m"),
+        ("anticipation:\n  lane:\n    threshold: 2\n", 3, "anticipation.lane.threshold"),
+        ("anticipation:\n  walker_sped_m_s: 1\n", 2, "anticipation.walker_sped_m_s"),
+    ]:
+        f = tmp_path / "bad.yaml"
+        f.write_text(text)
+        with pytest.raises(InputError) as exc:
+            load_config(f)
+        assert f"bad.yaml:{line}: {key}" in str(exc.value)

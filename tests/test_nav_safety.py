@@ -212,3 +212,30 @@ def test_recent_points_memory_and_see_through() -> None:
 def test_to_robot_frame() -> None:
     p = to_robot_frame(np.array([[1.0, 2.0]]), (1.0, 1.0), math.pi / 2)
     assert np.allclose(p, [[1.0, 0.0]])
+
+
+# --------------------------------------------------------------------------- config
+
+def test_config_safety_section_defaults_and_bad_zones(tmp_path) -> None:
+    from apfnav.config import ExperimentConfig, load_config
+    from apfnav.errors import InputError
+
+    cfg = ExperimentConfig.model_validate(
+        {"session": {"control_rate_hz": 20}, "nav": {"max_accel_m_s2": 0.8}})
+    p = cfg.safety_params()
+    assert p.footprint_radius_m == cfg.robot.radius_m
+    assert p.max_decel_m_s2 == 0.8 and p.reaction_s == pytest.approx(0.05)
+    assert p.slowdown_ratio == 0.5 and p.time_before_collision_s == 2.0
+    mem = cfg.make_recent_points()
+    assert mem.range_min_m == cfg.robot.kinect.range_min_m and mem.memory_s == 2.0
+    for text, line, key in [
+        ("safety:\n  stop_margin_m: -0.1\n", 2, "safety.stop_margin_m"),
+        ("safety:\n  slowdown_margin_m: 0.01\n", 1, "safety"),
+        ("safety:\n  memory:\n    memory_s: -1\n", 3, "safety.memory.memory_s"),
+        ("safety:\n  slowdown_ratio: 1.5\n", 2, "safety.slowdown_ratio"),
+    ]:
+        f = tmp_path / "bad.yaml"
+        f.write_text(text)
+        with pytest.raises(InputError) as exc:
+            load_config(f)
+        assert f"bad.yaml:{line}: {key}" in str(exc.value)
