@@ -63,10 +63,18 @@ from typing import Literal
 import numpy as np
 from apfnav.nav.costmap import dilate
 from apfnav.nav.grid import GridMap, world_to_cell
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
-_SQUARE = np.ones((3, 3), bool)
+
+def _grow_square(mask: np.ndarray) -> np.ndarray:
+    """One binary dilation of a (rows, cols) bool mask by the 3x3 square (separable ORs)."""
+    v = mask.copy()
+    v[1:] |= mask[:-1]
+    v[:-1] |= mask[1:]
+    out = v.copy()
+    out[:, 1:] |= v[:, :-1]
+    out[:, :-1] |= v[:, 1:]
+    return out
 
 
 @dataclass(frozen=True)
@@ -170,13 +178,21 @@ class PhantomWalkers:
             dt = max(float(t_s) - float(self._t_s), 0.0)
             self._debt_cells += self.params.walker_speed_m_s * dt / self.resolution_m
             n = int(math.ceil(self._debt_cells - 1e-9))
-            if n > 0:
-                self.P = ndimage.binary_dilation(self.P, _SQUARE, iterations=n, mask=free)
-                self._debt_cells -= n
+            for _ in range(max(n, 0)):
+                self.P = _grow_square(self.P) & free
+            self._debt_cells -= max(n, 0)
             self.P &= free
         self._t_s = float(t_s)
-        seen = dilate(vis, self._body_cells) if self._body_cells >= 1.0 else vis
-        self.P &= ~seen
+        if self._body_cells >= 1.0 and vis.any():
+            # dilate only the window around the seen cells (the field-of-view sector)
+            rows = np.flatnonzero(vis.any(axis=1))
+            cols = np.flatnonzero(vis.any(axis=0))
+            pad = int(math.ceil(self._body_cells)) + 1
+            r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, self.shape[0])
+            c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, self.shape[1])
+            self.P[r0:r1, c0:c1] &= ~dilate(vis[r0:r1, c0:c1], self._body_cells)
+        else:
+            self.P &= ~vis
         return self.P
 
 

@@ -219,3 +219,27 @@ def test_config_anticipation_section_defaults_and_bad_values(tmp_path) -> None:
         with pytest.raises(InputError) as exc:
             load_config(f)
         assert f"bad.yaml:{line}: {key}" in str(exc.value)
+
+
+def test_kinect_flanks_do_not_pin_the_limit_in_a_walled_room() -> None:
+    # A 57 deg view down a room whose far wall returns at 3 m in every column:
+    # the unseen flanks reach the robot's own body, but walker centres there
+    # would have to stand within R of the robot (ignored) or would block rays
+    # of the view (body rule); the limit comes from the shadow behind the 3 m
+    # returns: d >= 3 - R - (half a cell + sampling), far above the flank scale.
+    shape = (120, 160)
+    occ = np.zeros(shape, bool)
+    bearings = np.linspace(-math.radians(28.5), math.radians(28.5), 160)
+    ph = PhantomWalkers(shape, RES, AnticipationParams())
+    for k in range(30):  # one second standing still: phantoms regrow at 1.5 m/s
+        vis = visible_free_mask(shape, RES, (0, 0), (1.0, 3.0), 0.0, bearings,
+                                np.full(160, 3.0), 0.8, 4.0, math.radians(57))
+        ph.update(k / 30, vis, occ)
+    grid = GridMap(occ, RES)
+    lim = occlusion_speed_limit(np.array([[1.0, 3.0], [5.0, 3.0]]), ph.P, grid, 0.18, 0.25)
+    assert lim.distance_m >= 3.0 - 0.43 - RES
+    # without the body rule the flank (cells just outside the view) is within R
+    ph0 = PhantomWalkers(shape, RES, AnticipationParams(walker_radius_m=0.0))
+    ph0.update(0.0, vis, occ)
+    lim0 = occlusion_speed_limit(np.array([[1.0, 3.0], [5.0, 3.0]]), ph0.P, grid, 0.18, 0.25)
+    assert lim0.distance_m < 0.5
