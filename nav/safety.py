@@ -12,7 +12,8 @@ Zones (``s = sign(v)``, travel direction; points with ``s * x <= 0`` are behind
 the direction of travel and are ignored by every zone, so a wall behind never
 stops forward motion and the same zones apply behind when backing up)
 
-* braking length ``b(v) = |v| t_r + v^2 / (2 a)`` with ``t_r = reaction_s`` (one
+* braking length ``b(v) = |v| t_r + v^2 / (2 a)`` (``v`` the command, or the
+  measured speed when that is faster in the same direction) with ``t_r = reaction_s`` (one
   control period: the command computed now acts from the next tick) and
   ``a = max_decel_m_s2``: the distance the robot covers before it stands still
   if it starts braking now. Nav2's polygons are static; ours are stretched by
@@ -214,8 +215,8 @@ class CollisionMonitor:
         self.params = params or SafetyParams()
         self.stats = SafetyStats()
 
-    def filter(self, v_m_s: float, omega_rad_s: float,
-               points_xy_robot: np.ndarray) -> SafetyResult:
+    def filter(self, v_m_s: float, omega_rad_s: float, points_xy_robot: np.ndarray,
+               v_now_m_s: float | None = None) -> SafetyResult:
         """Filter one command against the obstacle points of this tick.
 
         Parameters
@@ -223,6 +224,9 @@ class CollisionMonitor:
         v_m_s, omega_rad_s: the command from the rest of the chain.
         points_xy_robot: (N, 2) obstacle points in the robot frame (m), already cut
             to the obstacle height band (include :class:`RecentPoints` memory).
+        v_now_m_s: the measured forward speed (odometry), optional. The braking
+            length uses ``max(|v_m_s|, |v_now_m_s|)`` when both point the same way,
+            so a robot still faster than its new command keeps a long enough zone.
 
         Returns
         -------
@@ -245,7 +249,10 @@ class CollisionMonitor:
         if v != 0.0 and len(pts) >= p.min_points:
             s = math.copysign(1.0, v)
             ahead = pts[pts[:, 0] * s > 0.0]
-            dist = _segment_distance(ahead, p.braking_m(v), s)
+            v_brake = abs(v)
+            if v_now_m_s is not None and float(v_now_m_s) * s > 0:
+                v_brake = max(v_brake, abs(float(v_now_m_s)))
+            dist = _segment_distance(ahead, p.braking_m(v_brake), s)
             candidates: list[tuple[float, int, Action]] = []
             if p.stop_enabled and np.count_nonzero(dist <= r + p.stop_margin_m) >= p.min_points:
                 candidates.append((0.0, 0, "stop"))

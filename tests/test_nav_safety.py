@@ -198,10 +198,13 @@ def test_recent_points_memory_and_see_through() -> None:
     assert len(mem.points(0.5)) == 2
     assert len(mem.points(1.2)) == 0  # expired
     # a walker seen at 2 m, then the same bearing returns a wall at 3.5 m: seen through
-    mem2 = RecentPoints(memory_s=5.0)
+    mem2 = RecentPoints(memory_s=5.0, keep_within_m=None)
     mem2.add(0.0, np.array([[2.0, 0.0]]), sensor, yaw)
     mem2.add(0.1, np.array([[3.5, 0.0]]), sensor, yaw)
-    assert np.allclose(mem2.points(0.1), [[3.5, 0.0]])
+    assert mem2.points(0.1).tolist() == [[3.5, 0.0]]
+    # ... but a return only 8 cm behind the remembered point (noise) keeps it
+    mem2.add(0.2, np.array([[3.58, 0.0]]), sensor, yaw)
+    assert len(mem2.points(0.2)) == 2
     # outside the field of view: kept
     mem3 = RecentPoints(memory_s=5.0)
     mem3.add(0.0, np.array([[2.0, 0.0]]), sensor, yaw)
@@ -239,3 +242,21 @@ def test_config_safety_section_defaults_and_bad_zones(tmp_path) -> None:
         with pytest.raises(InputError) as exc:
             load_config(f)
         assert f"bad.yaml:{line}: {key}" in str(exc.value)
+
+
+def test_measured_speed_lengthens_the_stop_zone() -> None:
+    # command 0.1 m/s but still moving at 0.6 m/s: the zone must cover b(0.6)
+    p = params(time_before_collision_s=0.0, slowdown_enabled=False)
+    gap = p.braking_m(0.1) + 0.1  # beyond the command's zone, inside the measured one
+    assert gap < p.stop_margin_m + p.braking_m(0.6)
+    mon = CollisionMonitor(p)
+    assert mon.filter(0.1, 0.0, box_face(R + gap)).action == "none"
+    assert mon.filter(0.1, 0.0, box_face(R + gap), v_now_m_s=0.6).action == "stop"
+    # a measured speed the other way (reversing out) does not stretch the zone ahead
+    assert mon.filter(0.1, 0.0, box_face(R + gap), v_now_m_s=-0.6).action == "none"
+
+
+def test_recent_points_forget_the_far_field() -> None:
+    mem = RecentPoints(memory_s=5.0, keep_within_m=2.0)
+    mem.add(0.0, np.array([[1.5, 0.0], [3.0, 0.0]]), (0.0, 0.0), 0.0)
+    assert mem.points(0.0).tolist() == [[1.5, 0.0]]
