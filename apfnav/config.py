@@ -519,8 +519,11 @@ class SafetyMemorySection(_Section):
     :class:`apfnav.nav.safety.RecentPoints`)."""
 
     enabled: bool = True
-    memory_s: NonNegFloat = 2.0
-    """Points are kept at most this long (a stale walker can hold a stop this long)."""
+    memory_s: NonNegFloat = 3.0
+    """Points are kept this long after they were last seen."""
+    blind_memory_s: NonNegFloat = 10.0
+    """... and this long while in view but closer than the Kinect's range_min (a box
+    right in front; a person who left the blind range can hold a stop this long)."""
     cell_m: PosFloat = 0.05
     see_through_tol_m: NonNegFloat = 0.1
     """A remembered point this far short of a newer frame's return is dropped."""
@@ -811,7 +814,8 @@ class ExperimentConfig(_Section):
         """A :class:`apfnav.nav.safety.RecentPoints` from ``safety.memory`` and the Kinect."""
         from apfnav.nav.safety import RecentPoints
         m, k = self.safety.memory, self.robot.kinect
-        return RecentPoints(memory_s=m.memory_s, cell_m=m.cell_m, range_min_m=k.range_min_m,
+        return RecentPoints(memory_s=m.memory_s, blind_memory_s=m.blind_memory_s,
+                            cell_m=m.cell_m, range_min_m=k.range_min_m,
                             range_max_m=k.range_max_m, hfov_rad=math.radians(k.hfov_deg),
                             bin_rad=math.radians(m.bin_deg),
                             see_through_tol_m=m.see_through_tol_m,

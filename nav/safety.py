@@ -283,19 +283,25 @@ class RecentPoints:
     * it is older than ``memory_s``, or
     * a newer frame *sees through* it: it lies inside that frame's field of view
       (``|bearing| <= hfov / 2`` from the sensor), at a range in
-      ``[range_min_m, range_max_m]``, and more than ``see_through_tol_m`` short of
-      the nearest return of the new frame in its bearing bin (``bin_rad`` wide; a
-      bin with no return counts as free up to ``range_max_m``, as a Kinect column
-      with nothing in ``[range_min, range_max]`` returns nothing).
+      ``[range_min_m, range_max_m]``, and more than ``see_through_tol_m`` short
+      of the frame's nearest return in its bearing bin (``bin_rad`` wide; a bin
+      with no return counts as free up to ``range_max_m``: anything measurable
+      there would have returned);
+    * it is farther than ``keep_within_m`` from the sensor.
 
-    So a walker that moved away while still in view is dropped at the next frame;
-    points in the blind range (closer than ``range_min_m``) or outside the view
-    are kept for at most ``memory_s``: a person who leaves the blind range can
-    hold a stop for at most ``memory_s``, the conservative side.
+    So a walker that moved away while measurable is dropped at the next frame.
+    Points in the blind range are not cleared by a farther return in their
+    bearing (it may come from rows above a low box). A point that the latest
+    frame had in view but closer than ``range_min_m`` lives ``blind_memory_s``
+    (it can be neither confirmed nor denied, and the robot in front of a box must
+    not forget it while it stands there); any other point lives ``memory_s``. A
+    person who leaves the blind range can hold a stop for ``blind_memory_s`` at
+    most (less once the robot turns away).
 
     Parameters
     ----------
     memory_s: how long a point is kept (s).
+    blind_memory_s: how long a point in the view's blind range is kept (s).
     cell_m: merge cell (m).
     range_min_m, range_max_m, hfov_rad: the sensor's observed range and horizontal
         field of view (Kinect v1: 0.8 m, 4.0 m, 57 deg).
@@ -305,14 +311,17 @@ class RecentPoints:
         :meth:`add` (the memory is for the near field; ``None`` keeps all).
     """
 
-    def __init__(self, memory_s: float = 2.0, cell_m: float = 0.05,
+    def __init__(self, memory_s: float = 3.0, blind_memory_s: float = 10.0,
+                 cell_m: float = 0.05,
                  range_min_m: float = 0.8, range_max_m: float = 4.0,
                  hfov_rad: float = math.radians(57.0), bin_rad: float = math.radians(1.0),
                  see_through_tol_m: float = 0.1, keep_within_m: float | None = 2.0) -> None:
-        if memory_s < 0 or cell_m <= 0 or bin_rad <= 0 or see_through_tol_m < 0:
-            raise ValueError("need memory_s >= 0, cell_m > 0, bin_rad > 0, "
-                             "see_through_tol_m >= 0")
+        if (memory_s < 0 or blind_memory_s < 0 or cell_m <= 0 or bin_rad <= 0
+                or see_through_tol_m < 0):
+            raise ValueError("need memory_s >= 0, blind_memory_s >= 0, cell_m > 0, "
+                             "bin_rad > 0, see_through_tol_m >= 0")
         self.memory_s = float(memory_s)
+        self.blind_memory_s = float(blind_memory_s)
         self.cell_m = float(cell_m)
         self.range_min_m, self.range_max_m = float(range_min_m), float(range_max_m)
         self.hfov_rad, self.bin_rad = float(hfov_rad), float(bin_rad)
@@ -320,13 +329,15 @@ class RecentPoints:
         self.keep_within_m = None if keep_within_m is None else float(keep_within_m)
         self._xy = np.zeros((0, 2))
         self._t = np.zeros(0)
+        self._ttl = np.zeros(0)  # per point: memory_s or blind_memory_s
 
     def __len__(self) -> int:
         return len(self._xy)
 
     def _see_through(self, xy: np.ndarray, frame_xy: np.ndarray, sensor_xy: np.ndarray,
-                     yaw: float) -> np.ndarray:
-        """(M,) bool: stored points ``xy`` the frame (points ``frame_xy``) sees through."""
+                     yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """(M,) bool each: stored points ``xy`` the frame (points ``frame_xy``) sees
+        through, and those in its blind range (in view, closer than ``range_min_m``)."""
         nbins = max(1, int(math.ceil(self.hfov_rad / self.bin_rad)))
         half = self.hfov_rad / 2.0
 
@@ -342,36 +353,42 @@ class RecentPoints:
             idx = np.clip(((fb[ok] + half) / self.bin_rad).astype(int), 0, nbins - 1)
             np.minimum.at(first, idx, fr[ok])
         mb, mr = polar(xy)
+        # only points the sensor could have measured: a farther return in the bin
+        # may come from rows above a low box in the blind range, proving nothing
         inview = (np.abs(mb) <= half) & (mr >= self.range_min_m) & (mr <= self.range_max_m)
         idx = np.clip(((mb + half) / self.bin_rad).astype(int), 0, nbins - 1)
-        return inview & (mr < first[idx] - self.tol_m)
+        blind = (np.abs(mb) <= half) & (mr < self.range_min_m)
+        return inview & (mr < first[idx] - self.tol_m), blind
 
     def add(self, t_s: float, points_xy_world: np.ndarray, sensor_xy_m: tuple[float, float],
             sensor_yaw_rad: float) -> None:
         """Store one frame's points (world frame, m) seen from the sensor pose."""
         pts = np.asarray(points_xy_world, float).reshape(-1, 2)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
-        keep = self._t >= t_s - self.memory_s
+        keep = self._t >= t_s - self._ttl
         xy, tt = self._xy[keep], self._t[keep]
+        sensor = np.asarray(sensor_xy_m, float)
+        ttl = np.zeros(0)
         if len(xy):
-            drop = self._see_through(xy, pts, np.asarray(sensor_xy_m, float),
-                                     float(sensor_yaw_rad))
+            drop, blind = self._see_through(xy, pts, sensor, float(sensor_yaw_rad))
             xy, tt = xy[~drop], tt[~drop]
+            ttl = np.where(blind[~drop], self.blind_memory_s, self.memory_s)
         xy = np.concatenate([pts, xy])
         tt = np.concatenate([np.full(len(pts), float(t_s)), tt])
+        ttl = np.concatenate([np.full(len(pts), self.memory_s), ttl])
         if self.keep_within_m is not None and len(xy):
-            near = np.hypot(xy[:, 0] - sensor_xy_m[0], xy[:, 1] - sensor_xy_m[1])
-            xy, tt = xy[near <= self.keep_within_m], tt[near <= self.keep_within_m]
+            near = np.hypot(xy[:, 0] - sensor[0], xy[:, 1] - sensor[1]) <= self.keep_within_m
+            xy, tt, ttl = xy[near], tt[near], ttl[near]
         if len(xy):
             cells = np.floor(xy / self.cell_m).astype(np.int64)
             key = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
             _, first = np.unique(key, return_index=True)  # first = newest
-            xy, tt = xy[first], tt[first]
-        self._xy, self._t = xy, tt
+            xy, tt, ttl = xy[first], tt[first], ttl[first]
+        self._xy, self._t, self._ttl = xy, tt, ttl
 
     def points(self, t_s: float) -> np.ndarray:
-        """(M, 2) remembered world points younger than ``memory_s`` at time ``t_s``."""
-        return self._xy[self._t >= t_s - self.memory_s].copy()
+        """(M, 2) remembered world points still alive at time ``t_s``."""
+        return self._xy[self._t >= t_s - self._ttl].copy()
 
 
 def to_robot_frame(points_xy_world: np.ndarray, robot_xy_m: tuple[float, float],

@@ -189,14 +189,18 @@ def test_params_refuse_bad_values() -> None:
 
 
 def test_recent_points_memory_and_see_through() -> None:
-    mem = RecentPoints(memory_s=1.0, range_min_m=0.8, range_max_m=4.0)
+    mem = RecentPoints(memory_s=1.0, blind_memory_s=4.0, range_min_m=0.8, range_max_m=4.0)
     sensor, yaw = (0.0, 0.0), 0.0
     box = np.array([[1.0, 0.0], [1.0, 0.05]])
     mem.add(0.0, box, sensor, yaw)
     # the robot comes closer: the box is inside the blind range, the frame is empty
     mem.add(0.5, np.zeros((0, 2)), (0.5, 0.0), yaw)
     assert len(mem.points(0.5)) == 2
-    assert len(mem.points(1.2)) == 0  # expired
+    assert len(mem.points(3.9)) == 2  # in the blind range: blind_memory_s
+    assert len(mem.points(4.1)) == 0
+    # turned away: the box is out of view, memory_s applies again
+    mem.add(0.6, np.zeros((0, 2)), (0.5, 0.0), math.pi)
+    assert len(mem.points(0.9)) == 2 and len(mem.points(1.1)) == 0
     # a walker seen at 2 m, then the same bearing returns a wall at 3.5 m: seen through
     mem2 = RecentPoints(memory_s=5.0, keep_within_m=None)
     mem2.add(0.0, np.array([[2.0, 0.0]]), sensor, yaw)
@@ -230,7 +234,7 @@ def test_config_safety_section_defaults_and_bad_zones(tmp_path) -> None:
     assert p.max_decel_m_s2 == 0.8 and p.reaction_s == pytest.approx(0.05)
     assert p.slowdown_ratio == 0.5 and p.time_before_collision_s == 2.0
     mem = cfg.make_recent_points()
-    assert mem.range_min_m == cfg.robot.kinect.range_min_m and mem.memory_s == 2.0
+    assert mem.range_min_m == cfg.robot.kinect.range_min_m and mem.memory_s == 3.0
     for text, line, key in [
         ("safety:\n  stop_margin_m: -0.1\n", 2, "safety.stop_margin_m"),
         ("safety:\n  slowdown_margin_m: 0.01\n", 1, "safety"),
@@ -260,3 +264,46 @@ def test_recent_points_forget_the_far_field() -> None:
     mem = RecentPoints(memory_s=5.0, keep_within_m=2.0)
     mem.add(0.0, np.array([[1.5, 0.0], [3.0, 0.0]]), (0.0, 0.0), 0.0)
     assert mem.points(0.0).tolist() == [[1.5, 0.0]]
+
+
+def drive_with_kinect(memory: RecentPoints | None, full_view: bool, ticks: int = 240
+                      ) -> tuple[float, list[str]]:
+    """1-D robot at 0.5 m/s toward a box face at world x = 2.525 m (a face one point
+    per 0.05 m memory cell), seen by a Kinect at the robot's centre that returns
+    nothing closer than 0.8 m (unless ``full_view``). Returns the final surface gap."""
+    face_x = 2.525
+    face = np.stack([np.full(12, face_x), 0.025 + 0.05 * np.arange(-6, 6)], 1)
+    mon = CollisionMonitor(params())
+    x, v, pending, v0 = 0.0, 0.5, 0.5, 0.5
+    actions = []
+    for k in range(ticks):
+        rng = np.hypot(face[:, 0] - x, face[:, 1])
+        seen = face if full_view else face[(rng >= 0.8) & (rng <= 4.0)]
+        pts = seen
+        if memory is not None:
+            memory.add(k * DT, seen, (x, 0.0), 0.0)
+            pts = memory.points(k * DT)
+        res = mon.filter(v0, 0.0, to_robot_frame(pts, (x, 0.0), 0.0))
+        actions.append(res.action)
+        dx, v = advance(v, pending, A, DT)
+        pending = res.v_m_s
+        x += dx
+    return face_x - R - x, actions
+
+
+def test_blind_range_memory_stops_the_robot_where_full_view_would() -> None:
+    # The Kinect loses the box when the face is 0.8 m from the sensor (tick ~108);
+    # the memory replays the same world points, so the monitor acts exactly as with
+    # a sensor without blind range, and holds the stop (tick 178 on) for the whole
+    # run, 6.4 s after the box was lost (< blind_memory_s, 10 s). Without memory
+    # the robot drives into the box; with blind points living only memory_s (3 s)
+    # it stops, forgets the box while standing in front of it, and hits it.
+    gap_full, act_full = drive_with_kinect(None, full_view=True, ticks=300)
+    gap_mem, act_mem = drive_with_kinect(RecentPoints(), full_view=False, ticks=300)
+    gap_none, _ = drive_with_kinect(None, full_view=False, ticks=300)
+    gap_short, act_short = drive_with_kinect(RecentPoints(memory_s=3.0, blind_memory_s=3.0),
+                                             full_view=False, ticks=300)
+    assert act_full[-1] == "stop" and gap_full > 0
+    assert act_mem == act_full and gap_mem == pytest.approx(gap_full, abs=1e-12)
+    assert gap_none < 0
+    assert "stop" in act_short and gap_short < 0
