@@ -97,3 +97,34 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
         free &= beyond_min
     out[r0:r1, c0:c1] = free
     return out
+
+
+def column_ranges(points_xy_world: np.ndarray, sensor_xy_m: tuple[float, float],
+                  sensor_yaw_rad: float, hfov_rad: float, n_columns: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column first hit from a frame's obstacle points (as depthimage_to_laserscan).
+
+    The field of view is cut into ``n_columns`` equal bearing bins; each column's
+    range is the nearest point in its bin (points already cut to the obstacle
+    height band, world frame, m), ``nan`` when the bin holds none.
+
+    Returns
+    -------
+    bearings_rad: (n_columns,) bin centres relative to the sensor's yaw.
+    ranges_m: (n_columns,) nearest range per bin, ``nan`` = no return.
+    """
+    n = int(n_columns)
+    if n < 1:
+        raise ValueError(f"n_columns must be >= 1, got {n_columns!r}")
+    width = hfov_rad / n
+    bearings = -hfov_rad / 2.0 + width * (np.arange(n) + 0.5)
+    ranges = np.full(n, np.inf)
+    p = np.asarray(points_xy_world, float).reshape(-1, 2)
+    if len(p):
+        d = p - np.asarray(sensor_xy_m, float)
+        b = (np.arctan2(d[:, 1], d[:, 0]) - sensor_yaw_rad + math.pi) % (2 * math.pi) - math.pi
+        ok = np.abs(b) <= hfov_rad / 2.0
+        idx = np.clip(((b[ok] + hfov_rad / 2.0) / width).astype(int), 0, n - 1)
+        np.minimum.at(ranges, idx, np.hypot(d[ok, 0], d[ok, 1]))
+    ranges[np.isinf(ranges)] = np.nan
+    return bearings, ranges

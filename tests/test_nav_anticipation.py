@@ -13,7 +13,7 @@ from apfnav.nav.anticipation import (
     stopping_speed,
 )
 from apfnav.nav.grid import GridMap
-from apfnav.nav.visibility import visible_free_mask
+from apfnav.nav.visibility import column_ranges, visible_free_mask
 
 RES = 0.05
 
@@ -71,6 +71,15 @@ def test_visible_free_blind_range_fov_and_shadow() -> None:
     # turned by 180 deg: what was in view is not
     m4 = visible_free_mask(shape, RES, (0, 0), sensor, math.pi, bearings, hits, **kw)
     assert not (m4 & m2).any() and m4.sum() == m2.sum()
+
+
+def test_column_ranges_nearest_point_per_bearing_bin() -> None:
+    pts = np.array([[2.0, 0.0], [1.0, 0.0], [1.0, 1.0], [-1.0, 0.0]])
+    b, r = column_ranges(pts, (0.0, 0.0), 0.0, math.radians(60), 3)
+    assert np.allclose(b, np.radians([-20, 0, 20]))
+    assert np.isnan(r[0]) and r[1] == 1.0 and np.isnan(r[2])  # 45 deg and behind: outside
+    b2, r2 = column_ranges(pts, (0.0, 0.0), math.pi / 4, math.radians(60), 3)
+    assert r2[1] == pytest.approx(math.sqrt(2)) and np.isnan(r2[0]) and np.isnan(r2[2])
 
 
 # --------------------------------------------------------------------------- phantoms
