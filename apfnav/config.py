@@ -591,7 +591,7 @@ class AnticipationSection(_Section):
     reaction_s: NonNegFloat = 0.1
     margin_m: NonNegFloat = 0.1
     ignore_radius_m: NonNegFloat | None = None
-    """Phantoms this close to the robot are ignored; default robot + walker radius + 0.1."""
+    """Phantoms this close to the robot are ignored; default robot + walker radius + 0.15."""
     lookahead_m: PosFloat = 3.0
     """Length of the path ahead checked each tick."""
     blind_rays_clear: bool = True

@@ -29,7 +29,8 @@ Along the path ahead (arc length ``s`` from the robot), ``d`` is the first
 ``s`` at which the disc of radius ``R = r_robot + r_walker`` around the path
 point touches a ``P`` cell (the centre-to-cell-centre distance <= ``R``),
 sampled every half cell. ``P`` cells within ``ignore_radius_m`` of the robot
-(default ``R + 0.1``) are ignored: a walker there is already in contact range,
+(default ``R + 0.15``, a walker within 0.15 m of the robot's surface) are
+ignored: a walker there is already in contact range,
 which the safety layer and the walker's own care handle; without the cut the
 robot's unseen flanks, which reach its own body, would pin the limit at 0.
 
@@ -88,7 +89,7 @@ class AnticipationParams:
     decel_m_s2: the robot's braking deceleration ``a``.
     reaction_s: reaction time ``t_r`` (control period plus latency).
     margin_m: room kept short of the touching point.
-    ignore_radius_m: ``P`` this close to the robot is ignored (``None``: ``R + 0.1``).
+    ignore_radius_m: ``P`` this close to the robot is ignored (``None``: ``R + 0.15``).
     lane_threshold: flow at or above which a cell is a lane cell.
     lane_margin_m: extra margin before an unseen lane crossing.
     """
@@ -271,7 +272,7 @@ def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMa
     if len(path) == 0:
         return SpeedLimit(math.inf)
     R = float(robot_radius_m) + float(walker_radius_m)
-    ignore = p.ignore_radius_m if p.ignore_radius_m is not None else R + 0.1
+    ignore = p.ignore_radius_m if p.ignore_radius_m is not None else R + 0.15
     # samples every half cell along the polyline, with their arc length
     step = grid.resolution_m / 2.0
     seg = np.diff(path, axis=0)
