@@ -214,6 +214,14 @@ class SpeedLimit:
     point_m: tuple[float, float] | None = None
     source: Literal["none", "occlusion", "lane"] = "none"
 
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able record for ``log.jsonl`` (``inf`` becomes ``None``)."""
+        def fin(x: float) -> float | None:
+            return None if not math.isfinite(x) else round(float(x), 4)
+        return {"v_max_m_s": fin(self.v_max_m_s), "distance_m": fin(self.distance_m),
+                "point_m": None if self.point_m is None else [round(c, 4) for c in self.point_m],
+                "source": self.source}
+
 
 def _first_touch(samples: np.ndarray, mask: np.ndarray, grid: GridMap,
                  radius_m: float, ignore_xy: np.ndarray, ignore_m: float) -> int | None:

@@ -129,6 +129,17 @@ class SafetyResult:
     nearest_point_m: tuple[float, float] | None = None
     nearest_clearance_m: float = math.inf
 
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able record for ``log.jsonl`` (``inf`` becomes ``None``)."""
+        def fin(x: float) -> float | None:
+            return None if not math.isfinite(x) else round(float(x), 4)
+        return {"v_m_s": fin(self.v_m_s), "omega_rad_s": fin(self.omega_rad_s),
+                "action": self.action, "scale": fin(self.scale),
+                "ttc_s": fin(self.time_to_collision_s),
+                "nearest_m": None if self.nearest_point_m is None else
+                [round(c, 4) for c in self.nearest_point_m],
+                "clearance_m": fin(self.nearest_clearance_m)}
+
 
 @dataclass
 class SafetyStats:

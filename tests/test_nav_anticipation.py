@@ -203,6 +203,8 @@ def test_no_phantom_no_limit_and_stopping_speed_edges() -> None:
     lim = occlusion_speed_limit(np.array([[0.1, 0.5], [0.9, 0.5]]), np.zeros((20, 20), bool),
                                 grid, 0.18, 0.25)
     assert lim.v_max_m_s == math.inf and lim.source == "none"
+    assert lim.to_dict() == {"v_max_m_s": None, "distance_m": None, "point_m": None,
+                             "source": "none"}
     assert stopping_speed(0.0, 1.0, 0.1) == 0.0
     assert stopping_speed(-1.0, 1.0, 0.1) == 0.0
     assert stopping_speed(0.5, 2.0, 0.0) == pytest.approx(math.sqrt(2 * 2.0 * 0.5))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -128,6 +129,8 @@ def test_point_behind_does_not_stop_forward_motion_but_stops_backing_up() -> Non
 def test_stop_keeps_omega_so_the_robot_can_turn_away() -> None:
     res = CollisionMonitor(params()).filter(0.4, 1.0, box_face(R + 0.02))
     assert res.action == "stop" and res.v_m_s == 0.0 and res.omega_rad_s == 1.0
+    rec = json.loads(json.dumps(res.to_dict()))
+    assert rec["action"] == "stop" and rec["clearance_m"] == pytest.approx(0.02)
 
 
 def test_min_points() -> None:
