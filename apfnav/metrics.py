@@ -23,7 +23,8 @@ class PhaseTimer:
         timer.end_tick()
     """
 
-    PHASES = ("sense", "costmap", "track", "predict", "plan", "control", "step")
+    PHASES = ("sense", "costmap", "track", "anticipate", "predict", "plan", "control",
+              "safety", "step")
 
     def __init__(self) -> None:
         self._current: dict[str, float] = defaultdict(float)

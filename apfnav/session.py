@@ -13,11 +13,17 @@ stages of :mod:`apfnav.stages` in this order:
    update the Kalman multi-target tracker.
 4. **map**: mark and clear the costmap by ray tracing; points that may belong to
    movers are not marked (movers are predicted, not mapped).
-5. **avoid**: the predictor learns from the moving tracks and gives the earliest
-   collision on the planned trajectory; speed scaling or a local midpoint replan.
-6. **plan**: the global planner replans on its triggers.
-7. **control**: bumper reflex, else the local controller follows the waypoints
-   with the avoidance speed scale.
+5. **anticipate** (on frames): the phantom-walker set -- where an unseen walker
+   could be -- from what this frame saw free.
+6. **avoid**: the predictor learns from the moving tracks and gives the earliest
+   collision on the planned trajectory; speed scaling, a local midpoint replan,
+   passing a slower walker, or yielding to a refuge outside a walker's lane.
+7. **plan**: the global planner replans on its triggers.
+8. **control**: bumper reflex, else the local controller follows the waypoints
+   (or avoidance's refuge path) with the avoidance speed scale, capped by the
+   anticipation speed limit (stop before any point an unseen walker could reach).
+9. **safety**: the collision monitor on the raw depth points (and a memory of
+   those now inside the Kinect's blind range) scales the command down last.
 
 Ground truth (true pose, mover states, contacts) is read only by the
 :class:`apfnav.truth.TruthRecorder` for the log, the collision count and the
@@ -35,14 +41,17 @@ import numpy as np
 
 from apfnav import build
 from apfnav.metrics import PhaseTimer
+from apfnav.nav.safety import CollisionMonitor
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
 from apfnav.session_report import log_record, summary
+from apfnav.stages.anticipate import AnticipateStage
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
 from apfnav.stages.mapping import MapStage
 from apfnav.stages.plan import PlanStage, ReplanPolicy
+from apfnav.stages.safety import SafetyStage
 from apfnav.stages.sense import SenseStage
 from apfnav.stages.step import StepStage
 from apfnav.stages.track import TrackStage
@@ -83,9 +92,11 @@ class Stages:
     sense: SenseStage
     track: TrackStage
     map: MapStage
+    anticipate: AnticipateStage
     avoid: AvoidStage
     plan: PlanStage
     control: ControlStage
+    safety: SafetyStage
 
 
 def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: SessionTrace
@@ -106,6 +117,13 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                          static_speed_m_s=MOVING_SPEED_M_S),
                      floor_decimation=FLOOR_DECIMATION,
                      decay_half_life_s=nav.costmap.decay_half_life_s),
+        anticipate=AnticipateStage(
+            parts.costmap, cfg.anticipation_params(), hfov_deg=k.hfov_deg,
+            range_min_m=k.range_min_m, range_max_m=k.range_max_m,
+            n_columns=max(k.width // k.effective_stride, 8),
+            lookahead_m=cfg.anticipation.lookahead_m, robot_radius_m=cfg.robot.radius_m,
+            blind_rays_clear=cfg.anticipation.blind_rays_clear,
+            enabled=cfg.anticipation.enabled and parts.camera is not None),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,
@@ -118,6 +136,9 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                                     rate_hz=nav.replan_rate_hz), trace),
         control=ControlStage(parts.controller, parts.costmap,
                              reach_m=nav.controller.influence_m + cfg.robot.radius_m + 0.1),
+        safety=SafetyStage(CollisionMonitor(cfg.safety_params()),
+                           cfg.make_recent_points() if cfg.safety.memory.enabled else None,
+                           enabled=cfg.safety.enabled),
     )
 
 
@@ -217,21 +238,29 @@ class Session:
         if perception is not None:
             with timer.phase("costmap"):
                 s.map.run(perception, tracking)
+            with timer.phase("anticipate"):
+                s.anticipate.observe(tick, perception)
+                s.safety.observe(tick, perception)
         with timer.phase("predict"):
             prediction = s.avoid.run(tick.t_s, tick.xy, s.plan.state, tracking,
                                      learn=perception is not None)
         with timer.phase("plan"):
             plan = s.plan.run(tick.t_s, tick.xy, goal, s.avoid.holding_local_plan(tick.t_s))
         with timer.phase("control"):
-            command = s.control.run(tick, plan, s.avoid.speed_scale, command,
-                                    s.avoid.override_path)
+            cruise = self.cfg.nav.max_speed_m_s
+            limit = s.anticipate.run(tick, plan, cruise)
+            scale = min(s.avoid.speed_scale, limit / cruise)
+            command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
+        with timer.phase("safety"):
+            command = s.safety.run(tick, command)
         timer.end_tick()
 
         if prediction is not None:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, (tick.pose.x_m, tick.pose.y_m), tracking.tracks)
         log.write(log_record(tick, command, world_now, truth.collisions, plan,
-                             s.avoid.speed_scale, tracking, prediction, goal_i))
+                             s.avoid.speed_scale, tracking, prediction, goal_i,
+                             speed_limit_m_s=limit))
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,

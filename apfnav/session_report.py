@@ -29,7 +29,8 @@ if TYPE_CHECKING:
 
 def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int,
                plan: PlanState, speed_scale: float, tracking: TrackingOut,
-               prediction: CollisionPrediction | None, goal_index: int) -> dict[str, Any]:
+               prediction: CollisionPrediction | None, goal_index: int, *,
+               speed_limit_m_s: float = float("inf")) -> dict[str, Any]:
     """One ``log.jsonl`` line (session time, poses, command, plan, tracks, truth)."""
     return {
         "t": tick.t_s,
@@ -38,6 +39,7 @@ def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int
         "cmd": [command.v_m_s, command.omega_rad_s],
         "cmd_source": command.source,
         "speed_scale": speed_scale,
+        "speed_limit_m_s": speed_limit_m_s if speed_limit_m_s < 1e9 else None,
         "waypoint": (plan.waypoints_m[min(plan.index, len(plan.waypoints_m) - 1)]
                      if plan.found else None),
         "goal_index": goal_index,
@@ -109,6 +111,10 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "avoidance_actions": dict(avoid.actions),
         "episodes_resolved_by": dict(avoid.resolved_by),
         "bumper_backoffs": stages.control.bumps,
+        "passes": avoid.passes,
+        "safety_stops": stages.safety.monitor.stats.triggers["stop"],
+        "safety": stages.safety.monitor.stats.as_dict(),
+        "anticipation_limited_ticks": stages.anticipate.limits,
         "driver": parts.driver_name,
         "ground_truth": parts.driver_name in ("sim", "serial:virtual"),
         "renderer": getattr(parts.camera, "renderer", None),

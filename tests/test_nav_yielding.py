@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from apfnav.nav.grid import GridMap
 from apfnav.nav.potential import inflate
 from apfnav.nav.yielding import YieldParams, in_lane, lane_distance, refuge, walker_arrival_s
@@ -61,3 +62,35 @@ def test_refuge_must_be_reached_before_the_walker():
                YieldParams(max_radius_m=0.8))
     assert q is None or np.hypot(*(q - [3.0, 1.25])) / 0.5 < (q[0] - 3.9) / -1.5 + 1e-9 \
         or q[0] > 3.9
+
+
+def test_pass_a_slower_walker_on_the_side_with_clearance():
+    from apfnav.nav.passing import is_overtaking, passing_path
+
+    grid, blocked = _corridor(2.5)
+    robot, walker, v = np.array([1.0, 1.25]), np.array([2.5, 1.25]), np.array([0.25, 0.0])
+    path = np.array([[1.0, 1.25], [9.5, 1.25]])
+    R, speed = 0.53, 0.7
+    assert is_overtaking(path[1] - path[0], v, speed)
+    assert not is_overtaking(path[1] - path[0], -v, speed)  # head-on is no overtaking
+    got = passing_path(robot, path, walker, v, R, speed, blocked, grid)
+    assert got is not None
+    wp, T = got
+    assert T == pytest.approx((1.5 + 2 * R) / (speed - 0.25))
+    np.testing.assert_allclose(wp[0], robot)
+    np.testing.assert_allclose(wp[-1], path[-1])        # still ends at the goal
+    L = R + 0.15
+    np.testing.assert_allclose(abs(wp[1, 1] - 1.25), L)  # beside the walker now
+    np.testing.assert_allclose(wp[2, 0], 2.5 + 0.25 * T + R)  # ahead of where it will be
+    # the robot is level with each waypoint no earlier than the walker could block it:
+    # at the time the robot is at wp[2] (T), the walker is R behind it along the line
+    assert wp[2, 0] - (2.5 + 0.25 * T) == pytest.approx(R)
+
+
+def test_no_pass_in_a_corridor_too_narrow():
+    from apfnav.nav.passing import passing_path
+
+    grid, blocked = _corridor(1.2)
+    got = passing_path(np.array([1.0, 0.6]), np.array([[1.0, 0.6], [9.5, 0.6]]),
+                       np.array([2.5, 0.6]), np.array([0.25, 0.0]), 0.53, 0.7, blocked, grid)
+    assert got is None

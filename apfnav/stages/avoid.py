@@ -21,6 +21,8 @@ waiting in their way is a collision):
   the robot by ``R``), it is lost, or ``max_yield_s`` ran out; it then replans;
 * **never speed up towards a conflict at the robot's own position** (the conflict
   point within ``R`` of the robot): yield instead;
+* **pass a slower walker** who walks the robot's way (:mod:`apfnav.nav.passing`):
+  a path beside it with clearance, at the top speed scale, instead of trailing it;
 * **clear** (top speed scale along the path) only for a walker coming from behind;
 * with no refuge, the robot waits before the conflict zone.
 
@@ -40,6 +42,7 @@ import numpy as np
 
 from apfnav.nav.avoidance import AvoidanceParams, PredictedCollision, decide
 from apfnav.nav.costmap_planner import CostmapPlanner
+from apfnav.nav.passing import PassParams, is_overtaking, passing_path
 from apfnav.nav.yielding import YieldParams, in_lane, refuge
 from apfnav.stages.plan import PlanState
 from apfnav.stages.types import TrackingOut
@@ -59,6 +62,7 @@ class AvoidanceStats:
     local_replans: int = 0
     waits: int = 0
     yields: int = 0
+    passes: int = 0
     actions: dict[str, int] = field(default_factory=dict)
     """Ticks per action."""
     resolved_by: dict[str, int] = field(default_factory=dict)
@@ -67,7 +71,7 @@ class AvoidanceStats:
 
 
 STRENGTH = {"none": 0, "slow_down": 1, "speed_up": 1, "clear": 2, "wait": 3, "replan": 4,
-            "yield": 5}
+            "pass": 5, "yield": 6}
 """Order of actions for :attr:`AvoidanceStats.resolved_by`."""
 
 
@@ -121,6 +125,8 @@ class AvoidStage:
         self.yield_params = yield_params or YieldParams()
         self.max_yield_s = max_yield_s
         self._yield: _Yield | None = None
+        self.pass_params = PassParams()
+        self._pass_until_s = -math.inf
         self.override_path: np.ndarray | None = None
         """While yielding: the path (robot -> refuge, m) the controller follows instead
         of the plan."""
@@ -182,6 +188,26 @@ class AvoidStage:
         self.stats.yields += 1
         return True
 
+    def _try_pass(self, t_s: float, xy: np.ndarray, plan: PlanState, path_ahead: np.ndarray,
+                  track: Track, R: float) -> bool:
+        """Overtake a slower walker going our way (see :mod:`apfnav.nav.passing`)."""
+        top = self.query.cruise_m_s * self.params.speed_scale_max
+        if len(path_ahead) < 2 or not is_overtaking(path_ahead[1] - path_ahead[0],
+                                                     track.velocity, top, self.pass_params):
+            return False
+        got = passing_path(xy, path_ahead, np.asarray(track.position),
+                           np.asarray(track.velocity), R, top, self.planner.field().blocked,
+                           self.planner.costmap.as_grid(), self.pass_params)
+        if got is None:
+            return False
+        path, duration_s = got
+        if t_s >= self._pass_until_s:
+            self.stats.passes += 1
+        plan.waypoints_m = path
+        plan.index = 1
+        self._pass_until_s = self._local_plan_until_s = t_s + duration_s
+        return True
+
     def run(self, t_s: float, xy: np.ndarray, plan: PlanState, tracking: TrackingOut,
             learn: bool) -> CollisionPrediction | None:
         moving = tracking.moving
@@ -207,6 +233,8 @@ class AvoidStage:
                            self.planner.costmap.as_grid())
                 R = self.params.robot_radius_m + pc.mover_radius_m + self.params.clearance_m
                 action, scale = d.action, d.scale
+                if track is not None and self._try_pass(t_s, xy, plan, path_ahead, track, R):
+                    action, scale = "pass", self.params.speed_scale_max
                 at_robot = d.arc_length_m <= R
                 lane = track is not None and in_lane(xy, track.position, track.velocity, R,
                                                      self.yield_params)
@@ -253,7 +281,9 @@ class AvoidStage:
                 self._episode_action, 0) + 1
             self._episode_action = "none"
         self._active = active
-        if t_s > self._scale_until_s:
+        if t_s < self._pass_until_s and self._yield is None:
+            self.speed_scale = max(self.speed_scale, self.params.speed_scale_max)
+        elif t_s > self._scale_until_s:
             self.speed_scale = 1.0
         return prediction if active else None
 

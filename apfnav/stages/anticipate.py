@@ -1,0 +1,96 @@
+"""Anticipate stage: slow down where an unseen walker could appear.
+
+On each frame the depth points give a per-column scan (as depthimage_to_laserscan),
+the cells observed free this frame (:func:`apfnav.nav.visibility.visible_free_mask`),
+and the phantom-walker set P -- the free cells an unseen walker at the configured
+top human speed could occupy now (:class:`apfnav.nav.anticipation.PhantomWalkers`,
+grown geodesically around the mapped obstacles, cleared where seen). Each tick the
+speed along the path ahead is limited so the robot can stop before the first
+point where a phantom could step into its swept disc, with a stricter margin
+where the path crosses a lane the predictor has learned walkers use
+(:func:`apfnav.nav.anticipation.occlusion_speed_limit`). The limit acts as a cap
+on the speed scale the controller gets. docs/tracking.md states every rule and
+its parameters.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers, occlusion_speed_limit
+from apfnav.nav.costmap import Costmap
+from apfnav.nav.visibility import column_ranges, visible_free_mask
+from apfnav.stages.plan import PlanState
+from apfnav.stages.types import Perception, Tick
+from apfnav.trajectory import remaining_path
+
+
+def clip_path(path_m: np.ndarray, length_m: float) -> np.ndarray:
+    """The first ``length_m`` of a (K, 2) polyline (m)."""
+    path = np.asarray(path_m, float).reshape(-1, 2)
+    out = [path[0]]
+    left = float(length_m)
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        seg = float(np.hypot(*(b - a)))
+        if seg >= left:
+            out.append(a + (b - a) * (left / seg if seg > 0 else 0.0))
+            break
+        out.append(b)
+        left -= seg
+    return np.asarray(out)
+
+
+class AnticipateStage:
+    """``observe(tick, perception)`` on frames; ``run(tick, plan) -> speed limit (m/s)``."""
+
+    def __init__(self, costmap: Costmap, params: AnticipationParams, *, hfov_deg: float,
+                 range_min_m: float, range_max_m: float, n_columns: int, lookahead_m: float,
+                 robot_radius_m: float, blind_rays_clear: bool = True,
+                 enabled: bool = True, flow=None) -> None:
+        self.costmap = costmap
+        self.params = params
+        self.hfov_rad = math.radians(hfov_deg)
+        self.range_min_m = range_min_m
+        self.range_max_m = range_max_m
+        self.n_columns = int(n_columns)
+        self.lookahead_m = lookahead_m
+        self.robot_radius_m = robot_radius_m
+        self.blind_rays_clear = blind_rays_clear
+        self.enabled = enabled
+        self.flow = flow
+        """Callable -> (rows, cols) learned walker flow on the costmap grid, or None."""
+        self.phantoms = PhantomWalkers(costmap.shape, costmap.resolution_m, params)
+        self.limits = 0
+        """Ticks on which the occlusion limit was below the cruise speed."""
+        self.last = None
+
+    def observe(self, tick: Tick, perception: Perception) -> None:
+        if not self.enabled:
+            return
+        yaw = tick.pose.theta_rad
+        bearings, ranges = column_ranges(perception.obstacle_points_m[:, :2],
+                                         tuple(perception.sensor_xy_m), yaw, self.hfov_rad,
+                                         self.n_columns)
+        c = self.costmap
+        visible = visible_free_mask(c.shape, c.resolution_m, c.origin_m,
+                                    tuple(perception.sensor_xy_m), yaw, bearings, ranges,
+                                    self.range_min_m, self.range_max_m, self.hfov_rad,
+                                    blind_rays_clear=self.blind_rays_clear)
+        self.phantoms.update(perception.t_s, visible, c.occupied)
+
+    def run(self, tick: Tick, plan: PlanState, cruise_m_s: float) -> float:
+        """The speed limit (m/s) on the path ahead; ``inf`` when off or without a plan."""
+        if not self.enabled or not plan.found or self.phantoms.P is None:
+            return math.inf
+        path = clip_path(remaining_path(tick.xy, plan.waypoints_m, plan.index),
+                         self.lookahead_m)
+        flow = self.flow() if self.flow is not None else None
+        lim = occlusion_speed_limit(path, self.phantoms.P, self.costmap.as_grid(),
+                                    self.robot_radius_m, self.params.walker_radius_m,
+                                    self.params, flow=flow)
+        self.last = lim
+        if lim.v_max_m_s < cruise_m_s:
+            self.limits += 1
+        return float(lim.v_max_m_s)
