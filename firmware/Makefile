@@ -6,6 +6,7 @@
 #   make size            avr-size and the flash / RAM budget check (fails when over)
 #   make flash PORT=/dev/ttyACM0   avrdude through the Arduino bootloader
 #   make clean
+#   make AVR_EXTRA="-DRIGHT_MOTOR_INVERT=1 -DKP=0.03"   override src/board.h settings
 
 MCU        ?= atmega328p
 F_CPU      ?= 16000000UL
@@ -23,7 +24,7 @@ AVR_CC      ?= avr-gcc
 AVR_OBJCOPY ?= avr-objcopy
 AVR_SIZE    ?= avr-size
 AVR_CFLAGS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu99 -Wall -Wextra -Werror \
-               -ffunction-sections -fdata-sections -fshort-enums -Isrc
+               -ffunction-sections -fdata-sections -fshort-enums -Isrc $(AVR_EXTRA)
 AVR_LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections
 
 HOST_CC     ?= cc
