@@ -30,6 +30,7 @@ import serial
 from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
+    Ack,
     Configure,
     ErrorCode,
     Feedback,
@@ -273,6 +274,22 @@ def test_watchdog_stops_the_wheels_after_its_timeout(link):
     link.wait(lambda m: getattr(m, "acked_seq", None) == seq)
     fb = link.wait(lambda m: isinstance(m, Feedback))
     assert not fb.flags & StatusFlags.WATCHDOG_TRIPPED
+
+
+def test_duplicate_and_stale_commands_are_dropped(link):
+    """Sequence tracking (protocol.md section 4): a repeated or older `seq` gets no answer;
+    the next new one does. STOP is answered by ACK (never sent periodically), and replies
+    come in order, so everything before the HEARTBEAT's reply is the answer to the
+    duplicate and the stale STOP: nothing."""
+    _handshake(link)  # HELLO seq 0
+    link.send(Stop(), seq=10)
+    assert link.wait(lambda m: not isinstance(m, Feedback)) == Ack(10, Stop.TYPE)
+    link.send(Stop(), seq=10)   # duplicate
+    link.send(Stop(), seq=9)    # stale
+    link.send(Heartbeat(77), seq=11)
+    assert link.wait(lambda m: not isinstance(m, Feedback)) == HeartbeatReply(77, 0)
+    link.send(Stop(), seq=12)
+    assert link.wait(lambda m: not isinstance(m, Feedback)) == Ack(12, Stop.TYPE)
 
 
 # -- refusals: same answers as the Python reference device ------------------------------------

@@ -117,7 +117,8 @@ static const int8_t QDEC[16] = {
     -1, 0, 0, +1,
     0, +1, -1, 0,
 };
-static volatile int32_t enc_left, enc_right;
+/* counts kept unsigned (defined wrap-around), reported as int32_t two's complement */
+static volatile uint32_t enc_left, enc_right;
 static volatile uint8_t enc_left_state, enc_right_state;
 static volatile uint16_t enc_errors;
 
@@ -129,7 +130,7 @@ ISR(PCINT2_vect)                                        /* left: PD2 = A, PD3 = 
     int8_t d = QDEC[idx];
     if (d == 0 && cur != enc_left_state)
         enc_errors++;                                   /* both channels changed: lost edge */
-    enc_left += LEFT_ENCODER_INVERT ? -d : d;
+    enc_left += (uint32_t)(int32_t)(LEFT_ENCODER_INVERT ? -d : d);
     enc_left_state = cur;
 }
 
@@ -141,7 +142,7 @@ ISR(PCINT1_vect)                                        /* right: PC0 = A, PC1 =
     int8_t d = QDEC[idx];
     if (d == 0 && cur != enc_right_state)
         enc_errors++;
-    enc_right += RIGHT_ENCODER_INVERT ? -d : d;
+    enc_right += (uint32_t)(int32_t)(RIGHT_ENCODER_INVERT ? -d : d);
     enc_right_state = cur;
 }
 
@@ -167,8 +168,8 @@ void board_sample(uint32_t *t_us, int32_t *left, int32_t *right)
 {
     uint8_t sreg = SREG;
     cli();
-    *left = enc_left;
-    *right = enc_right;
+    *left = (int32_t)enc_left;
+    *right = (int32_t)enc_right;
     *t_us = board_now_us();
     SREG = sreg;
 }
