@@ -171,6 +171,15 @@ def link(board) -> Iterator[RawLink]:
         lk.close()
 
 
+def _reply_to(link: RawLink, seq: int) -> Feedback:
+    return link.wait(lambda m: isinstance(m, Feedback) and m.ack_seq == seq)
+
+
+def _feedback_after(link: RawLink, t_us: int) -> Feedback:
+    """First FEEDBACK stamped at or after device time ``t_us``."""
+    return link.wait(lambda m: isinstance(m, Feedback) and m.device_time_us >= t_us)
+
+
 def _handshake(link: RawLink) -> HelloReply:
     link.send(Hello())
     return link.wait(lambda m: isinstance(m, HelloReply))
@@ -246,6 +255,21 @@ def test_serial_drive_base_drives_the_wheels_at_the_commanded_speed(board):
         assert right == pytest.approx(right_cmd, rel=0.03)
         assert fb.flags == StatusFlags.NONE
         base.stop()
+
+
+def test_decoded_ticks_equal_the_motor_models_edges(board, link):
+    """Forward, then reverse, then rest: the firmware's x4 decoder has counted every
+    quadrature edge the emulated encoders produced (the host's counts, printed at exit)."""
+    _handshake(link)
+    for left, right, dur_us in ((6.0, 3.0, 600_000), (-4.0, 5.0, 600_000), (0.0, 0.0, 0)):
+        t0 = _reply_to(link, link.send(SetWheels(left, right))).device_time_us
+        _feedback_after(link, t0 + dur_us)
+    rest = _feedback_after(link, t0 + 700_000)
+    assert rest.ticks_left > 0 and rest.ticks_right > 0
+    assert board.close() == 0
+    m = re.search(r"left_ticks=(-?\d+) right_ticks=(-?\d+)", board.report)
+    assert m, board.report
+    assert (rest.ticks_left, rest.ticks_right) == (int(m.group(1)), int(m.group(2)))
 
 
 def test_watchdog_stops_the_wheels_after_its_timeout(link):
