@@ -89,8 +89,8 @@ def built() -> subprocess.CompletedProcess:
 class EmulatedBoard:
     """One ``emulated-base`` process: its pty path and a clean SIGINT shutdown."""
 
-    def __init__(self) -> None:
-        self.proc = subprocess.Popen([str(HOST), str(ELF)], stdout=subprocess.PIPE,
+    def __init__(self, elf: Path = ELF) -> None:
+        self.proc = subprocess.Popen([str(HOST), str(elf)], stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True)
         self.path = self.proc.stdout.readline().strip()
         assert self.path.startswith("/dev/"), self.proc.stderr.read()
@@ -270,6 +270,36 @@ def test_decoded_ticks_equal_the_motor_models_edges(board, link):
     m = re.search(r"left_ticks=(-?\d+) right_ticks=(-?\d+)", board.report)
     assert m, board.report
     assert (rest.ticks_left, rest.ticks_right) == (int(m.group(1)), int(m.group(2)))
+
+
+def test_ticks_wrap_like_int32(built):
+    """A build whose counters start 256 counts below 2**31: driving forward, the reported
+    ticks pass INT32_MAX and continue from INT32_MIN, and their difference mod 2**32 is the
+    emulated encoders' edge count."""
+    start = 2**31 - 256
+    wrap_dir = FIRMWARE / "build" / "wrap"
+    done = subprocess.run(["make", "-B", "-s", "-C", str(FIRMWARE), "BUILD=build/wrap",
+                           f"AVR_EXTRA=-DENCODER_START={start}UL", "build/wrap/apfnav_base.elf"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    b = EmulatedBoard(wrap_dir / "apfnav_base.elf")
+    try:
+        lk = RawLink(b.path)
+        _handshake(lk)
+        t0 = _reply_to(lk, lk.send(SetWheels(6.0, 6.0))).device_time_us
+        first = _feedback_after(lk, t0)
+        fb = _feedback_after(lk, t0 + 500_000)  # about 1000 counts: past the wrap
+        _reply_to(lk, lk.send(SetWheels(0.0, 0.0)))
+        rest = _feedback_after(lk, fb.device_time_us + 700_000)
+        lk.close()
+    finally:
+        assert b.close() == 0, b.report
+    assert start <= first.ticks_left < 2**31 - 128  # not yet wrapped
+    assert rest.ticks_left < 0 and rest.ticks_right < 0  # wrapped to negative int32
+    m = re.search(r"left_ticks=(-?\d+) right_ticks=(-?\d+)", b.report)
+    assert m, b.report
+    assert (rest.ticks_left - start) % 2**32 == int(m.group(1))
+    assert (rest.ticks_right - start) % 2**32 == int(m.group(2))
 
 
 def test_watchdog_stops_the_wheels_after_its_timeout(link):

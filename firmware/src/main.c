@@ -117,8 +117,12 @@ static const int8_t QDEC[16] = {
     -1, 0, 0, +1,
     0, +1, -1, 0,
 };
-/* counts kept unsigned (defined wrap-around), reported as int32_t two's complement */
-static volatile uint32_t enc_left, enc_right;
+/* counts kept unsigned (defined wrap-around), reported as int32_t two's complement.
+ * ENCODER_START (default 0) lets a test build start near the int32 wrap. */
+#ifndef ENCODER_START
+#define ENCODER_START 0
+#endif
+static volatile uint32_t enc_left = (uint32_t)(ENCODER_START), enc_right = (uint32_t)(ENCODER_START);
 static volatile uint8_t enc_left_state, enc_right_state;
 static volatile uint16_t enc_errors;
 
