@@ -169,7 +169,6 @@ static avr_cycle_count_t io_timer(avr_t *avr, avr_cycle_count_t when, void *para
 /* Real-time pacing: the AVR idles for how_long cycles; wait until the wall clock reaches
  * that simulated time, waking early for pty input (then the idle period is cut short so
  * the byte arrives at the simulated time it arrived on the wall clock). */
-
 static void sleep_hook(avr_t *avr, avr_cycle_count_t how_long)
 {
     flush_tx();
