@@ -105,7 +105,8 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         planner = CostmapPlanner(
             make_planner(cfg.nav.planner, **cfg.planner_kwargs()), costmap,
             CostmapPlannerParams(inflation_m=cfg.inflation_m,
-                                 budget_ms=cfg.nav.plan_budget_ms))
+                                 budget_ms=cfg.nav.plan_budget_ms,
+                                 budget_clock=cfg.nav.plan_budget_clock))
         parts = SessionParts(
             world=world, base=base, camera=camera, odometry=odom, costmap=costmap,
             tracker=MultiTargetTracker(cfg.tracker_params()),

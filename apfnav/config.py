@@ -361,10 +361,14 @@ class NavSection(_Section):
     replan_rate_hz: NonNegFloat = 1.0
     """Periodic replanning (0 = only on triggers)."""
     plan_budget_ms: PosFloat = 25.0
-    """Wall-clock budget of one global plan. The midpoint planner is anytime: past
-    the budget the robot takes the latest partial refinement whose first leg is
-    free (the first midpoint already gives a direction) and finishes the plan on
-    the next tick."""
+    """Budget of one global plan. The midpoint planner is anytime: past the budget
+    the robot takes the latest partial refinement whose first leg is free (the
+    first midpoint already gives a direction) and finishes the plan on the next
+    tick."""
+    plan_budget_clock: Literal["work", "wall"] = "work"
+    """How the budget is measured: ``work`` counts threshold searches (0.5 ms each,
+    deterministic: same seed, same run on any machine load); ``wall`` uses the wall
+    clock (real hardware)."""
     replan: ReplanSection = Field(default_factory=ReplanSection)
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)

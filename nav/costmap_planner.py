@@ -50,25 +50,38 @@ def nearest_free_cell(blocked: np.ndarray, cell: tuple[int, int], max_r: int = 1
     return (int(cc[k] + c0), int(rr[k] + r0))
 
 
+SEARCH_MS = 0.5
+"""Planner work credited per threshold search (ms) by the ``work`` budget clock: about
+the median cost of one search on a session-sized costmap (a few 10^4 cells) here."""
+
+
 def plan_within_budget(planner: Planner, grid: GridMap, start: tuple[int, int],
-                       goal: tuple[int, int], field: InflatedMap, budget_s: float
-                       ) -> PlanResult:
-    """Plan within ``budget_s`` of wall time.
+                       goal: tuple[int, int], field: InflatedMap, budget_s: float,
+                       clock: str = "work") -> PlanResult:
+    """Plan within a budget of ``budget_s``.
 
     With an anytime planner (:class:`apfnav.nav.planner.AnytimePlanner`), once the
     budget is spent the latest partial refinement is returned (``complete=False``,
     ``found=True``) if its first leg is collision-free -- a direction to start moving
     in; the caller finishes the plan later. Otherwise the planner runs to completion.
+
+    ``clock``: ``"work"`` counts the planner's threshold searches at ``SEARCH_MS``
+    each, so the same query gives the same result however loaded the machine is
+    (same seed, same run); ``"wall"`` uses the wall clock (real hardware).
     """
     if not isinstance(planner, AnytimePlanner):
         return planner.plan(grid, start, goal, field=field)
+    if clock not in ("work", "wall"):
+        raise ValueError(f"clock must be 'work' or 'wall', got {clock!r}")
     t0 = time.perf_counter()
     result = None
     for result in planner.iter_plan(grid, start, goal, field=field):
         if result.complete:
             return result
+        spent_s = (result.n_threshold_searches * SEARCH_MS * 1e-3 if clock == "work"
+                   else time.perf_counter() - t0)
         wp = np.asarray(result.waypoints)
-        if (time.perf_counter() - t0 > budget_s and len(wp) >= 2
+        if (spent_s > budget_s and len(wp) >= 2
                 and line_free(field.blocked, tuple(map(int, wp[0])), tuple(map(int, wp[1])))):
             result.found = True
             return result
@@ -80,7 +93,8 @@ class CostmapPlannerParams:
     """Parameters of :class:`CostmapPlanner`.
 
     inflation_m : obstacle inflation radius (m) the robot centre keeps from obstacles.
-    budget_ms : wall-clock budget of one global plan (ms); see :func:`plan_within_budget`.
+    budget_ms : budget of one global plan (ms); see :func:`plan_within_budget`.
+    budget_clock : ``"work"`` (deterministic) or ``"wall"``; see :func:`plan_within_budget`.
     nearest_free_cells : how far (cells) to look for a free cell when the robot or the
         goal stands in an inflated cell.
     local_nearest_free_cells : the same for the entry and exit points of a local window.
@@ -88,6 +102,7 @@ class CostmapPlannerParams:
 
     inflation_m: float
     budget_ms: float = 25.0
+    budget_clock: str = "work"
     nearest_free_cells: int = 12
     local_nearest_free_cells: int = 6
 
@@ -139,7 +154,7 @@ class CostmapPlanner:
             return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
                               planner=self.planner.name, reason="start or goal enclosed")
         res = plan_within_budget(self.planner, grid, start, goal, f,
-                                 self.params.budget_ms * 1e-3)
+                                 self.params.budget_ms * 1e-3, self.params.budget_clock)
         if res.found:
             wp = np.asarray(res.waypoints_m, dtype=float)
             wp[0] = xy

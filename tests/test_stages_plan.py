@@ -101,3 +101,23 @@ def test_map_triggers_wait_min_replan_interval():
     assert plan.plans == 1
     plan = stage.run(MIN_REPLAN_S, START, GOAL)
     assert plan.plans == 2
+
+
+def test_work_budget_is_deterministic_and_counts_searches():
+    """The 'work' clock cuts the anytime plan after the same number of threshold
+    searches however loaded the machine is; a large budget finishes the plan."""
+    from apfnav.nav.costmap_planner import SEARCH_MS, plan_within_budget
+    from apfnav.nav.midpoint import MidpointPlanner
+    from apfnav.nav.potential import inflate
+    from apfnav.nav.synthetic import random_boxes
+
+    occ = random_boxes(np.random.default_rng(5))
+    grid = GridMap(occ)
+    field = inflate(grid)
+    cut = [plan_within_budget(MidpointPlanner(), grid, (1, 1), (298, 298), field,
+                              budget_s=0.5 * SEARCH_MS * 1e-3) for _ in range(3)]
+    assert all(r.found and not r.complete for r in cut)
+    assert len({r.n_threshold_searches for r in cut}) == 1
+    assert len({tuple(map(tuple, r.waypoints)) for r in cut}) == 1
+    full = plan_within_budget(MidpointPlanner(), grid, (1, 1), (298, 298), field, budget_s=10.0)
+    assert full.found and full.complete
