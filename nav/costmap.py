@@ -16,6 +16,23 @@ position, and applies the inverse sensor model of an occupancy grid
 A cell is occupied when its log-odds exceed ``occupied_log_odds`` or it is in
 the known static map; clearing never removes known cells.
 
+Hygiene against a drifted pose (issue 14):
+
+* **Prior-consistent marking.** With ``pose_sigma_m > 0`` an end point whose cell
+  lies within ``prior_k_sigma * pose_sigma_m + resolution / 2`` (centre to centre)
+  of a known cell is taken for the known wall seen from a pose that is off by
+  up to ``k sigma``: it marks nothing and does not clear its own cell (the ray
+  before it still clears). The distance to the known map is one exact EDT of
+  ``~known``, computed on first use.
+* **Clearing by looking through.** A learned (phantom) cell on a ray to a
+  farther end point gets ``miss_log_odds`` once per update; from the clamp
+  ``max_log_odds`` it is free again after
+  ``ceil((max_log_odds - occupied_log_odds) / -miss_log_odds)`` updates (8 at the
+  defaults), from a single hit after ``ceil((hit - occupied) / -miss)`` (1).
+* **Reset around the robot** (:meth:`Costmap.reset_radius`): the recovery's
+  "clear costmap" behaviour forgets learned cells within a radius and keeps the
+  prior map.
+
 Rays are traced with a vectorised DDA: a ray spanning ``n`` cells along its
 major axis is sampled at ``n`` equal steps, one cell per step (the cells
 Bresenham's algorithm picks, up to tie-breaking). End points are first merged
@@ -104,6 +121,9 @@ class Costmap:
         Clamping bounds.
     range_max_m:
         Sensor range: end points farther than this clear up to it and mark nothing.
+    prior_k_sigma:
+        End points within ``prior_k_sigma * pose_sigma_m`` of a known cell are not
+        marked (see the module docstring and :meth:`update`).
 
     Attributes
     ----------
@@ -127,6 +147,7 @@ class Costmap:
         min_log_odds: float = -2.0,
         max_log_odds: float = 3.5,
         range_max_m: float = 4.0,
+        prior_k_sigma: float = 2.0,
     ) -> None:
         rows, cols = int(shape[0]), int(shape[1])
         if rows < 1 or cols < 1:
@@ -142,6 +163,8 @@ class Costmap:
                              f"{min_log_odds}, {occupied_log_odds}, {max_log_odds}")
         if not range_max_m > 0:
             raise ValueError(f"range_max_m must be > 0, got {range_max_m!r}")
+        if not (math.isfinite(prior_k_sigma) and prior_k_sigma >= 0):
+            raise ValueError(f"prior_k_sigma must be >= 0, got {prior_k_sigma!r}")
         self.resolution_m = float(resolution_m)
         self.origin_m = (float(origin_m[0]), float(origin_m[1]))
         self.hit_log_odds = float(hit_log_odds)
@@ -150,6 +173,10 @@ class Costmap:
         self.min_log_odds = float(min_log_odds)
         self.max_log_odds = float(max_log_odds)
         self.range_max_m = float(range_max_m)
+        self.prior_k_sigma = float(prior_k_sigma)
+        self._known_dist_m: np.ndarray | None = None
+        self.last_prior_matched = 0
+        """End points of the latest update not marked because they match the prior."""
         self.log_odds = np.zeros((rows, cols), np.float32)
         self.observed = np.zeros((rows, cols), bool)
         if known is None:
@@ -234,7 +261,7 @@ class Costmap:
 
     # ------------------------------------------------------------------ update
     def update(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
-               range_max_m: float | None = None) -> int:
+               range_max_m: float | None = None, pose_sigma_m: float = 0.0) -> int:
         """Mark end points and clear along rays from the sensor; returns the new version.
 
         Parameters
@@ -246,8 +273,16 @@ class Costmap:
             (2,) sensor position in the world frame (m).
         range_max_m:
             Override of the costmap's sensor range for this update.
+        pose_sigma_m:
+            Position standard deviation of the pose the points were projected
+            from (m; e.g. ``sqrt(max eig)`` of the localizer's xy covariance, or an
+            odometry drift bound). End points within ``prior_k_sigma *
+            pose_sigma_m`` (+ half a cell) of a known cell mark nothing. 0 = off.
         """
-        return self._trace(points_xy_m, sensor_xy_m, range_max_m, mark=True)
+        if not (math.isfinite(pose_sigma_m) and pose_sigma_m >= 0):
+            raise ValueError(f"pose_sigma_m must be >= 0, got {pose_sigma_m!r}")
+        return self._trace(points_xy_m, sensor_xy_m, range_max_m, mark=True,
+                           prior_tol_m=self.prior_k_sigma * pose_sigma_m)
 
     def clear_rays(self, free_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
                    range_max_m: float | None = None) -> int:
@@ -255,8 +290,20 @@ class Costmap:
         at ``range_max``), including their end cells; marks nothing."""
         return self._trace(free_xy_m, sensor_xy_m, range_max_m, mark=False)
 
+    def known_distance_m(self) -> np.ndarray:
+        """(rows, cols) distance from each cell centre to the nearest known cell's
+        centre (m; ``inf`` everywhere without a known map). Exact EDT, cached."""
+        if self._known_dist_m is None:
+            if self.known.any():
+                from scipy import ndimage
+                d = ndimage.distance_transform_edt(~self.known) * self.resolution_m
+            else:
+                d = np.full(self.shape, np.inf)
+            self._known_dist_m = d.astype(np.float32)
+        return self._known_dist_m
+
     def _trace(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
-               range_max_m: float | None, mark: bool) -> int:
+               range_max_m: float | None, mark: bool, prior_tol_m: float = 0.0) -> int:
         pts = np.asarray(points_xy_m, float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
         s = np.asarray(sensor_xy_m, float).reshape(2)
@@ -277,6 +324,15 @@ class Costmap:
         u_end, w_end = self._continuous(ends)
         ce = np.floor(u_end).astype(np.int64)
         re = np.floor(w_end).astype(np.int64)  # row counted from the bottom
+        self.last_prior_matched = 0
+        if prior_tol_m > 0 and hit.any() and self.known.any():
+            # the known wall seen from a drifted pose: mark nothing, keep the end cell
+            inb_all = (ce >= 0) & (ce < cols) & (re >= 0) & (re < rows)
+            kd = np.full(len(pts), np.inf)
+            kd[inb_all] = self.known_distance_m()[rows - 1 - re[inb_all], ce[inb_all]]
+            matched = hit & (kd <= prior_tol_m + 0.5 * self.resolution_m)
+            self.last_prior_matched = int(matched.sum())
+            hit = hit & ~matched
         hit_cells = np.zeros((rows, cols), bool)
         inb = hit & (ce >= 0) & (ce < cols) & (re >= 0) & (re < rows)
         hit_cells[rows - 1 - re[inb], ce[inb]] = True
@@ -323,6 +379,35 @@ class Costmap:
             return self.version
         self.log_odds *= np.float32(2.0 ** (-dt_s / half_life_s))
         return self._refresh()
+
+    def reset_radius(self, xy_m: tuple[float, float] | np.ndarray, radius_m: float) -> int:
+        """Forget the sensed evidence of the cells whose centre is within ``radius_m``
+        of ``xy_m`` (log-odds back to 0, not observed); known cells stay occupied.
+
+        Nav2's ``ClearCostmapAroundRobot`` recovery (``reset_distance``), but a disc
+        rather than a square. Returns the new version.
+        """
+        if not (math.isfinite(radius_m) and radius_m >= 0):
+            raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
+        rows, cols = self.shape
+        p = np.asarray(xy_m, float).reshape(2)
+        c = self.world_to_cell(p)
+        n = int(math.ceil(radius_m / self.resolution_m)) + 1
+        c0, c1 = max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols)
+        r0, r1 = max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows)
+        if c0 >= c1 or r0 >= r1:
+            return self.version
+        cc, rr = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))
+        x = self.origin_m[0] + (cc + 0.5) * self.resolution_m
+        y = self.origin_m[1] + (rows - rr - 0.5) * self.resolution_m
+        inside = np.hypot(x - p[0], y - p[1]) <= radius_m
+        self.log_odds[rr[inside], cc[inside]] = 0.0
+        self.observed[rr[inside], cc[inside]] = False
+        return self._refresh()
+
+    def learned(self) -> np.ndarray:
+        """(rows, cols) bool: occupied cells that are not in the known map."""
+        return self._occupied & ~self.known
 
     def reset(self) -> None:
         """Forget all sensed evidence (the known map stays)."""

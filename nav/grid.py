@@ -82,3 +82,65 @@ def world_to_cell(xy: np.ndarray, rows: int, resolution_m: float,
     col = np.floor((p[..., 0] - origin_m[0]) / resolution_m)
     row = rows - 1 - np.floor((p[..., 1] - origin_m[1]) / resolution_m)
     return np.stack([col, row], axis=-1).astype(np.int64)
+
+
+def nearest_free_cell(blocked: np.ndarray, cell: tuple[int, int], max_r: int = 12
+                      ) -> tuple[int, int] | None:
+    """The free cell nearest (Euclidean, centre to centre) to ``cell``.
+
+    Parameters
+    ----------
+    blocked: (rows, cols) bool, True = not allowed (e.g. an inflated costmap).
+    cell: (col, row); clipped into the grid first.
+    max_r: search radius in cells: only the (2 max_r + 1)^2 window around the
+        cell is searched.
+
+    Returns
+    -------
+    (col, row) of the nearest free cell (``cell`` itself when free; ties go to the
+    first in row-major order), or ``None`` when the window holds no free cell.
+    """
+    blocked = np.asarray(blocked, dtype=bool)
+    rows, cols = blocked.shape
+    c, r = int(np.clip(cell[0], 0, cols - 1)), int(np.clip(cell[1], 0, rows - 1))
+    if not blocked[r, c]:
+        return (c, r)
+    max_r = int(max_r)
+    r0, r1 = max(r - max_r, 0), min(r + max_r + 1, rows)
+    c0, c1 = max(c - max_r, 0), min(c + max_r + 1, cols)
+    rr, cc = np.nonzero(~blocked[r0:r1, c0:c1])
+    if len(rr) == 0:
+        return None
+    d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+    k = int(np.argmin(d2))
+    return (int(cc[k] + c0), int(rr[k] + r0))
+
+
+def escape_direction(distance_cells: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
+    """Unit world direction (x right, y up) of steepest ascent of the obstacle distance.
+
+    The way out of an inflation margin: drive along ``+grad D`` where ``D`` is the
+    distance to the nearest obstacle (e.g. :func:`apfnav.nav.potential.distance_transform`).
+    The gradient is the central difference ``(D[r, c+1] - D[r, c-1]) / 2`` (one-sided
+    at the border); the row axis points down, so ``dy = -(D[r+1, c] - D[r-1, c]) / 2``.
+
+    Parameters
+    ----------
+    distance_cells: (rows, cols) distance to the nearest obstacle (any unit).
+    cell: (col, row), clipped into the grid.
+
+    Returns
+    -------
+    (2,) unit vector, or zeros when the gradient vanishes (a ridge or a flat patch).
+    """
+    d = np.asarray(distance_cells, dtype=float)
+    rows, cols = d.shape
+    c, r = int(np.clip(cell[0], 0, cols - 1)), int(np.clip(cell[1], 0, rows - 1))
+    cl, cr = max(c - 1, 0), min(c + 1, cols - 1)
+    ru, rd = max(r - 1, 0), min(r + 1, rows - 1)
+    gx = (d[r, cr] - d[r, cl]) / max(cr - cl, 1)
+    gy = -(d[rd, c] - d[ru, c]) / max(rd - ru, 1)
+    n = float(np.hypot(gx, gy))
+    if n < 1e-12:
+        return np.zeros(2)
+    return np.array([gx / n, gy / n])
