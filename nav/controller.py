@@ -34,6 +34,37 @@ progress along the path):
    within the deceleration limit, never faster), ``omega`` to
    ``+-omega_max``; both are rate-limited from the previous command by
    ``a_max dt`` and ``alpha_max dt``.
+
+:class:`PurePursuitController` (``nav.controller.kind: pure_pursuit``) follows
+the same path without the weaving the heading-from-forces law shows in narrow
+corridors (issue 14): pure pursuit (Coulter 1992, "Implementation of the pure
+pursuit path tracking algorithm", CMU-RI-TR-92-01) with the rotate-to-heading,
+curvature-regulated speed and approach scaling of Regulated Pure Pursuit
+(Macenski et al. 2023, "Regulated pure pursuit for robot path tracking"); the
+APF repulsion enters only as a bounded, corridor-aware correction:
+
+* target ``t`` as above (lookahead ``L`` along the path); the repulsion is split
+  along the local path tangent ``tau`` and its normal ``n``: the **along** part
+  is kept as a brake, ``v <- v / (1 + max(-F_rep . tau, 0))`` (an obstacle ahead
+  slows, one behind never pushes); the **across** part is damped by
+  ``across_gain``, low-pass filtered (``correction_filter_s``) and clipped to
+  ``+-max_correction_m``: it shifts the target sideways, ``t <- t + c n``. Two
+  walls of a corridor push against each other across it: a small residue of
+  their difference moves the target by centimetres instead of swinging the
+  heading by ``max_deviation_rad``;
+* in the robot frame the target is ``(x_r, y_r)``; the arc through it has
+  curvature ``kappa = 2 y_r / (x_r^2 + y_r^2)`` and ``omega = v kappa``;
+  ``v <= v_max * min_turn_radius_m |kappa|^-1`` on tight arcs; a heading error
+  to the target above ``turn_in_place_rad`` turns in place first;
+* damped heading: linearised about a straight path (lateral error ``e_y``,
+  heading error ``e_th``), pure pursuit gives ``e_y' = v e_th`` and
+  ``e_th' = -(2 v / L^2)(e_y + L e_th)``, i.e. ``s^2 + (2v/L) s + 2 v^2/L^2``:
+  natural frequency ``sqrt(2) v / L`` and damping ratio ``1/sqrt(2)`` at any
+  speed, so the heading settles without weaving. An optional first-order lag
+  ``heading_damping_s`` on ``omega`` (default 0) is available; it adds phase lag
+  and measured worse in corridors. The correction's loop gain ``across_gain
+  dF/drho`` must stay below about 1 (``dF/drho`` ~ 17/m at rho = 0.22 m with the
+  default ``k_rep``): 0.02 keeps it near 0.33, 0.1 already weaves (docs/navigation.md).
 """
 
 from __future__ import annotations
@@ -79,6 +110,16 @@ class ControllerParams:
     slow_radius_m: float = 0.5
     robot_radius_m: float = 0.18
     stop_margin_m: float = 0.10
+    across_gain: float = 0.02
+    """Pure pursuit: share of the across-path repulsion kept as a target shift."""
+    max_correction_m: float = 0.10
+    """Pure pursuit: bound of the sideways target shift from the repulsion (m)."""
+    correction_filter_s: float = 0.3
+    """Pure pursuit: low-pass time constant of that shift (s)."""
+    heading_damping_s: float = 0.0
+    """Pure pursuit: first-order lag on the yaw-rate command (s)."""
+    min_turn_radius_m: float = 0.3
+    """Pure pursuit: arcs tighter than this are driven slower, ``v <= v_max R / r``."""
 
     def __post_init__(self) -> None:
         for name in ("max_speed_m_s", "max_omega_rad_s", "max_accel_m_s2", "max_alpha_rad_s2",
@@ -88,7 +129,9 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
-        for name in ("k_rep", "robot_radius_m", "stop_margin_m"):
+        for name in ("k_rep", "robot_radius_m", "stop_margin_m", "across_gain",
+                     "max_correction_m", "correction_filter_s", "heading_damping_s",
+                     "min_turn_radius_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
@@ -328,6 +371,134 @@ class APFController:
         v = max(v, 0.0)
         self.v_m_s, self.omega_rad_s = v, w
         return v, w
+
+
+class PurePursuitController(APFController):
+    """Pure-pursuit follower with a corridor-aware APF correction (module docstring).
+
+    Same interface as :class:`APFController` (``command``, ``reached``,
+    ``advance_index``, ``reset``, ``target_m``, ``min_clearance_m``,
+    ``free_ahead_m``); additionally ``correction_m``, the filtered sideways target
+    shift of the last command (m, + = left of the path).
+    """
+
+    def reset(self, v_m_s: float = 0.0, omega_rad_s: float = 0.0) -> None:
+        super().reset(v_m_s, omega_rad_s)
+        self.correction_m = 0.0
+        self._omega_filt = float(omega_rad_s)
+
+    def command(
+        self,
+        pose: tuple[float, float, float] | np.ndarray,
+        waypoints_m: np.ndarray,
+        obstacles_xy_m: np.ndarray | None = None,
+        dt_s: float = 1.0 / 30.0,
+        speed_scale: float = 1.0,
+    ) -> tuple[float, float]:
+        """One control step; parameters and return as :meth:`APFController.command`."""
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        if not (math.isfinite(speed_scale) and speed_scale >= 0):
+            raise ValueError(f"speed_scale must be >= 0, got {speed_scale!r}")
+        P = self.params
+        path = np.asarray(waypoints_m, float).reshape(-1, 2)
+        if len(path) == 0:
+            raise ValueError("waypoints_m must hold at least one point")
+        if len(path) == 1:
+            path = np.vstack([path, path])
+        if self._path is None or self._path.shape != path.shape or not np.array_equal(
+                self._path, path):
+            self._path = path.copy()
+            self._segment = 0
+        obs = _or_empty(obstacles_xy_m)
+        p = np.array([float(pose[0]), float(pose[1])])
+        theta = float(pose[2])
+        goal = path[-1]
+        v_max = P.max_speed_m_s * speed_scale
+        d_goal = float(np.hypot(*(goal - p)))
+        w_pp = 0.0
+        if d_goal <= P.goal_tolerance_m:
+            v_des = 0.0
+            self.target_m = goal.copy()
+            self.min_clearance_m = repulsive_force(p, obs, 0.0, P.influence_m,
+                                                   P.robot_radius_m)[1]
+            self._omega_filt = 0.0
+            w_des = 0.0
+        else:
+            seg, frac, _ = project_on_path(path, p, self._segment)
+            self._segment = seg
+            target = point_ahead(path, seg, frac, P.lookahead_m)
+            tangent = path[seg + 1] - path[seg]
+            if float(np.hypot(*tangent)) < 1e-9:
+                tangent = target - p
+            tau = tangent / max(float(np.hypot(*tangent)), 1e-9)
+            nrm = np.array([-tau[1], tau[0]])
+            f_rep, rho_min = repulsive_force(p, obs, P.k_rep, P.influence_m, P.robot_radius_m)
+            self.min_clearance_m = rho_min
+            # corridor-aware correction: across part damped, filtered and bounded
+            shift = max(-P.max_correction_m, min(P.max_correction_m,
+                                                 P.across_gain * float(f_rep @ nrm)))
+            a = 1.0 if P.correction_filter_s == 0 else min(1.0, dt_s / P.correction_filter_s)
+            self.correction_m += a * (shift - self.correction_m)
+            target = target + self.correction_m * nrm
+            if float(np.hypot(*(target - p))) < 1e-6:
+                target = goal
+            self.target_m = target
+            brake = 1.0 / (1.0 + max(-float(f_rep @ tau), 0.0))
+            d = target - p
+            c, s = math.cos(theta), math.sin(theta)
+            xr, yr = d[0] * c + d[1] * s, -d[0] * s + d[1] * c
+            e = math.atan2(yr, xr)
+            if abs(e) > P.turn_in_place_rad:
+                v_des = 0.0
+                w_des = math.copysign(P.max_omega_rad_s, e)
+                self._omega_filt = w_des
+            else:
+                kappa = 2.0 * yr / max(xr * xr + yr * yr, 1e-12)
+                v_des = v_max * brake
+                if abs(kappa) * P.min_turn_radius_m > 1.0:
+                    v_des /= abs(kappa) * P.min_turn_radius_m
+                v_des = min(v_des, v_max * d_goal / P.slow_radius_m,
+                            math.sqrt(2.0 * P.max_accel_m_s2 * d_goal))
+                ahead = free_distance_ahead(p, theta, obs, P.robot_radius_m)
+                self.free_ahead_m = ahead
+                if math.isfinite(ahead):
+                    v_des = min(v_des, math.sqrt(2.0 * P.max_accel_m_s2
+                                                 * max(ahead - P.stop_margin_m, 0.0)))
+                v_des = min(max(v_des, 0.0), v_max)
+                # the arc at the speed actually reachable this tick; at standstill
+                # turn towards the target with the proportional law
+                v_next = min(max(v_des, self.v_m_s - P.max_accel_m_s2 * dt_s),
+                             self.v_m_s + P.max_accel_m_s2 * dt_s)
+                w_pp = v_next * kappa if v_next > 1e-3 else P.k_heading * e
+                b = 1.0 if P.heading_damping_s == 0 else min(1.0, dt_s / P.heading_damping_s)
+                self._omega_filt += b * (w_pp - self._omega_filt)
+                w_des = self._omega_filt
+        v_des = min(max(v_des, 0.0), v_max)
+        w_des = max(-P.max_omega_rad_s, min(P.max_omega_rad_s, w_des))
+        dv = P.max_accel_m_s2 * dt_s
+        dw = P.max_alpha_rad_s2 * dt_s
+        v = min(max(v_des, self.v_m_s - dv), self.v_m_s + dv)
+        w = min(max(w_des, self.omega_rad_s - dw), self.omega_rad_s + dw)
+        v = max(v, 0.0)
+        self.v_m_s, self.omega_rad_s = v, w
+        return v, w
+
+
+CONTROLLERS: dict[str, type[APFController]] = {
+    "apf": APFController,
+    "pure_pursuit": PurePursuitController,
+}
+"""Local controllers by config name (``nav.controller.kind``)."""
+
+
+def make_controller(kind: str, params: ControllerParams | None = None) -> APFController:
+    """The controller registered as ``kind`` (see :data:`CONTROLLERS`)."""
+    try:
+        cls = CONTROLLERS[kind]
+    except KeyError:
+        raise ValueError(f"unknown controller {kind!r}; known: {sorted(CONTROLLERS)}") from None
+    return cls(params)
 
 
 def _or_empty(obstacles: np.ndarray | None) -> np.ndarray:
