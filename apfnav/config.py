@@ -324,6 +324,13 @@ class CostmapSection(_Section):
     decay_half_life_s: NonNegFloat = 0.0
     """Sensed evidence halves every this many seconds (0 = never); see
     :meth:`apfnav.nav.costmap.Costmap.decay`."""
+    prior_k_sigma: NonNegFloat = 2.0
+    """End points within ``prior_k_sigma * pose_sigma`` (+ half a cell) of a known cell
+    are the known wall seen from a drifted pose and mark nothing (issue 14)."""
+    pose_sigma_m: NonNegFloat = 0.0
+    """Pose standard deviation used for that test when no localizer reports one
+    (an odometry drift bound, e.g. 0.1); 0 = off. See
+    :meth:`apfnav.nav.costmap.Costmap.update`."""
 
     @model_validator(mode="after")
     def _order(self) -> CostmapSection:
@@ -335,8 +342,12 @@ class CostmapSection(_Section):
 
 
 class ControllerSection(_Section):
-    """APF local controller gains (see :mod:`apfnav.nav.controller`)."""
+    """Local controller and its gains (see :mod:`apfnav.nav.controller`)."""
 
+    kind: Literal["apf", "pure_pursuit"] = "pure_pursuit"
+    """``pure_pursuit``: pure pursuit with a corridor-aware, bounded APF correction
+    (no weaving in corridors, docs/navigation.md); ``apf``: heading from the APF
+    forces (the paper's controller)."""
     lookahead_m: PosFloat = 0.5
     k_att: PosFloat = 1.0
     k_rep: NonNegFloat = 0.02
@@ -348,6 +359,64 @@ class ControllerSection(_Section):
     slow_radius_m: PosFloat = 0.5
     stop_margin_m: NonNegFloat = 0.10
     """Brake to stand this far short of an obstacle straight ahead."""
+    across_gain: NonNegFloat = 0.02
+    """pure_pursuit: share of the across-path repulsion that shifts the target (m per
+    unit force); above ~0.05 the correction loop starts to weave."""
+    max_correction_m: NonNegFloat = 0.10
+    """pure_pursuit: bound of that sideways shift."""
+    correction_filter_s: NonNegFloat = 0.3
+    """pure_pursuit: low-pass time constant of the shift."""
+    heading_damping_s: NonNegFloat = 0.0
+    """pure_pursuit: optional first-order lag on the yaw rate (0 = none)."""
+    min_turn_radius_m: NonNegFloat = 0.3
+    """pure_pursuit: arcs tighter than this radius are driven proportionally slower."""
+
+
+class RecoverySection(_Section):
+    """Recovery behaviours when planning fails or progress stalls (Nav2 style round
+    robin, see :mod:`apfnav.nav.recovery`)."""
+
+    enabled: bool = True
+    behaviours: list[Literal["clear_costmap", "move_to_safe", "spin", "wait"]] = Field(
+        default_factory=lambda: ["clear_costmap", "move_to_safe", "spin", "wait"],
+        min_length=1)
+    """Round-robin order: attempt k runs behaviour (k - 1) mod len."""
+    max_attempts: Annotated[int, Field(ge=0)] = 6
+    """Attempts per goal before the session ends with ``end_reason: stuck``."""
+    required_movement_m: PosFloat = 0.5
+    """Progress checker: this much progress ..."""
+    time_allowance_s: PosFloat = 10.0
+    """... within this long, else no progress."""
+    clear_radius_m: PosFloat = 1.5
+    """clear_costmap: learned cells within this radius are forgotten (prior kept)."""
+    safe_clearance_m: NonNegFloat = 0.35
+    """move_to_safe: the target cell's clearance to the nearest obstacle."""
+    safe_search_m: PosFloat = 1.5
+    backup_distance_m: PosFloat = 0.3
+    """move_to_safe without a safe pose: straight back-up distance."""
+    backup_speed_m_s: PosFloat = 0.15
+    spin_angle_deg: PosFloat = 360.0
+    spin_rate_rad_s: PosFloat = 1.0
+    wait_s: NonNegFloat = 3.0
+    reset_after_s: NonNegFloat = 10.0
+    """Plan and progress fine this long: attempts back to 0."""
+
+    def params(self, max_omega_rad_s: float = 1.0):
+        """:class:`apfnav.nav.recovery.RecoveryParams` from this section."""
+        from apfnav.nav.recovery import RecoveryParams
+        return RecoveryParams(
+            behaviours=tuple(self.behaviours), max_attempts=self.max_attempts,
+            clear_radius_m=self.clear_radius_m, safe_clearance_m=self.safe_clearance_m,
+            safe_search_m=self.safe_search_m, backup_distance_m=self.backup_distance_m,
+            backup_speed_m_s=self.backup_speed_m_s, max_omega_rad_s=max_omega_rad_s,
+            spin_angle_rad=math.radians(self.spin_angle_deg),
+            spin_rate_rad_s=self.spin_rate_rad_s, wait_s=self.wait_s,
+            reset_after_s=self.reset_after_s, progress_grace_s=self.time_allowance_s)
+
+    def progress_checker(self):
+        """A fresh :class:`apfnav.nav.recovery.ProgressChecker` from this section."""
+        from apfnav.nav.recovery import ProgressChecker
+        return ProgressChecker(self.required_movement_m, self.time_allowance_s)
 
 
 class NavSection(_Section):
@@ -366,6 +435,11 @@ class NavSection(_Section):
     replan: ReplanSection = Field(default_factory=ReplanSection)
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)
+    recovery: RecoverySection = Field(default_factory=RecoverySection)
+    goal_fallback: Literal["none", "nearest_free"] = "none"
+    """A goal inside an obstacle (or its inflation, beyond the nearest-free search):
+    ``none`` reports it (reason ``goal in obstacle``); ``nearest_free`` plans to the
+    nearest reachable free cell instead (:func:`apfnav.nav.grid.nearest_free_cell`)."""
     max_speed_m_s: PosFloat = 0.5
     max_omega_rad_s: PosFloat = 2.0
     max_accel_m_s2: PosFloat = 1.0
@@ -689,7 +763,10 @@ class ExperimentConfig(_Section):
             influence_m=c.influence_m, k_heading=c.k_heading,
             max_deviation_rad=c.max_deviation_rad, turn_in_place_rad=c.turn_in_place_rad,
             goal_tolerance_m=n.goal_tolerance_m, slow_radius_m=c.slow_radius_m,
-            robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m)
+            robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m,
+            across_gain=c.across_gain, max_correction_m=c.max_correction_m,
+            correction_filter_s=c.correction_filter_s, heading_damping_s=c.heading_damping_s,
+            min_turn_radius_m=c.min_turn_radius_m)
 
     def avoidance_params(self):
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
@@ -744,7 +821,8 @@ class ExperimentConfig(_Section):
         return Costmap(grid.shape, grid.resolution_m, grid.origin_m, known=grid,
                        hit_log_odds=c.hit_log_odds, miss_log_odds=c.miss_log_odds,
                        occupied_log_odds=c.occupied_log_odds, min_log_odds=c.min_log_odds,
-                       max_log_odds=c.max_log_odds, range_max_m=self.robot.kinect.range_max_m)
+                       max_log_odds=c.max_log_odds, range_max_m=self.robot.kinect.range_max_m,
+                       prior_k_sigma=c.prior_k_sigma)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dump (for ``summary.json``); resolved size and goals added."""

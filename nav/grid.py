@@ -144,3 +144,60 @@ def escape_direction(distance_cells: np.ndarray, cell: tuple[int, int]) -> np.nd
     if n < 1e-12:
         return np.zeros(2)
     return np.array([gx / n, gy / n])
+
+
+GOAL_OK = "ok"
+GOAL_IN_INFLATION = "goal in inflation"
+GOAL_IN_OBSTACLE = "goal in obstacle"
+GOAL_FALLBACK = "goal in obstacle: nearest reachable free cell"
+GOAL_UNREACHABLE = "goal unreachable"
+
+
+def resolve_goal(blocked: np.ndarray, occupied: np.ndarray, goal_cell: tuple[int, int],
+                 start_cell: tuple[int, int] | None = None, fallback: str = "none",
+                 max_r: int = 12) -> tuple[tuple[int, int] | None, str]:
+    """Where to plan to for a goal that may lie in an obstacle or its inflation.
+
+    * goal free: the goal, ``"ok"``;
+    * goal free of obstacles but inside the inflation: the nearest free cell
+      within ``max_r`` (reachable from ``start_cell`` when given),
+      ``"goal in inflation"`` -- not a failure, the robot stops at the margin;
+    * goal in an obstacle (``occupied``), or inflated with no free cell near:
+      ``fallback="none"``: ``(None, "goal in obstacle")``; ``"nearest_free"``:
+      the nearest free cell of the start's connected free region (8-connected,
+      whole grid; Euclidean), ``"goal in obstacle: nearest reachable free cell"``,
+      or ``(None, "goal unreachable")`` when that region is empty.
+
+    Parameters
+    ----------
+    blocked: (rows, cols) bool, the inflated costmap (True = the centre may not go).
+    occupied: (rows, cols) bool, the obstacles themselves.
+    goal_cell, start_cell: (col, row).
+    fallback: ``"none"`` or ``"nearest_free"`` (config ``nav.goal_fallback``).
+    max_r: search radius (cells) for the inflation case.
+    """
+    if fallback not in ("none", "nearest_free"):
+        raise ValueError(f"fallback must be 'none' or 'nearest_free', got {fallback!r}")
+    blocked = np.asarray(blocked, dtype=bool)
+    occupied = np.asarray(occupied, dtype=bool)
+    rows, cols = blocked.shape
+    gc, gr = int(np.clip(goal_cell[0], 0, cols - 1)), int(np.clip(goal_cell[1], 0, rows - 1))
+    if not blocked[gr, gc]:
+        return (gc, gr), GOAL_OK
+    allowed = ~blocked
+    if start_cell is not None:
+        from scipy import ndimage
+        labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3), bool))
+        s = nearest_free_cell(blocked, start_cell, max_r)
+        allowed = labels == labels[s[1], s[0]] if s is not None else np.zeros_like(blocked)
+    if not occupied[gr, gc]:
+        near = nearest_free_cell(~allowed, (gc, gr), max_r)
+        if near is not None:
+            return near, GOAL_IN_INFLATION
+    if fallback == "none":
+        return None, GOAL_IN_OBSTACLE
+    rr, cc = np.nonzero(allowed)
+    if len(rr) == 0:
+        return None, GOAL_UNREACHABLE
+    k = int(np.argmin((rr - gr) ** 2 + (cc - gc) ** 2))
+    return (int(cc[k]), int(rr[k])), GOAL_FALLBACK

@@ -1,4 +1,5 @@
-"""The APF controller follows real midpoint plans of every bundled scenario.
+"""Both local controllers (APF, pure pursuit) follow real midpoint plans of every
+bundled scenario and floor plan.
 
 Kinematic unicycle (no physics), the known static map as the costmap, the
 controller parameters from each config: every goal is reached and the robot
@@ -12,24 +13,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from apfnav.nav.controller import APFController
+from apfnav.nav.controller import make_controller
 from apfnav.nav.midpoint import MidpointPlanner
 from scipy import ndimage
 
 from apfnav.config import load_config
 
-CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
+ROOT = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = sorted(ROOT.glob("*.yaml")) + sorted((ROOT / "floors").glob("*.yaml"))
 DT = 1.0 / 30.0
 
 
+@pytest.mark.parametrize("kind", ["apf", "pure_pursuit"])
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
-def test_follows_the_midpoint_plan_to_every_goal(path):
+def test_follows_the_midpoint_plan_to_every_goal(path, kind):
     cfg = load_config(path)
     grid = cfg.static_grid()
     costmap = cfg.make_costmap(grid)
     clearance = ndimage.distance_transform_edt(~grid.occupied) * grid.resolution_m
     planner = MidpointPlanner(cfg.nav.g, cfg.nav.gamma)
-    ctrl = APFController(cfg.controller_params())
+    ctrl = make_controller(kind, cfg.controller_params())
     pose = np.array([*cfg.session.start.xy_m, cfg.session.start.yaw_rad])
     sense_m = cfg.robot.radius_m + cfg.nav.controller.influence_m
     t, worst = 0.0, math.inf
