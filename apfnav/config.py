@@ -362,8 +362,12 @@ class ControllerSection(_Section):
     across_gain: NonNegFloat = 0.02
     """pure_pursuit: share of the across-path repulsion that shifts the target (m per
     unit force); above ~0.05 the correction loop starts to weave."""
-    max_correction_m: NonNegFloat = 0.10
+    max_correction_m: NonNegFloat = 0.20
     """pure_pursuit: bound of that sideways shift."""
+    pursuit_lookahead_m: PosFloat = 0.35
+    """pure_pursuit: lookahead (``lookahead_m`` is the APF controller's)."""
+    along_brake_gain: NonNegFloat = 0.1
+    """pure_pursuit: how strongly the along-path repulsion (an obstacle ahead) slows."""
     correction_filter_s: NonNegFloat = 0.3
     """pure_pursuit: low-pass time constant of the shift."""
     heading_damping_s: NonNegFloat = 0.0
@@ -766,7 +770,8 @@ class ExperimentConfig(_Section):
             robot_radius_m=self.robot.radius_m, stop_margin_m=c.stop_margin_m,
             across_gain=c.across_gain, max_correction_m=c.max_correction_m,
             correction_filter_s=c.correction_filter_s, heading_damping_s=c.heading_damping_s,
-            min_turn_radius_m=c.min_turn_radius_m)
+            min_turn_radius_m=c.min_turn_radius_m, pursuit_lookahead_m=c.pursuit_lookahead_m,
+            along_brake_gain=c.along_brake_gain)
 
     def avoidance_params(self):
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""

@@ -43,12 +43,15 @@ curvature-regulated speed and approach scaling of Regulated Pure Pursuit
 (Macenski et al. 2023, "Regulated pure pursuit for robot path tracking"); the
 APF repulsion enters only as a bounded, corridor-aware correction:
 
-* target ``t`` as above (lookahead ``L`` along the path); the repulsion is split
-  along the local path tangent ``tau`` and its normal ``n``: the **along** part
-  is kept as a brake, ``v <- v / (1 + max(-F_rep . tau, 0))`` (an obstacle ahead
-  slows, one behind never pushes); the **across** part is damped by
-  ``across_gain``, low-pass filtered (``correction_filter_s``) and clipped to
-  ``+-max_correction_m``: it shifts the target sideways, ``t <- t + c n``. Two
+* target ``t`` as above, with its own lookahead ``L = pursuit_lookahead_m``; the
+  repulsion is split along the local path tangent ``tau`` and its normal ``n``:
+  the **along** part is kept as a brake, ``v <- v / (1 + along_brake_gain
+  max(-F_rep . tau, 0))`` (an obstacle ahead slows, one behind never pushes);
+  the **across** part is damped by ``across_gain``, clipped to
+  ``+-max_correction_m`` and filtered with fast attack / slow release (a growing
+  shift of the same sign is taken at once -- a door post coming close -- a
+  shrinking one decays with ``correction_filter_s``): it shifts the target
+  sideways, ``t <- t + c n``. Two
   walls of a corridor push against each other across it: a small residue of
   their difference moves the target by centimetres instead of swinging the
   heading by ``max_deviation_rad``;
@@ -112,8 +115,12 @@ class ControllerParams:
     stop_margin_m: float = 0.10
     across_gain: float = 0.02
     """Pure pursuit: share of the across-path repulsion kept as a target shift."""
-    max_correction_m: float = 0.10
+    max_correction_m: float = 0.20
     """Pure pursuit: bound of the sideways target shift from the repulsion (m)."""
+    pursuit_lookahead_m: float = 0.35
+    """Pure pursuit: lookahead ``L`` (shorter than the APF's: less corner cutting)."""
+    along_brake_gain: float = 0.1
+    """Pure pursuit: ``v <- v / (1 + gain * max(-F_rep . tau, 0))``."""
     correction_filter_s: float = 0.3
     """Pure pursuit: low-pass time constant of that shift (s)."""
     heading_damping_s: float = 0.0
@@ -129,7 +136,9 @@ class ControllerParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
-        for name in ("k_rep", "robot_radius_m", "stop_margin_m", "across_gain",
+        if not (math.isfinite(self.pursuit_lookahead_m) and self.pursuit_lookahead_m > 0):
+            raise ValueError(f"pursuit_lookahead_m must be > 0, got {self.pursuit_lookahead_m!r}")
+        for name in ("k_rep", "robot_radius_m", "stop_margin_m", "across_gain", "along_brake_gain",
                      "max_correction_m", "correction_filter_s", "heading_damping_s",
                      "min_turn_radius_m"):
             value = getattr(self, name)
@@ -427,7 +436,7 @@ class PurePursuitController(APFController):
         else:
             seg, frac, _ = project_on_path(path, p, self._segment)
             self._segment = seg
-            target = point_ahead(path, seg, frac, P.lookahead_m)
+            target = point_ahead(path, seg, frac, P.pursuit_lookahead_m)
             tangent = path[seg + 1] - path[seg]
             if float(np.hypot(*tangent)) < 1e-9:
                 tangent = target - p
@@ -439,12 +448,14 @@ class PurePursuitController(APFController):
             shift = max(-P.max_correction_m, min(P.max_correction_m,
                                                  P.across_gain * float(f_rep @ nrm)))
             a = 1.0 if P.correction_filter_s == 0 else min(1.0, dt_s / P.correction_filter_s)
+            if abs(shift) > abs(self.correction_m) and shift * self.correction_m >= 0:
+                a = 1.0  # fast attack (a wall corner coming close), slow release
             self.correction_m += a * (shift - self.correction_m)
             target = target + self.correction_m * nrm
             if float(np.hypot(*(target - p))) < 1e-6:
                 target = goal
             self.target_m = target
-            brake = 1.0 / (1.0 + max(-float(f_rep @ tau), 0.0))
+            brake = 1.0 / (1.0 + P.along_brake_gain * max(-float(f_rep @ tau), 0.0))
             d = target - p
             c, s = math.cos(theta), math.sin(theta)
             xr, yr = d[0] * c + d[1] * s, -d[0] * s + d[1] * c

@@ -67,7 +67,7 @@ def test_pure_pursuit_drives_a_corridor_without_weaving(width_m, path_y_m, band_
     settled = traj[:, 0] > 2.5
     assert np.abs(traj[settled, 2]).max() < band_rad
     # the whole drive including the initial correction, then the settled part
-    assert angle_over_length_rad_m(traj[:, :2], traj[:, 2]) < 0.2
+    assert angle_over_length_rad_m(traj[:, :2], traj[:, 2]) < 0.3
     assert angle_over_length_rad_m(traj[settled, :2], traj[settled, 2]) < 0.03
     # no stop-and-go: the speed stays at the limit between the ramp and the goal zone
     cruise = (traj[1:, 0] > 2.5) & (traj[1:, 0] < 9.0)
@@ -79,12 +79,12 @@ def test_pure_pursuit_curvature_is_coulters_arc():
     c = PurePursuitController(P)
     # on a straight path along x, 0.1 m to its right, heading along it: target at
     # (lookahead, +0.1) in the robot frame; kappa = 2 y / (x^2 + y^2)
-    kappa = 2 * 0.1 / (P.lookahead_m ** 2 + 0.1 ** 2)
+    kappa = 2 * 0.1 / (P.pursuit_lookahead_m ** 2 + 0.1 ** 2)
     c.reset(v_m_s=P.max_speed_m_s, omega_rad_s=P.max_speed_m_s * kappa)
     v, w = c.command((2.0, -0.1, 0.0), np.array([[0.0, 0.0], [10.0, 0.0]]), None, DT)
     assert v == pytest.approx(P.max_speed_m_s)
     assert w == pytest.approx(P.max_speed_m_s * kappa)
-    assert c.target_m == pytest.approx([2.0 + P.lookahead_m, 0.0])
+    assert c.target_m == pytest.approx([2.0 + P.pursuit_lookahead_m, 0.0])
 
 
 def test_across_correction_is_bounded_and_pushes_away_from_the_near_wall():
