@@ -364,7 +364,7 @@ class ControllerSection(_Section):
     unit force); above ~0.05 the correction loop starts to weave."""
     max_correction_m: NonNegFloat = 0.20
     """pure_pursuit: bound of that sideways shift."""
-    pursuit_lookahead_m: PosFloat = 0.35
+    pursuit_lookahead_m: PosFloat = 0.30
     """pure_pursuit: lookahead (``lookahead_m`` is the APF controller's)."""
     along_brake_gain: NonNegFloat = 0.1
     """pure_pursuit: how strongly the along-path repulsion (an obstacle ahead) slows."""

@@ -117,7 +117,7 @@ class ControllerParams:
     """Pure pursuit: share of the across-path repulsion kept as a target shift."""
     max_correction_m: float = 0.20
     """Pure pursuit: bound of the sideways target shift from the repulsion (m)."""
-    pursuit_lookahead_m: float = 0.35
+    pursuit_lookahead_m: float = 0.30
     """Pure pursuit: lookahead ``L`` (shorter than the APF's: less corner cutting)."""
     along_brake_gain: float = 0.1
     """Pure pursuit: ``v <- v / (1 + gain * max(-F_rep . tau, 0))``."""

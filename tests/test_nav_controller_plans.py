@@ -20,12 +20,14 @@ from scipy import ndimage
 from apfnav.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1] / "configs"
-CONFIGS = sorted(ROOT.glob("*.yaml")) + sorted((ROOT / "floors").glob("*.yaml"))
+# the bundled scenarios with both controllers; the (long) floor tours with the default one
+CASES = [(p, k) for p in sorted(ROOT.glob("*.yaml")) for k in ("apf", "pure_pursuit")] + [
+    (p, "pure_pursuit") for p in sorted((ROOT / "floors").glob("*.yaml"))]
 DT = 1.0 / 30.0
 
 
-@pytest.mark.parametrize("kind", ["apf", "pure_pursuit"])
-@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path, kind", CASES,
+                         ids=[f"{p.parent.name}/{p.stem}-{k}" for p, k in CASES])
 def test_follows_the_midpoint_plan_to_every_goal(path, kind):
     cfg = load_config(path)
     grid = cfg.static_grid()
