@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from apfnav.errors import InputError
-from apfnav.nav.controller import APFController
+from apfnav.nav.controller import APFController, make_controller
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlanner, CostmapPlannerParams
 from apfnav.nav.grid import GridMap
@@ -106,12 +106,14 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
             make_planner(cfg.nav.planner, **cfg.planner_kwargs()), costmap,
             CostmapPlannerParams(inflation_m=cfg.inflation_m,
                                  budget_ms=cfg.nav.plan_budget_ms,
-                                 budget_clock=cfg.nav.plan_budget_clock))
+                                 budget_clock=cfg.nav.plan_budget_clock,
+                                 goal_fallback=cfg.nav.goal_fallback))
         parts = SessionParts(
             world=world, base=base, camera=camera, odometry=odom, costmap=costmap,
             tracker=MultiTargetTracker(cfg.tracker_params()),
             predictor=MarkovPredictor(**cfg.predictor_kwargs()),
-            controller=APFController(cfg.controller_params()), planner=planner,
+            controller=make_controller(cfg.nav.controller.kind, cfg.controller_params()),
+            planner=planner,
             static_grid=cfg.static_grid(), driver_name=driver_name,
             world_script=WorldScript(world, changes, removable), closers=closers)
     except BaseException:

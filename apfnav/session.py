@@ -22,7 +22,10 @@ stages of :mod:`apfnav.stages` in this order:
 8. **control**: bumper reflex, else the local controller follows the waypoints
    (or avoidance's refuge path) with the avoidance speed scale, capped by the
    anticipation speed limit (stop before any point an unseen walker could reach).
-9. **safety**: the collision monitor on the raw depth points (and a memory of
+9. **recovery**: when planning fails or progress stalls, Nav2-style behaviours
+   (clear the costmap around the robot, move to a safe pose, spin, wait), each
+   followed by a replan; past the bounded attempts the session ends ``stuck``.
+10. **safety**: the collision monitor on the raw depth points (and a memory of
    those now inside the Kinect's blind range) scales the command down last.
 
 Ground truth (true pose, mover states, contacts) is read only by the
@@ -41,6 +44,7 @@ import numpy as np
 
 from apfnav import build
 from apfnav.metrics import PhaseTimer
+from apfnav.nav.recovery import RecoveryManager
 from apfnav.nav.safety import CollisionMonitor
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
@@ -51,6 +55,7 @@ from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
 from apfnav.stages.mapping import MapStage
 from apfnav.stages.plan import PlanStage, ReplanPolicy
+from apfnav.stages.recovery import RecoveryStage
 from apfnav.stages.safety import SafetyStage
 from apfnav.stages.sense import SenseStage
 from apfnav.stages.step import StepStage
@@ -96,6 +101,7 @@ class Stages:
     avoid: AvoidStage
     plan: PlanStage
     control: ControlStage
+    recovery: RecoveryStage
     safety: SafetyStage
 
 
@@ -116,6 +122,7 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
         map=MapStage(parts.costmap, filter_params=MapFilterParams(
                          static_speed_m_s=MOVING_SPEED_M_S),
                      floor_decimation=FLOOR_DECIMATION,
+                     pose_sigma_m=nav.costmap.pose_sigma_m,
                      decay_half_life_s=nav.costmap.decay_half_life_s),
         anticipate=AnticipateStage(
             parts.costmap, cfg.anticipation_params(), hfov_deg=k.hfov_deg,
@@ -136,6 +143,13 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                                     rate_hz=nav.replan_rate_hz), trace),
         control=ControlStage(parts.controller, parts.costmap,
                              reach_m=nav.controller.influence_m + cfg.robot.radius_m + 0.1),
+        recovery=RecoveryStage(
+            RecoveryManager(nav.recovery.params(nav.max_omega_rad_s),
+                            RecoveryStage.safe_pose_fn(parts.planner,
+                                                       nav.recovery.safe_clearance_m,
+                                                       nav.recovery.safe_search_m)),
+            nav.recovery.progress_checker(), parts.costmap, parts.planner,
+            enabled=nav.recovery.enabled),
         safety=SafetyStage(CollisionMonitor(cfg.safety_params()),
                            cfg.make_recent_points() if cfg.safety.memory.enabled else None,
                            enabled=cfg.safety.enabled),
@@ -185,6 +199,7 @@ class Session:
         timer = PhaseTimer()
         bar = progress_bar(cfg.session.timeout_s, enabled=self.progress and cfg.output.progress)
         goal_i, reason, interrupted = 0, "timeout", False
+        self._speeds: list[tuple[float, float]] = []
         command = Command()
         t = 0.0
         try:
@@ -205,6 +220,9 @@ class Session:
                 if cfg.session.stop_on_collision and truth.collisions > 0:
                     reason = "collision"
                     break
+                if stages.recovery.stuck:
+                    reason = "stuck"
+                    break
         except KeyboardInterrupt:
             interrupted, reason = True, "interrupted"
         finally:
@@ -217,7 +235,7 @@ class Session:
         trace.costmap_grid = parts.costmap.as_grid()
         result = summary(cfg, parts, stages, truth, timer, goals=goals, goals_reached=goal_i,
                          t_s=t, wall_s=time.perf_counter() - wall0, reason=reason,
-                         interrupted=interrupted)
+                         interrupted=interrupted, speeds=self._speeds)
         self._write_outputs(result, trace, parts, log, goals, stages)
         return SessionOutcome(summary=result, reached_goal=result["reached_goal"],
                               collisions=int(truth.collisions), interrupted=interrupted)
@@ -251,13 +269,15 @@ class Session:
             limit = s.anticipate.run(tick, plan, cruise)
             scale = min(s.avoid.speed_scale, limit / cruise)
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
+            command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)
         timer.end_tick()
 
         if prediction is not None:
             truth.trace.predicted.append(tuple(prediction.point_m))
-        truth.record(world_now, (tick.pose.x_m, tick.pose.y_m), tracking.tracks)
+        truth.record(world_now, tick.pose3, tracking.tracks)
+        self._speeds.append((tick.t_s, command.v_m_s))
         log.write(log_record(tick, command, world_now, truth.collisions, plan,
                              s.avoid.speed_scale, tracking, prediction, goal_i,
                              speed_limit_m_s=limit))

@@ -55,6 +55,15 @@ def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int
     }
 
 
+def _jerk(speeds: list[tuple[float, float]]) -> float:
+    from apfnav.nav.metrics import jerk_rms_m_s3
+    if len(speeds) < 3:
+        return 0.0
+    a = np.asarray(speeds, float)
+    keep = np.concatenate([[True], np.diff(a[:, 0]) > 0])
+    return jerk_rms_m_s3(a[keep, 0], a[keep, 1])
+
+
 def _tracking_stats(parts: SessionParts) -> dict[str, Any]:
     counts = parts.predictor.counts()
     return {"tracks_created": parts.tracker.tracks_created,
@@ -66,7 +75,8 @@ def _tracking_stats(parts: SessionParts) -> dict[str, Any]:
 
 def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: TruthRecorder,
             timer: PhaseTimer, *, goals: list[np.ndarray], goals_reached: int, t_s: float,
-            wall_s: float, reason: str, interrupted: bool) -> dict[str, Any]:
+            wall_s: float, reason: str, interrupted: bool,
+            speeds: list[tuple[float, float]] | None = None) -> dict[str, Any]:
     """The ``summary.json`` mapping of a finished session.
 
     The robot stops when it *believes* it is at the goal (odometry); with ground
@@ -100,6 +110,11 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "min_separation_m": m["min_separation_m"],
         "discomfort_fraction": m["discomfort_fraction"],
         "ghost_tracks": m["ghost_tracks"],
+        "angle_over_length_rad_m": truth.smoothness(),
+        "jerk_rms_m_s3": _jerk(speeds or []),
+        "recoveries": stages.recovery.manager.summary(),
+        "stuck_goal_xy_m": (list(stages.recovery.manager.stuck_goal_xy_m)
+                            if stages.recovery.manager.stuck_goal_xy_m is not None else None),
         "replans": plan.plans,
         "replan_triggers": dict(plan.triggers),
         "plan_failures": plan.failures,

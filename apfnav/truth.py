@@ -57,6 +57,8 @@ class TruthRecorder:
         self.discomfort_ticks = 0
         self._confirmed: set[int] = set()
         self.ghost_ids: list[int] = []
+        self.true_yaw: list[float] = []
+        self.odom_yaw: list[float] = []
 
     def sample(self) -> TruthSample:
         """The true state now (read before the robot acts on this tick)."""
@@ -65,10 +67,11 @@ class TruthRecorder:
         return TruthSample(self.world.robot_pose(), self.world.mover_states(),
                            self.world.collisions)
 
-    def record(self, truth: TruthSample, odom_xy: tuple[float, float],
+    def record(self, truth: TruthSample, odom_pose: tuple[float, float, float],
                tracks: Sequence[Track]) -> None:
         """Accumulate one tick: paths, clearances, collisions, tracks."""
-        self.trace.odom_path.append(odom_xy)
+        self.trace.odom_path.append((odom_pose[0], odom_pose[1]))
+        self.odom_yaw.append(float(odom_pose[2]))
         for tr in tracks:
             if tr.confirmed:
                 self.trace.tracks.setdefault(tr.id, []).append(tuple(tr.position))
@@ -77,6 +80,7 @@ class TruthRecorder:
         self.ticks += 1
         txy = np.array(truth.pose[:2])
         self.trace.true_path.append(tuple(txy))
+        self.true_yaw.append(float(truth.pose[2]))
         self.min_clear_static = min(self.min_clear_static, self.probe.static_clearance_m(txy))
         sep = self.probe.mover_clearance_m(txy, truth.movers)
         self.min_clear_mover = min(self.min_clear_mover, sep)
@@ -95,6 +99,16 @@ class TruthRecorder:
                            <= GHOST_RADIUS_M + m[5] for m in truth.movers)
                 if not near:
                     self.ghost_ids.append(tr.id)
+
+    def smoothness(self) -> float:
+        """``angle_over_length_rad_m`` of the driven path (true where known, else
+        believed): total absolute heading change per metre (Arena-Rosnav)."""
+        from apfnav.nav.metrics import angle_over_length_rad_m
+        if self.trace.true_path:
+            return angle_over_length_rad_m(np.asarray(self.trace.true_path),
+                                           np.asarray(self.true_yaw))
+        return angle_over_length_rad_m(np.asarray(self.trace.odom_path),
+                                       np.asarray(self.odom_yaw))
 
     def metrics(self) -> dict:
         """Summary figures (``None`` where the session had no ground truth)."""

@@ -25,30 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from apfnav.nav.avoidance import ReplanWindow, splice_path
 from apfnav.nav.costmap import Costmap
-from apfnav.nav.grid import GridMap
+from apfnav.nav.grid import GOAL_IN_INFLATION, GOAL_OK, GridMap, nearest_free_cell, resolve_goal
 from apfnav.nav.lines import line_free
 from apfnav.nav.planner import AnytimePlanner, Planner, PlanResult
 from apfnav.nav.potential import InflatedMap, inflate
-
-
-def nearest_free_cell(blocked: np.ndarray, cell: tuple[int, int], max_r: int = 12
-                      ) -> tuple[int, int] | None:
-    """The free cell nearest to ``cell`` (col, row) within a square of half-size
-    ``max_r`` cells (Euclidean distance between cell centres), ``cell`` itself when
-    free; ``None`` when none is free. ``cell`` is clipped into the map first."""
-    rows, cols = blocked.shape
-    c, r = int(np.clip(cell[0], 0, cols - 1)), int(np.clip(cell[1], 0, rows - 1))
-    if not blocked[r, c]:
-        return (c, r)
-    r0, r1 = max(r - max_r, 0), min(r + max_r + 1, rows)
-    c0, c1 = max(c - max_r, 0), min(c + max_r + 1, cols)
-    rr, cc = np.nonzero(~blocked[r0:r1, c0:c1])
-    if len(rr) == 0:
-        return None
-    d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
-    k = int(np.argmin(d2))
-    return (int(cc[k] + c0), int(rr[k] + r0))
-
 
 SEARCH_MS = 0.5
 """Planner work credited per threshold search (ms) by the ``work`` budget clock: about
@@ -98,6 +78,9 @@ class CostmapPlannerParams:
     nearest_free_cells : how far (cells) to look for a free cell when the robot or the
         goal stands in an inflated cell.
     local_nearest_free_cells : the same for the entry and exit points of a local window.
+    goal_fallback : a goal inside an obstacle: ``"none"`` (no path, reason "goal in
+        obstacle") or ``"nearest_free"`` (plan to the nearest free cell the robot can
+        reach; :func:`apfnav.nav.grid.resolve_goal`).
     """
 
     inflation_m: float
@@ -105,6 +88,7 @@ class CostmapPlannerParams:
     budget_clock: str = "work"
     nearest_free_cells: int = 12
     local_nearest_free_cells: int = 6
+    goal_fallback: str = "none"
 
 
 class CostmapPlanner:
@@ -116,6 +100,8 @@ class CostmapPlanner:
         self.costmap = costmap
         self.params = params
         self._cache: tuple[int, float, InflatedMap] | None = None
+        self.last_goal_reason = GOAL_OK
+        """How the last plan's goal was resolved (:func:`apfnav.nav.grid.resolve_goal`)."""
 
     @property
     def name(self) -> str:
@@ -149,16 +135,23 @@ class CostmapPlanner:
         grid = self.costmap.as_grid()
         n = self.params.nearest_free_cells
         start = nearest_free_cell(f.blocked, self._cell(xy), n)
-        goal = nearest_free_cell(f.blocked, self._cell(goal_xy), n)
-        if start is None or goal is None:
+        if start is None:
             return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
-                              planner=self.planner.name, reason="start or goal enclosed")
+                              planner=self.planner.name, reason="start enclosed")
+        fallback = self.params.goal_fallback
+        goal, why = resolve_goal(f.blocked, f.occupied, self._cell(goal_xy),
+                                 start if fallback != "none" else None, fallback, n)
+        self.last_goal_reason = why
+        if goal is None:
+            return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
+                              planner=self.planner.name, reason=why)
         res = plan_within_budget(self.planner, grid, start, goal, f,
                                  self.params.budget_ms * 1e-3, self.params.budget_clock)
         if res.found:
             wp = np.asarray(res.waypoints_m, dtype=float)
             wp[0] = xy
-            wp[-1] = goal_xy
+            if why in (GOAL_OK, GOAL_IN_INFLATION):
+                wp[-1] = goal_xy   # the last leg ends at the goal itself
             res.waypoints_m = wp
         return res
 

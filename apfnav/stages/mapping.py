@@ -3,7 +3,9 @@
 Obstacle-band points are marked (log-odds hits, misses along each ray) except
 those :func:`apfnav.tracking.map_filter.points_to_map` keeps out as possible
 movers; rays to floor points (every ``floor_decimation``-th) clear free space;
-sensed evidence decays with ``decay_half_life_s`` (0 = never).
+sensed evidence decays with ``decay_half_life_s`` (0 = never); with a pose
+uncertainty ``pose_sigma_m`` > 0, end points that could be the prior map's walls
+seen from a drifted pose mark nothing.
 """
 
 from __future__ import annotations
@@ -19,11 +21,15 @@ class MapStage:
     """``run(perception, tracking)``: updates the costmap in place."""
 
     def __init__(self, costmap: Costmap, *, filter_params: MapFilterParams,
-                 floor_decimation: int, decay_half_life_s: float) -> None:
+                 floor_decimation: int, decay_half_life_s: float,
+                 pose_sigma_m: float = 0.0) -> None:
         self.costmap = costmap
         self.filter_params = filter_params
         self.floor_decimation = int(floor_decimation)
         self.decay_half_life_s = float(decay_half_life_s)
+        self.pose_sigma_m = float(pose_sigma_m)
+        """Pose uncertainty (m): an end point that could be a known wall seen from a
+        drifted pose is not marked (:meth:`apfnav.nav.costmap.Costmap.update`)."""
         self._last_frame_t: float | None = None
 
     def _already_occupied(self, xy: np.ndarray) -> np.ndarray:
@@ -39,7 +45,7 @@ class MapStage:
         xy = perception.obstacle_points_m[:, :2]
         static_xy = points_to_map(xy, self._already_occupied(xy), tracking.detections,
                                   tracking.tracks, self.filter_params)
-        self.costmap.update(static_xy, perception.sensor_xy_m)
+        self.costmap.update(static_xy, perception.sensor_xy_m, pose_sigma_m=self.pose_sigma_m)
         # floor seen = the space between camera and floor is free
         self.costmap.clear_rays(perception.floor_xy_m[::self.floor_decimation],
                                 perception.sensor_xy_m)

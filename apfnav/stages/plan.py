@@ -12,8 +12,8 @@ Triggers (``nav.replan`` and ``nav.replan_rate_hz``):
 * the periodic rate (0 = triggers only), with the same hysteresis.
 
 Map triggers are checked at most every ``MIN_REPLAN_S``. While avoidance holds a
-locally replanned path, only ``on_blocked`` may replace it. A plan that does not
-end at the current goal is no plan. Anytime partial plans (the midpoint planner
+locally replanned path, only ``on_blocked`` may replace it. A plan made for another
+goal is no plan. Anytime partial plans (the midpoint planner
 past its budget) are followed and finished on the next tick.
 """
 
@@ -55,6 +55,8 @@ class PlanState:
     threshold_searches: int = 0
     force: bool = False
     provisional: int = 0
+    goal_xy_m: np.ndarray | None = None
+    """The goal the current plan was made for."""
     triggers: dict[str, int] = field(default_factory=dict)
     """Replans by trigger: initial, retry, blocked, map_change, periodic, provisional."""
 
@@ -110,8 +112,8 @@ class PlanStage:
     def run(self, t_s: float, xy: np.ndarray, goal_xy: np.ndarray,
             holding_local_plan: bool = False) -> PlanState:
         plan = self.state
-        if plan.found and not np.allclose(plan.waypoints_m[-1], goal_xy):
-            plan.found = False  # a path that does not end at the goal is no plan
+        if plan.found and (plan.goal_xy_m is None or not np.allclose(plan.goal_xy_m, goal_xy)):
+            plan.found = False  # a plan made for another goal is no plan
         reason = self.trigger(t_s, xy, holding_local_plan)
         if reason is not None:
             plan.triggers[reason] = plan.triggers.get(reason, 0) + 1
@@ -144,6 +146,7 @@ class PlanStage:
             if polyline_length(new) > HYSTERESIS * current:
                 return
         plan.found = True
+        plan.goal_xy_m = np.asarray(goal_xy, dtype=float).copy()
         plan.waypoints_m = new
         plan.index = 1
         plan.midpoints += len(result.midpoints)
