@@ -108,12 +108,35 @@ class CylinderSpec(_Section):
     height_m: PosFloat = 0.75
 
 
+class DwellSpec(_Section):
+    """Stops of a ``dwell`` (or ``reactive``) walker: ``duration_s`` standing still at
+    each arrival at a waypoint whose index (into ``waypoints_m``) is in ``at``."""
+
+    at: list[Annotated[int, Field(ge=0)]] = Field(min_length=1)
+    duration_s: NonNegFloat = 4.0
+
+    @field_validator("at", mode="before")
+    @classmethod
+    def _one_index(cls, v: Any) -> Any:
+        return [v] if isinstance(v, int) else v
+
+
 class MoverSpec(_Section):
     """A moving obstacle: an upright cylinder following ``waypoints_m`` at ``speed_m_s``.
 
     ``mode``: ``loop`` (back to the first waypoint and round again),
     ``pingpong`` (back and forth), ``once`` (stop at the last waypoint).
     It waits at the first waypoint until ``start_time_s``.
+
+    ``behaviour`` (see :mod:`apfnav.robot.movers`): ``scripted`` (exact
+    constant-speed route, never reacts), ``dwell`` (the route with stops, needs
+    ``dwell``), ``reactive`` (social-force walker that sees the robot). Every
+    behaviour steps back when the robot touches it.
+
+    Per-seed variation (drawn from the session seed): ``speed_band_m_s: [lo, hi]``
+    replaces ``speed_m_s`` by a uniform draw; the start is drawn from
+    ``[start_time_s, start_time_s + start_time_jitter_s]``; the whole route is
+    shifted by ``(dx, dy)``, ``|dx| <= offset_jitter_m[0]``, ``|dy| <= offset_jitter_m[1]``.
     """
 
     name: str | None = None
@@ -123,6 +146,33 @@ class MoverSpec(_Section):
     speed_m_s: PosFloat = 0.5
     mode: Literal["loop", "pingpong", "once"] = "loop"
     start_time_s: NonNegFloat = 0.0
+    behaviour: Literal["scripted", "dwell", "reactive"] = "scripted"
+    dwell: DwellSpec | None = None
+    speed_band_m_s: tuple[PosFloat, PosFloat] | None = None
+    start_time_jitter_s: NonNegFloat = 0.0
+    offset_jitter_m: tuple[NonNegFloat, NonNegFloat] = (0.0, 0.0)
+
+    @property
+    def top_speed_m_s(self) -> float:
+        """The fastest this mover can walk: the band's top, else ``speed_m_s``."""
+        return self.speed_band_m_s[1] if self.speed_band_m_s is not None else self.speed_m_s
+
+    @model_validator(mode="after")
+    def _behaviour(self) -> MoverSpec:
+        if self.speed_band_m_s is not None and self.speed_band_m_s[0] > self.speed_band_m_s[1]:
+            raise ValueError(f"speed_band_m_s {list(self.speed_band_m_s)} must be [lo, hi] "
+                             "with lo <= hi")
+        if self.behaviour == "dwell" and self.dwell is None:
+            raise ValueError("behaviour 'dwell' needs dwell: {at: [waypoint index, ...], "
+                             "duration_s: s}")
+        if self.dwell is not None:
+            if self.behaviour == "scripted":
+                raise ValueError("dwell is for behaviour 'dwell' or 'reactive', not 'scripted'")
+            for a in self.dwell.at:
+                if a >= len(self.waypoints_m):
+                    raise ValueError(f"dwell.at: waypoint index {a} out of range "
+                                     f"0..{len(self.waypoints_m) - 1}")
+        return self
 
 
 class MapSpec(_Section):
@@ -266,6 +316,28 @@ class OdometrySection(_Section):
         0.01, 0.01, 0.01, 0.01)
 
 
+class LidarSection(_Section):
+    """Optional planar 360-degree lidar (RPLidar A1 class), see :mod:`apfnav.robot.lidar`."""
+
+    enabled: bool = False
+    range_min_m: PosFloat = 0.15
+    range_max_m: PosFloat = 12.0
+    angle_step_deg: Annotated[float, Field(gt=0, le=45)] = 1.0
+    rate_hz: Annotated[float, Field(gt=0, le=40)] = 10.0
+    """Scan rate; the A1's motor gives 1-10 Hz (typically 5.5 Hz)."""
+    height_m: PosFloat = 0.2
+    """Height of the scan plane above the floor."""
+    noise: bool = True
+    """Range noise and quantisation of :class:`apfnav.robot.lidar.LidarModel`."""
+
+    @model_validator(mode="after")
+    def _range(self) -> LidarSection:
+        if self.range_min_m >= self.range_max_m:
+            raise ValueError(f"range_min_m ({self.range_min_m}) must be < range_max_m "
+                             f"({self.range_max_m})")
+        return self
+
+
 class RobotSection(_Section):
     urdf: str | None = None
     """Custom URDF (resolved relative to the config file); default: the bundled base."""
@@ -273,6 +345,7 @@ class RobotSection(_Section):
     wheel: WheelSection = Field(default_factory=WheelSection)
     kinect: KinectSection = Field(default_factory=KinectSection)
     odometry: OdometrySection = Field(default_factory=OdometrySection)
+    lidar: LidarSection = Field(default_factory=LidarSection)
 
 
 # --------------------------------------------------------------------------- driver

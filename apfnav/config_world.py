@@ -173,9 +173,7 @@ def world_spec(cfg: ExperimentConfig) -> dict[str, Any]:
     if grid is not None:
         occupancy = {"cells": grid.occupied.copy(), "resolution_m": grid.resolution_m,
                      "origin_m": list(grid.origin_m), "height_m": cfg.world.map.height_m}
-    movers = [{"radius_m": m.radius_m, "height_m": m.height_m,
-               "waypoints_m": [list(p) for p in m.waypoints_m], "speed_m_s": m.speed_m_s,
-               "mode": m.mode, "start_time_s": m.start_time_s} for m in cfg.world.movers]
+    movers = [mover_spec(m) for m in cfg.world.movers]
     s = cfg.session.start
     return {
         "walls": walls,
@@ -185,6 +183,31 @@ def world_spec(cfg: ExperimentConfig) -> dict[str, Any]:
         "movers": movers,
         "robot_start": {"xy_m": list(s.xy_m), "yaw_rad": s.yaw_rad},
     }
+
+
+def mover_spec(m: Any) -> dict[str, Any]:
+    """One ``world.movers`` entry as the SimWorld mover mapping.
+
+    The keys of today's scripted movers only, plus the behaviour and variation
+    keys when they differ from their defaults (so existing specs are unchanged).
+    """
+    d: dict[str, Any] = {"radius_m": m.radius_m, "height_m": m.height_m,
+                         "waypoints_m": [list(p) for p in m.waypoints_m],
+                         "speed_m_s": m.speed_m_s, "mode": m.mode,
+                         "start_time_s": m.start_time_s}
+    if m.name is not None:
+        d["name"] = m.name
+    if m.behaviour != "scripted":
+        d["behaviour"] = m.behaviour
+    if m.dwell is not None:
+        d["dwell"] = {"at": list(m.dwell.at), "duration_s": m.dwell.duration_s}
+    if m.speed_band_m_s is not None:
+        d["speed_band_m_s"] = list(m.speed_band_m_s)
+    if m.start_time_jitter_s:
+        d["start_time_jitter_s"] = m.start_time_jitter_s
+    if any(m.offset_jitter_m):
+        d["offset_jitter_m"] = list(m.offset_jitter_m)
+    return d
 
 
 def _find_named(cfg: ExperimentConfig, name: str) -> tuple[str, int] | None:
@@ -417,18 +440,39 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
                 outside = True
                 errs.append((("world", "movers", i, "waypoints_m", j),
                              f"waypoint {list(p)} is outside the world [0, {w:g}] x [0, {h:g}] m"))
+        jx, jy = m.offset_jitter_m
+        if not outside and (jx or jy):
+            for sx, sy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+                dx, dy = sx * jx, sy * jy
+                if any(not (0.0 <= p[0] + dx <= w and 0.0 <= p[1] + dy <= h)
+                       for p in m.waypoints_m):
+                    outside = True
+                    errs.append((("world", "movers", i, "offset_jitter_m"),
+                                 f"shifted by [{dx:g}, {dy:g}] m the route leaves the world "
+                                 f"[0, {w:g}] x [0, {h:g}] m"))
+                    break
         if not outside:
-            hit = _mover_path_hit(cfg, m, perimeter)
-            if hit is not None:
-                errs.append((("world", "movers", i, "waypoints_m"),
-                             f"the mover (radius {m.radius_m} m) would pass through {hit}"))
+            shifts = [(0.0, 0.0)] + ([(sx * jx, sy * jy) for sx in (-1, 1) for sy in (-1, 1)]
+                                     if (jx or jy) else [])
+            for dx, dy in shifts:
+                hit = _mover_path_hit(cfg, m, perimeter, (dx, dy))
+                if hit is not None:
+                    key = "waypoints_m" if (dx, dy) == (0.0, 0.0) else "offset_jitter_m"
+                    at = "" if key == "waypoints_m" else f" shifted by [{dx:g}, {dy:g}] m"
+                    errs.append((("world", "movers", i, key),
+                                 f"the mover (radius {m.radius_m} m){at} would pass through "
+                                 f"{hit}"))
+                    break
 
     v_pred = cfg.tracking.prediction.max_speed_m_s
     for i, m in enumerate(cfg.world.movers):
-        if cfg.tracking.enabled and m.speed_m_s > v_pred + 1e-12:
-            errs.append((("world", "movers", i, "speed_m_s"), f"{m.speed_m_s} m/s is faster "
-                         f"than the predictor represents (tracking.prediction.max_speed_m_s="
-                         f"{v_pred:g}; raise it with cell_m / step_s >= it)"))
+        top = m.top_speed_m_s
+        key = "speed_m_s" if m.speed_band_m_s is None else "speed_band_m_s"
+        if cfg.tracking.enabled and top > v_pred + 1e-12:
+            errs.append((("world", "movers", i, key), f"{top} m/s is faster than the "
+                         f"predictor represents: raise tracking.prediction.max_speed_m_s "
+                         f"(now {v_pred:g}) to at least {top:g}, keeping "
+                         f"tracking.prediction.cell_m / step_s >= it"))
 
     # rates and limits
     rate = cfg.session.control_rate_hz
@@ -439,6 +483,9 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
                                              - round(rate / cfg.robot.kinect.rate_hz)) > 1e-9:
         errs.append((("robot", "kinect", "rate_hz"), f"{cfg.robot.kinect.rate_hz:g} Hz must "
                      f"divide the control rate session.control_rate_hz={rate:g}"))
+    if cfg.robot.lidar.enabled and cfg.robot.lidar.rate_hz > rate:
+        errs.append((("robot", "lidar", "rate_hz"), f"{cfg.robot.lidar.rate_hz:g} Hz is above "
+                     f"the control rate session.control_rate_hz={rate:g}"))
     wheel = cfg.robot.wheel
     v_max = wheel.max_wheel_speed_rad_s * wheel.radius_m
     if cfg.nav.max_speed_m_s * cfg.avoidance.speed_scale_max > v_max + 1e-12:
@@ -465,10 +512,11 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
     return errs
 
 
-def _mover_path_hit(cfg: ExperimentConfig, mover: Any, perimeter: list[Any]) -> str | None:
-    """What static object (if any) the mover's disc overlaps along its route
-    (sampled every 5 cm, closing the loop for ``mode: loop``)."""
-    pts = np.asarray(mover.waypoints_m, float)
+def _mover_path_hit(cfg: ExperimentConfig, mover: Any, perimeter: list[Any],
+                    shift_m: tuple[float, float] = (0.0, 0.0)) -> str | None:
+    """What static object (if any) the mover's disc overlaps along its route shifted
+    by ``shift_m`` (sampled every 5 cm, closing the loop for ``mode: loop``)."""
+    pts = np.asarray(mover.waypoints_m, float) + np.asarray(shift_m, float)
     if mover.mode == "loop":
         pts = np.vstack([pts, pts[:1]])
     samples = [pts[-1:]]

@@ -16,13 +16,24 @@ Spec (plain mapping, all keys optional; metres, radians)::
     cylinders: [{center_m: [x, y], radius_m: r, height_m: h}]
     occupancy: {cells: (rows, cols) bool, resolution_m: r, origin_m: [x, y], height_m: 1.0}
     movers:    [{radius_m: 0.25, height_m: 1.7, waypoints_m: [[x, y], ...],
-                 speed_m_s: 0.8, mode: loop|pingpong|once, start_time_s: 0.0}]
+                 speed_m_s: 0.8, mode: loop|pingpong|once, start_time_s: 0.0,
+                 name: None, behaviour: scripted|dwell|reactive,
+                 dwell: {at: [i, ...], duration_s: s}, speed_band_m_s: [lo, hi],
+                 start_time_jitter_s: 0.0, offset_jitter_m: [jx, jy]}]
     robot_start: {xy_m: [x, y], yaw_rad: 0.0}
 
 Walls are boxes from ``start_m`` to ``end_m`` extended by half their thickness
 at both ends, so walls meeting at a corner close it. Grid walls follow the
 ``nav.grid`` convention (row 0 at the top, ``origin_m`` = lower-left corner);
 runs of occupied cells are merged into few boxes (:mod:`apfnav.robot.sim_occupancy`).
+
+Movers are kinematic bodies placed every physics step where their behaviour
+(:mod:`apfnav.robot.movers`) puts them; the behaviours see the robot's true
+position and velocity, and a walker the robot touches steps back. Their
+per-seed draws (speed band, start-time and route jitter) come from one child
+generator of the world's, spawned only when some mover varies, so worlds
+without variation keep their random streams; :meth:`SimWorld.mover_params`
+gives the realised values.
 
 Ground truth (robot pose and velocity, mover states, collisions) is read from
 here; the robot itself senses only through its encoders and its camera.
@@ -42,9 +53,20 @@ from typing import Any
 import numpy as np
 import pybullet as p
 from apfnav.robot.drive import PHYSICS_RATE_HZ
-from apfnav.robot.sim_movers import WaypointPath
+from apfnav.robot.movers import (
+    Agent,
+    Crowd,
+    Dwell,
+    MoverParams,
+    MoverState,
+    make_walker,
+    realise,
+)
 from apfnav.robot.sim_occupancy import grid_rectangles, rectangles_to_boxes
 
+MOVER_KEYS = ("radius_m", "height_m", "waypoints_m", "speed_m_s", "mode", "start_time_s",
+              "name", "behaviour", "dwell", "speed_band_m_s", "start_time_jitter_s",
+              "offset_jitter_m")
 SPEC_KEYS = ("walls", "boxes", "cylinders", "occupancy", "movers", "robot_start")
 CAMERA_LINK = "camera_link"
 WHEEL_JOINTS = ("wheel_left_joint", "wheel_right_joint")
@@ -159,7 +181,10 @@ class SimWorld:
         self._prisms: dict[int, _Prism] = {}
         self._compounds: dict[int, list[_Prism]] = {}   # grid-wall bodies: many boxes each
         self._static_cache: tuple[np.ndarray, np.ndarray] | None = None
-        self._movers: list[tuple[int, WaypointPath, float]] = []  # (body, path, radius)
+        self._movers: list[tuple[int, float]] = []  # (body, radius), in crowd order
+        self._crowd = Crowd([])
+        self._mover_params: list[MoverParams] = []
+        self._robot_radius_m = 0.0
         self._callbacks: list[Callable[[], None]] = []
         self._pre_callbacks: list[Callable[[], None]] = []
         self._contacts: set[int] = set()
@@ -234,21 +259,7 @@ class SimWorld:
         if occ is not None:
             self._build_occupancy(occ)
 
-        for i, m in enumerate(_items(spec, "movers")):
-            where = f"movers[{i}]"
-            _check_keys(m, ("radius_m", "height_m", "waypoints_m", "speed_m_s", "mode",
-                            "start_time_s"), where)
-            r = _num(m.get("radius_m", 0.25), f"{where}.radius_m", positive=True)
-            h = _num(m.get("height_m", 1.7), f"{where}.height_m", positive=True)
-            speed = _num(m.get("speed_m_s", 0.8), f"{where}.speed_m_s", positive=True)
-            start = _num(m.get("start_time_s", 0.0), f"{where}.start_time_s", nonneg=True)
-            path = WaypointPath(m.get("waypoints_m", []), speed, m.get("mode", "loop"), start,
-                                name=where)
-            x, y, _, _ = path.state(0.0)
-            body = self._create_prism_body("cylinder", (r, h), (x, y), 0.0,
-                                           rgba=(0.8, 0.3, 0.2, 1))
-            self._prisms[body] = _Prism("cylinder", x, y, r, r, 0.0, h)
-            self._movers.append((body, path, r))
+        self._build_movers(_items(spec, "movers"))
 
         self._floor_tiles(spec)
 
@@ -281,7 +292,64 @@ class SimWorld:
                                  physicsClientId=c)
         dyn = p.getDynamicsInfo(self.robot_id, -1, physicsClientId=c)
         self._inertial_inv = p.invertTransform(dyn[3], dyn[4])
+        lo, hi = p.getAABB(self.robot_id, -1, physicsClientId=c)
+        self._robot_radius_m = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
         self._robot_urdf = urdf_path
+
+    def _build_movers(self, items: list[Mapping]) -> None:
+        """Realise each mover's per-seed parameters, make its walker and its body."""
+        varied = any(m.get("speed_band_m_s") is not None or m.get("start_time_jitter_s")
+                     or any(m.get("offset_jitter_m") or ()) for m in items)
+        rng = self.spawn_rng() if varied else None
+        walkers = []
+        for i, m in enumerate(items):
+            where = f"movers[{i}]"
+            _check_keys(m, MOVER_KEYS, where)
+            r = _num(m.get("radius_m", 0.25), f"{where}.radius_m", positive=True)
+            h = _num(m.get("height_m", 1.7), f"{where}.height_m", positive=True)
+            speed = _num(m.get("speed_m_s", 0.8), f"{where}.speed_m_s", positive=True)
+            start = _num(m.get("start_time_s", 0.0), f"{where}.start_time_s", nonneg=True)
+            band = m.get("speed_band_m_s")
+            if band is not None:
+                band = _vec(band, 2, f"{where}.speed_band_m_s", positive=True)
+                if band[0] > band[1]:
+                    raise ValueError(f"{where}.speed_band_m_s must be [lo, hi] with lo <= hi, "
+                                     f"got {band!r}")
+            jit_t = _num(m.get("start_time_jitter_s", 0.0), f"{where}.start_time_jitter_s",
+                         nonneg=True)
+            jit_xy = _vec(m.get("offset_jitter_m", [0.0, 0.0]), 2, f"{where}.offset_jitter_m")
+            if min(jit_xy) < 0:
+                raise ValueError(f"{where}.offset_jitter_m must be >= 0, got {jit_xy!r}")
+            wps = m.get("waypoints_m", [])
+            if not isinstance(wps, (Sequence, np.ndarray)) or len(wps) < 2:
+                raise ValueError(f"{where}.waypoints_m needs at least 2 [x, y] points, got "
+                                 f"{wps!r}")
+            wps = [_vec(q, 2, f"{where}.waypoints_m[{j}]") for j, q in enumerate(wps)]
+            behaviour = m.get("behaviour", "scripted")
+            params = realise(i, waypoints_m=wps, speed_m_s=speed, start_time_s=start,
+                             speed_band_m_s=band, start_time_jitter_s=jit_t,
+                             offset_jitter_m=jit_xy, rng=rng, name=m.get("name"),
+                             behaviour=behaviour, mode=m.get("mode", "loop"), radius_m=r)
+            dwell = None
+            if m.get("dwell") is not None:
+                d = m["dwell"]
+                if not isinstance(d, Mapping):
+                    raise ValueError(f"{where}.dwell must be a mapping {{at, duration_s}}, "
+                                     f"got {d!r}")
+                _check_keys(d, ("at", "duration_s"), f"{where}.dwell")
+                at = d.get("at", [])
+                at = [at] if isinstance(at, (int, np.integer)) else list(at)
+                dwell = Dwell(tuple(int(a) for a in at),
+                              _num(d.get("duration_s", 0.0), f"{where}.dwell.duration_s",
+                                   nonneg=True))
+            walker = make_walker(behaviour, params, dwell=dwell)
+            walkers.append(walker)
+            body = self._create_prism_body("cylinder", (r, h), (walker.x_m, walker.y_m), 0.0,
+                                           rgba=(0.8, 0.3, 0.2, 1))
+            self._prisms[body] = _Prism("cylinder", walker.x_m, walker.y_m, r, r, 0.0, h)
+            self._movers.append((body, r))
+            self._mover_params.append(params)
+        self._crowd = Crowd(walkers)
 
     def _floor_tiles(self, spec: Mapping) -> None:
         """Visual floor tiles (no collision) covering the obstacles and the start +- 10 m."""
@@ -410,7 +478,9 @@ class SimWorld:
         p.removeBody(body_id, physicsClientId=self.client)
         self._prisms.pop(body_id, None)
         self._compounds.pop(body_id, None)
-        self._movers = [m for m in self._movers if m[0] != body_id]
+        for i in [i for i, m in enumerate(self._movers) if m[0] == body_id]:
+            del self._movers[i]
+            self._crowd.remove(i)
         self._static_cache = None
         self._contacts.discard(body_id)
 
@@ -426,12 +496,8 @@ class SimWorld:
         c = self.client
         for _ in range(int(n_steps)):
             t_next = (self._steps + 1) * self.dt_s
-            for body, path, _r in self._movers:
-                x, y, _, _ = path.state(t_next)
-                p.resetBasePositionAndOrientation(body, [x, y, 0.5 * self._prisms[body].height_m],
-                                                  [0, 0, 0, 1], physicsClientId=c)
-                pr = self._prisms[body]
-                pr.x_m, pr.y_m = x, y
+            if self._movers:
+                self._step_movers(t_next)
             for fn in self._pre_callbacks:
                 fn()
             p.stepSimulation(physicsClientId=c)
@@ -439,6 +505,30 @@ class SimWorld:
             self._update_contacts()
             for fn in self._callbacks:
                 fn()
+
+    def _step_movers(self, t_s: float) -> None:
+        """Advance the walkers to ``t_s`` and place their kinematic bodies there."""
+        c = self.client
+        crowd = self._crowd
+        if crowd.needs_robot:
+            if self._static_cache is None or crowd.obstacles[0] is not self._static_cache[0]:
+                self.prisms()
+                crowd.obstacles = self._static_cache
+            crowd.step(t_s, self.dt_s, self._robot_agent())
+        else:
+            crowd.step(t_s, self.dt_s, None)
+        for (body, _r), w in zip(self._movers, crowd.walkers, strict=True):
+            pr = self._prisms[body]
+            p.resetBasePositionAndOrientation(body, [w.x_m, w.y_m, 0.5 * pr.height_m],
+                                              [0, 0, 0, 1], physicsClientId=c)
+            pr.x_m, pr.y_m = w.x_m, w.y_m
+
+    def _robot_agent(self) -> Agent:
+        """The robot as the walkers see it: true centre, world velocity, body radius."""
+        pos, _ = self._base_link_pose()
+        lin, _ = p.getBaseVelocity(self.robot_id, physicsClientId=self.client)
+        return Agent(float(pos[0]), float(pos[1]), float(lin[0]), float(lin[1]),
+                     self._robot_radius_m)
 
     def _update_contacts(self) -> None:
         now = set()
@@ -448,6 +538,12 @@ class SimWorld:
                 now.add(other)
         self.collisions += len(now - self._contacts)
         self._contacts = now
+        if now and self._movers:
+            touched = [i for i, (body, _r) in enumerate(self._movers) if body in now]
+            if touched:
+                pos, _ = self._base_link_pose()
+                for i in touched:
+                    self._crowd.touch(i, self.time_s, (float(pos[0]), float(pos[1])))
 
     @property
     def time_s(self) -> float:
@@ -476,11 +572,6 @@ class SimWorld:
         yaw = p.getEulerFromQuaternion(orn, physicsClientId=self.client)[2]
         return float(pos[0]), float(pos[1]), float(yaw)
 
-    def robot_pose_3d(self) -> tuple[tuple[float, float, float], tuple[float, ...]]:
-        """True ``base_link`` position (m) and orientation quaternion (x, y, z, w)."""
-        pos, orn = self._base_link_pose()
-        return tuple(pos), tuple(orn)
-
     def _base_link_pose(self):
         c = self.client
         pos, orn = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=c)
@@ -493,14 +584,20 @@ class SimWorld:
         cs, sn = math.cos(yaw), math.sin(yaw)
         return (cs * lin[0] + sn * lin[1], -sn * lin[0] + cs * lin[1], float(ang[2]))
 
-    def mover_states(self) -> list[tuple[int, float, float, float, float, float]]:
-        """True mover states ``(body_id, x_m, y_m, vx_m_s, vy_m_s, radius_m)`` now."""
-        t = self.time_s
-        out = []
-        for body, path, r in self._movers:
-            x, y, vx, vy = path.state(t)
-            out.append((body, x, y, vx, vy, r))
-        return out
+    def mover_states(self) -> list[MoverState]:
+        """True mover states ``MoverState(id, x_m, y_m, vx_m_s, vy_m_s, radius_m)`` now
+        (``id`` = body id; a plain tuple in that order)."""
+        return [MoverState(body, w.x_m, w.y_m, w.vx_m_s, w.vy_m_s, r)
+                for (body, r), w in zip(self._movers, self._crowd.walkers, strict=True)]
+
+    def mover_params(self) -> list[MoverParams]:
+        """The movers' realised parameters (speed, start time, route offset after the
+        per-seed draws), in spec order; ``.to_dict()`` for the log."""
+        return list(self._mover_params)
+
+    def mover_contacts(self) -> list[int]:
+        """Per mover, the number of contact reactions (step-backs) it started."""
+        return [w.contacts for w in self._crowd.walkers]
 
     def link_pose(self, link_name: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """World pose (position, quaternion) of a robot link's URDF frame."""
@@ -539,7 +636,7 @@ class SimWorld:
         if not self._movers:
             return boxes.copy(), cyls.copy()
         movers = np.array([(self._prisms[b].x_m, self._prisms[b].y_m, r,
-                            self._prisms[b].height_m) for b, _, r in self._movers])
+                            self._prisms[b].height_m) for b, r in self._movers])
         return boxes.copy(), np.vstack([cyls, movers])
 
     # ------------------------------------------------------------- lifetime
