@@ -49,7 +49,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-
 from apfnav.robot.sim_movers import MODES, WaypointPath
 
 BEHAVIOURS = ("scripted", "dwell", "reactive")
