@@ -120,7 +120,9 @@ def test_sees_boxes_cylinders_and_walkers_but_not_itself():
             lidar = SimLidar(w, height_m=height, model=LidarModel(noise=False))
             true = lidar.true_ranges()
             _, _, yaw = w.robot_pose()
-            k = lambda deg: int(round((math.radians(deg) - yaw) / math.radians(1.0))) % 360  # noqa: E731
+
+            def k(deg, yaw=yaw):
+                return int(round((math.radians(deg) - yaw) / math.radians(1.0))) % 360
             assert true[k(90)] == pytest.approx(2.0, abs=0.01)      # box face at y = 2
             assert true[k(180)] == pytest.approx(2.7, abs=0.01)     # cylinder
             assert true[k(270)] == pytest.approx(1.25, abs=0.01)    # walker body
