@@ -135,6 +135,10 @@ class SocialForceParams:
     arrive_m: float = 0.3
     range_m: float = 3.0
     """Agents farther than this (centre distance) are ignored (force < 1e-4 of A)."""
+    update_period_s: float = 1.0 / 30.0
+    """The repulsion terms are re-evaluated at this period (30 Hz) and held in
+    between; the driving term and the integration run at every step. (Far below
+    ``tau``; it keeps a walker's cost per physics step near a scripted one's.)"""
 
 
 @dataclass(frozen=True)
@@ -449,8 +453,8 @@ def obstacle_repulsion(x_m: float, y_m: float, radius_m: float, boxes: np.ndarra
         c, s = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
         qx, qy = x_m - boxes[:, 0], y_m - boxes[:, 1]
         lx, ly = c * qx + s * qy, -s * qx + c * qy                 # box frame
-        nx = np.clip(lx, -boxes[:, 2], boxes[:, 2])
-        ny = np.clip(ly, -boxes[:, 3], boxes[:, 3])
+        nx = np.minimum(np.maximum(lx, -boxes[:, 2]), boxes[:, 2])
+        ny = np.minimum(np.maximum(ly, -boxes[:, 3]), boxes[:, 3])
         ex, ey = lx - nx, ly - ny                                 # nearest point -> centre
         d = np.hypot(ex, ey)
         near = (d < range_m) & (d > 1e-9)
@@ -536,6 +540,8 @@ class SocialForceWalker(Walker):
         self._k = 0                                # position in _targets
         self._done = False
         self._dwell_until = -math.inf
+        self._force = (0.0, 0.0)
+        self._force_t_s = -math.inf
         self.x_m, self.y_m = self.pts[0]
 
     @property
@@ -583,15 +589,18 @@ class SocialForceWalker(Walker):
         hx, hy = (ex, ey) if (ex or ey) else (self.vx_m_s, self.vy_m_s)
         hn = math.hypot(hx, hy)
         hx, hy = (hx / hn, hy / hn) if hn > 1e-9 else (1.0, 0.0)
-        agents = list(others) + ([robot] if robot is not None else [])
-        for o in agents:
-            fx, fy = agent_repulsion(self.x_m, self.y_m, self.radius_m, hx, hy, o, p)
-            ax += fx
-            ay += fy
-        fx, fy = obstacle_repulsion(self.x_m, self.y_m, self.radius_m, obstacles[0],
-                                    obstacles[1], p.wall_a_m_s2, p.wall_b_m)
-        ax += fx
-        ay += fy
+        if t_s - self._force_t_s >= p.update_period_s - 1e-9:
+            fx, fy = obstacle_repulsion(self.x_m, self.y_m, self.radius_m, obstacles[0],
+                                        obstacles[1], p.wall_a_m_s2, p.wall_b_m)
+            agents = list(others) + ([robot] if robot is not None else [])
+            for o in agents:
+                gx, gy = agent_repulsion(self.x_m, self.y_m, self.radius_m, hx, hy, o, p)
+                fx += gx
+                fy += gy
+            self._force = (fx, fy)
+            self._force_t_s = t_s
+        ax += self._force[0]
+        ay += self._force[1]
         vx, vy = self.vx_m_s + ax * dt_s, self.vy_m_s + ay * dt_s
         v = math.hypot(vx, vy)
         if v > self.speed_m_s:
