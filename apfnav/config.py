@@ -330,6 +330,13 @@ class LidarSection(_Section):
     noise: bool = True
     """Range noise and quantisation of :class:`apfnav.robot.lidar.LidarModel`."""
 
+    def model(self):
+        """The :class:`apfnav.robot.lidar.LidarModel` of these settings (for
+        ``SimLidar(world, rate_hz=rate_hz, height_m=height_m, model=...)``)."""
+        from apfnav.robot.lidar import LidarModel
+        return LidarModel(range_min_m=self.range_min_m, range_max_m=self.range_max_m,
+                          angle_step_deg=self.angle_step_deg, noise=self.noise)
+
     @model_validator(mode="after")
     def _range(self) -> LidarSection:
         if self.range_min_m >= self.range_max_m:

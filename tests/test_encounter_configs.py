@@ -71,6 +71,9 @@ def test_lidar_defaults_are_the_rplidar_a1_class_and_off():
     assert not lidar.enabled
     assert (lidar.range_min_m, lidar.range_max_m, lidar.angle_step_deg, lidar.rate_hz) == (
         0.15, 12.0, 1.0, 10.0)
+    model = load_config(ENCOUNTERS[0], ["robot.lidar.range_max_m=6",
+                                        "robot.lidar.angle_step_deg=0.5"]).robot.lidar.model()
+    assert model.range_max_m == 6.0 and model.n_beams == 720 and model.noise
 
 
 MOVER = "world:\n  movers:\n    - waypoints_m: [[1, 3], [6, 3]]\n"
