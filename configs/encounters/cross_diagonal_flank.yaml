@@ -15,8 +15,8 @@ world:
       waypoints_m: [[3.0, 0.6], [6.5, 5.4]]
       mode: once
       speed_band_m_s: [0.8, 1.1]
-      start_time_s: 2.0
-      start_time_jitter_s: 3.0
+      start_time_s: 4.5
+      start_time_jitter_s: 2.0
       offset_jitter_m: [0.4, 0.0]
   knowledge: known
 tracking:

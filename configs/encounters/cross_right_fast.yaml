@@ -1,7 +1,8 @@
 # cross_right_fast.yaml -- perpendicular crossing from the robot's right at
 # 0.9-1.2 m/s (a hurried walker). Same hall as cross_left_slow: the robot drives
 # (1, 2) -> (9, 2); the walker crosses once, south to north, at x = 5.5-6.5 m,
-# starting 6-9 s in. At 1.2 m/s it is in the Kinect's 57-degree view only
+# starting 9-11 s in,
+# timed to reach the route when the robot does. At 1.2 m/s it is in the Kinect's 57-degree view only
 # briefly, so this tests anticipation of a fast crosser. Fair: the walker
 # occupies the robot's lane for under a second; a robot that is slow near the
 # crossing point lets it pass. The predictor represents 1.25 m/s
@@ -15,8 +16,8 @@ world:
       waypoints_m: [[6.0, 0.5], [6.0, 3.5]]
       mode: once
       speed_band_m_s: [0.9, 1.2]
-      start_time_s: 6.0
-      start_time_jitter_s: 3.0
+      start_time_s: 9.0
+      start_time_jitter_s: 2.0
       offset_jitter_m: [0.5, 0.0]
   knowledge: known
 tracking:
