@@ -29,6 +29,7 @@ from apfnav.world_script import WorldScript, add_object, split_removable
 
 if TYPE_CHECKING:
     from apfnav.config import ExperimentConfig
+    from apfnav.robot.sim_lidar import SimLidar
     from apfnav.robot.sim_world import SimWorld
 
 
@@ -39,6 +40,7 @@ class SessionParts:
     world : the simulated world (ground truth), ``None`` without one.
     base : the drive base (simulated, or serial to a virtual or real base).
     camera : the depth camera, ``None`` when disabled.
+    lidar : the optional planar lidar (``robot.lidar``), ``None`` when disabled.
     """
 
     world: SimWorld | None
@@ -53,6 +55,7 @@ class SessionParts:
     static_grid: GridMap
     driver_name: str
     world_script: WorldScript
+    lidar: SimLidar | None = None
     closers: list[Callable[[], None]] = field(default_factory=list)
 
     def close(self) -> None:
@@ -70,6 +73,7 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
     from apfnav.robot.kinect import KinectModel
     from apfnav.robot.sim_base import SimDriveBase
     from apfnav.robot.sim_kinect import SimKinect
+    from apfnav.robot.sim_lidar import SimLidar
     from apfnav.robot.sim_world import SimWorld
 
     closers: list[Callable[[], None]] = []
@@ -98,6 +102,10 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
                                 lateral_px=0.8 if k.noise else 0.0, axial_noise=k.noise)
             camera = SimKinect(world, k.width, k.height, k.rate_hz, k.hfov_deg, k.vfov_deg,
                                model=model, renderer=k.renderer)
+        lidar = None
+        if cfg.robot.lidar.enabled:
+            lc = cfg.robot.lidar
+            lidar = SimLidar(world, rate_hz=lc.rate_hz, height_m=lc.height_m, model=lc.model())
         start = cfg.session.start
         odom = Odometry(wheel, alphas=cfg.robot.odometry.alphas,
                         x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad))
@@ -115,7 +123,8 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
             controller=make_controller(cfg.nav.controller.kind, cfg.controller_params()),
             planner=planner,
             static_grid=cfg.static_grid(), driver_name=driver_name,
-            world_script=WorldScript(world, changes, removable), closers=closers)
+            world_script=WorldScript(world, changes, removable), lidar=lidar,
+            closers=closers)
     except BaseException:
         # a part that fails to build (bad port, bad parameter) releases the ones built
         for fn in reversed(closers):

@@ -35,6 +35,7 @@ metrics, never by the robot's own pipeline.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,7 +58,7 @@ from apfnav.stages.mapping import MapStage
 from apfnav.stages.plan import PlanStage, ReplanPolicy
 from apfnav.stages.recovery import RecoveryStage
 from apfnav.stages.safety import SafetyStage
-from apfnav.stages.sense import SenseStage
+from apfnav.stages.sense import LidarSenseStage, SenseStage
 from apfnav.stages.step import StepStage
 from apfnav.stages.track import TrackStage
 from apfnav.stages.types import Command
@@ -95,6 +96,7 @@ class Stages:
 
     step: StepStage
     sense: SenseStage
+    lidar: LidarSenseStage
     track: TrackStage
     map: MapStage
     anticipate: AnticipateStage
@@ -110,10 +112,11 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     """The stages of one session, each from its config section."""
     k, det, pred = cfg.robot.kinect, cfg.tracking.detector, cfg.tracking.prediction
     nav = cfg.nav
-    return Stages(
+    stages = Stages(
         step=StepStage(parts.base, parts.odometry, cfg.session.control_rate_hz),
         sense=SenseStage(parts.camera, stride=k.effective_stride,
                          height_min_m=det.height_min_m, height_max_m=det.height_max_m),
+        lidar=LidarSenseStage(parts.lidar),
         track=TrackStage(parts.tracker, parts.predictor, parts.costmap,
                          cfg.detector_params(), hfov_deg=k.hfov_deg,
                          range_min_m=k.range_min_m, range_max_m=k.range_max_m,
@@ -154,6 +157,9 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                            cfg.make_recent_points() if cfg.safety.memory.enabled else None,
                            enabled=cfg.safety.enabled),
     )
+    lc = cfg.robot.lidar
+    stages.track.fov["lidar"] = (2.0 * math.pi, lc.range_min_m, lc.range_max_m)
+    return stages
 
 
 class Session:
@@ -251,17 +257,24 @@ class Session:
         perception = None
         with timer.phase("sense"):
             perception = s.sense.run(tick)
+            scan = s.lidar.run(tick)
         with timer.phase("track"):
             tracking = s.track.run(tick, perception)
+            if scan is not None:
+                tracking = s.track.run(tick, scan)
         if perception is not None:
             with timer.phase("costmap"):
                 s.map.run(perception, tracking)
             with timer.phase("anticipate"):
                 s.anticipate.observe(tick, perception)
                 s.safety.observe(tick, perception)
+        if scan is not None:
+            with timer.phase("costmap"):
+                s.map.run(scan, tracking)
+            s.safety.observe(tick, scan)
         with timer.phase("predict"):
             prediction = s.avoid.run(tick.t_s, tick.xy, s.plan.state, tracking,
-                                     learn=perception is not None)
+                                     learn=perception is not None or scan is not None)
         with timer.phase("plan"):
             plan = s.plan.run(tick.t_s, tick.xy, goal, s.avoid.holding_local_plan(tick.t_s))
         with timer.phase("control"):

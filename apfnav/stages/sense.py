@@ -7,8 +7,15 @@ band (mapped and tracked), above is ignored.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+import numpy as np
+
 from apfnav.robot.camera import DepthCamera, depth_to_points, planar_pose_matrix
 from apfnav.stages.types import Perception, Tick
+
+if TYPE_CHECKING:
+    from apfnav.robot.sim_lidar import SimLidar
 
 
 class SenseStage:
@@ -36,3 +43,22 @@ class SenseStage:
         band = (z >= self.height_min_m) & (z <= self.height_max_m)
         return Perception(t_s=tick.t_s, sensor_xy_m=tick.xy, obstacle_points_m=pts[band],
                           floor_xy_m=floor_xy)
+
+
+class LidarSenseStage:
+    """``run(tick) -> Perception | None``: a due planar lidar scan as world points at
+    the scan height (no floor points; its free rays are the rays to its returns)."""
+
+    def __init__(self, lidar: SimLidar | None) -> None:
+        self.lidar = lidar
+
+    def run(self, tick: Tick) -> Perception | None:
+        if self.lidar is None:
+            return None
+        scan = self.lidar.read()
+        if scan is None:
+            return None
+        xy = scan.points_world(tick.pose3)
+        pts = np.column_stack([xy, np.full(len(xy), self.lidar.height_m)])
+        return Perception(t_s=tick.t_s, sensor_xy_m=tick.xy, obstacle_points_m=pts,
+                          floor_xy_m=np.zeros((0, 2)), sensor="lidar")

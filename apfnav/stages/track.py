@@ -36,6 +36,9 @@ class TrackStage:
         self.range_max_m = range_max_m
         self.visibility_margin_m = visibility_margin_m
         self.moving_speed_m_s = moving_speed_m_s
+        self.fov: dict[str, tuple[float, float, float]] = {
+            "kinect": (self.hfov_rad, range_min_m, range_max_m)}
+        """Per sensor: (horizontal field of view rad, range min m, range max m)."""
         self.last = TrackingOut()
 
     def is_moving(self, track: Track) -> bool:
@@ -49,8 +52,8 @@ class TrackStage:
             return self.last
         detections = detect(perception.obstacle_points_m, self.costmap.as_grid(),
                             perception.sensor_xy_m, self.detector)
-        visible = in_view_predicate(tick.pose3, self.hfov_rad, self.range_min_m,
-                                    self.range_max_m, self.visibility_margin_m)
+        hfov, rmin, rmax = self.fov[perception.sensor]
+        visible = in_view_predicate(tick.pose3, hfov, rmin, rmax, self.visibility_margin_m)
         tracks = self.tracker.update(detections, perception.t_s, visible)
         for t in self.tracker.deleted:
             # the per-track counts go; the all-movers chain keeps what it learned

@@ -46,12 +46,14 @@ class Perception:
     sensor_xy_m : (2,) the robot's believed position when the frame was taken.
     obstacle_points_m : (N, 3) world points inside the obstacle height band.
     floor_xy_m : (M, 2) world (x, y) of the points below the band (the floor).
+    sensor : which sensor: ``kinect`` or ``lidar``.
     """
 
     t_s: float
     sensor_xy_m: np.ndarray
     obstacle_points_m: np.ndarray
     floor_xy_m: np.ndarray
+    sensor: str = "kinect"
 
 
 @dataclass(frozen=True)
