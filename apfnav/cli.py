@@ -31,6 +31,7 @@ COMMANDS: dict[str, str] = {
     "drive": "drive",
     "virtual-base": "virtual_base",
     "sweep": "sweep",
+    "report": "report",
 }
 
 

@@ -1,125 +1,133 @@
-"""Sweeps: many sessions from one experiment file, and their results table.
+"""Sweeps: many sessions from one experiment file, resumable, tabulated and plotted.
 
-An experiment file is YAML::
+The experiment file format is in :mod:`apfnav.sweep_spec`. Running one::
 
-    base: demo.yaml                 # session config, relative to this file
-    set:                            # overrides applied to every run (optional)
-      session.timeout_s: 60
-    grid:                           # Cartesian product of overrides
-      session.seed: [0, 1, 2]
-      avoidance.enabled: [true, false]
+    DIR/runs/<run_id>/   summary.json, log.jsonl, session.png (or failure.json)
+    DIR/results.csv      one row per finished run (:mod:`apfnav.sweep_results`)
+    DIR/results.png      the main figures per scenario and variant
 
-Each run writes its own ``DIR/run_NNN/`` (summary.json, log.jsonl, session.png);
-the sweep writes ``DIR/results.json`` and ``DIR/results.csv``.
+Runs already done in ``DIR`` (same run id: same scenario, variant, overrides
+and seed) are skipped, so rerunning an interrupted or extended experiment only
+runs what is missing. Backends: ``local`` (spawned worker processes,
+:mod:`apfnav.sweep_local`) and ``ray`` (Ray tasks, :mod:`apfnav.sweep_ray`).
 """
 
 from __future__ import annotations
 
-import csv
-import itertools
-import json
+import sys
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-import yaml
+from apfnav.sweep_results import aggregate, format_table, to_rows, write_csv
+from apfnav.sweep_run import execute_run, load_done
+from apfnav.sweep_spec import Experiment, load_experiment
 
-from apfnav.errors import InputError
-
-RESULT_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m",
-               "replans", "predicted_collisions", "rtf", "end_reason")
-
-
-@dataclass(frozen=True)
-class SweepRun:
-    index: int
-    overrides: tuple[str, ...]
-    params: dict[str, Any]
+BACKENDS = ("local", "ray")
 
 
-def _fmt(value: Any) -> str:
-    return json.dumps(value) if not isinstance(value, str) else value
+@dataclass
+class SweepResult:
+    """What :func:`run_sweep` did.
 
-
-def load_experiment(path: Path) -> tuple[Path, list[SweepRun]]:
-    """Read an experiment file -> (base config path, runs). Raises InputError."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such experiment file") from None
-    except yaml.YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: an experiment must be a mapping with 'base' and 'grid'")
-    unknown = set(data) - {"base", "set", "grid"}
-    if unknown:
-        raise InputError(f"{path}: unknown key(s) {sorted(unknown)}; expected base, set, grid")
-    if "base" not in data:
-        raise InputError(f"{path}: base: missing (the session config to sweep)")
-    base = (path.parent / str(data["base"])).resolve()
-    fixed = data.get("set") or {}
-    grid = data.get("grid") or {}
-    if not isinstance(fixed, dict) or not isinstance(grid, dict):
-        raise InputError(f"{path}: 'set' and 'grid' must be mappings of key.path: value")
-    for key, values in grid.items():
-        if not isinstance(values, list) or not values:
-            raise InputError(f"{path}: grid.{key}: must be a non-empty list of values")
-    fixed_ov = tuple(f"{k}={_fmt(v)}" for k, v in fixed.items())
-    keys = list(grid)
-    runs = []
-    for i, combo in enumerate(itertools.product(*(grid[k] for k in keys))):
-        params = dict(zip(keys, combo, strict=True))
-        ov = fixed_ov + tuple(f"{k}={_fmt(v)}" for k, v in params.items())
-        runs.append(SweepRun(i, ov, params))
-    return base, runs
-
-
-def _run_one(base: Path, run: SweepRun, out_dir: Path) -> dict[str, Any]:
-    from apfnav.config import load_config
-    from apfnav.session import Session
-
-    cfg = load_config(base, list(run.overrides))
-    outcome = Session(cfg, out_dir / f"run_{run.index:03d}", progress=False).run()
-    row = {"run": run.index, **run.params}
-    row.update({k: outcome.summary.get(k) for k in RESULT_KEYS})
-    row["success"] = outcome.success
-    return row
-
-
-def run_sweep(path: Path, out_dir: Path, workers: int = 1,
-              on_result: Callable[[dict[str, Any]], None] | None = None
-              ) -> list[dict[str, Any]]:
-    """Run every session of the experiment; return the rows sorted by run index.
-
-    All configs are validated before anything is simulated.
+    Attributes
+    ----------
+    rows: results rows of every finished run, in experiment order.
+    total: runs in the experiment.
+    skipped: runs already done before this invocation.
+    ran: runs finished in this invocation.
+    failed: rows with ``status == 'failed'``.
+    interrupted: stopped by Ctrl-C before every run finished.
     """
-    from apfnav.config import load_config
 
-    base, runs = load_experiment(path)
-    for run in runs:  # validate everything first: bad input loses nothing
-        load_config(base, list(run.overrides))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
-    if workers <= 1:
-        for run in runs:
-            rows.append(_run_one(base, run, out_dir))
-            if on_result:
-                on_result(rows[-1])
+    rows: list[dict[str, Any]]
+    total: int
+    skipped: int
+    ran: int
+    failed: int
+    interrupted: bool = False
+
+
+def write_report(out_dir: str | Path, rows: list[dict[str, Any]]) -> str:
+    """Write ``results.png`` for ``rows`` and return the grouped text table."""
+    from apfnav.sweep_plot import plot_results
+
+    groups = aggregate(rows)
+    if groups:
+        plot_results(groups, Path(out_dir) / "results.png")
+    return format_table(groups)
+
+
+def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
+              backend: str = "local", ray_address: str | None = None,
+              retry_failed: bool = False, progress: bool = True,
+              task: Callable[..., dict[str, Any]] = execute_run) -> SweepResult:
+    """Run every session of the experiment not yet done in ``out_dir``.
+
+    Parameters
+    ----------
+    path: the experiment YAML.
+    out_dir: the sweep directory (created).
+    workers: parallel sessions (local backend: worker processes).
+    backend: ``local`` or ``ray``.
+    ray_address: Ray cluster address (``None``: ``RAY_ADDRESS`` or a local instance).
+    retry_failed: rerun runs recorded as failed (default: keep their record).
+    progress: a progress bar over runs on stderr.
+    task: the per-run function (local backend only).
+
+    Raises
+    ------
+    InputError
+        A bad experiment file or any run's config (before anything runs).
+    KeyboardInterrupt
+        After writing ``results.csv`` with the runs that finished.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    exp: Experiment = load_experiment(path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    done: dict[str, dict[str, Any]] = {}
+    for spec in exp.runs:
+        rec = load_done(spec, out)
+        if rec is not None and not (retry_failed and rec["status"] == "failed"):
+            done[spec.run_id] = rec
+    todo = [s for s in exp.runs if s.run_id not in done]
+    skipped = len(done)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(exp.runs), initial=skipped, desc="sweep", unit="run",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    n_failed = sum(r["status"] == "failed" for r in done.values())
+    bar.set_postfix(failed=n_failed)
+    interrupted = False
+    if backend == "local":
+        from apfnav.sweep_local import run_local
+        records = run_local(todo, str(out), str(path), workers, task=task)
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
-            futures = [ex.submit(_run_one, base, run, out_dir) for run in runs]
-            for fut in futures:
-                rows.append(fut.result())
-                if on_result:
-                    on_result(rows[-1])
-    rows.sort(key=lambda r: r["run"])
-    (out_dir / "results.json").write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
-    with (out_dir / "results.csv").open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["run"])
-        writer.writeheader()
-        writer.writerows(rows)
-    return rows
+        from apfnav.sweep_ray import run_ray
+        records = run_ray(todo, str(out), str(path), workers, address=ray_address)
+    try:
+        for rec in records:
+            done[rec["run_id"]] = rec
+            if rec["status"] == "failed":
+                n_failed += 1
+                bar.write(f"run {rec['run_id']} failed (exit {rec['exit_code']}): "
+                          f"{rec['error']}", file=sys.stderr)
+            bar.set_postfix(failed=n_failed)
+            bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        records.close()
+        bar.close()
+        rows = to_rows([done[s.run_id] for s in exp.runs if s.run_id in done], exp.param_keys)
+        write_csv(rows, out / "results.csv")
+    result = SweepResult(rows, len(exp.runs), skipped, len(done) - skipped,
+                         sum(r["status"] == "failed" for r in rows), interrupted)
+    if interrupted:
+        raise KeyboardInterrupt(result)
+    return result

@@ -1,39 +1,56 @@
-"""``apfnav sweep EXPERIMENT.yaml --out DIR``: many sessions and a results table."""
+"""``apfnav sweep EXPERIMENT.yaml --out DIR``: many sessions, a results table and plot."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+EXIT_INTERRUPTED = 130
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "sweep", help="run many sessions (a grid of config overrides) and tabulate them",
-        description="Run every combination of an experiment file's grid of overrides on "
-        "its base config. Writes DIR/run_NNN/ per session plus DIR/results.json and "
-        "DIR/results.csv, and prints the table. See apfnav.sweep for the file format.",
-        epilog="Exit codes: 0 every run succeeded; 1 some run failed; 2 bad input.")
-    p.add_argument("experiment", type=Path, help="experiment YAML (base, set, grid)")
-    p.add_argument("--out", type=Path, required=True, help="output directory")
+        "sweep", help="run many sessions (scenarios x variants x grid x seeds) and tabulate them",
+        description="Run every session of an experiment file (bases, variants, set, grid, "
+        "seeds; see docs/experiments.md) into DIR/runs/<run_id>/, skipping runs already "
+        "done there, then write DIR/results.csv and DIR/results.png and print the table "
+        "grouped by scenario and variant. A run that raises or whose worker dies is "
+        "recorded as failed and the others go on; Ctrl-C stops the workers and keeps "
+        "what finished (run the same command again to resume).",
+        epilog="Exit codes: 0 every run finished (whether or not its robot reached the "
+        "goal: see the table); 1 some run failed (raised or its worker died: see the "
+        "error column); 2 bad experiment file or config (nothing is run); 130 interrupted.")
+    p.add_argument("experiment", type=Path, help="experiment YAML")
+    p.add_argument("--out", type=Path, required=True, help="sweep directory")
     p.add_argument("--workers", type=int, default=1,
-                   help="parallel sessions (processes; default 1)")
+                   help="parallel sessions (worker processes or Ray tasks; default 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local worker processes (default) or Ray tasks (pip install "
+                   "'apfnav[ray]')")
+    p.add_argument("--ray-address", default=None,
+                   help="Ray cluster to join (default: $RAY_ADDRESS, else a local instance)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="rerun runs recorded as failed (default: keep their record)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from apfnav.sweep import RESULT_KEYS, run_sweep
+    from apfnav.sweep import run_sweep, write_report
 
-    if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-
-    def show(row: dict) -> None:
-        params = " ".join(f"{k}={v}" for k, v in row.items()
-                          if k not in RESULT_KEYS and k not in ("run", "success"))
-        print(f"run {row['run']:3d} {params}: {row['end_reason']}, "
-              f"collisions={row['collisions']}, time_s={row['time_s']:.1f}, "
-              f"path_length_m={row['path_length_m']:.2f}", flush=True)
-
-    rows = run_sweep(args.experiment, args.out, workers=args.workers, on_result=show)
-    ok = sum(r["success"] for r in rows)
-    print(f"{ok}/{len(rows)} runs succeeded; table: {args.out}/results.csv")
-    return 0 if ok == len(rows) else 1
+    try:
+        res = run_sweep(args.experiment, args.out, args.workers, backend=args.backend,
+                        ray_address=args.ray_address, retry_failed=args.retry_failed,
+                        progress=not args.quiet)
+    except KeyboardInterrupt as exc:
+        res = exc.args[0] if exc.args else None
+        if res is not None:
+            print(f"interrupted: {len(res.rows)}/{res.total} runs done, kept in "
+                  f"{args.out}/results.csv; run the same command again to resume",
+                  file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(write_report(args.out, res.rows))
+    print(f"{res.total} runs: {res.skipped} already done, {res.ran} run now, "
+          f"{res.failed} failed; {args.out}/results.csv, {args.out}/results.png")
+    return 1 if res.failed else 0
