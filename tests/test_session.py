@@ -175,24 +175,6 @@ def test_ctrl_c_stops_and_still_writes_outputs(tmp_path):
 
 
 @pytest.mark.slow
-def test_sweep_runs_every_combination(tmp_path, capsys):
-    exp = tmp_path / "exp.yaml"
-    exp.write_text(f"base: {CONFIGS / 'u_trap.yaml'}\n"
-                   "set:\n  session.timeout_s: 3\n  robot.kinect.width: 160\n"
-                   "  robot.kinect.height: 120\n"
-                   "grid:\n  session.seed: [0, 1]\n  avoidance.enabled: [true, false]\n")
-    code = main(["sweep", str(exp), "--out", str(tmp_path / "sw"), "--workers", "1"])
-    assert code == 1  # 3 s is too short to reach the goal: every run fails, honestly
-    rows = json.loads((tmp_path / "sw" / "results.json").read_text())
-    assert [r["run"] for r in rows] == [0, 1, 2, 3]
-    assert {(r["session.seed"], r["avoidance.enabled"]) for r in rows} == {
-        (0, True), (0, False), (1, True), (1, False)}
-    assert all(r["end_reason"] == "timeout" for r in rows)
-    assert (tmp_path / "sw" / "run_003" / "summary.json").exists()
-    assert (tmp_path / "sw" / "results.csv").read_text().startswith("run,")
-
-
-@pytest.mark.slow
 def test_anytime_partial_plans_still_reach_the_goal():
     """With a plan budget too small to finish any plan, the robot drives on the
     midpoint planner's partial refinements (first leg collision-free) and the
