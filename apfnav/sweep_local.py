@@ -14,7 +14,9 @@ Workers ignore SIGINT: Ctrl-C reaches the driver, which terminates the workers
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing import get_context
 from multiprocessing.connection import Connection, wait
@@ -29,6 +31,9 @@ Task = Callable[[RunSpec, str, str], dict[str, Any]]
 def _worker_main(conn: Connection, task: Task) -> None:
     """Worker loop: receive ``(spec, out_dir, exp_file)``, send the record; ``None`` ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the driver's stdout is the results table: worker chatter (PyBullet's banner) -> stderr
+    sys.stdout.flush()
+    os.dup2(2, 1)
     while True:
         try:
             job = conn.recv()
@@ -120,7 +125,10 @@ def run_local(specs: Iterable[RunSpec], out_dir: str, exp_file: str, workers: in
                     w.conn.send((w.spec, out_dir, exp_file))
                 yield rec
         for w in pool:
-            w.conn.send(None)
+            try:
+                w.conn.send(None)
+            except OSError:  # already gone
+                continue
             w.proc.join(5.0)
     finally:
         for w in pool:

@@ -28,6 +28,12 @@ def main(args: argparse.Namespace) -> int:
     out = args.dir if args.dir.is_dir() else args.dir.parent
     table = write_report(out, rows)
     by = tuple(c.strip() for c in args.by.split(",") if c.strip())
+    unknown = [c for c in by if rows and c not in rows[0]]
+    if not by or unknown:
+        from apfnav.errors import InputError
+        raise InputError(f"--by: no column {unknown[0] if unknown else args.by!r} in "
+                         f"{args.dir}; columns include scenario, variant, seed and the "
+                         "override keys")
     if by != ("scenario", "variant"):
         table = format_table(aggregate(rows, by), by)
     print(table)

@@ -1,0 +1,35 @@
+# study.yaml -- the comparison study of issue 11: does the paper's method (midpoint
+# planner + Markov prediction + avoidance) beat its ablations and the baselines?
+#
+#   apfnav sweep configs/experiments/study.yaml --out runs/study --workers 2
+#   apfnav report runs/study            # table + results.png again, from results.csv
+#
+# Five variants over the scenario library, 10 seeds each. The moving-obstacle
+# encounters (configs/encounters/*.yaml) join `bases` as they land.
+name: study
+description: midpoint + Markov + avoidance against constant velocity, no avoidance, APF, A*
+bases:
+  # static
+  - ../u_trap.yaml
+  - ../narrow_passage.yaml
+  # changing map
+  - ../changing.yaml
+  # unknown map (mapped by the Kinect on the way)
+  - ../unknown_map.yaml
+  # moving obstacles
+  - ../demo.yaml
+  - ../crossing.yaml
+  - ../patrol.yaml
+variants:
+  markov: {}                                  # the paper's method (the defaults)
+  cv: {tracking.prediction.model: cv}         # constant-velocity prediction instead of Markov
+  no_avoidance: {avoidance.enabled: false}    # prediction ignored: plan and follow only
+  apf: {nav.planner: apf}                     # classic APF global planner, same controller
+  astar: {nav.planner: astar}                 # A* global planner, same controller
+set:
+  robot.kinect.width: 320                     # 320x240: a quarter of the pixels, same FOV
+  robot.kinect.height: 240
+  nav.plan_budget_ms: 1000                    # wall-clock budget never hit: results do not
+                                              # depend on the machine's load or the backend
+  output.plot: false                          # per-run session.png off (apfnav run redraws one)
+seeds: 10
