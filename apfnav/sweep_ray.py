@@ -52,10 +52,15 @@ def run_ray(specs: Iterable[RunSpec], out_dir: str, exp_file: str, workers: int 
     address = address or os.environ.get("RAY_ADDRESS") or None
     started = False
     if not ray.is_initialized():
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        try:
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        except Exception as exc:  # noqa: BLE001 - Ray raises plain Exception / ConnectionError
+            ray.shutdown()
+            where = f"join the Ray cluster at {address}" if address else "start a local Ray"
+            raise InputError(f"--backend ray: cannot {where}: {exc}") from None
         started = True
     remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
     queue = specs[::-1]

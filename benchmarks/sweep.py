@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -58,8 +59,13 @@ def _ray_overhead() -> float | None:
     except ImportError:
         return None
     t0 = time.perf_counter()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    ray.get(ray.remote(lambda: None).remote())
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        ray.get(ray.remote(lambda: None).remote())
+    except Exception as exc:  # noqa: BLE001 - e.g. the raylet times out on a loaded machine
+        print(f"ray did not start: {exc}", file=sys.stderr)
+        ray.shutdown()
+        return None
     return time.perf_counter() - t0
 
 
@@ -80,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     runs, timeout_s = (4, 4.0) if args.quick else (8, 8.0)
 
     result: dict = {"quick": args.quick, "runs": runs, "session_timeout_s": timeout_s}
+    if hasattr(os, "getloadavg"):
+        result["load_avg_1min_at_start"] = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         exp = _experiment(tmp, runs, timeout_s)

@@ -4,8 +4,7 @@
 #   apfnav sweep configs/experiments/study.yaml --out runs/study --workers 2
 #   apfnav report runs/study            # table + results.png again, from results.csv
 #
-# Five variants over the scenario library, 10 seeds each. The moving-obstacle
-# encounters (configs/encounters/*.yaml) join `bases` as they land.
+# Five variants over the scenario library (20 scenarios), 10 seeds each: 1000 runs.
 name: study
 description: midpoint + Markov + avoidance against constant velocity, no avoidance, APF, A*
 bases:
@@ -20,6 +19,20 @@ bases:
   - ../demo.yaml
   - ../crossing.yaml
   - ../patrol.yaml
+  # the encounter library (configs/encounters/, per-seed walker jitter)
+  - ../encounters/corner.yaml
+  - ../encounters/cross_diagonal_behind.yaml
+  - ../encounters/cross_diagonal_front.yaml
+  - ../encounters/cross_left_slow.yaml
+  - ../encounters/cross_right_fast.yaml
+  - ../encounters/crowd_room.yaml
+  - ../encounters/doorway.yaml
+  - ../encounters/dwell_on_path.yaml
+  - ../encounters/head_on_corridor_2m.yaml
+  - ../encounters/head_on_corridor_3m.yaml
+  - ../encounters/overtake.yaml
+  - ../encounters/patrol_learned.yaml
+  - ../encounters/two_walkers.yaml
 variants:
   markov: {}                                  # the paper's method (the defaults)
   cv: {tracking.prediction.model: cv}         # constant-velocity prediction instead of Markov
