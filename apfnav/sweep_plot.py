@@ -34,6 +34,10 @@ def plot_results(groups: Sequence[dict[str, Any]], path: str | Path) -> None:
                                                           * max(1, len(variants)) * 0.5 + 3),
                                                       2.2 * len(PANELS)), squeeze=False)
     for ax, (key, ci_key, label) in zip(axes[:, 0], PANELS, strict=True):
+        if all(math.isnan(g[key]) for g in groups):
+            ax.text(0.5, 0.5, "no run has this figure" if key != "mean_time_to_goal_s"
+                    else "no run reached the goal", transform=ax.transAxes, ha="center",
+                    va="center", color="0.4")
         for j, v in enumerate(variants):
             xs, ys, lo, hi = [], [], [], []
             for i, s in enumerate(scenarios):

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from apfnav import errors
-from apfnav.outputs import write_json
+from apfnav.outputs import to_jsonable, write_json
 from apfnav.sweep_spec import RunSpec, build_config
 
 EXIT_OK = 0
@@ -76,7 +76,8 @@ def execute_run(spec: RunSpec, out_dir: str, exp_file: str = "<experiment>") -> 
         code = EXIT_BAD_INPUT if isinstance(exc, _bad_input_types()) else EXIT_INTERNAL
         return failed(spec, out_dir, code, f"{type(exc).__name__}: {exc}",
                       traceback.format_exc())
-    summary = dict(outcome.summary)
+    # plain JSON types, exactly as summary.json holds them (a resumed run reads that file)
+    summary = json.loads(json.dumps(to_jsonable(outcome.summary)))
     summary.setdefault("success", outcome.success)
     if not (d / "summary.json").exists():  # the session writes it; make sure
         write_json(d / "summary.json", summary)

@@ -133,8 +133,11 @@ def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path):
     out = tmp_path / "sw"
     cmd = [sys.executable, "-m", "apfnav", "sweep", str(exp), "--out", str(out),
            "--workers", "1", "--quiet"]
+    # SIGINT back to its default in the child: a shell starts background jobs (e.g. a
+    # backgrounded pytest) with SIGINT ignored, and a child would inherit that
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 300
         while not list(out.glob("runs/*/summary.json")):

@@ -10,8 +10,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report", help="redraw a sweep's table and results.png from its results.csv",
         description="Read DIR/results.csv (written by 'apfnav sweep'), print the table "
-        "grouped by scenario and variant (rates with Wilson 95 %% intervals, means with "
-        "t 95 %% intervals over seeds) and rewrite DIR/results.png. Nothing is rerun.",
+        "grouped by scenario and variant (rates with Wilson 95 % intervals, means with "
+        "t 95 % intervals over seeds) and rewrite DIR/results.png. Nothing is rerun.",
         epilog="Exit codes: 0 done; 2 no readable results.csv in DIR.")
     p.add_argument("dir", type=Path, help="sweep directory (or its results.csv)")
     p.add_argument("--by", default="scenario,variant",
