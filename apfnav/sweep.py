@@ -14,7 +14,9 @@ runs what is missing. Backends: ``local`` (spawned worker processes,
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +49,19 @@ class SweepResult:
     ran: int
     failed: int
     interrupted: bool = False
+
+
+def _sigterm_as_interrupt() -> Callable[[], None]:
+    """Treat SIGTERM (a job scheduler stopping the sweep) like Ctrl-C while the runs go on;
+    return the function that restores the previous handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def write_report(out_dir: str | Path, rows: list[dict[str, Any]]) -> str:
@@ -104,6 +119,7 @@ def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
     n_failed = sum(r["status"] == "failed" for r in done.values())
     bar.set_postfix(failed=n_failed)
     interrupted = False
+    restore = _sigterm_as_interrupt()
     if backend == "local":
         from apfnav.sweep_local import run_local
         records = run_local(todo, str(out), str(path), workers, task=task)
@@ -124,6 +140,7 @@ def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
     finally:
         records.close()
         bar.close()
+        restore()
         rows = to_rows([done[s.run_id] for s in exp.runs if s.run_id in done], exp.param_keys)
         write_csv(rows, out / "results.csv")
     result = SweepResult(rows, len(exp.runs), skipped, len(done) - skipped,

@@ -8,8 +8,10 @@ is hand-rolled rather than a ``ProcessPoolExecutor`` so that a worker that dies
 run the worker had, records it as failed with the worker's exit status, starts
 a replacement and carries on.
 
-Workers ignore SIGINT: Ctrl-C reaches the driver, which terminates the workers
-(their unfinished runs are simply not done) and re-raises ``KeyboardInterrupt``.
+Workers ignore SIGINT and SIGTERM: Ctrl-C (or a scheduler's SIGTERM to the
+process group) is handled by the driver alone, which kills the workers (their
+unfinished runs are simply not done, never recorded as failed) and re-raises
+``KeyboardInterrupt``. A worker whose driver is gone exits at its next message.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ Task = Callable[[RunSpec, str, str], dict[str, Any]]
 def _worker_main(conn: Connection, task: Task) -> None:
     """Worker loop: receive ``(spec, out_dir, exp_file)``, send the record; ``None`` ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     # the driver's stdout is the results table: worker chatter (PyBullet's banner) -> stderr
     sys.stdout.flush()
     os.dup2(2, 1)
@@ -62,9 +65,9 @@ class _Worker:
         child.close()
         self.spec: RunSpec | None = None
 
-    def stop(self, kill: bool = False) -> None:
+    def stop(self) -> None:
         if self.proc.is_alive():
-            self.proc.kill() if kill else self.proc.terminate()
+            self.proc.kill()  # workers ignore SIGINT and SIGTERM
         self.proc.join(5.0)
         self.conn.close()
 
@@ -84,7 +87,7 @@ def run_local(specs: Iterable[RunSpec], out_dir: str, exp_file: str, workers: in
 
     A worker that dies mid-run yields a ``failed`` record with its exit status
     (negative: killed by that signal) and is replaced. On ``KeyboardInterrupt``
-    (or the generator being closed) every worker is terminated.
+    (or the generator being closed) every worker is killed.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -117,7 +120,7 @@ def run_local(specs: Iterable[RunSpec], out_dir: str, exp_file: str, workers: in
                     assert spec is not None
                     rec = failed(spec, out_dir, code if code is not None else -1,
                                  _describe_exit(code))
-                    w.stop(kill=True)
+                    w.stop()
                     pool[pool.index(w)] = w = _Worker(ctx, task)
                 w.spec = None
                 if queue:

@@ -128,7 +128,9 @@ def test_raising_run_and_killed_worker_are_recorded_and_the_rest_goes_on(tmp_pat
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path, sig):
+    """Ctrl-C (SIGINT to the foreground process group), or a scheduler's SIGTERM to it."""
     exp = experiment(tmp_path, "seeds: 3\n")
     out = tmp_path / "sw"
     cmd = [sys.executable, "-m", "apfnav", "sweep", str(exp), "--out", str(out),
@@ -144,7 +146,7 @@ def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no run finished"
             time.sleep(0.2)
-        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground group
+        os.killpg(proc.pid, sig)  # Ctrl-C sends SIGINT to the whole foreground group
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
@@ -154,6 +156,7 @@ def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path):
     assert "Traceback" not in err and "resume" in err
     kept = read_results(out)
     assert 1 <= len(kept) < 6
+    assert all(r["status"] == "ok" for r in kept)  # the runs cut short are not "failed"
     before = mtimes(out)
     res = run_sweep(exp, out, workers=1, progress=False)
     assert res.skipped == len(before) and res.ran == 6 - len(before)
