@@ -121,6 +121,10 @@ def run_local(specs: Iterable[RunSpec], out_dir: str, exp_file: str, workers: in
                     rec = failed(spec, out_dir, code if code is not None else -1,
                                  _describe_exit(code))
                     w.stop()
+                    if not queue:  # nothing left for a replacement to do
+                        pool.remove(w)
+                        yield rec
+                        continue
                     pool[pool.index(w)] = w = _Worker(ctx, task)
                 w.spec = None
                 if queue:
