@@ -7,7 +7,6 @@ bases: [../u_trap.yaml, ../narrow_passage.yaml]
 set:
   robot.kinect.width: 320
   robot.kinect.height: 240
-  nav.plan_budget_ms: 1000
   output.plot: false
 grid:
   nav.g: [0.5, 1.0, 2.0]

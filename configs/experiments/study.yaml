@@ -42,7 +42,5 @@ variants:
 set:
   robot.kinect.width: 320                     # 320x240: a quarter of the pixels, same FOV
   robot.kinect.height: 240
-  nav.plan_budget_ms: 1000                    # wall-clock budget never hit: results do not
-                                              # depend on the machine's load or the backend
   output.plot: false                          # per-run session.png off (apfnav run redraws one)
 seeds: 10
