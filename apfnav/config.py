@@ -245,6 +245,10 @@ class WorldSection(_Section):
     boxes: list[BoxSpec] = Field(default_factory=list)
     cylinders: list[CylinderSpec] = Field(default_factory=list)
     movers: list[MoverSpec] = Field(default_factory=list)
+    mover_behaviour: Literal["scripted", "reactive"] | None = None
+    """Override every mover's behaviour (e.g. a sweep variant): ``reactive`` makes all
+    walkers see the robot (dwells kept); ``scripted`` makes reactive walkers blind
+    (dwell walkers keep their stops). ``None``: each mover's own ``behaviour``."""
     changes: list[ChangeSpec] = Field(default_factory=list)
     knowledge: KnowledgeSpec = Field(default_factory=KnowledgeSpec)
 

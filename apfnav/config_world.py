@@ -173,7 +173,7 @@ def world_spec(cfg: ExperimentConfig) -> dict[str, Any]:
     if grid is not None:
         occupancy = {"cells": grid.occupied.copy(), "resolution_m": grid.resolution_m,
                      "origin_m": list(grid.origin_m), "height_m": cfg.world.map.height_m}
-    movers = [mover_spec(m) for m in cfg.world.movers]
+    movers = [mover_spec(m, cfg.world.mover_behaviour) for m in cfg.world.movers]
     s = cfg.session.start
     return {
         "walls": walls,
@@ -185,20 +185,26 @@ def world_spec(cfg: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-def mover_spec(m: Any) -> dict[str, Any]:
+def mover_spec(m: Any, behaviour_override: str | None = None) -> dict[str, Any]:
     """One ``world.movers`` entry as the SimWorld mover mapping.
 
     The keys of today's scripted movers only, plus the behaviour and variation
     keys when they differ from their defaults (so existing specs are unchanged).
+    ``behaviour_override`` is ``world.mover_behaviour``.
     """
+    behaviour = m.behaviour
+    if behaviour_override == "reactive":
+        behaviour = "reactive"
+    elif behaviour_override == "scripted" and behaviour == "reactive":
+        behaviour = "dwell" if m.dwell is not None else "scripted"
     d: dict[str, Any] = {"radius_m": m.radius_m, "height_m": m.height_m,
                          "waypoints_m": [list(p) for p in m.waypoints_m],
                          "speed_m_s": m.speed_m_s, "mode": m.mode,
                          "start_time_s": m.start_time_s}
     if m.name is not None:
         d["name"] = m.name
-    if m.behaviour != "scripted":
-        d["behaviour"] = m.behaviour
+    if behaviour != "scripted":
+        d["behaviour"] = behaviour
     if m.dwell is not None:
         d["dwell"] = {"at": list(m.dwell.at), "duration_s": m.dwell.duration_s}
     if m.speed_band_m_s is not None:

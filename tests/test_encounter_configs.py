@@ -104,3 +104,13 @@ def test_bad_mover_and_lidar_input_names_file_line_and_key(tmp_path, capsys, tex
     assert code == 2
     err = capsys.readouterr().err
     assert f"exp.yaml:{line}: {key}:" in err and "Traceback" not in err
+
+
+def test_mover_behaviour_override_makes_every_walker_reactive():
+    from apfnav.config_world import mover_spec
+
+    cfg = load_config(next(p for p in ENCOUNTERS if p.stem == "dwell_on_path"),
+                      ["world.mover_behaviour=reactive"])
+    specs = [mover_spec(m, cfg.world.mover_behaviour) for m in cfg.world.movers]
+    assert specs and all(s["behaviour"] == "reactive" for s in specs)
+    assert any("dwell" in s for s in specs)  # the stop stays
