@@ -722,10 +722,10 @@ class ExperimentConfig(_Section):
         from apfnav.tracking.tracker import TrackerParams
         t = self.tracking.tracker
         return TrackerParams(
-            accel_sigma_mps2=t.process_noise_m_s2, gate_probability=t.gate_probability,
+            accel_sigma_m_s2=t.process_noise_m_s2, gate_probability=t.gate_probability,
             confirm_hits=t.confirm_hits, tentative_max_misses=t.tentative_max_misses,
             max_misses=t.delete_misses, max_position_trace_m2=t.max_cov_trace_m2,
-            init_speed_sigma_mps=t.init_speed_sigma_m_s, reacquire_dist_m=t.reacquire_dist_m)
+            init_speed_sigma_m_s=t.init_speed_sigma_m_s, reacquire_dist_m=t.reacquire_dist_m)
 
     def predictor_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`apfnav.tracking.markov.MarkovPredictor` (world bounds)."""
@@ -733,7 +733,7 @@ class ExperimentConfig(_Section):
         w, h = self.size_m
         return {"bounds_m": (0.0, 0.0, w, h), "cell_m": p.cell_m, "step_s": p.step_s,
                 "smoothing": p.smoothing, "prior_strength": p.prior_strength,
-                "global_weight": p.global_weight, "max_speed_mps": p.max_speed_m_s}
+                "global_weight": p.global_weight, "max_speed_m_s": p.max_speed_m_s}
 
     def make_costmap(self, known=None):
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s

@@ -101,7 +101,7 @@ def bench_prediction(eval_laps: float) -> dict:
     tn = np.arange(1, 9) * 0.25
     for j, m in enumerate(loops()):
         rng = np.random.default_rng(100 + j)
-        lap = m.length_m / m.speed_mps
+        lap = m.length_m / m.speed_m_s
         trk = MultiTargetTracker()
         pred = MarkovPredictor((-4, -4, 4, 4), 0.25, 0.25)
         for k in range(int((4 + eval_laps) * lap / DT)):

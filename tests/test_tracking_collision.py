@@ -97,7 +97,7 @@ def test_bad_input():
         predict_collision(np.array([1.0, 0.0]), xy, 0.2, [tr], pred)
     with pytest.raises(ValueError, match="horizon_s"):
         predict_collision(t, xy, 0.2, [tr], pred, horizon_s=-1.0)
-    coarse = MarkovPredictor((-5, -5, 5, 5), 1.0, 0.25, max_speed_mps=1.0)
+    coarse = MarkovPredictor((-5, -5, 5, 5), 1.0, 0.25, max_speed_m_s=1.0)
     with pytest.raises(ValueError, match="cell_m"):
         predict_collision(t, xy, 0.1, [track(1.0, 0.0, -1.0, 0.0, radius=0.1)], coarse)
     assert predict_collision(t, xy, 0.2, [], pred) is None

@@ -121,7 +121,7 @@ def test_straight_mover_without_counts_predicts_constant_velocity():
 def test_patrol_loop_markov_beats_constant_velocity_at_turns():
     rng = np.random.default_rng(11)
     m = PolylineMover(np.array([[-2, -1.2], [1.5, -1.2], [1.5, 1.3], [-2, 1.3]]), 0.7)
-    lap = m.length_m / m.speed_mps
+    lap = m.length_m / m.speed_m_s
     trk = MultiTargetTracker()
     pred = MarkovPredictor((-4, -4, 4, 4), 0.25, 0.25)
     dt = 1 / 15

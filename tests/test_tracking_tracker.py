@@ -32,8 +32,8 @@ def test_model_matrices():
     assert np.allclose(Q[:2, 2:], 0)
     trk = MultiTargetTracker()
     trk.update([det_at([1.0, 2.0])], 0.0)
-    kf = trk.tracks[0].kf
-    assert np.array_equal(kf.H, H_CV)  # set by hand, not by kinematic_kf
+    # set by hand, not by kinematic_kf (filterpy #206 / #229): picks x and y of [x, vx, y, vy]
+    assert np.array_equal(H_CV, [[1, 0, 0, 0], [0, 0, 1, 0]])
     assert np.allclose(H_CV @ trk.tracks[0].x, [1.0, 2.0])
 
 
@@ -42,7 +42,7 @@ def test_filter_is_consistent_on_its_own_model():
     rng = np.random.default_rng(7)
     p = TrackerParams()
     dt = 1 / 30
-    F, Q = cv_transition(dt), cv_process_noise(dt, p.accel_sigma_mps2)
+    F, Q = cv_transition(dt), cv_process_noise(dt, p.accel_sigma_m_s2)
     R = np.array([[0.03**2, 0.0002], [0.0002, 0.05**2]])
     nees, sq, raw = [], [], []
     for _ in range(30):
@@ -170,7 +170,8 @@ def test_unobservable_track_coasts_without_misses():
     """A mover that leaves the field of view is not forgotten while it cannot be seen:
     its track coasts on the constant-velocity prediction and counts no misses. Where it
     could have been seen and was not, misses count as usual."""
-    p = TrackerParams(confirm_hits=3, max_misses=5)
+    # a large trace limit: this test is about misses, not about the coasting noise
+    p = TrackerParams(confirm_hits=3, max_misses=5, max_position_trace_m2=50.0)
     dt = 0.1
 
     def walk(observable, frames_unseen):

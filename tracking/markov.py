@@ -5,7 +5,7 @@ States are the cells of a prediction grid (``cell_m``, e.g. 0.25 m) placed like
 lower-left corner); a step is ``step_s`` seconds. A mover may only stay or move
 to one of its 8 neighbours per step (the 3x3 stencil), so the transition matrix
 has at most 9 entries per row and ``cell_m / step_s`` bounds the representable
-speed (``max_speed_mps``; faster transitions are clipped to one cell per axis).
+speed (``max_speed_m_s``; faster transitions are clipped to one cell per axis).
 
 Learning (:meth:`MarkovPredictor.learn`, incremental): each confirmed track's
 history is resampled every ``step_s`` by linear interpolation and every
@@ -84,7 +84,7 @@ def _axis_weights(a: float) -> tuple[float, float, float]:
     return (max(-a, 0.0), 1.0 - abs(a), max(a, 0.0))
 
 
-def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
+def velocity_stencil(velocity_m_s: np.ndarray, velocity_cov: np.ndarray | None,
                      step_s: float, cell_m: float) -> np.ndarray:
     """(9,) prior transition stencil of a constant-velocity point (see module docstring).
 
@@ -92,7 +92,7 @@ def velocity_stencil(velocity_mps: np.ndarray, velocity_cov: np.ndarray | None,
     weights 1/3 and 1/6; ``L`` the Cholesky factor of ``velocity_cov``). Scalar
     code: it runs once per track and prediction.
     """
-    vx, vy = (float(c) for c in np.asarray(velocity_mps, dtype=float).reshape(2))
+    vx, vy = (float(c) for c in np.asarray(velocity_m_s, dtype=float).reshape(2))
     if not (math.isfinite(vx) and math.isfinite(vy)):
         vx = vy = 0.0  # an unknown velocity predicts "stay" (spread by the covariance)
     pts = [(vx, vy, 1.0)]
@@ -155,26 +155,26 @@ class MarkovPredictor:
     prior_strength: pseudo-counts of the Kalman-velocity prior (alpha).
     global_weight: weight of the global counts; their total is capped at
         ``global_max_pseudo`` pseudo-counts per row.
-    max_speed_mps: fastest mover to represent; requires ``cell_m / step_s >= max_speed_mps``.
+    max_speed_m_s: fastest mover to represent; requires ``cell_m / step_s >= max_speed_m_s``.
     blocked: optional (rows, cols) bool, cells a mover cannot enter (walls).
 
     Raises
     ------
     ValueError: empty or inverted bounds; a grid of fewer than 3 x 3 cells
         (``cell_m`` too coarse for the bounds); a step too long for
-        ``max_speed_mps`` at this ``cell_m``.
+        ``max_speed_m_s`` at this ``cell_m``.
     """
 
     def __init__(self, bounds_m: tuple[float, float, float, float], cell_m: float = 0.25,
                  step_s: float = 0.25, smoothing: float = 0.005, prior_strength: float = 3.0,
                  global_weight: float = 0.25, global_max_pseudo: float = 2.0,
-                 max_speed_mps: float = 1.0, blocked: np.ndarray | None = None) -> None:
+                 max_speed_m_s: float = 1.0, blocked: np.ndarray | None = None) -> None:
         xmin, ymin, xmax, ymax = (float(b) for b in bounds_m)
         if not (np.isfinite([xmin, ymin, xmax, ymax]).all() and xmax > xmin and ymax > ymin):
             raise ValueError(f"bounds_m must be finite (xmin, ymin, xmax, ymax) with max > min, "
                              f"got {bounds_m!r}")
         for name, v in (("cell_m", cell_m), ("step_s", step_s),
-                        ("max_speed_mps", max_speed_mps)):
+                        ("max_speed_m_s", max_speed_m_s)):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
         for name, v in (("smoothing", smoothing), ("prior_strength", prior_strength),
@@ -184,10 +184,10 @@ class MarkovPredictor:
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
         if smoothing + prior_strength <= 0:
             raise ValueError("smoothing + prior_strength must be > 0")
-        if cell_m / step_s < max_speed_mps - 1e-12:
+        if cell_m / step_s < max_speed_m_s - 1e-12:
             raise ValueError(f"step_s={step_s} too long for cell_m={cell_m}: a mover at "
-                             f"max_speed_mps={max_speed_mps} would skip cells "
-                             f"(need cell_m / step_s >= max_speed_mps)")
+                             f"max_speed_m_s={max_speed_m_s} would skip cells "
+                             f"(need cell_m / step_s >= max_speed_m_s)")
         cols = int(math.ceil((xmax - xmin) / cell_m - 1e-9))
         rows = int(math.ceil((ymax - ymin) / cell_m - 1e-9))
         if rows < 3 or cols < 3:
@@ -196,7 +196,7 @@ class MarkovPredictor:
         self.cell_m, self.step_s = float(cell_m), float(step_s)
         self.smoothing, self.prior_strength = float(smoothing), float(prior_strength)
         self.global_weight, self.global_max_pseudo = float(global_weight), float(global_max_pseudo)
-        self.max_speed_mps = float(max_speed_mps)
+        self.max_speed_m_s = float(max_speed_m_s)
         self.rows, self.cols = rows, cols
         blk = np.zeros((rows, cols), dtype=bool) if blocked is None else np.asarray(blocked, bool)
         if blk.shape != (rows, cols):

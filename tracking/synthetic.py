@@ -20,14 +20,14 @@ class PolylineMover:
     Attributes
     ----------
     waypoints_m: (K, 2) vertices (m).
-    speed_mps: speed along the path (m/s).
+    speed_m_s: speed along the path (m/s).
     closed: loop back from the last vertex to the first.
     t0_s: time at which it is at ``waypoints_m[0]`` (s); it waits there before.
     radius_m: body radius (m).
     """
 
     waypoints_m: np.ndarray
-    speed_mps: float
+    speed_m_s: float
     closed: bool = True
     t0_s: float = 0.0
     radius_m: float = 0.25
@@ -44,18 +44,18 @@ class PolylineMover:
 
     def position(self, t_s: np.ndarray | float) -> np.ndarray:
         """(..., 2) position at time ``t_s`` (past the end of an open path: stays there)."""
-        s = np.maximum(np.asarray(t_s, dtype=float) - self.t0_s, 0.0) * self.speed_mps
+        s = np.maximum(np.asarray(t_s, dtype=float) - self.t0_s, 0.0) * self.speed_m_s
         s = np.mod(s, self.length_m) if self.closed else np.minimum(s, self.length_m)
         x = np.interp(s, self._cum, self.waypoints_m[:, 0])
         y = np.interp(s, self._cum, self.waypoints_m[:, 1])
         return np.stack([x, y], axis=-1)
 
 
-def straight_mover(start_m, velocity_mps, duration_s: float, t0_s: float = 0.0,
+def straight_mover(start_m, velocity_m_s, duration_s: float, t0_s: float = 0.0,
                    radius_m: float = 0.25) -> PolylineMover:
-    """An open-path mover from ``start_m`` at ``velocity_mps`` for ``duration_s``."""
+    """An open-path mover from ``start_m`` at ``velocity_m_s`` for ``duration_s``."""
     p0 = np.asarray(start_m, dtype=float)
-    v = np.asarray(velocity_mps, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
     return PolylineMover(np.stack([p0, p0 + v * duration_s]), float(np.hypot(*v)),
                          closed=False, t0_s=t0_s, radius_m=radius_m)
 

@@ -1,13 +1,20 @@
 """Multi-target tracker: constant-velocity Kalman filters, Mahalanobis gating, GNN.
 
-Per track a :class:`filterpy.kalman.KalmanFilter` with state ``x = [x, vx, y, vy]``
-(m, m/s) and textbook symbols:
+Per track a constant-velocity Kalman filter with state ``x = [x, vx, y, vy]``
+(m, m/s), run with filterpy's functional ``predict`` / ``update`` on the
+:class:`Track`'s own ``x`` and ``P`` (the track is the one owner of its state),
+and textbook symbols:
 
 * ``F(dt) = blockdiag([[1, dt], [0, 1]] x 2)``: constant velocity;
 * ``Q(dt) = Q_discrete_white_noise(dim=2, dt, var=accel_sigma^2, block_size=2)``:
   piecewise-constant white acceleration, ``G G^T var`` with ``G = [dt^2/2, dt]``;
 * ``H = [[1, 0, 0, 0], [0, 0, 1, 0]]``, set by hand (filterpy's ``kinematic_kf``
   builds a wrong ``H`` for ``dim > 1``: filterpy issues #206 / #229);
+* coasting: a confirmed track whose predicted position the sensor cannot see
+  (the ``observable`` predicate of :meth:`MultiTargetTracker.update` is false)
+  is predicted with ``Q(dt, coast_process_noise_m_s2)`` instead: a person out
+  of view may turn, stop or speed up, so its uncertainty grows like that of a
+  manoeuvring body, not of a confident straight line;
 * ``R`` per detection, from :func:`apfnav.tracking.noise.measurement_covariance`,
   plus ``(r_track - r_det)^2 I`` when the detection is narrower than the track
   (partial view behind an occluder: the centre is uncertain by the unseen width);
@@ -33,17 +40,29 @@ fewer hits is deleted (one body); a track is confirmed after
 consecutive misses, a confirmed one after ``max_misses`` consecutive misses or
 when the trace of its position covariance exceeds ``max_position_trace_m2``.
 ``dt`` is the difference of the frame timestamps, so irregular frames are fine.
+
+Motion test (:func:`is_moving`, :meth:`MultiTargetTracker.moving_tracks`): a
+confirmed track counts as a mover (predicted and learned by the Markov chain,
+not mapped) only when its filtered position moved over the last
+``motion_window_s`` by more than its noise explains,
+``|p(t) - p(t - T)| > max(min_displacement_m, k sigma)`` with ``sigma^2`` the
+largest eigenvalue of the sum of the two position covariances, and its speed
+exceeds ``min_speed_m_s``. A wall seen from a drifting pose makes a track that
+jitters in place (and may have a velocity estimate of a few tenths of m/s for a
+frame or two); it does not move by ``min_displacement_m`` over a second.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from apfnav.tracking.detect import Detection
 from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import predict as kf_predict
+from filterpy.kalman import update as kf_update
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
@@ -58,9 +77,9 @@ def cv_transition(dt_s: float) -> np.ndarray:
     return F
 
 
-def cv_process_noise(dt_s: float, accel_sigma_mps2: float) -> np.ndarray:
+def cv_process_noise(dt_s: float, accel_sigma_m_s2: float) -> np.ndarray:
     """4x4 ``Q(dt)``: ``Q_discrete_white_noise(dim=2, dt, var=sigma_a^2, block_size=2)``."""
-    return Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_mps2**2, block_size=2)
+    return Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_m_s2**2, block_size=2)
 
 
 @dataclass
@@ -69,32 +88,48 @@ class TrackerParams:
 
     Attributes
     ----------
-    accel_sigma_mps2: white-acceleration standard deviation of the motion model (m/s^2).
+    accel_sigma_m_s2: white-acceleration standard deviation of the motion model (m/s^2).
     gate_probability: chi-square gate probability (2 dof).
     confirm_hits: hits before a tentative track is confirmed (M).
     tentative_max_misses: consecutive misses that delete a tentative track.
     max_misses: consecutive misses that delete a confirmed track (K).
     max_position_trace_m2: delete a track when trace of its position covariance exceeds this.
-    init_speed_sigma_mps: initial velocity standard deviation of a new track (m/s).
+    init_speed_sigma_m_s: initial velocity standard deviation of a new track (m/s).
     radius_alpha: exponential smoothing factor of the track radius.
     max_history: history entries kept per track (oldest dropped).
     reacquire_dist_m: second-stage association distance for confirmed tracks
         that fail the gate (a manoeuvre); 0 disables.
     partial_view_inflation: a detection narrower than the track (a partly
         occluded body) gets ``R + (r_track - r_det)^2 I``; the radius is then not updated.
+    coast_process_noise_m_s2: white-acceleration standard deviation (m/s^2) used
+        to predict a confirmed track its sensor cannot see (coasting); default 1.0,
+        the centripetal acceleration ``v^2 / r`` of a walker turning a corner at
+        1 m/s on a 1 m radius, or stopping from 1 m/s in 1 s (``>= accel_sigma_m_s2``).
+        With the default ``max_position_trace_m2 = 2`` an unseen track lives about
+        1.4 s past its last detection (position variance ``sigma_a^2 t^4 / 4`` per axis).
+    motion_window_s: time window ``T`` of the motion test (s).
+    min_displacement_m: displacement over ``T`` a mover must exceed (m).
+    motion_sigma_k: ``k``: the displacement must also exceed ``k`` standard
+        deviations of the two positions' combined uncertainty.
+    min_speed_m_s: a mover's filtered speed must also exceed this (m/s).
     """
 
-    accel_sigma_mps2: float = 0.5
+    accel_sigma_m_s2: float = 0.5
     gate_probability: float = 0.99
     confirm_hits: int = 3
     tentative_max_misses: int = 2
     max_misses: int = 10
     max_position_trace_m2: float = 2.0
-    init_speed_sigma_mps: float = 1.0
+    init_speed_sigma_m_s: float = 1.0
     radius_alpha: float = 0.2
     max_history: int = 2000
     reacquire_dist_m: float = 0.5
     partial_view_inflation: bool = True
+    coast_process_noise_m_s2: float = 1.0
+    motion_window_s: float = 1.0
+    min_displacement_m: float = 0.25
+    motion_sigma_k: float = 3.0
+    min_speed_m_s: float = 0.15
 
     def validate(self) -> None:
         if not 0.0 < self.gate_probability < 1.0:
@@ -102,10 +137,18 @@ class TrackerParams:
         for name in ("confirm_hits", "tentative_max_misses", "max_misses", "max_history"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("accel_sigma_mps2", "max_position_trace_m2", "init_speed_sigma_mps"):
+        for name in ("accel_sigma_m_s2", "max_position_trace_m2", "init_speed_sigma_m_s",
+                     "coast_process_noise_m_s2", "motion_window_s"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
+        for name in ("min_displacement_m", "motion_sigma_k", "min_speed_m_s"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v!r}")
+        if self.coast_process_noise_m_s2 < self.accel_sigma_m_s2:
+            raise ValueError(f"coast_process_noise_m_s2 ({self.coast_process_noise_m_s2}) must "
+                             f"be >= accel_sigma_m_s2 ({self.accel_sigma_m_s2})")
         if not 0.0 < self.radius_alpha <= 1.0:
             raise ValueError(f"radius_alpha must be in (0, 1], got {self.radius_alpha}")
 
@@ -124,6 +167,12 @@ class Track:
     history: (t_s, x_m, y_m) of the filtered position at every hit.
     radius_m: smoothed detection radius (m).
     t_s: time of the state (s).
+    coasting: the last prediction was made unseen (coast process noise).
+    history_var_m2: largest position-covariance eigenvalue (m^2) at each history entry
+        (same length as ``history``; used by the motion test).
+
+    ``x`` and ``P`` are the filter state itself: the tracker updates them in place
+    of a separate filter object (one owner).
     """
 
     id: int
@@ -136,7 +185,8 @@ class Track:
     history: list[tuple[float, float, float]] = field(default_factory=list)
     radius_m: float = 0.2
     t_s: float = 0.0
-    kf: KalmanFilter | None = field(default=None, repr=False, compare=False)
+    coasting: bool = False
+    history_var_m2: list[float] = field(default_factory=list, repr=False)
 
     @property
     def position(self) -> np.ndarray:
@@ -159,6 +209,50 @@ class Track:
         return self.P[np.ix_([1, 3], [1, 3])]
 
 
+def is_moving(track: Track, params: TrackerParams) -> bool:
+    """The motion test (module docstring): has a confirmed track shown motion?
+
+    Over the window ``w = min(T, span)`` of the track's history (``T =
+    params.motion_window_s``; at least ``T / 2`` of history is required), with
+    ``p1`` the latest history position and ``p0`` the one at ``t1 - w``
+    (interpolated), the track moves when
+
+        |p1 - p0| > max(min_displacement_m * w / T, k sqrt(s0^2 + s1^2))
+
+    and ``|v| > min_speed_m_s``; ``s^2`` is the largest eigenvalue of the position
+    covariance at each end (``Track.history_var_m2``; the current one when the
+    history does not record it). Tentative tracks never move.
+
+    Parameters
+    ----------
+    track: the track; ``history`` entries are (t_s, x_m, y_m).
+    params: :class:`TrackerParams` (``motion_window_s``, ``min_displacement_m``,
+        ``motion_sigma_k``, ``min_speed_m_s``).
+    """
+    if not track.confirmed or len(track.history) < 2:
+        return False
+    if not float(np.hypot(*track.velocity)) > params.min_speed_m_s:
+        return False
+    h = np.asarray(track.history, dtype=float)
+    T = params.motion_window_s
+    t1 = h[-1, 0]
+    w = min(T, t1 - h[0, 0])
+    if w < 0.5 * T - 1e-9:
+        return False
+    t0 = t1 - w
+    p0 = np.array([np.interp(t0, h[:, 0], h[:, 1]), np.interp(t0, h[:, 0], h[:, 2])])
+    disp = float(np.hypot(*(h[-1, 1:] - p0)))
+    if len(track.history_var_m2) == len(track.history):
+        var = np.asarray(track.history_var_m2)
+        v0 = float(np.interp(t0, h[:, 0], var))
+        v1 = float(var[-1])
+    else:
+        v0 = v1 = float(np.linalg.eigvalsh(track.position_covariance)[-1])
+    need = max(params.min_displacement_m * w / T,
+               params.motion_sigma_k * math.sqrt(max(v0 + v1, 0.0)))
+    return disp > need
+
+
 class MultiTargetTracker:
     """Global-nearest-neighbour multi-target tracker (see the module docstring)."""
 
@@ -176,6 +270,15 @@ class MultiTargetTracker:
     @property
     def confirmed_tracks(self) -> list[Track]:
         return [t for t in self.tracks if t.confirmed]
+
+    def moving_tracks(self, tracks: list[Track] | None = None) -> list[Track]:
+        """The confirmed tracks that pass the motion test (:func:`is_moving`).
+
+        These are the movers: predicted and learned by the Markov chain, not mapped.
+        ``tracks`` defaults to the current tracks.
+        """
+        src = self.tracks if tracks is None else tracks
+        return [t for t in src if is_moving(t, self.params)]
 
     @property
     def next_id(self) -> int:
@@ -215,10 +318,14 @@ class MultiTargetTracker:
         p = self.params
         if dt > 0 and self.tracks:
             F = cv_transition(dt)
-            Q = cv_process_noise(dt, p.accel_sigma_mps2)
+            Q = cv_process_noise(dt, p.accel_sigma_m_s2)
+            Qc = cv_process_noise(dt, p.coast_process_noise_m_s2)
             for tr in self.tracks:
-                tr.kf.predict(F=F, Q=Q)
-                tr.x, tr.P, tr.t_s = tr.kf.x, tr.kf.P, self.t_s
+                x_pred = F @ tr.x
+                tr.coasting = bool(tr.confirmed and observable is not None
+                                   and not observable(np.array([x_pred[0], x_pred[2]])))
+                tr.x, tr.P = kf_predict(tr.x, tr.P, F, Qc if tr.coasting else Q)
+                tr.t_s = self.t_s
 
         z = np.array([d.centroid_m for d in detections], dtype=float).reshape(-1, 2)
         R = np.array([d.covariance for d in detections], dtype=float).reshape(-1, 2, 2)
@@ -252,14 +359,13 @@ class MultiTargetTracker:
                     ti, ci = free_t[r], free_d[c]
                     tr = self.tracks[ti]
                     scale = max(float(d2[ti, ci]) / self.gate_d2, 1.0)
-                    tr.kf.P = tr.kf.P * scale
+                    tr.P = tr.P * scale
                     assigned_t.add(ti)
                     assigned_d.add(ci)
                     self._hit(tr, detections[det_idx[ci]])
         for i, tr in enumerate(self.tracks):
             tr.age += 1
-            if i not in assigned_t and (not tr.confirmed or observable is None
-                                        or observable(tr.position)):
+            if i not in assigned_t and not tr.coasting:
                 tr.misses += 1
         # births: unassigned detections outside every confirmed track's gate and
         # not overlapping any track's disc (two bodies cannot interpenetrate)
@@ -304,8 +410,8 @@ class MultiTargetTracker:
         if self.params.partial_view_inflation and miss > 0:
             # a partly occluded body: its centre is uncertain by the width not seen
             R = R + miss**2 * np.eye(2)
-        tr.kf.update(np.asarray(det.centroid_m, dtype=float), R=R, H=H_CV)
-        tr.x, tr.P = tr.kf.x, tr.kf.P
+        tr.x, tr.P = kf_update(tr.x, tr.P, np.asarray(det.centroid_m, dtype=float), R, H_CV)
+        tr.coasting = False
         tr.hits += 1
         tr.misses = 0
         if tr.hits >= self.params.confirm_hits:
@@ -317,8 +423,10 @@ class MultiTargetTracker:
 
     def _record(self, tr: Track) -> None:
         tr.history.append((self.t_s, float(tr.x[0]), float(tr.x[2])))
+        tr.history_var_m2.append(float(np.linalg.eigvalsh(tr.position_covariance)[-1]))
         if len(tr.history) > 2 * self.params.max_history:
             del tr.history[: len(tr.history) - self.params.max_history]
+            del tr.history_var_m2[: len(tr.history_var_m2) - self.params.max_history]
 
     def _overlaps(self, xy: np.ndarray, radius_m: float, exclude: Track | None) -> bool:
         """True when a disc at ``xy`` overlaps by more than half the radii a kept track."""
@@ -353,16 +461,12 @@ class MultiTargetTracker:
 
     def _birth(self, det: Detection) -> None:
         p = self.params
-        kf = KalmanFilter(dim_x=4, dim_z=2)
-        kf.x = np.array([det.centroid_m[0], 0.0, det.centroid_m[1], 0.0])
+        x = np.array([det.centroid_m[0], 0.0, det.centroid_m[1], 0.0])
         P = np.zeros((4, 4))
         P[np.ix_([0, 2], [0, 2])] = det.covariance
-        P[1, 1] = P[3, 3] = p.init_speed_sigma_mps**2
-        kf.P = P
-        kf.H = H_CV.copy()
-        kf.R = np.array(det.covariance, dtype=float)
-        tr = Track(id=self._next_id, x=kf.x, P=kf.P, radius_m=float(det.radius_m or 0.2),
-                   t_s=float(self.t_s), kf=kf, confirmed=p.confirm_hits <= 1)
+        P[1, 1] = P[3, 3] = p.init_speed_sigma_m_s**2
+        tr = Track(id=self._next_id, x=x, P=P, radius_m=float(det.radius_m or 0.2),
+                   t_s=float(self.t_s), confirmed=p.confirm_hits <= 1)
         self._next_id += 1
         self._record(tr)
         self.tracks.append(tr)
