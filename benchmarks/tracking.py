@@ -51,6 +51,7 @@ from apfnav.tracking.markov import MarkovPredictor  # noqa: E402
 from apfnav.tracking.metrics import MotAccumulator, ade_fde  # noqa: E402
 from apfnav.tracking.synthetic import (  # noqa: E402
     PolylineMover,
+    crossing_scenario,
     noisy_detection,
     straight_mover,
     visible_cylinder_points,
@@ -155,13 +156,8 @@ def bench_intrusion(trials: int) -> dict:
     for _ in range(trials):
         # the robot's path: a horizontal line at a random offset within one cell
         # (its alignment with the grid aliases the entry by up to cell / 2 / speed)
-        yc = rng.uniform(0.0, 0.25)
-        path = np.array([[-3.0, yc], [3.0, yc]])
-        speed, ang, side = rng.uniform(0.4, 1.0), rng.uniform(-0.5, 0.5), rng.choice([-1, 1])
-        v = speed * np.array([np.sin(ang), -side * np.cos(ang)])
-        m = straight_mover([rng.uniform(-1.5, 1.5), yc + side * 3.5], v, 12.0)
-        ts = np.arange(0, 12, DT)
-        t_entry = ts[np.argmax(np.abs(m.position(ts)[:, 1] - yc) <= r_robot + m.radius_m)]
+        sc = crossing_scenario(rng, dt_s=DT, robot_radius_m=r_robot)
+        path, m, ts, t_entry, yc = sc.path_xy_m, sc.mover, sc.times_s, sc.entry_s, sc.path_y_m
         trk = MultiTargetTracker()
         pred = MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25)
         for t in ts:

@@ -9,7 +9,11 @@ from apfnav.tracking.chain import expected_first_entry_steps, first_entry_pmf, p
 from apfnav.tracking.collision import path_cells
 from apfnav.tracking.markov import MarkovPredictor, velocity_stencil
 from apfnav.tracking.metrics import ade_fde
-from apfnav.tracking.synthetic import PolylineMover, noisy_detection, straight_mover
+from apfnav.tracking.synthetic import (
+    PolylineMover,
+    crossing_scenario,
+    noisy_detection,
+)
 from apfnav.tracking.tracker import MultiTargetTracker, Track
 
 SENSOR = np.array([0.0, -4.0])
@@ -149,26 +153,23 @@ def test_patrol_loop_markov_beats_constant_velocity_at_turns():
 def test_first_entry_time_into_a_corridor_matches_simulation():
     """Movers crossing a corridor (the robot's path): expected entry time at 2 s lead."""
     rng = np.random.default_rng(4)
-    path = np.array([[-3.0, 0.0], [3.0, 0.0]])
     errs = []
     for _ in range(6):
-        speed, ang, side = rng.uniform(0.4, 0.9), rng.uniform(-0.4, 0.4), rng.choice([-1, 1])
-        v = speed * np.array([np.sin(ang), -side * np.cos(ang)])
-        m = straight_mover([rng.uniform(-1, 1), side * 3.5], v, 12.0)
-        ts = np.arange(0, 12, 1 / 30)
-        r_sum = 0.2 + m.radius_m
-        t_entry = ts[np.argmax(np.abs(m.position(ts)[:, 1]) <= r_sum)]
+        sc = crossing_scenario(rng, speed_m_s=(0.4, 0.9), angle_rad=0.4,
+                               path_offset_m=(0.0, 0.0), start_x_m=1.0)
+        m = sc.mover
         trk = MultiTargetTracker()
         pred = MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25)
-        for t in ts:
+        for t in sc.times_s:
             trk.update([noisy_detection(m.position(t), SENSOR, rng)]
                        if rng.random() > 0.1 else [], t)
             pred.learn(trk.confirmed_tracks)
-            if t >= t_entry - 2.0:
+            if t >= sc.entry_s - 2.0:
                 tr = trk.confirmed_tracks[0]
-                pmf, et = pred.first_entry(tr, path_cells(pred, path, 0.2 + tr.radius_m), 24)
+                A = path_cells(pred, sc.path_xy_m, 0.2 + tr.radius_m)
+                pmf, et = pred.first_entry(tr, A, 24)
                 assert pmf.sum() > 0.95
-                errs.append(et - (t_entry - t))
+                errs.append(et - (sc.entry_s - t))
                 break
     assert np.mean(np.abs(errs)) < 0.3
 

@@ -47,13 +47,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from apfnav.nav.grid import GridMap
+from apfnav.tracking import collision as _collision
 from apfnav.tracking.chain import (
-    STENCIL_DC,
-    STENCIL_DR,
     _stencil_structure,
     stencil_to_transpose,
     stencil_valid,
 )
+from apfnav.tracking.collision import CollisionPrediction
+from apfnav.tracking.flow import FlowGrid, grid_shape
 from apfnav.tracking.tracker import Track
 
 
@@ -144,7 +145,7 @@ class _Counts:
 
 
 class MarkovPredictor:
-    """Per-track + global first-order Markov chains over grid cells.
+    """Per-track + global first-order Markov chains over grid cells (the ``markov`` model).
 
     Parameters
     ----------
@@ -157,6 +158,11 @@ class MarkovPredictor:
         ``global_max_pseudo`` pseudo-counts per row.
     max_speed_m_s: fastest mover to represent; requires ``cell_m / step_s >= max_speed_m_s``.
     blocked: optional (rows, cols) bool, cells a mover cannot enter (walls).
+    window_quantile, window_extra_s: the conflict window of :meth:`predict_collision`
+        (:func:`apfnav.tracking.collision.conflict_window`).
+
+    This is the ``markov`` model of :func:`apfnav.tracking.predictors.make_predictor`
+    and implements :class:`apfnav.tracking.predictors.Predictor`.
 
     Raises
     ------
@@ -168,11 +174,14 @@ class MarkovPredictor:
     def __init__(self, bounds_m: tuple[float, float, float, float], cell_m: float = 0.25,
                  step_s: float = 0.25, smoothing: float = 0.005, prior_strength: float = 3.0,
                  global_weight: float = 0.25, global_max_pseudo: float = 2.0,
-                 max_speed_m_s: float = 1.0, blocked: np.ndarray | None = None) -> None:
+                 max_speed_m_s: float = 1.0, blocked: np.ndarray | None = None,
+                 window_quantile: float = 0.1, window_extra_s: float = 2.0) -> None:
         xmin, ymin, xmax, ymax = (float(b) for b in bounds_m)
         if not (np.isfinite([xmin, ymin, xmax, ymax]).all() and xmax > xmin and ymax > ymin):
             raise ValueError(f"bounds_m must be finite (xmin, ymin, xmax, ymax) with max > min, "
                              f"got {bounds_m!r}")
+        _collision._check_window_args(0.0, window_quantile, window_extra_s)
+        self.window_quantile, self.window_extra_s = float(window_quantile), float(window_extra_s)
         for name, v in (("cell_m", cell_m), ("step_s", step_s),
                         ("max_speed_m_s", max_speed_m_s)):
             if not (np.isfinite(v) and v > 0):
@@ -188,11 +197,7 @@ class MarkovPredictor:
             raise ValueError(f"step_s={step_s} too long for cell_m={cell_m}: a mover at "
                              f"max_speed_m_s={max_speed_m_s} would skip cells "
                              f"(need cell_m / step_s >= max_speed_m_s)")
-        cols = int(math.ceil((xmax - xmin) / cell_m - 1e-9))
-        rows = int(math.ceil((ymax - ymin) / cell_m - 1e-9))
-        if rows < 3 or cols < 3:
-            raise ValueError(f"cell_m={cell_m} too coarse for bounds_m={bounds_m}: "
-                             f"{cols}x{rows} cells, need at least 3x3")
+        rows, cols = grid_shape(bounds_m, cell_m)
         self.cell_m, self.step_s = float(cell_m), float(step_s)
         self.smoothing, self.prior_strength = float(smoothing), float(prior_strength)
         self.global_weight, self.global_max_pseudo = float(global_weight), float(global_max_pseudo)
@@ -209,6 +214,25 @@ class MarkovPredictor:
             np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), axis=-1))
         self._tracks: dict[int, _Counts] = {}
         self._learned: dict[int, tuple[float, int, int]] = {}  # id -> (t, row, col) last sample
+
+    name = "markov"
+
+    # ------------------------------------------------------------------ predictor interface
+    def predict_collision(self, robot_times_s: np.ndarray, robot_xy_m: np.ndarray,
+                          robot_radius_m: float, tracks: Iterable[Track],
+                          threshold: float = 0.3, horizon_s: float = 3.0,
+                          clearance_m: float = 0.0) -> CollisionPrediction | None:
+        """Earliest predicted collision with its conflict window:
+        :func:`apfnav.tracking.collision.predict_collision` on this chain."""
+        return _collision.predict_collision(
+            robot_times_s, robot_xy_m, robot_radius_m, tracks, self, threshold=threshold,
+            horizon_s=horizon_s, clearance_m=clearance_m,
+            window_quantile=self.window_quantile, window_extra_s=self.window_extra_s)
+
+    def flow_grid(self) -> FlowGrid:
+        """Per-cell traffic the global chain has seen (:class:`FlowGrid`)."""
+        return FlowGrid(self._global.sum(axis=2), self.cell_m,
+                        (float(self.grid.origin_m[0]), float(self.grid.origin_m[1])), self.step_s)
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -322,19 +346,54 @@ class MarkovPredictor:
         return stencil_to_transpose(W).T.tocsr()
 
     def _start(self, track: Track) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Bilinear split of the track position: rows (4,), cols (4,), weights (4,)."""
+        """Start distribution of the track: rows (K,), cols (K,), weights (K,) summing to 1.
+
+        A well-localised track (largest position standard deviation ``sigma <=
+        cell_m / 2``) splits its position bilinearly over the four nearest cell
+        centres (the mean is the position exactly). An uncertain one (a coasting
+        track, see :class:`apfnav.tracking.tracker.TrackerParams`) starts from its
+        Gaussian ``N(position, position_covariance)`` evaluated at the cell centres
+        within ``3 sigma`` (per axis) and normalised, so the prediction spreads with
+        the covariance. Cells outside the grid are dropped (mass renormalised).
+        """
         fr, fc = self._frac_rc(track.position)
         fr, fc = float(fr), float(fc)
         if not (-1.0 <= fr <= self.rows and -1.0 <= fc <= self.cols) or not np.isfinite(fr + fc):
             return None
         fr = min(max(fr, 0.0), self.rows - 1.0)
         fc = min(max(fc, 0.0), self.cols - 1.0)
+        S = np.asarray(track.position_covariance, dtype=float)
+        sd = math.sqrt(max(float(np.linalg.eigvalsh(S)[-1]), 0.0)) if np.all(np.isfinite(S)) \
+            else 0.0
+        if sd > 0.5 * self.cell_m and np.linalg.det(S) > 0:
+            k = int(math.ceil(3.0 * sd / self.cell_m))
+            rr = np.arange(max(0, int(round(fr)) - k), min(self.rows, int(round(fr)) + k + 1))
+            cc = np.arange(max(0, int(round(fc)) - k), min(self.cols, int(round(fc)) + k + 1))
+            R, C = np.meshgrid(rr, cc, indexing="ij")
+            d = self._centres[R, C] - np.array([track.x[0], track.x[2]])
+            Si = np.linalg.inv(S)
+            m2 = np.einsum("...i,ij,...j->...", d, Si, d)
+            w = np.exp(-0.5 * m2)
+            if w.sum() > 0:
+                w /= w.sum()
+                nz = w > 0
+                return R[nz], C[nz], w[nz]
         r0, c0 = min(int(math.floor(fr)), self.rows - 2), min(int(math.floor(fc)), self.cols - 2)
         ar, ac = fr - r0, fc - c0
         rows = np.array([r0, r0, r0 + 1, r0 + 1])
         cols = np.array([c0, c0 + 1, c0, c0 + 1])
         w = np.array([(1 - ar) * (1 - ac), (1 - ar) * ac, ar * (1 - ac), ar * ac])
         return rows, cols, w
+
+    def start_reach_cells(self, track: Track) -> int:
+        """Chebyshev distance (cells, >= 1) from the track's position to its farthest
+        start cell (see :meth:`_start`); 1 for the bilinear split."""
+        start = self._start(track)
+        if start is None:
+            return 1
+        fr, fc = self._frac_rc(track.position)
+        return max(1, int(math.ceil(max(np.max(np.abs(start[0] - float(fr))),
+                                        np.max(np.abs(start[1] - float(fc)))))))
 
     def steps_for(self, horizon_s: float) -> int:
         """Number of chain steps covering ``horizon_s`` (ceil); ValueError if negative."""
@@ -514,7 +573,3 @@ class MarkovPredictor:
             entry[r0:r1, c0:c1] = entered.reshape(r1 - r0, c1 - c0)
         return pmf, entry
 
-
-def stencil_offsets() -> np.ndarray:
-    """(9, 2) (drow, dcol) of the stencil neighbours, k = (dr + 1) * 3 + (dc + 1)."""
-    return np.stack([STENCIL_DR, STENCIL_DC], axis=1)

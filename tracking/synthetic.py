@@ -131,3 +131,58 @@ def visible_cylinder_points(centre_xy_m: np.ndarray, radius_m: float, sensor_xy_
     xy = c + lat[:, None] * n + dep[:, None] * u
     pts = np.concatenate([np.column_stack([xy, np.full(len(xy), h)]) for h in hs])
     return pts + rng.normal(0.0, noise_sigma_m, pts.shape)
+
+
+@dataclass
+class CrossingScenario:
+    """A straight mover crossing the robot's straight path (the intrusion scenario).
+
+    Attributes
+    ----------
+    path_xy_m: (2, 2) the robot's path, a horizontal segment at ``y = path_y_m`` (m).
+    mover: the :class:`PolylineMover` (open, straight, from one side of the path).
+    times_s: (N,) frame times (s).
+    entry_s: first frame time at which the mover's centre is within
+        ``robot_radius_m + mover.radius_m`` of the path line (s).
+    crossing_xy_m: (2,) where the mover's centre crosses the path line (m).
+    robot_radius_m: the robot radius used for ``entry_s`` (m).
+    """
+
+    path_xy_m: np.ndarray
+    mover: PolylineMover
+    times_s: np.ndarray
+    entry_s: float
+    crossing_xy_m: np.ndarray
+    robot_radius_m: float
+
+    @property
+    def path_y_m(self) -> float:
+        return float(self.path_xy_m[0, 1])
+
+
+def crossing_scenario(rng: np.random.Generator, dt_s: float = 1 / 30,
+                      speed_m_s: tuple[float, float] = (0.4, 1.0),
+                      angle_rad: float = 0.5, path_offset_m: tuple[float, float] = (0.0, 0.25),
+                      start_x_m: float = 1.5, distance_m: float = 3.5,
+                      robot_radius_m: float = 0.2, duration_s: float = 12.0
+                      ) -> CrossingScenario:
+    """Draw a :class:`CrossingScenario` (the intrusion benchmark's and tests' one copy).
+
+    The path is ``[[-3, yc], [3, yc]]`` with ``yc ~ U(path_offset_m)`` (its alignment
+    with a 0.25 m grid aliases the entry by up to half a cell); the mover starts at
+    ``(U(-start_x_m, start_x_m), yc +- distance_m)`` and walks towards the path at a
+    speed ``~ U(speed_m_s)`` and a heading ``~ U(-angle_rad, angle_rad)`` off the
+    normal, for ``duration_s``. Draws, in order: yc, speed, angle, side, start x.
+    """
+    yc = float(rng.uniform(*path_offset_m))
+    path = np.array([[-3.0, yc], [3.0, yc]])
+    speed, ang = rng.uniform(*speed_m_s), rng.uniform(-angle_rad, angle_rad)
+    side = rng.choice([-1, 1])
+    v = speed * np.array([np.sin(ang), -side * np.cos(ang)])
+    p0 = np.array([rng.uniform(-start_x_m, start_x_m), yc + side * distance_m])
+    m = straight_mover(p0, v, duration_s)
+    ts = np.arange(0.0, duration_s, dt_s)
+    inside = np.abs(m.position(ts)[:, 1] - yc) <= robot_radius_m + m.radius_m
+    t_entry = float(ts[np.argmax(inside)])
+    t_cross = (p0[1] - yc) / -v[1]
+    return CrossingScenario(path, m, ts, t_entry, p0 + v * t_cross, robot_radius_m)
