@@ -8,6 +8,11 @@ Pipeline (each step a pure NumPy / SciPy array operation):
 3. drop points explained by the static map: those in a cell within
    ``static_margin_m`` of an occupied cell (centre to centre, checked only for
    the cells the points fall in), and those outside the map unless ``keep_outside_map``;
+   and, with a *static prior* (:class:`StaticPrior`, the prior map's static
+   structure) and the caller's localisation uncertainty, those within
+   ``static_margin_m + prior_sigma_k (pose_sigma_m + r pose_sigma_rad)`` of a
+   prior occupied cell (``r`` the point's range from the sensor): a wall seen
+   from a pose that is off by up to that much is not a mover candidate;
 4. rasterise the rest on a ``cluster_cell_m`` grid and label its 8-connected
    components (``scipy.ndimage.label``);
 5. one :class:`Detection` per component with at least ``min_points`` points and
@@ -71,6 +76,8 @@ class DetectorParams:
     centroid_sigma_m: floor on the measurement standard deviation (m).
     fx_px: focal length used for the lateral noise model (px).
     keep_outside_map: keep points outside the static map's bounds.
+    prior_sigma_k: standard deviations of the pose uncertainty within which a
+        point still counts as the static prior's structure (see :func:`detect`).
     """
 
     z_min_m: float = 0.05
@@ -84,6 +91,7 @@ class DetectorParams:
     centroid_sigma_m: float = 0.02
     fx_px: float = KINECT_FX_PX
     keep_outside_map: bool = False
+    prior_sigma_k: float = 2.0
 
     def validate(self) -> None:
         if not self.z_max_m > self.z_min_m:
@@ -93,7 +101,7 @@ class DetectorParams:
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
         for name in ("static_margin_m", "min_radius_m", "centroid_sigma_m",
-                     "centre_offset_factor"):
+                     "centre_offset_factor", "prior_sigma_k"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
@@ -124,6 +132,37 @@ def static_explained_mask(static_map: GridMap, margin_m: float) -> np.ndarray:
     if not occ.any():
         return np.zeros_like(occ)
     return ndimage.distance_transform_edt(~occ) * static_map.resolution_m <= margin_m + 1e-9
+
+
+class StaticPrior:
+    """The prior map's static structure, as a distance field for :func:`detect`.
+
+    ``distance_m[row, col]``: distance (m) from the cell centre to the nearest
+    occupied cell centre of ``grid`` (0 on occupied cells; ``inf`` everywhere if
+    nothing is occupied), by ``scipy.ndimage.distance_transform_edt``, computed
+    once (the prior does not change; build it once per session).
+    """
+
+    def __init__(self, grid: GridMap) -> None:
+        self.grid = grid
+        occ = np.asarray(grid.occupied, dtype=bool)
+        if occ.any():
+            self.distance_m = ndimage.distance_transform_edt(~occ) * grid.resolution_m
+        else:
+            self.distance_m = np.full(occ.shape, np.inf)
+
+    def distance_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """(N,) distance (m) of the cells of points ``xy_m`` (N, 2) to the prior's
+        structure; ``inf`` outside the grid."""
+        xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        out = np.full(len(xy), np.inf)
+        if len(xy) == 0:
+            return out
+        cells = self.grid.world_to_cell(xy)
+        col, row = cells[:, 0], cells[:, 1]
+        inb = (col >= 0) & (col < self.grid.cols) & (row >= 0) & (row < self.grid.rows)
+        out[inb] = self.distance_m[row[inb], col[inb]]
+        return out
 
 
 def _near_occupied(static_map: GridMap, row: np.ndarray, col: np.ndarray,
@@ -158,7 +197,9 @@ def _near_occupied(static_map: GridMap, row: np.ndarray, col: np.ndarray,
 
 
 def detect(points_world: np.ndarray, static_map: GridMap | None,
-           sensor_xy_m: np.ndarray, params: DetectorParams | None = None) -> list[Detection]:
+           sensor_xy_m: np.ndarray, params: DetectorParams | None = None,
+           static_prior: StaticPrior | GridMap | None = None, pose_sigma_m: float = 0.0,
+           pose_sigma_rad: float = 0.0) -> list[Detection]:
     """Cluster world points not explained by the static map into detections.
 
     Parameters
@@ -168,6 +209,15 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
     sensor_xy_m: (2,) sensor position in the world plane (m), for range and
         measurement covariance.
     params: :class:`DetectorParams`.
+    static_prior: the prior map's static structure (a :class:`StaticPrior`, or a
+        :class:`GridMap` turned into one per call), or ``None``. A point whose
+        distance to it is at most
+        ``static_margin_m + prior_sigma_k (pose_sigma_m + range pose_sigma_rad)``
+        is static: consistent with a prior occupied cell seen from a pose that is
+        wrong by the localisation uncertainty (a position error moves every point
+        by up to it, a heading error by ``range * angle``).
+    pose_sigma_m: the caller's position standard deviation of the sensor pose (m, >= 0).
+    pose_sigma_rad: the caller's heading standard deviation (rad, >= 0).
 
     Returns
     -------
@@ -181,6 +231,9 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
     sensor = np.asarray(sensor_xy_m, dtype=float).reshape(-1)
     if sensor.shape != (2,) or not np.all(np.isfinite(sensor)):
         raise ValueError(f"sensor_xy_m must be a finite (2,) array, got {sensor_xy_m!r}")
+    for name, v in (("pose_sigma_m", pose_sigma_m), ("pose_sigma_rad", pose_sigma_rad)):
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be >= 0, got {v!r}")
     z = pts[:, 2]
     xy = pts[(z > p.z_min_m) & (z < p.z_max_m), :2]  # NaN z compares False
     fin = np.isfinite(xy[:, 0]) & np.isfinite(xy[:, 1])
@@ -194,6 +247,12 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
         explained[inb] = _near_occupied(static_map, row[inb], col[inb], p.static_margin_m)
         drop = explained | (~inb if not p.keep_outside_map else False)
         xy = xy[~drop]
+    if static_prior is not None and len(xy):
+        prior = static_prior if isinstance(static_prior, StaticPrior) else StaticPrior(
+            static_prior)
+        rng_m = np.hypot(xy[:, 0] - sensor[0], xy[:, 1] - sensor[1])
+        margin = p.static_margin_m + p.prior_sigma_k * (pose_sigma_m + rng_m * pose_sigma_rad)
+        xy = xy[~(prior.distance_at(xy) <= margin + 1e-9)]
     if len(xy) < p.min_points:
         return []
     return _clusters_to_detections(xy, sensor, p)

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from apfnav.nav.grid import GridMap
 from apfnav.robot.camera import CameraIntrinsics
 from apfnav.tracking.detect import Detection
 from apfnav.tracking.noise import measurement_covariance
@@ -186,3 +187,31 @@ def crossing_scenario(rng: np.random.Generator, dt_s: float = 1 / 30,
     t_entry = float(ts[np.argmax(inside)])
     t_cross = (p0[1] - yc) / -v[1]
     return CrossingScenario(path, m, ts, t_entry, p0 + v * t_cross, robot_radius_m)
+
+
+def occupied_cell_points(grid: GridMap, sensor_xy_m: np.ndarray, rng: np.random.Generator,
+                         range_max_m: float = 4.0, heights_m: np.ndarray | None = None,
+                         noise_sigma_m: float = 0.01) -> np.ndarray:
+    """(N, 3) points on the static structure of ``grid``: the centre of every occupied
+    cell within ``range_max_m`` of the sensor, at each of ``heights_m``, plus isotropic
+    Gaussian noise (no occlusion: every such cell is seen, the hardest case for
+    static-structure rejection)."""
+    hs = np.linspace(0.2, 1.6, 4) if heights_m is None else np.asarray(heights_m, dtype=float)
+    r, c = np.nonzero(grid.occupied)
+    xy = grid.cell_to_world(np.stack([c, r], axis=1))
+    s = np.asarray(sensor_xy_m, dtype=float).reshape(1, 2)
+    xy = xy[np.hypot(*(xy - s).T) <= range_max_m]
+    pts = np.concatenate([np.column_stack([xy, np.full(len(xy), h)]) for h in hs])
+    return pts + rng.normal(0.0, noise_sigma_m, pts.shape)
+
+
+def misplace(points_world: np.ndarray, true_xy_m: np.ndarray, offset_m: np.ndarray,
+             dtheta_rad: float = 0.0) -> np.ndarray:
+    """Points as a robot with a wrong pose maps them: rotated by ``dtheta_rad`` about
+    ``true_xy_m`` and shifted by ``offset_m`` (the believed minus the true position)."""
+    P = np.array(points_world, dtype=float)
+    c, s = np.cos(dtheta_rad), np.sin(dtheta_rad)
+    d = P[:, :2] - np.asarray(true_xy_m, dtype=float)
+    P[:, 0] = true_xy_m[0] + offset_m[0] + c * d[:, 0] - s * d[:, 1]
+    P[:, 1] = true_xy_m[1] + offset_m[1] + s * d[:, 0] + c * d[:, 1]
+    return P
