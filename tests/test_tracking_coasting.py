@@ -55,7 +55,7 @@ def test_coasting_covariance_is_the_cv_propagation_with_the_coast_noise():
     trk, _ = run(1.0, hidden=True, seconds_unseen=0.0)
     (tr,) = trk.tracks
     P = tr.P.copy()
-    for k in range(10):
+    for _ in range(10):
         trk.update([], trk.t_s + DT, observable=lambda xy: False)
         P = cv_transition(DT) @ P @ cv_transition(DT).T + cv_process_noise(DT, 1.0)
     assert np.allclose(trk.tracks[0].P, P, rtol=1e-9, atol=1e-15)
