@@ -398,6 +398,10 @@ class DetectorSection(_Section):
     max_extent_m: PosFloat = 1.2
     min_radius_m: NonNegFloat = 0.05
     centroid_sigma_m: NonNegFloat = 0.02
+    prior_sigma_k: NonNegFloat = 2.0
+    """With a static prior and the pose uncertainty: points within ``static_margin_m +
+    prior_sigma_k (pose_sigma_m + range pose_sigma_rad)`` of a prior occupied cell are
+    static (see :func:`apfnav.tracking.detect.detect`)."""
 
     @model_validator(mode="after")
     def _band(self) -> DetectorSection:
@@ -422,11 +426,32 @@ class TrackerSection(_Section):
     """Delete a track when the trace of its position covariance exceeds this."""
     init_speed_sigma_m_s: PosFloat = 1.0
     reacquire_dist_m: NonNegFloat = 0.5
+    coast_process_noise_m_s2: PosFloat = 1.0
+    """White-acceleration standard deviation while a confirmed track coasts unseen
+    (must be >= process_noise_m_s2): its uncertainty grows instead of a confident line."""
+    motion_window_s: PosFloat = 1.0
+    """Motion test: window T over which a track must move to count as a mover."""
+    min_displacement_m: NonNegFloat = 0.25
+    """Motion test: displacement over T a mover must exceed."""
+    motion_sigma_k: NonNegFloat = 3.0
+    """Motion test: the displacement must also exceed k standard deviations of the noise."""
+    min_speed_m_s: NonNegFloat = 0.15
+    """Motion test: a mover's filtered speed must also exceed this."""
+
+    @model_validator(mode="after")
+    def _coast(self) -> TrackerSection:
+        if self.coast_process_noise_m_s2 < self.process_noise_m_s2:
+            raise ValueError(f"coast_process_noise_m_s2 ({self.coast_process_noise_m_s2}) must "
+                             f"be >= process_noise_m_s2 ({self.process_noise_m_s2})")
+        return self
 
 
 class PredictionSection(_Section):
-    """Markov-chain prediction (see :class:`apfnav.tracking.markov.MarkovPredictor`)."""
+    """Motion prediction (see :mod:`apfnav.tracking.predictors`): the Markov chain
+    (:class:`apfnav.tracking.markov.MarkovPredictor`), its constant-velocity peer, or none."""
 
+    model: Literal["markov", "cv", "none"] = "markov"
+    """``markov`` (learned chains), ``cv`` (constant velocity, Gaussian), ``none``."""
     cell_m: PosFloat = 0.25
     step_s: PosFloat = 0.25
     horizon_s: PosFloat = 4.0
@@ -440,6 +465,12 @@ class PredictionSection(_Section):
     """Weight of the all-movers chain mixed into each track's."""
     max_speed_m_s: PosFloat = 1.0
     """Fastest mover represented; needs cell_m / step_s >= max_speed_m_s."""
+    window_quantile: Annotated[float, Field(gt=0, le=0.5)] = 0.1
+    """Conflict window (t_in, t_out): quantile q of first entry and 1 - q of leaving."""
+    window_extra_s: NonNegFloat = 2.0
+    """The conflict window looks this far past horizon_s."""
+    cv_process_noise_m_s2: PosFloat = 0.3
+    """``model: cv``: white-acceleration standard deviation of the prediction."""
 
     @model_validator(mode="after")
     def _steps(self) -> PredictionSection:
@@ -718,22 +749,31 @@ class ExperimentConfig(_Section):
         return DetectorParams(**kw)
 
     def tracker_params(self):
-        """:class:`apfnav.tracking.tracker.TrackerParams` from ``tracking.tracker``."""
+        """:class:`apfnav.tracking.tracker.TrackerParams` from ``tracking.tracker`` (same
+        field names)."""
+        import dataclasses
+
         from apfnav.tracking.tracker import TrackerParams
         t = self.tracking.tracker
-        return TrackerParams(
-            accel_sigma_m_s2=t.process_noise_m_s2, gate_probability=t.gate_probability,
-            confirm_hits=t.confirm_hits, tentative_max_misses=t.tentative_max_misses,
-            max_misses=t.delete_misses, max_position_trace_m2=t.max_cov_trace_m2,
-            init_speed_sigma_m_s=t.init_speed_sigma_m_s, reacquire_dist_m=t.reacquire_dist_m)
+        names = {f.name for f in dataclasses.fields(TrackerParams)}
+        return TrackerParams(**{n: getattr(t, n) for n in type(t).model_fields if n in names})
 
     def predictor_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`apfnav.tracking.markov.MarkovPredictor` (world bounds)."""
+        """Keyword arguments of the predictor chosen by ``tracking.prediction.model``
+        (world bounds included): ``make_predictor(model, **cfg.predictor_kwargs())``
+        (:func:`apfnav.tracking.predictors.make_predictor`); for ``markov`` those of
+        :class:`apfnav.tracking.markov.MarkovPredictor`."""
         p = self.tracking.prediction
         w, h = self.size_m
-        return {"bounds_m": (0.0, 0.0, w, h), "cell_m": p.cell_m, "step_s": p.step_s,
-                "smoothing": p.smoothing, "prior_strength": p.prior_strength,
-                "global_weight": p.global_weight, "max_speed_m_s": p.max_speed_m_s}
+        common = {"bounds_m": (0.0, 0.0, w, h), "cell_m": p.cell_m, "step_s": p.step_s}
+        window = {"window_quantile": p.window_quantile, "window_extra_s": p.window_extra_s}
+        if p.model == "markov":
+            return {**common, **window, "smoothing": p.smoothing,
+                    "prior_strength": p.prior_strength, "global_weight": p.global_weight,
+                    "max_speed_m_s": p.max_speed_m_s}
+        if p.model == "cv":
+            return {**common, **window, "cv_process_noise_m_s2": p.cv_process_noise_m_s2}
+        return common
 
     def make_costmap(self, known=None):
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s

@@ -334,7 +334,7 @@ def test_params_for_tracking_pieces():
                                    "robot.kinect.width=320", "robot.kinect.height=240",
                                    "robot.kinect.stride=1"])
     tp = cfg.tracker_params()
-    assert isinstance(tp, TrackerParams) and tp.max_misses == 7
+    assert isinstance(tp, TrackerParams) and tp.delete_misses == 7
     MultiTargetTracker(tp)
     dp = cfg.detector_params()
     assert isinstance(dp, DetectorParams) and dp.z_max_m == 1.5

@@ -23,7 +23,7 @@ def run(coast_noise: float, hidden: bool, seconds_unseen: float = 2.0):
     """A walker tracked for 2 s, then (``hidden``) out of view for ``seconds_unseen``;
     returns the tracker and the position-covariance trace of every unseen frame."""
     rng = np.random.default_rng(5)
-    p = TrackerParams(coast_process_noise_m_s2=coast_noise, max_position_trace_m2=50.0)
+    p = TrackerParams(coast_process_noise_m_s2=coast_noise, max_cov_trace_m2=50.0)
     trk = MultiTargetTracker(p)
     m = straight_mover([-2.0, 0.0], [0.6, 0.0], 10.0)
     t_hide = 2.0

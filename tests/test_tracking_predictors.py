@@ -145,3 +145,27 @@ def test_function_and_method_agree_and_window_args_are_checked():
     c = pred.predict_collision(np.array([0.0]), np.zeros((1, 2)), 0.2,
                                [track(0.3, 0.0, 0.0, 0.0)], horizon_s=2.0)
     assert c.time_s == 0.0 and c.window_s[0] == 0.0 and math.isinf(c.window_s[1])
+
+
+def test_config_switch_builds_each_model_and_rejects_bad_values():
+    from pathlib import Path
+
+    from apfnav.tracking.tracker import TrackerParams
+
+    from apfnav.config import load_config
+    from apfnav.errors import InputError
+
+    cfg_file = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))[0]
+    for name, cls in (("markov", MarkovPredictor), ("cv", ConstantVelocityPredictor),
+                      ("none", NullPredictor)):
+        cfg = load_config(cfg_file, [f"tracking.prediction.model={name}"])
+        p = make_predictor(cfg.tracking.prediction.model, **cfg.predictor_kwargs())
+        assert isinstance(p, cls)
+    assert isinstance(MarkovPredictor(**load_config(cfg_file).predictor_kwargs()),
+                      MarkovPredictor)  # the default stays the Markov chain
+    tp = load_config(cfg_file, ["tracking.tracker.min_displacement_m=0.4"]).tracker_params()
+    assert isinstance(tp, TrackerParams) and tp.min_displacement_m == 0.4
+    with pytest.raises(InputError, match="model"):
+        load_config(cfg_file, ["tracking.prediction.model=markof"])
+    with pytest.raises(InputError, match="coast_process_noise_m_s2"):
+        load_config(cfg_file, ["tracking.tracker.coast_process_noise_m_s2=0.1"])

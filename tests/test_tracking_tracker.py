@@ -42,7 +42,7 @@ def test_filter_is_consistent_on_its_own_model():
     rng = np.random.default_rng(7)
     p = TrackerParams()
     dt = 1 / 30
-    F, Q = cv_transition(dt), cv_process_noise(dt, p.accel_sigma_m_s2)
+    F, Q = cv_transition(dt), cv_process_noise(dt, p.process_noise_m_s2)
     R = np.array([[0.03**2, 0.0002], [0.0002, 0.05**2]])
     nees, sq, raw = [], [], []
     for _ in range(30):
@@ -107,7 +107,7 @@ def test_crossing_movers_no_id_switch_and_rmse_within_noise(n):
 
 
 def test_life_cycle_birth_confirm_delete():
-    p = TrackerParams(confirm_hits=3, tentative_max_misses=2, max_misses=10)
+    p = TrackerParams(confirm_hits=3, tentative_max_misses=2, delete_misses=10)
     trk = MultiTargetTracker(p)
     dt = 0.1
     log = []
@@ -171,7 +171,7 @@ def test_unobservable_track_coasts_without_misses():
     its track coasts on the constant-velocity prediction and counts no misses. Where it
     could have been seen and was not, misses count as usual."""
     # a large trace limit: this test is about misses, not about the coasting noise
-    p = TrackerParams(confirm_hits=3, max_misses=5, max_position_trace_m2=50.0)
+    p = TrackerParams(confirm_hits=3, delete_misses=5, max_cov_trace_m2=50.0)
     dt = 0.1
 
     def walk(observable, frames_unseen):

@@ -346,3 +346,65 @@ def conflict_window(predictor: MarkovPredictor, track: Track, point_m: np.ndarra
     wr, wc = win.probs.shape[1:]
     inside = (win.probs * A_out[win.row0:win.row0 + wr, win.col0:win.col0 + wc]).sum(axis=(1, 2))
     return window_from_entry(pmf_in, pmf_out, inside, predictor.step_s, quantile)
+
+
+def predict_intrusions(path_xy_m: np.ndarray, robot_radius_m: float, tracks: Iterable[Track],
+                       predictor: MarkovPredictor, horizon_s: float = 4.0,
+                       min_probability: float = 0.05, confirmed_only: bool = True,
+                       interpolate: bool = True) -> list[IntrusionPrediction]:
+    """When and where each mover first enters the robot's path (the paper's T_{y,n}).
+
+    The region is the set of points within ``r = robot_radius_m + track.radius_m``
+    of the polyline; the first-entry pmf is the taboo recursion of
+    :meth:`MarkovPredictor.first_entry_where`.
+
+    Grid aliasing: the bilinear chain enters a cell set when the mover reaches
+    the centre of its first cell, so a hard raster is early or late by up to
+    half a cell. With ``interpolate`` the entry time is interpolated between two
+    rasters, ``A_in = {d <= r}`` and ``A_out = {d <= r + cell}`` (``d`` the
+    centre-to-path distance), at the mass-weighted entry distances
+    ``d_in <= r < d_out``: ``T(r) = T_in + (T_out - T_in) (r - d_in) / (d_out - d_in)``
+    (exact for a straight approach at constant speed). Without it,
+    :func:`path_cells` (``d <= r + cell / 2``) is used: unbiased on average.
+    Tracks entering with probability below ``min_probability`` within
+    ``horizon_s`` are left out (probability and pmf are those of ``A_in``).
+
+    Returns
+    -------
+    list of :class:`IntrusionPrediction`, earliest expected entry first.
+    """
+    if not 0.0 <= min_probability <= 1.0:
+        raise ValueError(f"min_probability must be in [0, 1], got {min_probability!r}")
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    steps = predictor.steps_for(horizon_s)
+    dist = path_distance(predictor, path_xy_m)
+    cell = predictor.cell_m
+    out = []
+    for tr in tracks:
+        if confirmed_only and not tr.confirmed:
+            continue
+        r = robot_radius_m + tr.radius_m
+        if not interpolate:
+            pmf, t_s, where = predictor.first_entry_where(tr, dist <= r + 0.5 * cell, steps)
+        else:
+            pmf, e_in = predictor.first_entry_distribution(tr, dist <= r, steps)
+            pmf_out, e_out = predictor.first_entry_distribution(tr, dist <= r + cell, steps)
+            n = np.arange(steps + 1) * predictor.step_s
+            p_in, p_out = pmf.sum(), pmf_out.sum()
+            t_s, where = math.inf, np.full(2, np.nan)
+            if p_in > 0:
+                t_s = float(n @ pmf / p_in)
+                where = np.tensordot(e_in, predictor.cell_centres(), axes=([0, 1], [0, 1])) / p_in
+            if p_in > 0 and p_out > 0:
+                t_out = float(n @ pmf_out / p_out)
+                d_in = float((e_in * dist).sum() / p_in)
+                d_out = float((e_out * dist).sum() / p_out)
+                if d_out - d_in > 1e-6:
+                    frac = min(max((r - d_in) / (d_out - d_in), 0.0), 1.0)
+                    t_s = t_s + (t_out - t_s) * frac
+        prob = float(pmf.sum())
+        if prob > 0 and prob >= min_probability:
+            out.append(IntrusionPrediction(tr.id, float(t_s), prob, where, pmf))
+    out.sort(key=lambda x: x.time_s)
+    return out

@@ -7,7 +7,7 @@ Gaussian, ``N(mu(t), Sigma(t))`` with
 
 with ``F = F(step_s)``, ``Q = Q(step_s)`` the tracker's constant-velocity
 model (:mod:`apfnav.tracking.tracker`) at the predictor's step and
-``accel_sigma_m_s2`` (default 0.3 m/s^2: a position standard deviation of
+``cv_process_noise_m_s2`` (default 0.3 m/s^2: a position standard deviation of
 about 0.45 m after 3 s, so a walker who keeps going still reaches the 0.3
 collision probability within the default 3 s lead time), ``P`` the track's
 full 4x4 covariance. A coasting track (inflated ``P``, see
@@ -144,23 +144,23 @@ class ConstantVelocityPredictor:
     bounds_m: (xmin, ymin, xmax, ymax) (m), for the (empty) counts and flow grid.
     cell_m: cell edge of that grid (m).
     step_s: time resolution of the collision check (s).
-    accel_sigma_m_s2: white-acceleration standard deviation of the prediction (m/s^2).
+    cv_process_noise_m_s2: white-acceleration standard deviation of the prediction (m/s^2).
     window_quantile, window_extra_s: the conflict window (as for the Markov model).
     """
 
     name = "cv"
 
     def __init__(self, bounds_m: tuple[float, float, float, float], cell_m: float = 0.25,
-                 step_s: float = 0.25, accel_sigma_m_s2: float = 0.3,
+                 step_s: float = 0.25, cv_process_noise_m_s2: float = 0.3,
                  window_quantile: float = 0.1, window_extra_s: float = 2.0) -> None:
         self.rows, self.cols = grid_shape(bounds_m, cell_m)
-        for name, v in (("step_s", step_s), ("accel_sigma_m_s2", accel_sigma_m_s2)):
+        for name, v in (("step_s", step_s), ("cv_process_noise_m_s2", cv_process_noise_m_s2)):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
         _check_window_args(0.0, window_quantile, window_extra_s)
         self.bounds_m = tuple(float(b) for b in bounds_m)
         self.cell_m, self.step_s = float(cell_m), float(step_s)
-        self.accel_sigma_m_s2 = float(accel_sigma_m_s2)
+        self.cv_process_noise_m_s2 = float(cv_process_noise_m_s2)
         self.window_quantile, self.window_extra_s = float(window_quantile), float(window_extra_s)
 
     def learn(self, tracks: Iterable[Track]) -> None:
@@ -185,7 +185,7 @@ class ConstantVelocityPredictor:
         x = np.asarray(track.x, dtype=float)
         P = np.asarray(track.P, dtype=float).copy()
         F = cv_transition(self.step_s)
-        Q = cv_process_noise(self.step_s, self.accel_sigma_m_s2)
+        Q = cv_process_noise(self.step_s, self.cv_process_noise_m_s2)
         tn = np.arange(steps + 1) * self.step_s
         mu = np.stack([x[0] + x[1] * tn, x[2] + x[3] * tn], axis=1)
         S = np.empty((steps + 1, 2, 2))

@@ -37,8 +37,8 @@ confirmed track's gate and does not overlap a track's disc by more than half
 the radii sum) starts a tentative track; of two tracks that close, the one with
 fewer hits is deleted (one body); a track is confirmed after
 ``confirm_hits`` hits; a tentative track dies after ``tentative_max_misses``
-consecutive misses, a confirmed one after ``max_misses`` consecutive misses or
-when the trace of its position covariance exceeds ``max_position_trace_m2``.
+consecutive misses, a confirmed one after ``delete_misses`` consecutive misses or
+when the trace of its position covariance exceeds ``max_cov_trace_m2``.
 ``dt`` is the difference of the frame timestamps, so irregular frames are fine.
 
 Motion test (:func:`is_moving`, :meth:`MultiTargetTracker.moving_tracks`): a
@@ -77,9 +77,9 @@ def cv_transition(dt_s: float) -> np.ndarray:
     return F
 
 
-def cv_process_noise(dt_s: float, accel_sigma_m_s2: float) -> np.ndarray:
+def cv_process_noise(dt_s: float, process_noise_m_s2: float) -> np.ndarray:
     """4x4 ``Q(dt)``: ``Q_discrete_white_noise(dim=2, dt, var=sigma_a^2, block_size=2)``."""
-    return Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_m_s2**2, block_size=2)
+    return Q_discrete_white_noise(dim=2, dt=dt_s, var=process_noise_m_s2**2, block_size=2)
 
 
 @dataclass
@@ -88,12 +88,12 @@ class TrackerParams:
 
     Attributes
     ----------
-    accel_sigma_m_s2: white-acceleration standard deviation of the motion model (m/s^2).
+    process_noise_m_s2: white-acceleration standard deviation of the motion model (m/s^2).
     gate_probability: chi-square gate probability (2 dof).
     confirm_hits: hits before a tentative track is confirmed (M).
     tentative_max_misses: consecutive misses that delete a tentative track.
-    max_misses: consecutive misses that delete a confirmed track (K).
-    max_position_trace_m2: delete a track when trace of its position covariance exceeds this.
+    delete_misses: consecutive misses that delete a confirmed track (K).
+    max_cov_trace_m2: delete a track when trace of its position covariance exceeds this.
     init_speed_sigma_m_s: initial velocity standard deviation of a new track (m/s).
     radius_alpha: exponential smoothing factor of the track radius.
     max_history: history entries kept per track (oldest dropped).
@@ -104,8 +104,8 @@ class TrackerParams:
     coast_process_noise_m_s2: white-acceleration standard deviation (m/s^2) used
         to predict a confirmed track its sensor cannot see (coasting); default 1.0,
         the centripetal acceleration ``v^2 / r`` of a walker turning a corner at
-        1 m/s on a 1 m radius, or stopping from 1 m/s in 1 s (``>= accel_sigma_m_s2``).
-        With the default ``max_position_trace_m2 = 2`` an unseen track lives about
+        1 m/s on a 1 m radius, or stopping from 1 m/s in 1 s (``>= process_noise_m_s2``).
+        With the default ``max_cov_trace_m2 = 2`` an unseen track lives about
         1.4 s past its last detection (position variance ``sigma_a^2 t^4 / 4`` per axis).
     motion_window_s: time window ``T`` of the motion test (s).
     min_displacement_m: displacement over ``T`` a mover must exceed (m).
@@ -114,12 +114,12 @@ class TrackerParams:
     min_speed_m_s: a mover's filtered speed must also exceed this (m/s).
     """
 
-    accel_sigma_m_s2: float = 0.5
+    process_noise_m_s2: float = 0.5
     gate_probability: float = 0.99
     confirm_hits: int = 3
     tentative_max_misses: int = 2
-    max_misses: int = 10
-    max_position_trace_m2: float = 2.0
+    delete_misses: int = 10
+    max_cov_trace_m2: float = 2.0
     init_speed_sigma_m_s: float = 1.0
     radius_alpha: float = 0.2
     max_history: int = 2000
@@ -134,10 +134,10 @@ class TrackerParams:
     def validate(self) -> None:
         if not 0.0 < self.gate_probability < 1.0:
             raise ValueError(f"gate_probability must be in (0, 1), got {self.gate_probability}")
-        for name in ("confirm_hits", "tentative_max_misses", "max_misses", "max_history"):
+        for name in ("confirm_hits", "tentative_max_misses", "delete_misses", "max_history"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("accel_sigma_m_s2", "max_position_trace_m2", "init_speed_sigma_m_s",
+        for name in ("process_noise_m_s2", "max_cov_trace_m2", "init_speed_sigma_m_s",
                      "coast_process_noise_m_s2", "motion_window_s"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -146,9 +146,9 @@ class TrackerParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
-        if self.coast_process_noise_m_s2 < self.accel_sigma_m_s2:
+        if self.coast_process_noise_m_s2 < self.process_noise_m_s2:
             raise ValueError(f"coast_process_noise_m_s2 ({self.coast_process_noise_m_s2}) must "
-                             f"be >= accel_sigma_m_s2 ({self.accel_sigma_m_s2})")
+                             f"be >= process_noise_m_s2 ({self.process_noise_m_s2})")
         if not 0.0 < self.radius_alpha <= 1.0:
             raise ValueError(f"radius_alpha must be in (0, 1], got {self.radius_alpha}")
 
@@ -302,7 +302,7 @@ class MultiTargetTracker:
             sensor have seen a body there (inside the field of view and the valid
             range)? A confirmed track that is not observable and not detected
             coasts without counting a miss (detection probability 0 there); it is
-            still deleted when its covariance trace passes ``max_position_trace_m2``.
+            still deleted when its covariance trace passes ``max_cov_trace_m2``.
             ``None``: every track is observable.
 
         Returns
@@ -318,7 +318,7 @@ class MultiTargetTracker:
         p = self.params
         if dt > 0 and self.tracks:
             F = cv_transition(dt)
-            Q = cv_process_noise(dt, p.accel_sigma_m_s2)
+            Q = cv_process_noise(dt, p.process_noise_m_s2)
             Qc = cv_process_noise(dt, p.coast_process_noise_m_s2)
             for tr in self.tracks:
                 x_pred = F @ tr.x
@@ -442,9 +442,9 @@ class MultiTargetTracker:
         p = self.params
         keep, self.deleted = [], []
         for tr in self.tracks:
-            limit = p.max_misses if tr.confirmed else p.tentative_max_misses
+            limit = p.delete_misses if tr.confirmed else p.tentative_max_misses
             trace = tr.P[0, 0] + tr.P[2, 2]
-            if tr.misses >= limit or not trace <= p.max_position_trace_m2:
+            if tr.misses >= limit or not trace <= p.max_cov_trace_m2:
                 self.deleted.append(tr)
             else:
                 keep.append(tr)
