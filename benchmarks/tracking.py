@@ -9,6 +9,10 @@ Prints a table and writes JSON with keys
   ``ade_cv_m``, ``fde_cv_m`` (constant velocity from the same Kalman track), on
   patrol-loop movers after 4 learned laps; ``*_turn_*`` restricted to windows
   with a turn of more than 60 deg, ``*_straight_*`` to straight movers;
+* ``window_error_s``: the conflict window ``window_s`` (q = 0.5) of a robot
+  standing at the crossing point, at 2 s lead: mean over trials of the larger of
+  |t_in - true t_in| and |t_out - true t_out| (true: the mover's centre within
+  ``R`` of the predicted point); ``window_error_cv_s`` for the CV peer;
 * ``intrusion_time_error_s``: |predicted expected first entry - true first
   entry| into the robot's path at 2 s lead, :func:`predict_intrusions`
   (interpolated between two rasters; ``intrusion_time_error_raster_s`` with the
@@ -46,6 +50,7 @@ import numpy as np  # noqa: E402
 from apfnav.nav.grid import GridMap  # noqa: E402
 from apfnav.tracking.chain import propagate  # noqa: E402
 from apfnav.tracking.collision import path_cells, predict_collision, predict_intrusions  # noqa: E402
+from apfnav.tracking.cv import ConstantVelocityPredictor  # noqa: E402
 from apfnav.tracking.detect import detect  # noqa: E402
 from apfnav.tracking.markov import MarkovPredictor  # noqa: E402
 from apfnav.tracking.metrics import MotAccumulator, ade_fde  # noqa: E402
@@ -153,6 +158,8 @@ def bench_intrusion(trials: int) -> dict:
     rng = np.random.default_rng(42)
     r_robot = 0.2
     errs, errs_cv, errs_raster, signed = [], [], [], []
+    win_mk, win_cv = [], []
+    cvp = ConstantVelocityPredictor((-5, -5, 5, 5), 0.25, 0.25, window_quantile=0.5)
     for _ in range(trials):
         # the robot's path: a horizontal line at a random offset within one cell
         # (its alignment with the grid aliases the entry by up to cell / 2 / speed)
@@ -175,12 +182,29 @@ def bench_intrusion(trials: int) -> dict:
                 gap = abs(tr.position[1] - yc) - (r_robot + tr.radius_m)
                 vn = -np.sign(tr.position[1] - yc) * tr.velocity[1]
                 errs_cv.append(abs((gap / vn if vn > 0 else np.inf) - (t_entry - t)))
+                # conflict window (q = 0.5) of a robot standing at the crossing point
+                robot = np.repeat(sc.crossing_xy_m[None], 2, axis=0)
+                for p_, out in ((MarkovPredictor((-5, -5, 5, 5), 0.25, 0.25,
+                                                 window_quantile=0.5), win_mk), (cvp, win_cv)):
+                    c = p_.predict_collision(np.array([0.0, 1.0]), robot, r_robot, [tr],
+                                             horizon_s=4.0, clearance_m=0.1)
+                    if c is None:
+                        continue
+                    R = r_robot + tr.radius_m + 0.1
+                    tt = np.arange(0.0, 10.0, 0.005)
+                    ins = np.hypot(*(m.position(t + tt) - c.point_m).T) <= R
+                    if ins.any():
+                        t_in, t_out = tt[np.argmax(ins)], tt[len(tt) - 1 - np.argmax(ins[::-1])]
+                        out.append(max(abs(c.window_s[0] - t_in), abs(c.window_s[1] - t_out)))
                 break
     return {"intrusion_time_error_s": float(np.mean(errs)),
             "intrusion_time_error_p90_s": float(np.quantile(errs, 0.9)),
             "intrusion_time_bias_s": float(np.mean(signed)),
             "intrusion_time_error_raster_s": float(np.mean(errs_raster)),
-            "intrusion_time_error_cv_s": float(np.mean(errs_cv)), "intrusion_trials": trials}
+            "intrusion_time_error_cv_s": float(np.mean(errs_cv)), "intrusion_trials": trials,
+            "window_error_s": float(np.mean(win_mk)) if win_mk else float("nan"),
+            "window_error_cv_s": float(np.mean(win_cv)) if win_cv else float("nan"),
+            "window_trials": len(win_mk), "window_trials_cv": len(win_cv)}
 
 
 def timing_scene(n_movers: int, rng: np.random.Generator):
@@ -349,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
          f"CV {r['intrusion_time_error_cv_s']:.3f}, p90 {r['intrusion_time_error_p90_s']:.3f}, "
          f"bias {r['intrusion_time_bias_s']:+.3f}, one raster "
          f"{r['intrusion_time_error_raster_s']:.3f}"),
+        ("conflict window error (s)", r["window_error_s"],
+         f"CV {r['window_error_cv_s']:.3f} (max of |t_in|, |t_out| errors, q = 0.5; "
+         f"{r['window_trials']} / {r['window_trials_cv']} predicted)"),
         ("step 10 movers (ms)", r["step_ms_10_tracks"],
          f"detect {s10['detect_ms']:.2f} track {s10['track_ms']:.2f} "
          f"predict {s10['predict_ms']:.2f} (pruned {s10['predict_pruned_ms']:.2f}), "
