@@ -743,7 +743,6 @@ class ExperimentConfig(_Section):
         fx = CameraIntrinsics.from_fov(k.width, k.height, k.hfov_deg, k.vfov_deg).fx
         names = {f.name for f in dataclasses.fields(DetectorParams)}
         kw = {n: getattr(d, n) for n in type(d).model_fields if n in names}
-        kw["z_min_m"], kw["z_max_m"] = d.height_min_m, d.height_max_m
         if "fx_px" in names:
             kw["fx_px"] = fx / k.effective_stride
         return DetectorParams(**kw)

@@ -337,7 +337,7 @@ def test_params_for_tracking_pieces():
     assert isinstance(tp, TrackerParams) and tp.delete_misses == 7
     MultiTargetTracker(tp)
     dp = cfg.detector_params()
-    assert isinstance(dp, DetectorParams) and dp.z_max_m == 1.5
+    assert isinstance(dp, DetectorParams) and dp.height_max_m == 1.5
     assert dp.fx_px == pytest.approx(160 / math.tan(math.radians(57 / 2)))
     pred = MarkovPredictor(**cfg.predictor_kwargs())
     assert pred is not None

@@ -91,8 +91,9 @@ def test_bad_input_names_the_parameter():
         detect(np.zeros((5, 2)), None, np.zeros(2))
     with pytest.raises(ValueError, match="sensor_xy_m"):
         detect(np.zeros((5, 3)), None, np.array([np.nan, 0.0]))
-    with pytest.raises(ValueError, match="z_max_m"):
-        detect(np.zeros((5, 3)), None, np.zeros(2), DetectorParams(z_min_m=1.0, z_max_m=0.5))
+    with pytest.raises(ValueError, match="height_max_m"):
+        detect(np.zeros((5, 3)), None, np.zeros(2),
+               DetectorParams(height_min_m=1.0, height_max_m=0.5))
     with pytest.raises(ValueError, match="T_world_cam"):
         points_from_depth(np.zeros((K.height, K.width)), K, np.eye(3))
 

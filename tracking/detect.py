@@ -4,7 +4,7 @@ Pipeline (each step a pure NumPy / SciPy array operation):
 
 1. depth image + intrinsics + camera pose -> world points
    (:func:`points_from_depth`, a thin wrapper of :func:`apfnav.robot.camera.depth_to_points`);
-2. keep points with ``z_min_m < z < z_max_m`` (drops the floor and the ceiling);
+2. keep points with ``height_min_m < z < height_max_m`` (drops the floor and the ceiling);
 3. drop points explained by the static map: those in a cell within
    ``static_margin_m`` of an occupied cell (centre to centre, checked only for
    the cells the points fall in), and those outside the map unless ``keep_outside_map``;
@@ -66,7 +66,7 @@ class DetectorParams:
 
     Attributes
     ----------
-    z_min_m, z_max_m: height band kept (floor and ceiling removed).
+    height_min_m, height_max_m: height band kept (floor and ceiling removed).
     static_margin_m: points this close to an occupied map cell are static.
     cluster_cell_m: clustering grid cell; points in 8-connected cells join.
     min_points: smallest cluster reported.
@@ -80,8 +80,8 @@ class DetectorParams:
         point still counts as the static prior's structure (see :func:`detect`).
     """
 
-    z_min_m: float = 0.05
-    z_max_m: float = 1.9
+    height_min_m: float = 0.05
+    height_max_m: float = 1.9
     static_margin_m: float = 0.15
     cluster_cell_m: float = 0.1
     min_points: int = 5
@@ -94,8 +94,9 @@ class DetectorParams:
     prior_sigma_k: float = 2.0
 
     def validate(self) -> None:
-        if not self.z_max_m > self.z_min_m:
-            raise ValueError(f"z_max_m must be > z_min_m, got {self.z_min_m}, {self.z_max_m}")
+        if not self.height_max_m > self.height_min_m:
+            raise ValueError(f"height_max_m must be > height_min_m, got {self.height_min_m}, "
+                             f"{self.height_max_m}")
         for name in ("cluster_cell_m", "max_extent_m", "fx_px"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -235,7 +236,7 @@ def detect(points_world: np.ndarray, static_map: GridMap | None,
         if not (np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be >= 0, got {v!r}")
     z = pts[:, 2]
-    xy = pts[(z > p.z_min_m) & (z < p.z_max_m), :2]  # NaN z compares False
+    xy = pts[(z > p.height_min_m) & (z < p.height_max_m), :2]  # NaN z compares False
     fin = np.isfinite(xy[:, 0]) & np.isfinite(xy[:, 1])
     if not fin.all():
         xy = xy[fin]

@@ -55,7 +55,7 @@ from apfnav.tracking.chain import (
 )
 from apfnav.tracking.collision import CollisionPrediction
 from apfnav.tracking.flow import FlowGrid, grid_shape
-from apfnav.tracking.tracker import Track
+from apfnav.tracking.tracker import Track, max_position_variance
 
 
 @dataclass
@@ -362,9 +362,9 @@ class MarkovPredictor:
             return None
         fr = min(max(fr, 0.0), self.rows - 1.0)
         fc = min(max(fc, 0.0), self.cols - 1.0)
+        var = max_position_variance(track.P)
+        sd = math.sqrt(var) if math.isfinite(var) and var > 0 else 0.0
         S = np.asarray(track.position_covariance, dtype=float)
-        sd = math.sqrt(max(float(np.linalg.eigvalsh(S)[-1]), 0.0)) if np.all(np.isfinite(S)) \
-            else 0.0
         if sd > 0.5 * self.cell_m and np.linalg.det(S) > 0:
             k = int(math.ceil(3.0 * sd / self.cell_m))
             rr = np.arange(max(0, int(round(fr)) - k), min(self.rows, int(round(fr)) + k + 1))

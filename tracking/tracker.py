@@ -209,6 +209,13 @@ class Track:
         return self.P[np.ix_([1, 3], [1, 3])]
 
 
+def max_position_variance(P: np.ndarray) -> float:
+    """Largest eigenvalue (m^2) of the position block of a 4x4 ``[x, vx, y, vy]``
+    covariance: ``(a + c) / 2 + sqrt(((a - c) / 2)^2 + b^2)`` (closed-form 2x2)."""
+    a, b, c = float(P[0, 0]), float(P[0, 2]), float(P[2, 2])
+    return 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+
+
 def is_moving(track: Track, params: TrackerParams) -> bool:
     """The motion test (module docstring): has a confirmed track shown motion?
 
@@ -247,7 +254,7 @@ def is_moving(track: Track, params: TrackerParams) -> bool:
         v0 = float(np.interp(t0, h[:, 0], var))
         v1 = float(var[-1])
     else:
-        v0 = v1 = float(np.linalg.eigvalsh(track.position_covariance)[-1])
+        v0 = v1 = max_position_variance(track.P)
     need = max(params.min_displacement_m * w / T,
                params.motion_sigma_k * math.sqrt(max(v0 + v1, 0.0)))
     return disp > need
@@ -423,7 +430,7 @@ class MultiTargetTracker:
 
     def _record(self, tr: Track) -> None:
         tr.history.append((self.t_s, float(tr.x[0]), float(tr.x[2])))
-        tr.history_var_m2.append(float(np.linalg.eigvalsh(tr.position_covariance)[-1]))
+        tr.history_var_m2.append(max_position_variance(tr.P))
         if len(tr.history) > 2 * self.params.max_history:
             del tr.history[: len(tr.history) - self.params.max_history]
             del tr.history_var_m2[: len(tr.history_var_m2) - self.params.max_history]
