@@ -426,9 +426,10 @@ class TrackerSection(_Section):
     """Delete a track when the trace of its position covariance exceeds this."""
     init_speed_sigma_m_s: PosFloat = 1.0
     reacquire_dist_m: NonNegFloat = 0.5
-    coast_process_noise_m_s2: PosFloat = 1.0
+    coast_process_noise_m_s2: PosFloat = 0.5
     """White-acceleration standard deviation while a confirmed track coasts unseen
-    (must be >= process_noise_m_s2): its uncertainty grows instead of a confident line."""
+    (must be >= process_noise_m_s2): its uncertainty grows instead of a confident line.
+    Default: no inflation (1.0 is the physical value; see docs/tracking.md, Coasting)."""
     motion_window_s: PosFloat = 1.0
     """Motion test: window T over which a track must move to count as a mover."""
     min_displacement_m: NonNegFloat = 0.25

@@ -102,11 +102,16 @@ class TrackerParams:
     partial_view_inflation: a detection narrower than the track (a partly
         occluded body) gets ``R + (r_track - r_det)^2 I``; the radius is then not updated.
     coast_process_noise_m_s2: white-acceleration standard deviation (m/s^2) used
-        to predict a confirmed track its sensor cannot see (coasting); default 1.0,
-        the centripetal acceleration ``v^2 / r`` of a walker turning a corner at
-        1 m/s on a 1 m radius, or stopping from 1 m/s in 1 s (``>= process_noise_m_s2``).
-        With the default ``max_cov_trace_m2 = 2`` an unseen track lives about
-        1.4 s past its last detection (position variance ``sigma_a^2 t^4 / 4`` per axis).
+        to predict a confirmed track its sensor cannot see (coasting), ``>=
+        process_noise_m_s2``. Default 0.5, the same as ``process_noise_m_s2``: no
+        inflation, because with today's avoidance (which does not yet act on the
+        spread) 0.7 and 1.0 made ``configs/demo.yaml`` collide (measured
+        2026-12-15: the coasting walker's prediction spreads below the collision
+        threshold and its track is lost). 1.0 is the physical value (a walker
+        turning a corner at 1 m/s on a 1 m radius, ``v^2 / r``, or stopping from
+        1 m/s in 1 s): use it with an uncertainty-aware safety layer. With
+        ``max_cov_trace_m2 = 2`` an unseen track then lives about 1.4 s past its
+        last detection (position variance ``sigma_a^2 t^4 / 4`` per axis).
     motion_window_s: time window ``T`` of the motion test (s).
     min_displacement_m: displacement over ``T`` a mover must exceed (m).
     motion_sigma_k: ``k``: the displacement must also exceed ``k`` standard
@@ -125,7 +130,7 @@ class TrackerParams:
     max_history: int = 2000
     reacquire_dist_m: float = 0.5
     partial_view_inflation: bool = True
-    coast_process_noise_m_s2: float = 1.0
+    coast_process_noise_m_s2: float = 0.5
     motion_window_s: float = 1.0
     min_displacement_m: float = 0.25
     motion_sigma_k: float = 3.0
