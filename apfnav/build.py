@@ -23,7 +23,7 @@ from apfnav.nav.registry import make_planner
 from apfnav.robot.camera import DepthCamera
 from apfnav.robot.drive import DriveBase
 from apfnav.robot.odometry import Odometry
-from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.predictors import Predictor, make_predictor
 from apfnav.tracking.tracker import MultiTargetTracker
 from apfnav.world_script import WorldScript, add_object, split_removable
 
@@ -49,7 +49,7 @@ class SessionParts:
     odometry: Odometry
     costmap: Costmap
     tracker: MultiTargetTracker
-    predictor: MarkovPredictor
+    predictor: Predictor
     controller: APFController
     planner: CostmapPlanner
     static_grid: GridMap
@@ -119,7 +119,7 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         parts = SessionParts(
             world=world, base=base, camera=camera, odometry=odom, costmap=costmap,
             tracker=MultiTargetTracker(cfg.tracker_params()),
-            predictor=MarkovPredictor(**cfg.predictor_kwargs()),
+            predictor=make_predictor(cfg.tracking.prediction.model, **cfg.predictor_kwargs()),
             controller=make_controller(cfg.nav.controller.kind, cfg.controller_params()),
             planner=planner,
             static_grid=cfg.static_grid(), driver_name=driver_name,

@@ -571,6 +571,12 @@ class DetectorSection(_Section):
     prior_sigma_k (pose_sigma_m + range pose_sigma_rad)`` of a prior occupied cell are
     static (see :func:`apfnav.tracking.detect.detect`)."""
 
+    pose_sigma_m: NonNegFloat = 0.05
+    """Bound on the pose uncertainty (m) for the static-prior test: a detection
+    within the pose uncertainty of the prior map's walls is no mover candidate."""
+    pose_sigma_deg: NonNegFloat = 1.0
+    """The same for the heading (deg)."""
+
     @model_validator(mode="after")
     def _band(self) -> DetectorSection:
         if self.height_min_m >= self.height_max_m:

@@ -45,13 +45,14 @@ import numpy as np
 
 from apfnav import build
 from apfnav.metrics import PhaseTimer
+from apfnav.nav.grid import GridMap
 from apfnav.nav.recovery import RecoveryManager
 from apfnav.nav.safety import CollisionMonitor
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
 from apfnav.session_report import log_record, summary
-from apfnav.stages.anticipate import AnticipateStage
+from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
 from apfnav.stages.mapping import MapStage
@@ -62,7 +63,9 @@ from apfnav.stages.sense import LidarSenseStage, SenseStage
 from apfnav.stages.step import StepStage
 from apfnav.stages.track import TrackStage
 from apfnav.stages.types import Command
+from apfnav.tracking.detect import StaticPrior
 from apfnav.tracking.map_filter import MapFilterParams
+from apfnav.tracking.tracker import is_moving
 from apfnav.truth import TruthRecorder
 
 if TYPE_CHECKING:
@@ -70,8 +73,6 @@ if TYPE_CHECKING:
 
 FLOOR_DECIMATION = 4
 """Use every 4th floor point to clear free space (rays to the floor are dense)."""
-MOVING_SPEED_M_S = 0.15
-"""Confirmed tracks faster than this are movers: predicted, not mapped."""
 VISIBILITY_MARGIN_M = 0.3
 """A track counts as visible when a body of this radius there would be in view."""
 
@@ -121,9 +122,14 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                          cfg.detector_params(), hfov_deg=k.hfov_deg,
                          range_min_m=k.range_min_m, range_max_m=k.range_max_m,
                          visibility_margin_m=VISIBILITY_MARGIN_M,
-                         moving_speed_m_s=MOVING_SPEED_M_S),
-        map=MapStage(parts.costmap, filter_params=MapFilterParams(
-                         static_speed_m_s=MOVING_SPEED_M_S),
+                         static_prior=(StaticPrior(GridMap(parts.costmap.known,
+                                                           parts.costmap.resolution_m,
+                                                           parts.costmap.origin_m))
+                                       if parts.costmap.known.any() else None),
+                         pose_sigma_m=det.pose_sigma_m,
+                         pose_sigma_rad=math.radians(det.pose_sigma_deg)),
+        map=MapStage(parts.costmap, filter_params=MapFilterParams(),
+                     is_static=lambda t: not is_moving(t, parts.tracker.params),
                      floor_decimation=FLOOR_DECIMATION,
                      pose_sigma_m=nav.costmap.pose_sigma_m,
                      decay_half_life_s=nav.costmap.decay_half_life_s),
@@ -133,7 +139,9 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
             n_columns=max(k.width // k.effective_stride, 8),
             lookahead_m=cfg.anticipation.lookahead_m, robot_radius_m=cfg.robot.radius_m,
             blind_rays_clear=cfg.anticipation.blind_rays_clear,
-            enabled=cfg.anticipation.enabled and parts.camera is not None),
+            enabled=cfg.anticipation.enabled and parts.camera is not None,
+            flow=(FlowOnGrid(parts.predictor, parts.costmap)
+                  if cfg.anticipation.lane.enabled else None)),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,

@@ -42,6 +42,34 @@ def clip_path(path_m: np.ndarray, length_m: float) -> np.ndarray:
     return np.asarray(out)
 
 
+class FlowOnGrid:
+    """The predictor's learned walker flow resampled onto the costmap grid, normalised
+    to [0, 1] by its maximum: ``flow()`` -> (rows, cols) float (zeros before any
+    learning, and for predictors that do not learn)."""
+
+    def __init__(self, predictor, costmap: Costmap) -> None:
+        self.predictor = predictor
+        fg = predictor.flow_grid()
+        grid = costmap.as_grid()
+        rr, cc = np.mgrid[0:grid.rows, 0:grid.cols]
+        xy = grid.cell_to_world(np.stack([cc, rr], axis=-1).astype(float))
+        rows, cols = fg.shape
+        fc = np.floor((xy[..., 0] - fg.origin_m[0]) / fg.cell_m).astype(np.int64)
+        fr = rows - 1 - np.floor((xy[..., 1] - fg.origin_m[1]) / fg.cell_m).astype(np.int64)
+        self._inside = (fc >= 0) & (fc < cols) & (fr >= 0) & (fr < rows)
+        self._idx = np.where(self._inside, fr * cols + fc, 0)
+        self.shape = grid.shape
+
+    def __call__(self) -> np.ndarray | None:
+        traffic = np.asarray(self.predictor.flow_grid().traffic, float)
+        top = float(traffic.max()) if traffic.size else 0.0
+        if top <= 0:
+            return None
+        out = traffic.ravel()[self._idx] / top
+        out[~self._inside] = 0.0
+        return out
+
+
 class AnticipateStage:
     """``observe(tick, perception)`` on frames; ``run(tick, plan) -> speed limit (m/s)``."""
 

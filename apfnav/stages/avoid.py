@@ -2,7 +2,9 @@
 
 Each tick, the robot's plan is rolled out at the *nominal* cruise speed (the
 question asked is "if I drive as planned, do I meet a mover?") and the
-predictor gives the earliest collision. Inside the lead time,
+predictor (``tracking.prediction.model``: markov, cv or none) gives the earliest
+collision, with the mover's occupancy window of the conflict disc from its
+first-entry distribution. Inside the lead time,
 :func:`apfnav.nav.avoidance.decide` picks, as in the source paper, either
 
 * a speed scale within ``[speed_scale_min, speed_scale_max]`` (slow down so the
@@ -46,8 +48,8 @@ from apfnav.nav.passing import PassParams, is_overtaking, passing_path
 from apfnav.nav.yielding import YieldParams, in_lane, refuge
 from apfnav.stages.plan import PlanState
 from apfnav.stages.types import TrackingOut
-from apfnav.tracking.collision import CollisionPrediction, predict_collision
-from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.collision import CollisionPrediction
+from apfnav.tracking.predictors import Predictor
 from apfnav.tracking.tracker import Track
 from apfnav.trajectory import remaining_path, sample_along
 
@@ -106,7 +108,7 @@ class AvoidStage:
     ``plan.waypoints_m`` with a locally replanned path.
     """
 
-    def __init__(self, predictor: MarkovPredictor, planner: CostmapPlanner,
+    def __init__(self, predictor: Predictor, planner: CostmapPlanner,
                  params: AvoidanceParams, query: PredictionQuery, *, enabled: bool = True,
                  release_s: float = 0.5, yield_params: YieldParams | None = None,
                  max_yield_s: float = 10.0) -> None:
@@ -138,8 +140,8 @@ class AvoidStage:
                  ) -> CollisionPrediction | None:
         q = self.query
         times, traj = sample_along(path_ahead, q.cruise_m_s, q.step_s, q.horizon_s)
-        return predict_collision(times, traj, q.robot_radius_m, moving, self.predictor,
-                                 threshold=q.probability, horizon_s=q.horizon_s)
+        return self.predictor.predict_collision(times, traj, q.robot_radius_m, moving,
+                                                threshold=q.probability, horizon_s=q.horizon_s)
 
     def _collision(self, p: CollisionPrediction, moving: list[Track]) -> PredictedCollision:
         track = next((t for t in moving if t.id == p.track_id), None)
@@ -148,6 +150,8 @@ class AvoidStage:
             mover_radius_m=float(track.radius_m) if track is not None else 0.25,
             mover_velocity_m_s=(tuple(map(float, track.velocity)) if track is not None
                                 else (0.0, 0.0)),
+            window_s=(None if p.window_s is None
+                      else (float(p.window_s[0]), float(p.window_s[1]))),
             probability=float(p.probability))
 
     def _yield_step(self, t_s: float, xy: np.ndarray, plan: PlanState,

@@ -10,21 +10,26 @@ seen from a drifted pose mark nothing.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from apfnav.nav.costmap import Costmap
 from apfnav.stages.types import Perception, TrackingOut
 from apfnav.tracking.map_filter import MapFilterParams, points_to_map
+from apfnav.tracking.tracker import Track
 
 
 class MapStage:
     """``run(perception, tracking)``: updates the costmap in place."""
 
     def __init__(self, costmap: Costmap, *, filter_params: MapFilterParams,
+                 is_static: Callable[[Track], bool],
                  floor_decimation: int, decay_half_life_s: float,
                  pose_sigma_m: float = 0.0) -> None:
         self.costmap = costmap
         self.filter_params = filter_params
+        self.is_static = is_static
         self.floor_decimation = int(floor_decimation)
         self.decay_half_life_s = float(decay_half_life_s)
         self.pose_sigma_m = float(pose_sigma_m)
@@ -44,7 +49,7 @@ class MapStage:
     def run(self, perception: Perception, tracking: TrackingOut) -> None:
         xy = perception.obstacle_points_m[:, :2]
         static_xy = points_to_map(xy, self._already_occupied(xy), tracking.detections,
-                                  tracking.tracks, self.filter_params)
+                                  tracking.tracks, self.is_static, self.filter_params)
         self.costmap.update(static_xy, perception.sensor_xy_m, pose_sigma_m=self.pose_sigma_m)
         # floor seen = the space between camera and floor is free
         self.costmap.clear_rays(perception.floor_xy_m[::self.floor_decimation],

@@ -3,30 +3,31 @@
 A confirmed track that the Kinect cannot see (outside the field of view, or
 closer than its minimum range) coasts without counting misses
 (:func:`apfnav.robot.camera.in_view_predicate`). Tracks that count as *movers*
-(predicted, not mapped) are the confirmed ones faster than ``moving_speed_m_s``.
+(predicted, not mapped) are the confirmed ones that showed motion beyond their
+noise (:func:`apfnav.tracking.tracker.is_moving`). A detection on the prior
+map's static structure, within the pose uncertainty, is no mover candidate.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from apfnav.nav.costmap import Costmap
 from apfnav.robot.camera import in_view_predicate
 from apfnav.stages.types import Perception, Tick, TrackingOut
-from apfnav.tracking.detect import DetectorParams, detect
-from apfnav.tracking.markov import MarkovPredictor
-from apfnav.tracking.tracker import MultiTargetTracker, Track
+from apfnav.tracking.detect import DetectorParams, StaticPrior, detect
+from apfnav.tracking.predictors import Predictor
+from apfnav.tracking.tracker import MultiTargetTracker, Track, is_moving
 
 
 class TrackStage:
     """``run(tick, perception) -> TrackingOut``; between frames the last one stands."""
 
-    def __init__(self, tracker: MultiTargetTracker, predictor: MarkovPredictor,
+    def __init__(self, tracker: MultiTargetTracker, predictor: Predictor,
                  costmap: Costmap, detector: DetectorParams, *, hfov_deg: float,
                  range_min_m: float, range_max_m: float, visibility_margin_m: float,
-                 moving_speed_m_s: float) -> None:
+                 static_prior: StaticPrior | None = None, pose_sigma_m: float = 0.0,
+                 pose_sigma_rad: float = 0.0) -> None:
         self.tracker = tracker
         self.predictor = predictor
         self.costmap = costmap
@@ -35,15 +36,17 @@ class TrackStage:
         self.range_min_m = range_min_m
         self.range_max_m = range_max_m
         self.visibility_margin_m = visibility_margin_m
-        self.moving_speed_m_s = moving_speed_m_s
+        self.static_prior = static_prior
+        self.pose_sigma_m = pose_sigma_m
+        self.pose_sigma_rad = pose_sigma_rad
         self.fov: dict[str, tuple[float, float, float]] = {
             "kinect": (self.hfov_rad, range_min_m, range_max_m)}
         """Per sensor: (horizontal field of view rad, range min m, range max m)."""
         self.last = TrackingOut()
 
     def is_moving(self, track: Track) -> bool:
-        """A confirmed track faster than ``moving_speed_m_s``."""
-        return track.confirmed and float(np.hypot(*track.velocity)) > self.moving_speed_m_s
+        """A confirmed track that has shown motion (:func:`apfnav.tracking.tracker.is_moving`)."""
+        return track.confirmed and is_moving(track, self.tracker.params)
 
     def run(self, tick: Tick, perception: Perception | None) -> TrackingOut:
         if perception is None:
@@ -51,7 +54,9 @@ class TrackStage:
                                     moving=self.last.moving)
             return self.last
         detections = detect(perception.obstacle_points_m, self.costmap.as_grid(),
-                            perception.sensor_xy_m, self.detector)
+                            perception.sensor_xy_m, self.detector,
+                            static_prior=self.static_prior, pose_sigma_m=self.pose_sigma_m,
+                            pose_sigma_rad=self.pose_sigma_rad)
         hfov, rmin, rmax = self.fov[perception.sensor]
         visible = in_view_predicate(tick.pose3, hfov, rmin, rmax, self.visibility_margin_m)
         tracks = self.tracker.update(detections, perception.t_s, visible)
