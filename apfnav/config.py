@@ -606,7 +606,7 @@ class TrackerSection(_Section):
     Default: no inflation (1.0 is the physical value; see docs/tracking.md, Coasting)."""
     motion_window_s: PosFloat = 1.0
     """Motion test: window T over which a track must move to count as a mover."""
-    min_displacement_m: NonNegFloat = 0.25
+    min_displacement_m: NonNegFloat = 0.15
     """Motion test: displacement over T a mover must exceed."""
     motion_sigma_k: NonNegFloat = 3.0
     """Motion test: the displacement must also exceed k standard deviations of the noise."""

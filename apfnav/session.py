@@ -65,7 +65,7 @@ from apfnav.stages.track import TrackStage
 from apfnav.stages.types import Command
 from apfnav.tracking.detect import StaticPrior
 from apfnav.tracking.map_filter import MapFilterParams
-from apfnav.tracking.tracker import is_moving
+from apfnav.tracking.tracker import is_static
 from apfnav.truth import TruthRecorder
 
 if TYPE_CHECKING:
@@ -129,7 +129,7 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
                          pose_sigma_m=det.pose_sigma_m,
                          pose_sigma_rad=math.radians(det.pose_sigma_deg)),
         map=MapStage(parts.costmap, filter_params=MapFilterParams(),
-                     is_static=lambda t: not is_moving(t, parts.tracker.params),
+                     is_static=lambda t: is_static(t, parts.tracker.params),
                      floor_decimation=FLOOR_DECIMATION,
                      pose_sigma_m=nav.costmap.pose_sigma_m,
                      decay_half_life_s=nav.costmap.decay_half_life_s),

@@ -132,7 +132,7 @@ class TrackerParams:
     partial_view_inflation: bool = True
     coast_process_noise_m_s2: float = 0.5
     motion_window_s: float = 1.0
-    min_displacement_m: float = 0.25
+    min_displacement_m: float = 0.15
     motion_sigma_k: float = 3.0
     min_speed_m_s: float = 0.15
 
@@ -219,6 +219,16 @@ def max_position_variance(P: np.ndarray) -> float:
     covariance: ``(a + c) / 2 + sqrt(((a - c) / 2)^2 + b^2)`` (closed-form 2x2)."""
     a, b, c = float(P[0, 0]), float(P[0, 2]), float(P[2, 2])
     return 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+
+
+def is_static(track: Track, params: TrackerParams) -> bool:
+    """A confirmed track that has had a whole motion window (``motion_window_s``) of
+    history and shows no motion (:func:`is_moving` false): a static object, which may
+    be mapped. A track too young to tell is neither moving nor static."""
+    if not track.confirmed or len(track.history) < 2:
+        return False
+    span = track.history[-1][0] - track.history[0][0]
+    return span >= params.motion_window_s - 1e-9 and not is_moving(track, params)
 
 
 def is_moving(track: Track, params: TrackerParams) -> bool:
