@@ -138,11 +138,11 @@ def load_map_grid(cfg: ExperimentConfig) -> GridMap:
     path = cfg.resolve_path(spec.file)
     if not path.is_file():
         raise InputError(f"no such map file: {path}")
-    from apfnav.nav.maps import load_map  # lazy: only configs with a map file need it
+    from apfnav.nav.maps import MapError, load_map  # lazy: only configs with a map need it
 
     try:
         loaded = load_map(path)
-    except (ValueError, OSError) as exc:
+    except MapError as exc:
         raise InputError(f"cannot load map file {path}: {exc}") from None
     if isinstance(loaded, tuple):
         loaded = loaded[0]

@@ -8,6 +8,13 @@ carries the line, and converted into plain Python data alongside a table
 ``loc`` is then mapped to the line of its longest prefix that exists in the
 file, so a message reads ``configs/x.yaml:12: nav.max_speed_m_s: ...``.
 
+Inputs are bounded before anything grows with them: at most
+:data:`MAX_CONFIG_BYTES` bytes, nesting at most :data:`MAX_DEPTH` levels
+(checked on the parser's event stream, which is iterative: PyYAML's composer
+recurses), and at most :data:`MAX_VALUES` values after alias expansion (counted
+on the composed node graph with memoisation, so an alias bomb is refused in
+time linear in its text, before it is expanded).
+
 Overrides (``--set key.path=value``) are applied to the plain data before
 validation; errors at or below an overridden path are reported as
 ``--set key.path: ...`` instead of a file line.
@@ -26,6 +33,13 @@ import yaml
 from apfnav.errors import InputError
 
 Loc = tuple[str | int, ...]
+
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest config file (bytes)."""
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and sequences."""
+MAX_VALUES = 100_000
+"""Most values (scalars, mappings, sequences) after alias expansion."""
 
 
 @dataclass
@@ -107,7 +121,10 @@ def load_yaml_with_lines(path: str | Path) -> tuple[dict[str, Any], SourceMap]:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{shown}: cannot read config file: {exc}") from None
     src = SourceMap(shown)
+    if len(text) > MAX_CONFIG_BYTES:
+        raise InputError(f"{shown}: config file larger than {MAX_CONFIG_BYTES >> 20} MiB")
     try:
+        check_bounds(text, shown)
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -119,11 +136,79 @@ def load_yaml_with_lines(path: str | Path) -> tuple[dict[str, Any], SourceMap]:
     if not isinstance(node, yaml.MappingNode):
         raise InputError(f"{shown}:{node.start_mark.line + 1}: the config must be a mapping "
                          f"of sections (world, robot, nav, ...)")
+    expanded_size(node, shown)
     try:
         data = _node_to_data(node, (), src.lines, shown)
     except yaml.YAMLError as exc:
         raise InputError(f"{shown}: invalid YAML: {exc}") from None
     return data, src
+
+
+def check_bounds(text: str, shown: str, max_depth: int = MAX_DEPTH) -> None:
+    """Refuse YAML nested deeper than ``max_depth`` (from the event stream, before
+    the recursive composer sees it).
+
+    Raises
+    ------
+    InputError
+        ``FILE:LINE: YAML nested deeper than N levels``.
+    yaml.YAMLError
+        A syntax error (left to the caller, which reports its line).
+    """
+    depth = 0
+    for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > max_depth:
+                raise InputError(f"{shown}:{ev.start_mark.line + 1}: YAML nested deeper "
+                                 f"than {max_depth} levels")
+        elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def expanded_size(node: yaml.Node, shown: str, max_values: int = MAX_VALUES) -> int:
+    """Number of values ``node`` stands for once its aliases are expanded.
+
+    Each distinct node is counted once (memoised by identity), so the count of an
+    alias bomb costs time linear in its text. Recursive aliases (a node inside
+    itself) cannot be expanded at all.
+
+    Raises
+    ------
+    InputError
+        The count exceeds ``max_values`` (an alias bomb), or an alias refers to a node
+        that contains it; the message names the line.
+    """
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+
+    def size(n: yaml.Node) -> int:
+        key = id(n)
+        if key in sizes:
+            return sizes[key]
+        if key in active:
+            raise InputError(f"{shown}:{n.start_mark.line + 1}: recursive YAML alias "
+                             f"(a node that contains itself)")
+        active.add(key)
+        total = 1
+        if isinstance(n, yaml.MappingNode):
+            for k, v in n.value:
+                total += size(k) + size(v)
+                if total > max_values:
+                    break
+        elif isinstance(n, yaml.SequenceNode):
+            for item in n.value:
+                total += size(item)
+                if total > max_values:
+                    break
+        active.discard(key)
+        if total > max_values:
+            raise InputError(f"{shown}:{n.start_mark.line + 1}: YAML aliases expand to more "
+                             f"than {max_values} values")
+        sizes[key] = total
+        return total
+
+    return size(node)
 
 
 def parse_override(text: str) -> tuple[Loc, Any]:
@@ -142,7 +227,14 @@ def parse_override(text: str) -> tuple[Loc, Any]:
             raise InputError(f"--set {text}: empty part in key path {key!r}")
         parts.append(int(part) if part.isdigit() else part)
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = None
+        if raw.strip():
+            shown = f"--set {key}"
+            check_bounds(raw, shown)
+            node = yaml.compose(raw, Loader=yaml.SafeLoader)
+            if node is not None:
+                expanded_size(node, shown)
+            value = yaml.safe_load(raw)
     except yaml.YAMLError as exc:
         raise InputError(f"--set {key}: cannot parse value {raw!r}: "
                          f"{getattr(exc, 'problem', exc)}") from None

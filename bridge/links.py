@@ -15,6 +15,8 @@ import select
 import socket
 import tty
 
+from apfnav.bridge.errors import LinkSpecError, PortError
+
 _READ_CHUNK = 4096
 
 
@@ -101,7 +103,7 @@ class TcpLink:
 
     def __init__(self, port: int = 0) -> None:
         if not (isinstance(port, int) and 0 <= port <= 65535):
-            raise ValueError(f"tcp port must be in [0, 65535], got {port!r}")
+            raise LinkSpecError(f"tcp port must be in [0, 65535], got {port!r}")
         self.tx_dropped = 0
         self.connections = 0
         self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -110,8 +112,8 @@ class TcpLink:
             self._server.bind(("127.0.0.1", port))
         except OSError as exc:
             self._server.close()
-            raise OSError(exc.errno, f"cannot listen on tcp 127.0.0.1:{port}: "
-                                     f"{exc.strerror}") from None
+            raise PortError(exc.errno, f"cannot listen on tcp 127.0.0.1:{port}: "
+                                       f"{exc.strerror}") from None
         self._server.listen(1)
         self._server.setblocking(False)
         self.port = self._server.getsockname()[1]

@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass
 
 import serial
+from apfnav.bridge.errors import PortError, ProtocolMismatch
 from apfnav.bridge.protocol import (
     Ack,
     Configure,
@@ -55,14 +56,6 @@ from apfnav.robot.drive import (
 
 _PENDING_RTT = 256
 _RTT_SAMPLES = 8192
-
-
-class PortError(OSError):
-    """A port that cannot be opened, or on which no device answers. Names the port."""
-
-
-class ProtocolMismatch(ValueError):
-    """The device speaks another protocol version or runs in another mode / control rate."""
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable
 from types import TracebackType
 
+from apfnav.bridge.errors import LinkSpecError
 from apfnav.bridge.firmware import FirmwareStats, VirtualFirmware
 from apfnav.bridge.links import PtyLink, TcpLink
 from apfnav.robot.drive import DriveBase
@@ -34,18 +35,18 @@ MAX_WAIT_S = 0.05
 def open_link(spec: str, *, symlink_path: str | None = None) -> PtyLink | TcpLink:
     """Build a device link from ``"pty"`` or ``"tcp:PORT"`` (127.0.0.1 only).
 
-    Raises ValueError naming the spec when it is neither.
+    Raises LinkSpecError (a ValueError) naming the spec when it is neither.
     """
     if spec == "pty":
         return PtyLink(symlink_path)
     if spec.startswith("tcp:"):
         port_text = spec[4:]
         if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
-            raise ValueError(f"--link {spec!r}: tcp port must be an integer in [0, 65535]")
+            raise LinkSpecError(f"--link {spec!r}: tcp port must be an integer in [0, 65535]")
         if symlink_path is not None:
-            raise ValueError("a symlink path only applies to --link pty")
+            raise LinkSpecError("a symlink path only applies to --link pty")
         return TcpLink(int(port_text))
-    raise ValueError(f"--link {spec!r}: expected 'pty' or 'tcp:PORT'")
+    raise LinkSpecError(f"--link {spec!r}: expected 'pty' or 'tcp:PORT'")
 
 
 class VirtualBase:

@@ -14,6 +14,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from apfnav.nav.grid import GridMap
 from apfnav.nav.lines import line_min
+from apfnav.nav.maps import MapError
 from apfnav.nav.potential import InflatedMap, inflate
 
 
@@ -77,6 +78,45 @@ class PlanResult:
             "time_ms": self.time_s * 1e3,
             "planner": self.planner,
         }
+
+
+PLAN_BYTES_PER_CELL: dict[str, int] = {"midpoint": 64, "astar": 16, "apf": 96}
+"""Peak memory of one plan per map cell (bytes), measured with ``tracemalloc`` on
+1000^2 and 2000^2 maps with two walls (midpoint 46-50, A* 13, classic APF 81) and
+rounded up."""
+DEFAULT_PLAN_MEMORY_BYTES = 2 << 30
+"""Default memory budget of one plan (2 GiB): the midpoint planner takes maps up to
+about 3.3e7 cells (e.g. 5800 x 5800)."""
+
+
+class PlanTooLarge(MapError):
+    """A planning query whose estimated memory exceeds the budget (figure in the message)."""
+
+
+def check_plan_size(shape: tuple[int, int], planner: str, *,
+                    memory_budget_bytes: int = DEFAULT_PLAN_MEMORY_BYTES) -> int:
+    """Refuse a plan up front when its estimated peak memory exceeds the budget.
+
+    Estimate: ``rows * cols * PLAN_BYTES_PER_CELL[planner]`` bytes (memory is O(N)
+    in the number of cells N for every planner here).
+
+    Returns
+    -------
+    The estimate (bytes).
+
+    Raises
+    ------
+    PlanTooLarge
+        The estimate exceeds ``memory_budget_bytes``; the message gives both figures.
+    """
+    cells = int(shape[0]) * int(shape[1])
+    need = cells * PLAN_BYTES_PER_CELL.get(planner, max(PLAN_BYTES_PER_CELL.values()))
+    if need > memory_budget_bytes:
+        raise PlanTooLarge(
+            f"planning with {planner} on {shape[1]} x {shape[0]} = {cells:.3g} cells needs "
+            f"about {need / 1e9:.1f} GB, more than the budget of "
+            f"{memory_budget_bytes / 1e9:.1f} GB (raise it with --max-memory-mb)")
+    return need
 
 
 @runtime_checkable

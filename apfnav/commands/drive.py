@@ -51,22 +51,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _check(args: argparse.Namespace) -> None:
+    from apfnav.errors import InputError
+
     for name in ("side_m", "speed_m_s"):
         v = getattr(args, name)
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be > 0, got {v!r}")
+            raise InputError(f"--{name.replace('_', '-')} must be > 0, got {v!r}")
     if args.side_m > 1.3:
-        raise ValueError(f"--side-m must be <= 1.3 (the room), got {args.side_m!r}")
+        raise InputError(f"--side-m must be <= 1.3 (the room), got {args.side_m!r}")
     if args.speed_m_s > 0.7:
-        raise ValueError(f"--speed-m-s must be <= 0.7 (Kobuki), got {args.speed_m_s!r}")
+        raise InputError(f"--speed-m-s must be <= 0.7 (Kobuki), got {args.speed_m_s!r}")
     if args.laps < 1:
-        raise ValueError(f"--laps must be >= 1, got {args.laps!r}")
+        raise InputError(f"--laps must be >= 1, got {args.laps!r}")
     try:
         w, h = (int(v) for v in args.camera_size.lower().split("x"))
         if w <= 0 or h <= 0:
             raise ValueError
     except ValueError:
-        raise ValueError(f"--camera-size must be WxH in pixels, got {args.camera_size!r}") from None
+        raise InputError(f"--camera-size must be WxH in pixels, got {args.camera_size!r}") from None
     args.camera_wh = (w, h)
 
 

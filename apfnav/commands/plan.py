@@ -36,6 +36,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=PLANNERS, default="midpoint")
     p.add_argument("--robot-radius", type=float, default=0.0, metavar="CELLS",
                    help="robot radius for obstacle inflation (cells, default 0)")
+    p.add_argument("--max-cells", type=int, default=None, metavar="N",
+                   help="largest map accepted, in cells (default 1e8 = 10000 x 10000)")
+    p.add_argument("--max-memory-mb", type=float, default=None, metavar="MB",
+                   help="memory budget of the plan; larger queries are refused up front "
+                   "with the estimate (default 2048)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="draw map, potential, clusters, path")
     p.set_defaults(func=main)
@@ -57,12 +62,20 @@ def make_planner(name: str):
 
 
 def main(args: argparse.Namespace) -> int:
-    from apfnav.nav.maps import load_map
-    from apfnav.nav.planner import check_cell
+    from apfnav.nav.maps import DEFAULT_MAX_CELLS, load_map
+    from apfnav.nav.planner import DEFAULT_PLAN_MEMORY_BYTES, check_cell, check_plan_size
 
-    grid = load_map(args.map)
+    max_cells = DEFAULT_MAX_CELLS if args.max_cells is None else args.max_cells
+    if max_cells < 1:
+        raise InputError(f"--max-cells must be >= 1, got {max_cells}")
+    budget = (DEFAULT_PLAN_MEMORY_BYTES if args.max_memory_mb is None
+              else int(args.max_memory_mb * (1 << 20)))
+    if not budget > 0:
+        raise InputError(f"--max-memory-mb must be > 0, got {args.max_memory_mb}")
     if not (args.robot_radius >= 0):
         raise InputError(f"--robot-radius must be >= 0, got {args.robot_radius}")
+    grid = load_map(args.map, max_cells=max_cells)
+    check_plan_size(grid.shape, args.planner, memory_budget_bytes=budget)
     for what, cell in (("start", args.start), ("goal", args.goal)):
         try:
             c, r = check_cell(grid.shape, cell, f"--{what}")

@@ -6,6 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from apfnav.errors import InputError
+
+MAX_URDF_BYTES = 16 << 20
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,8 +23,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
             "DIR/session.png."
         ),
         epilog="Exit codes: 0 goal reached without collision; 1 the session ran but "
-        "failed (timeout, collision, no path, interrupted); 2 bad input (config, map, "
-        "port): one message naming the file, line and key; nothing is simulated.",
+        "failed (timeout, collision, no path, link lost, interrupted: SIGINT, SIGTERM or "
+        "SIGHUP stop the wheels and write the outputs); 2 bad input (config, map, URDF, "
+        "port): one message naming the file, line and key; nothing is simulated; "
+        "3 internal error (a bug): traceback and a request for a bug report.",
     )
     p.add_argument("config", type=Path, help="experiment YAML (e.g. configs/demo.yaml)")
     p.add_argument("--out", type=Path, default=None,
@@ -35,11 +41,53 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def check_urdf(path: str | Path) -> None:
+    """Refuse a robot URDF that PyBullet could not load or the drive base could not use.
+
+    Checks (before PyBullet sees it): readable, at most 16 MiB, well-formed XML (the
+    parser's line and column in the message), a ``<robot>`` root and the wheel joints
+    of :data:`apfnav.robot.sim_world.WHEEL_JOINTS`.
+
+    Raises
+    ------
+    InputError
+        Naming the file and what is wrong with it.
+    """
+    import xml.etree.ElementTree as ET
+
+    from apfnav.robot.sim_world import WHEEL_JOINTS
+
+    p = Path(path)
+    try:
+        if p.stat().st_size > MAX_URDF_BYTES:
+            raise InputError(f"{p}: URDF larger than {MAX_URDF_BYTES >> 20} MiB")
+        text = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such URDF file (robot.urdf)") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read URDF: {exc.strerror or exc}") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise InputError(f"{p}:{line}: not a valid URDF (XML error at column {col}: "
+                         f"{str(exc).split(':')[0]})") from None
+    if root.tag != "robot":
+        raise InputError(f"{p}: not a URDF: the root element is <{root.tag}>, not <robot>")
+    joints = {j.get("name") for j in root.iter("joint")}
+    missing = [n for n in WHEEL_JOINTS if n not in joints]
+    if missing:
+        raise InputError(f"{p}: URDF has no joint {', '.join(missing)} (the drive base needs "
+                         f"{', '.join(WHEEL_JOINTS)})")
+
+
 def main(args: argparse.Namespace) -> int:
     from apfnav.config import load_config
     from apfnav.session import Session
 
     cfg = load_config(args.config, args.overrides)
+    if cfg.robot.urdf:
+        check_urdf(cfg.resolve_path(cfg.robot.urdf))
     out = args.out or (Path(cfg.output.dir) if cfg.output.dir else
                        Path("runs") / args.config.stem)
     outcome = Session(cfg, out, gui=args.gui, progress=not args.quiet).run()
@@ -53,4 +101,7 @@ def main(args: argparse.Namespace) -> int:
         + (f", {out}/session.png" if cfg.output.plot else ""),
         file=sys.stdout,
     )
+    if s.get("end_reason") == "link_lost":
+        print(f"apfnav run: {s.get('link_lost', 'the drive base stopped answering')}",
+              file=sys.stderr)
     return 0 if outcome.success else 1

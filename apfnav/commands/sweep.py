@@ -21,10 +21,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from apfnav.errors import InputError
     from apfnav.sweep import RESULT_KEYS, run_sweep
 
     if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
 
     def show(row: dict) -> None:
         params = " ".join(f"{k}={v}" for k, v in row.items()

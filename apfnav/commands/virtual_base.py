@@ -9,7 +9,6 @@ the serial drive base; it serves until SIGINT or SIGTERM (exit 0).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 
@@ -50,19 +49,18 @@ def build_sim(config_path: str, *, gui: bool = False):
     from apfnav.robot.sim_base import make_sim
 
     cfg = load_config(config_path)
+    if cfg.robot.urdf:
+        from apfnav.commands.run import check_urdf
+        check_urdf(cfg.resolve_path(cfg.robot.urdf))
     world, base = make_sim(spec=cfg.world_spec(), seed=cfg.session.seed,
                            control_rate_hz=cfg.session.control_rate_hz, gui=gui)
     return world, base, cfg.driver.serial.command_timeout_s
 
 
-def _raise_interrupt(signum, frame):  # SIGTERM -> the same clean exit as Ctrl-C
-    raise KeyboardInterrupt
-
-
 def main(args: argparse.Namespace) -> int:
     from apfnav.bridge.virtual_base import VirtualBase, open_link
 
-    link = open_link(args.link, symlink_path=args.symlink)  # bad spec: ValueError -> exit 2
+    link = open_link(args.link, symlink_path=args.symlink)  # bad spec: LinkSpecError -> exit 2
     try:
         world, base, watchdog_s = build_sim(args.config, gui=args.gui)
     except BaseException:
@@ -77,7 +75,8 @@ def main(args: argparse.Namespace) -> int:
         link.close()
         world.close()
         raise
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # SIGTERM / SIGHUP arrive as KeyboardInterrupt (apfnav.cli wraps every command in
+    # apfnav.signals.interrupt_on_signals): the same clean exit as Ctrl-C
     try:
         print(vb.url, flush=True)
         mode = "lockstep" if args.lockstep else "real time"
@@ -89,7 +88,6 @@ def main(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
     finally:
-        signal.signal(signal.SIGTERM, previous)
         vb.close()
         world.close()
     s = vb.stats
