@@ -41,6 +41,7 @@ from apfnav.bridge.protocol import (
     HeartbeatReply,
     Hello,
     HelloReply,
+    LinkCounters,
     Message,
     Mode,
     ProtocolError,
@@ -62,23 +63,14 @@ further behind the wall clock is re-anchored (counted in ``overruns``)."""
 
 
 @dataclass
-class FirmwareStats:
-    """Device-side counters."""
+class FirmwareStats(LinkCounters):
+    """Device-side counters: the link's (its frame decoder counts into this object
+    directly) plus commands executed, control ticks, watchdog trips and overruns."""
 
-    frames_good: int = 0
-    crc_errors: int = 0
-    cobs_errors: int = 0
-    short_frames: int = 0
-    oversized: int = 0
-    protocol_errors: int = 0
-    seq_gaps: int = 0
-    duplicates: int = 0
-    refusals: int = 0
     commands: int = 0
     ticks: int = 0
     watchdog_trips: int = 0
     overruns: int = 0
-    frames_sent: int = 0
 
 
 class VirtualFirmware:
@@ -112,7 +104,7 @@ class VirtualFirmware:
         self._default_wd_us = round(wd_ms) * 1000
         self._default_fb_hz = int(round(feedback_rate_hz))
         self.stats = FirmwareStats()
-        self._decoder = FrameDecoder()
+        self._decoder = FrameDecoder(stats=self.stats)
         self._rx_seq = SeqTracker()
         self._tx_seq = 0
         self._session = False
@@ -138,10 +130,6 @@ class VirtualFirmware:
     def session_open(self) -> bool:
         """True after a HELLO with the right version."""
         return self._session
-
-    @property
-    def watchdog_tripped(self) -> bool:
-        return self._tripped
 
     def flags(self) -> StatusFlags:
         fb = self.base.latest_feedback()
@@ -181,16 +169,8 @@ class VirtualFirmware:
                 continue
             seq, msg = item
             out += self._handle(seq, msg, now_s)
-        self._sync_decoder_stats()
+        self.stats.seq_gaps, self.stats.duplicates = self._rx_seq.gaps, self._rx_seq.duplicates
         return bytes(out)
-
-    def _sync_decoder_stats(self) -> None:
-        d = self._decoder.stats
-        s = self.stats
-        s.frames_good, s.crc_errors, s.cobs_errors = d.frames_good, d.crc_errors, d.cobs_errors
-        s.short_frames, s.oversized, s.protocol_errors = d.short_frames, d.oversized, \
-            d.protocol_errors
-        s.seq_gaps, s.duplicates = self._rx_seq.gaps, self._rx_seq.duplicates
 
     def _handle(self, seq: int, msg: Message, now_s: float) -> bytes:
         if msg.TYPE in DEVICE_TO_HOST:

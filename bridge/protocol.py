@@ -350,6 +350,18 @@ class DecoderStats:
 
 
 @dataclass
+class LinkCounters(DecoderStats):
+    """The counters both ends of a link keep: the decoder's, plus sequence accounting
+    (:class:`SeqTracker`), REFUSE frames and frames sent. The device's
+    ``FirmwareStats`` and the host's ``LinkStats`` extend it."""
+
+    seq_gaps: int = 0
+    duplicates: int = 0
+    refusals: int = 0
+    frames_sent: int = 0
+
+
+@dataclass
 class FrameDecoder:
     """Stream decoder: feed bytes as they arrive, get whole frames back.
 

@@ -14,7 +14,8 @@ the link state:
   the port is closed and reopened every ``reconnect_interval_s`` on the same URL until
   it returns (then the handshake runs again) or :meth:`~SerialDriveBase.close` is called.
 
-Counters are in :attr:`SerialDriveBase.stats` (:class:`LinkStats`).
+Counters are in :attr:`SerialDriveBase.stats` (:class:`LinkStats`), and as a JSON-ready
+dict for a session summary in :meth:`SerialDriveBase.link_stats`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from apfnav.bridge.protocol import (
     HeartbeatReply,
     Hello,
     HelloReply,
+    LinkCounters,
     Message,
     Mode,
     ProtocolError,
@@ -58,45 +60,37 @@ _PENDING_RTT = 256
 _RTT_SAMPLES = 8192
 
 
-@dataclass(frozen=True)
-class LinkStats:
-    """Host-side link counters (a snapshot).
+@dataclass
+class LinkStats(LinkCounters):
+    """Host-side link counters (a snapshot from :attr:`SerialDriveBase.stats`).
 
     Attributes
     ----------
-    frames_good: frames with a valid CRC received.
-    frames_sent: frames written (retransmissions included).
-    crc_errors, cobs_errors, short_frames, oversized: bad blocks skipped.
-    protocol_errors: valid CRC, bad content (unknown type, length, version).
-    seq_gaps: device frames lost (sequence numbers skipped).
-    duplicates: device frames received twice or out of order (dropped).
-    refusals: REFUSE frames received.
+    frames_good, crc_errors, cobs_errors, short_frames, oversized, protocol_errors,
+    bytes_in, seq_gaps, duplicates, refusals, frames_sent:
+        As in :class:`apfnav.bridge.protocol.LinkCounters` (seq_gaps: device frames
+        lost; duplicates: device frames received twice or out of order, dropped).
     reconnects: successful handshakes after a link loss.
-    link_losses: times the port failed (unplug, socket closed) or went silent.
+    link_losses: times the port failed (unplug, socket closed).
+    link_down_events: times the link went down (port failed or silent for
+        ``link_timeout_s``) after the first handshake.
+    link_down_s: total time the link was down after the first handshake (s).
     retransmits: lockstep commands sent again while waiting for their feedback.
     rtt_count, rtt_p50_ms, rtt_p99_ms, rtt_max_ms: wheel command (SET_WHEELS / STOP) to
         the first frame acknowledging it, over the last 8192 commands (ms; nan if none).
     last_error: the last open / handshake error, or None.
     """
 
-    frames_good: int
-    frames_sent: int
-    crc_errors: int
-    cobs_errors: int
-    short_frames: int
-    oversized: int
-    protocol_errors: int
-    seq_gaps: int
-    duplicates: int
-    refusals: int
-    reconnects: int
-    link_losses: int
-    retransmits: int
-    rtt_count: int
-    rtt_p50_ms: float
-    rtt_p99_ms: float
-    rtt_max_ms: float
-    last_error: str | None
+    reconnects: int = 0
+    link_losses: int = 0
+    link_down_events: int = 0
+    link_down_s: float = 0.0
+    retransmits: int = 0
+    rtt_count: int = 0
+    rtt_p50_ms: float = math.nan
+    rtt_p99_ms: float = math.nan
+    rtt_max_ms: float = math.nan
+    last_error: str | None = None
 
 
 def _percentile(sorted_values: list[float], q: float) -> float:
@@ -212,6 +206,8 @@ class SerialDriveBase(DriveBase):
         self._rtt_ms: collections.deque[float] = collections.deque(maxlen=_RTT_SAMPLES)
         self._error: BaseException | None = None
         self._had_session = False
+        self._down_since: float | None = None
+        self._down_total_s = 0.0
         self._counts = collections.Counter()
         self._next_tick_s: float | None = None
 
@@ -310,6 +306,8 @@ class SerialDriveBase(DriveBase):
         while not self._closing.is_set():
             port = self._port
             if port is None:
+                with self._lock:
+                    self._track_link_locked(time.monotonic())
                 if self._closing.wait(self.reconnect_interval_s):
                     break
                 try:
@@ -334,6 +332,20 @@ class SerialDriveBase(DriveBase):
                 with self._lock:
                     self._counts["reader_errors"] += 1
                     self._last_error_text = f"reader: {exc!r}"
+            with self._lock:
+                self._track_link_locked(time.monotonic())
+
+    def _track_link_locked(self, now: float) -> None:
+        """Account link-down time and events (after the first handshake only)."""
+        if not self._had_session:
+            return
+        up = self._link_up_locked(now)
+        if up and self._down_since is not None:
+            self._down_total_s += now - self._down_since
+            self._down_since = None
+        elif not up and self._down_since is None:
+            self._down_since = now
+            self._counts["link_down_events"] += 1
 
     def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
         if not self._ready:
@@ -561,21 +573,53 @@ class SerialDriveBase(DriveBase):
     @property
     def stats(self) -> LinkStats:
         with self._lock:
+            now = time.monotonic()
             d = self._decoder.stats
             rtt = sorted(self._rtt_ms)
             c = self._counts
+            down_s = self._down_total_s + (now - self._down_since
+                                           if self._down_since is not None else 0.0)
             return LinkStats(
-                frames_good=d.frames_good, frames_sent=c["frames_sent"],
-                crc_errors=d.crc_errors, cobs_errors=d.cobs_errors,
+                frames_good=d.frames_good, crc_errors=d.crc_errors, cobs_errors=d.cobs_errors,
                 short_frames=d.short_frames, oversized=d.oversized,
-                protocol_errors=d.protocol_errors, seq_gaps=self._rx_seq.gaps,
-                duplicates=self._rx_seq.duplicates, refusals=c["refusals"],
+                protocol_errors=d.protocol_errors, bytes_in=d.bytes_in,
+                seq_gaps=self._rx_seq.gaps, duplicates=self._rx_seq.duplicates,
+                refusals=c["refusals"], frames_sent=c["frames_sent"],
                 reconnects=c["reconnects"], link_losses=c["link_losses"],
+                link_down_events=c["link_down_events"], link_down_s=down_s,
                 retransmits=c["retransmits"], rtt_count=len(rtt),
                 rtt_p50_ms=_percentile(rtt, 50), rtt_p99_ms=_percentile(rtt, 99),
                 rtt_max_ms=rtt[-1] if rtt else math.nan,
                 last_error=getattr(self, "_last_error_text", None),
             )
+
+    def link_stats(self) -> dict[str, float | int | bool | str | None]:
+        """The link figures for ``summary.json`` (JSON-ready: nan becomes None).
+
+        Keys: ``url``, ``link_up``, ``frames`` (good frames received),
+        ``frames_sent``, ``crc_errors``, ``bad_frames`` (COBS, short, oversized,
+        protocol errors), ``seq_gaps``, ``duplicates``, ``reconnects``,
+        ``link_losses``, ``link_down_events``, ``link_down_s``, ``retransmits``,
+        ``rtt_p50_ms``, ``rtt_p99_ms``, ``rtt_max_ms``, ``last_error``.
+        """
+        st = self.stats
+
+        def num(v: float) -> float | None:
+            return None if not math.isfinite(v) else float(v)
+
+        return {
+            "url": self.url, "link_up": self.link_up,
+            "frames": st.frames_good, "frames_sent": st.frames_sent,
+            "crc_errors": st.crc_errors,
+            "bad_frames": st.cobs_errors + st.short_frames + st.oversized
+            + st.protocol_errors,
+            "seq_gaps": st.seq_gaps, "duplicates": st.duplicates,
+            "reconnects": st.reconnects, "link_losses": st.link_losses,
+            "link_down_events": st.link_down_events, "link_down_s": st.link_down_s,
+            "retransmits": st.retransmits,
+            "rtt_p50_ms": num(st.rtt_p50_ms), "rtt_p99_ms": num(st.rtt_p99_ms),
+            "rtt_max_ms": num(st.rtt_max_ms), "last_error": st.last_error,
+        }
 
     def rtt_samples_ms(self) -> list[float]:
         """Round-trip times (ms) of the last 8192 wheel commands, oldest first."""

@@ -74,19 +74,11 @@ class VirtualBase:
         self._clock = clock
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
 
     @property
     def url(self) -> str:
         """Where the host connects: the pty (or its symlink) path, or ``socket://...``."""
         return self.link.url
-
-    @property
-    def lock(self) -> threading.Lock:
-        """Held while the motor model is touched (ticks, commands). A caller that uses
-        the same PyBullet client from another thread (e.g. rendering the camera while
-        serving in real time) must hold it too: PyBullet clients are not thread-safe."""
-        return self._lock
 
     @property
     def stats(self) -> FirmwareStats:
@@ -99,12 +91,10 @@ class VirtualBase:
         wait = min(max_wait_s, max(fw.next_deadline_s(now) - now, 0.0))
         data = self.link.receive(wait)
         if data:  # answer first: a due simulation tick must not delay the reply
-            with self._lock:
-                reply = fw.receive(data, self._clock())
+            reply = fw.receive(data, self._clock())
             if reply:
                 self.link.send(reply)
-        with self._lock:
-            out = fw.poll(self._clock())
+        out = fw.poll(self._clock())
         if out:
             self.link.send(out)
 

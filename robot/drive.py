@@ -169,6 +169,17 @@ class DriveBase(abc.ABC):
     def control_period_s(self) -> float:
         return 1.0 / self.control_rate_hz
 
+    @property
+    def link_up(self) -> bool:
+        """False while the base cannot be reached (a serial base whose link is down).
+        A simulated base is always reachable."""
+        return True
+
+    def link_stats(self) -> dict | None:
+        """Link counters for a session summary (JSON-ready), or ``None`` for a base
+        without a link (the simulated base)."""
+        return None
+
     def __enter__(self) -> DriveBase:
         return self
 
@@ -212,6 +223,13 @@ class RecordingDriveBase(DriveBase):
 
     def tick(self) -> WheelFeedback | None:
         return self.base.tick()
+
+    @property
+    def link_up(self) -> bool:
+        return self.base.link_up
+
+    def link_stats(self) -> dict | None:
+        return self.base.link_stats()
 
     def close(self) -> None:
         self.base.close()
