@@ -291,7 +291,11 @@ class SerialDriverSection(_Section):
     command_timeout_s: PosFloat = 0.6
     """Device watchdog: wheels stop without a command for this long."""
     link_timeout_s: PosFloat = 1.0
-    """Host side: no feedback for this long = link down."""
+    """Host side: no fresh feedback for this long (s) = link down: the session commands
+    the wheels to stop."""
+    reconnect_s: NonNegFloat = 5.0
+    """After the link went down, wait this long (s) for it to come back (wheels stopped)
+    before ending the session with ``end_reason: link_lost``."""
     lockstep: bool = True
     virtual_base: bool = False
 

@@ -36,8 +36,10 @@ import numpy as np
 
 from apfnav import build
 from apfnav.avoid import AvoidanceState, avoidance_step
+from apfnav.link_watch import BaseGuard, LinkState, LinkWatch, SessionClock
 from apfnav.metrics import ClearanceProbe, PhaseTimer
 from apfnav.nav.planner import polyline_length
+from apfnav.outcome import goal_reached, has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.robot.camera import depth_to_points, planar_pose_matrix
@@ -61,12 +63,13 @@ class SessionOutcome:
 
     summary: dict[str, Any]
     reached_goal: bool
-    collisions: int
+    collisions: int | None
     interrupted: bool
 
     @property
     def success(self) -> bool:
-        return self.reached_goal and self.collisions == 0 and not self.interrupted
+        return session_success(self.reached_goal, self.collisions, self.interrupted,
+                               self.summary.get("end_reason", "goal_reached"))
 
 
 @dataclass
@@ -146,18 +149,37 @@ class Session:
         bar = build.progress_bar(cfg.session.timeout_s,
                                  enabled=self.progress and cfg.output.progress)
         t = 0.0
+        # --- faults hook (issue 10; the lead ports it into the step stage) ---------
+        # Session time starts at the session's start (SessionClock); the guard stops
+        # the wheels when the link is judged down and the loop pauses until it is
+        # back or the reconnect window is over (end_reason link_lost). A real or
+        # external base has no ground truth: truth is not read (apfnav.outcome).
+        ser = cfg.driver.serial
+        ground_truth = has_ground_truth(cfg.driver.kind, ser.virtual_base)
+        truth = world if ground_truth else None
+        guard = BaseGuard(base, LinkWatch(ser.link_timeout_s, ser.reconnect_s),
+                          SessionClock(dt))
+        link_lost = None
+        # --- end faults hook -------------------------------------------------------
         try:
             while True:
                 # 1. step -------------------------------------------------
                 with timer.phase("step"):
-                    base.set_twist(v_cmd, omega_cmd)
-                    fb = base.tick()
+                    step = guard.tick(v_cmd, omega_cmd)  # faults hook: was set_twist + tick
+                    if step.state is not LinkState.OK:
+                        v_cmd = omega_cmd = 0.0
+                        if step.state is LinkState.LOST:
+                            reason = "link_lost"
+                            link_lost = guard.describe_loss(parts.driver_name)
+                            break
+                        continue
+                    fb = step.feedback
                     pose = parts.odometry.update(fb) if fb is not None else parts.odometry.pose
-                    t = fb.device_time_s if fb is not None else t + dt
+                    t = step.t_s
                     parts.apply_scheduled_changes(t)
                 xy = np.array([pose.x_m, pose.y_m])
-                true_pose = world.robot_pose() if world is not None else None
-                movers = world.mover_states() if world is not None else []
+                true_pose = truth.robot_pose() if truth is not None else None
+                movers = truth.mover_states() if truth is not None else []
 
                 # 2-4. sense, costmap, track -----------------------------
                 frame = None
@@ -240,8 +262,8 @@ class Session:
                     min_clear_mover = min(min_clear_mover, probe.mover_clearance_m(txy, movers))
                     for m in movers:
                         trace.mover_truth.setdefault(int(m[0]), []).append((m[1], m[2]))
-                    if world.collisions > collisions_seen:
-                        collisions_seen = world.collisions
+                    if truth.collisions > collisions_seen:
+                        collisions_seen = truth.collisions
                         trace.collisions.append(tuple(txy))
                 trace.odom_path.append((pose.x_m, pose.y_m))
                 for tr in tracks:
@@ -301,8 +323,8 @@ class Session:
         goal_error = (None if not trace.true_path else
                       float(np.hypot(*(np.asarray(trace.true_path[-1]) - goals[-1]))))
         believed = goal_i == len(goals)
-        reached = believed and (goal_error is None
-                                or goal_error <= 2.0 * cfg.nav.goal_tolerance_m)
+        reached = goal_reached(believed, goal_error, ground_truth=ground_truth,
+                               tolerance_m=cfg.nav.goal_tolerance_m)
         trace.costmap_grid = parts.costmap.as_grid()
         summary = {
             "reached_goal": reached,
@@ -310,13 +332,13 @@ class Session:
             "goal_error_m": goal_error,
             "goals_reached": goal_i,
             "goals_total": len(goals),
-            "collisions": collisions_seen if world is not None else None,
+            "collisions": collisions_seen if truth is not None else None,
             "time_s": t,
             "path_length_m": polyline_length(np.asarray(trace.true_path or trace.odom_path)),
-            "min_clearance_m": (None if world is None else
+            "min_clearance_m": (None if truth is None else
                                 min(min_clear_static, min_clear_mover)),
-            "min_clearance_static_m": None if world is None else min_clear_static,
-            "min_clearance_movers_m": None if world is None else min_clear_mover,
+            "min_clearance_static_m": None if truth is None else min_clear_static,
+            "min_clearance_movers_m": None if truth is None else min_clear_mover,
             "replans": plan.plans,
             "plan_failures": plan.failures,
             "predicted_collisions": avoid.episodes,
@@ -332,6 +354,9 @@ class Session:
             "rtf": t / wall_s if wall_s > 0 else None,
             "interrupted": interrupted,
             "end_reason": reason,
+            "ground_truth": ground_truth,  # faults hook
+            "link_lost": link_lost,  # faults hook: the message naming the port, or None
+            "link": {**(base.link_stats() or {}), "watch": guard.watch.summary()},
             "odometry_error_m": (None if not trace.true_path else
                                  float(np.hypot(*(np.asarray(trace.true_path[-1])
                                                   - np.asarray(trace.odom_path[-1]))))),
@@ -359,7 +384,7 @@ class Session:
                           robot_radius_m=cfg.robot.radius_m,
                           goals_xy=[tuple(g) for g in goals])
         return SessionOutcome(summary=summary, reached_goal=reached,
-                              collisions=int(collisions_seen), interrupted=interrupted)
+                              collisions=summary["collisions"], interrupted=interrupted)
 
     # ------------------------------------------------------------ planning
     def _needs_replan(self, plan: _PlanState, parts: build.SessionParts, t: float,

@@ -521,8 +521,9 @@ class SerialDriveBase(DriveBase):
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
-        # A device that is merely slow (link_up flapping under load) is still waited for,
-        # up to reply_timeout_s: skipping an exchange would silently lose a step.
+        # A device that is merely slow is still waited for, up to reply_timeout_s: skipping
+        # an exchange would silently lose a step. One that answers nothing at all (not
+        # even heartbeats) for link_timeout_s is down: return at once, LINK_DOWN set.
         with self._lock:
             session = self._port is not None and self._ready
         if not session:
@@ -537,8 +538,8 @@ class SerialDriveBase(DriveBase):
                     break
                 now = time.monotonic()
                 if (now - start >= self.reply_timeout_s or self._port is None
-                        or not self._ready):
-                    break
+                        or not self._ready or now - self._last_rx_s > self.link_timeout_s):
+                    break  # no answer in time, or the device fell silent (link down)
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
                     self._counts["retransmits"] += 1
