@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from apfnav.bridge.fault_proxy import FaultProxy, FaultRates
+from apfnav.bridge.protocol import SetWheels
 from apfnav.bridge.serial_base import SerialDriveBase
 
 from apfnav.cli import main as cli_main
@@ -201,6 +202,18 @@ def wait_for_log(log: Path, proc: subprocess.Popen, min_bytes: int = 2000) -> No
     raise AssertionError("the session wrote no log")
 
 
+def wait_for_driving(proxy: FaultProxy, proc: subprocess.Popen) -> None:
+    """Until the host has commanded the wheels to turn (a non-zero SET_WHEELS)."""
+    for _ in range(1200):
+        if any(isinstance(m, SetWheels) and (m.left_rad_s or m.right_rad_s)
+               for _, _, m in list(proxy.host_frames)):
+            return
+        if proc.poll() is not None:
+            raise AssertionError(proc.stderr.read().decode())
+        time.sleep(0.1)
+    raise AssertionError("the session never drove")
+
+
 def assert_outputs_valid(out: Path) -> dict:
     s = json.loads((out / "summary.json").read_text())
     lines = (out / "log.jsonl").read_text().splitlines()
@@ -217,9 +230,10 @@ def test_session_killed_base_ends_link_lost_with_outputs(world_cfg, tmp_path):
         try:
             cfg = external_session_cfg(tmp_path, proxy.url)
             run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(cfg), "--out",
-                                    str(out), "--quiet", "--set", "session.timeout_s=600"],
+                                    str(out), "--quiet", "--set", "session.timeout_s=600",
+                                    "--set", "session.goal_xy_m=[5.5,2.5]"],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
-            wait_for_log(out / "log.jsonl", run, min_bytes=500)
+            wait_for_driving(proxy, run)
             t_fault = time.monotonic()
             vb.kill()
             _, err = run.communicate(timeout=120)

@@ -83,11 +83,11 @@ def check_urdf(path: str | Path) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from apfnav.config import load_config
-    from apfnav.session import Session
 
-    cfg = load_config(args.config, args.overrides)
+    cfg = load_config(args.config, args.overrides)  # before PyBullet is even imported
     if cfg.robot.urdf:
         check_urdf(cfg.resolve_path(cfg.robot.urdf))
+    from apfnav.session import Session
     out = args.out or (Path(cfg.output.dir) if cfg.output.dir else
                        Path("runs") / args.config.stem)
     outcome = Session(cfg, out, gui=args.gui, progress=not args.quiet).run()
