@@ -163,3 +163,52 @@ def test_cli_plan_unreadable_map_is_exit_2(tmp_path, capsys):
     rc = cli_main(["plan", "--map", str(tmp_path / "none.map"), "--start", "1,1",
                    "--goal", "2,2"])
     assert rc == 2 and "none.map" in capsys.readouterr().err
+
+
+# --- bounded, validated inputs (issue 10) -----------------------------------------------
+
+def test_loader_errors_are_map_errors_naming_the_file(tmp_path):
+    from apfnav.nav.maps import MapError
+
+    (tmp_path / "m0.pgm").write_bytes(b"P5 2 2 0\n\0\0\0\0")
+    (tmp_path / "t.pgm").write_bytes(b"P2 3 2 255\n1 2 3 4\n")
+    (tmp_path / "big.pgm").write_bytes(b"P5 2 2 100\n\0\0\0\xff")
+    for name in ("m0", "t", "big"):
+        (tmp_path / f"{name}.yaml").write_text(f"image: {name}.pgm\nresolution: 1\n"
+                                               "origin: [0, 0, 0]\n")
+    cases = [("m0.yaml", "m0.pgm: PGM maxval must be in [1, 65535], got 0"),
+             ("t.yaml", "t.pgm: truncated PGM: 4 pixels, the header says 3x2"),
+             ("big.yaml", "big.pgm: PGM pixel value 255 exceeds maxval 100")]
+    for file, msg in cases:
+        with pytest.raises(MapError) as info:
+            load_map(tmp_path / file)
+        assert msg in str(info.value)
+
+
+def test_npy_header_checked_before_the_data_is_read(tmp_path):
+    from apfnav.nav.maps import MapTooLarge
+
+    # a header claiming 10^6 x 10^6 with no data behind it: refused from the header
+    p = tmp_path / "huge.npy"
+    with open(p, "wb") as f:
+        np.lib.format.write_array_header_1_0(
+            f, {"descr": "|b1", "fortran_order": False, "shape": (10**6, 10**6)})
+    with pytest.raises(MapTooLarge, match=r"huge.npy: map of 1000000 x 1000000 = 1e\+12"):
+        load_map(p)
+    np.save(tmp_path / "obj.npy", np.array([[None]], dtype=object), allow_pickle=True)
+    with pytest.raises(ValueError, match="obj.npy: expected a boolean"):
+        load_map(tmp_path / "obj.npy")
+
+
+def test_max_cells_limit_and_png_size_checked_from_header(tmp_path):
+    from apfnav.nav.maps import MapTooLarge
+    from PIL import Image
+
+    Image.fromarray(np.zeros((30, 40), dtype=np.uint8)).save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text("image: m.png\nresolution: 1\norigin: [0, 0, 0]\n")
+    assert load_map(tmp_path / "m.yaml", max_cells=1200).shape == (30, 40)
+    with pytest.raises(MapTooLarge, match="m.png: map of 40 x 30 = 1.2e\\+03 cells"):
+        load_map(tmp_path / "m.yaml", max_cells=1199)
+    save_movingai(tmp_path / "s.map", np.zeros((10, 10), bool))
+    with pytest.raises(MapTooLarge, match="s.map"):
+        load_map(tmp_path / "s.map", max_cells=50)
