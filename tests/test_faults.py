@@ -51,15 +51,17 @@ def _env() -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def virtual_base(config: Path):
-    """``apfnav virtual-base CONFIG --link tcp:0`` in a subprocess: yields (proc, port)."""
+def virtual_base(config: Path, *extra: str):
+    """``apfnav virtual-base CONFIG --link tcp:0`` in a subprocess: yields (proc, port);
+    with ``"--link", "pty"`` in ``extra``: (proc, device path)."""
+    link = () if "--link" in extra else ("--link", "tcp:0")
     proc = subprocess.Popen([sys.executable, "-m", "apfnav", "virtual-base", str(config),
-                             "--link", "tcp:0"], stdout=subprocess.PIPE,
+                             *link, *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=_env())
     try:
         url = proc.stdout.readline().strip()
-        assert url.startswith("socket://127.0.0.1:"), proc.stderr.read()
-        yield proc, int(url.rsplit(":", 1)[1])
+        assert url.startswith(("socket://127.0.0.1:", "/dev/")), proc.stderr.read()
+        yield proc, (int(url.rsplit(":", 1)[1]) if url.startswith("socket") else url)
     finally:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
@@ -132,6 +134,22 @@ def test_killed_base_link_down_wheels_stop_then_lost(world_cfg):
         assert "link timeout 0.3 s" in guard.describe_loss(proxy.url)
         stats = base.link_stats()
         assert stats["frames"] > 0 and stats["link_down_events"] == 1
+
+
+def test_killed_lockstep_base_on_a_pty_is_lost_with_wheels_stopped(world_cfg):
+    with virtual_base(world_cfg, "--link", "pty", "--lockstep") as (proc, path):
+        base = SerialDriveBase(path, control_rate_hz=30, lockstep=True,
+                               link_timeout_s=LINK_TIMEOUT_S, reconnect_interval_s=0.1,
+                               connect_timeout_s=10.0)
+        try:
+            guard = BaseGuard(base, LinkWatch(LINK_TIMEOUT_S, 0.5))
+            assert ticks_moved(guard) > 0
+            proc.kill()
+            states = drive_until(guard, lambda s: s is LinkState.LOST)
+            assert states.count(LinkState.STOPPING) == 1 and guard.stops == 1
+            assert not base.link_up and base.stats.link_losses >= 1
+        finally:
+            base.close()
 
 
 def test_pause_shorter_than_window_resumes(world_cfg):
