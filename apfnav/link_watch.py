@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from apfnav.robot.drive import DriveBase, WheelFeedback
+from apfnav.robot.drive import BaseUnreachable, DriveBase, WheelFeedback
 
 
 class LinkState(str, enum.Enum):
@@ -183,6 +183,8 @@ class BaseGuard:
     Attributes
     ----------
     stops: STOP commands sent because the link went down.
+    last_error: the message of the last :class:`apfnav.robot.drive.BaseUnreachable`
+        raised by the base (treated as the link down), or None.
     """
 
     def __init__(self, base: DriveBase, watch: LinkWatch, clock: SessionClock | None = None,
@@ -192,22 +194,33 @@ class BaseGuard:
         self.clock = clock or SessionClock(base.control_period_s)
         self.wall = wall
         self.stops = 0
+        self.last_error: str | None = None
 
     def tick(self, v_m_s: float, omega_rad_s: float) -> GuardedTick:
         """Command the twist (zero unless the link is ok), tick, and judge the link."""
         if self.watch.state is not LinkState.OK:
             v_m_s = omega_rad_s = 0.0
-        self.base.set_twist(v_m_s, omega_rad_s)
-        fb = self.base.tick()
-        t_s, fresh = self.clock.update(fb)
-        state = self.watch.update(self.wall(), fresh=fresh, link_up=self.base.link_up)
+        try:
+            self.base.set_twist(v_m_s, omega_rad_s)
+            fb = self.base.tick()
+            link_up = self.base.link_up
+        except BaseUnreachable as exc:  # e.g. a simulated base that can no longer step
+            fb, link_up = None, False
+            self.last_error = str(exc)
+        t_s, fresh = self.clock.update(fb) if fb is not None else (self.clock.t_s, False)
+        state = self.watch.update(self.wall(), fresh=fresh, link_up=link_up)
         if state is LinkState.STOPPING:
             self.stops += 1
-            self.base.stop()
+            try:
+                self.base.stop()
+            except BaseUnreachable:
+                pass
         return GuardedTick(fb, t_s, state)
 
     def describe_loss(self, port: str) -> str:
         """The message for ``end_reason: link_lost``, naming the port."""
         w = self.watch
+        why = f"; {self.last_error}" if self.last_error else ""
         return (f"link to the drive base on {port} lost: no feedback for {w.silent_s:.2f} s "
-                f"(link timeout {w.link_timeout_s:g} s + reconnect window {w.reconnect_s:g} s)")
+                f"(link timeout {w.link_timeout_s:g} s + reconnect window {w.reconnect_s:g} s)"
+                f"{why}")

@@ -44,6 +44,12 @@ class StatusFlags(enum.IntFlag):
     """Host side only: no feedback within the link-loss timeout."""
 
 
+class BaseUnreachable(ConnectionError):
+    """``tick()`` could not reach or step the base (a simulator whose physics server is
+    gone, a device that cannot be written). The session treats it like a link that is
+    down: wheels commanded to stop, reconnect window, then ``link_lost``."""
+
+
 @dataclass(frozen=True)
 class WheelFeedback:
     """One wheel feedback sample.

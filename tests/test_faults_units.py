@@ -120,3 +120,40 @@ def test_apply_faults_rates_are_statistical():
     assert set(np.unique(out[flipped])) <= {1, 2, 4, 8, 16, 32, 64, 128}
     with pytest.raises(ValueError, match="drop"):
         FaultRates(drop=1.5)
+
+
+class _DyingBase:
+    """A drive base whose stepping fails after ``ok_ticks`` ticks (BaseUnreachable)."""
+
+    control_period_s = 0.1
+
+    def __init__(self, ok_ticks):
+        self.ok_ticks, self.n, self.stopped = ok_ticks, 0, 0
+        self.link_up = True
+
+    def set_twist(self, v, w):
+        pass
+
+    def tick(self):
+        from apfnav.robot.drive import BaseUnreachable
+
+        self.n += 1
+        if self.n > self.ok_ticks:
+            raise BaseUnreachable("physics server gone")
+        return WheelFeedback(self.n * 100_000, 0, 0)
+
+    def stop(self):
+        self.stopped += 1
+
+
+def test_guard_treats_a_base_that_cannot_step_as_link_down():
+    from apfnav.link_watch import BaseGuard
+
+    base = _DyingBase(ok_ticks=3)
+    wall = iter(np.arange(0.0, 10.0, 0.1).tolist())
+    guard = BaseGuard(base, LinkWatch(0.5, 0.5), wall=lambda: next(wall))
+    states = [guard.tick(0.2, 0.0).state for _ in range(12)]
+    assert states[:3] == [LinkState.OK] * 3
+    assert states[3] is LinkState.STOPPING and base.stopped == 1
+    assert states[-1] is LinkState.LOST
+    assert "physics server gone" in guard.describe_loss("sim")
