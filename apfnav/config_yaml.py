@@ -145,8 +145,10 @@ def load_yaml_with_lines(path: str | Path) -> tuple[dict[str, Any], SourceMap]:
 
 
 def check_bounds(text: str, shown: str, max_depth: int = MAX_DEPTH) -> None:
-    """Refuse YAML nested deeper than ``max_depth`` (from the event stream, before
-    the recursive composer sees it).
+    """Refuse YAML nested deeper than ``max_depth``: flow brackets from the raw text
+    (:func:`apfnav.nav.maps.flow_depth_line`, before PyYAML's scanner, which is
+    quadratic in flow depth), then block nesting from the event stream (before the
+    recursive composer sees it).
 
     Raises
     ------
@@ -155,6 +157,11 @@ def check_bounds(text: str, shown: str, max_depth: int = MAX_DEPTH) -> None:
     yaml.YAMLError
         A syntax error (left to the caller, which reports its line).
     """
+    from apfnav.nav.maps import flow_depth_line  # the same bound for map.yaml files
+
+    line = flow_depth_line(text, max_depth)
+    if line is not None:
+        raise InputError(f"{shown}:{line}: YAML nested deeper than {max_depth} levels")
     depth = 0
     for ev in yaml.parse(text, Loader=yaml.SafeLoader):
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):

@@ -206,10 +206,14 @@ def session_fault(world: Path, tmp: Path, name: str, seed: int) -> dict:
 
 _CHILD = """
 import sys, time, json
-from apfnav.cli import main
+t_start = time.perf_counter()
+from apfnav.cli import build_parser, main
+import apfnav.config, apfnav.nav.maps, apfnav.nav.planner  # imports are not the refusal
+build_parser()
 t = time.perf_counter()
 rc = main(json.loads(sys.argv[1]))
-sys.stderr.write("\\nREFUSE_S %f\\n" % (time.perf_counter() - t))
+sys.stderr.write("\\nREFUSE_S %f %f\\n" % (time.perf_counter() - t,
+                                           time.perf_counter() - t_start))
 sys.exit(rc)
 """
 
@@ -221,12 +225,15 @@ def bad_input(argv: list[str], expect: str) -> dict:
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     proc.stderr.close()
-    msg, _, t = err.rpartition("REFUSE_S")
+    msg, _, times = err.rpartition("REFUSE_S")
     msg = msg.strip()
+    t, t_all = (times.split() + ["", ""])[:2]
     refused = (proc.returncode == 2 and "Traceback" not in msg and expect in msg
                and len(msg.splitlines()) == 1)
-    return {"input": Path(argv[2]).name, "command": argv[0], "exit": proc.returncode,
-            "refused": refused, "time_ms": float(t) * 1e3 if t.strip() else None,
+    return {"input": Path(argv[2] if argv[0] == "plan" else argv[1]).name,
+            "command": argv[0], "exit": proc.returncode,
+            "refused": refused, "time_ms": float(t) * 1e3 if t else None,
+            "with_imports_ms": float(t_all) * 1e3 if t_all else None,
             "peak_rss_mb": usage.ru_maxrss / 1024.0, "message": msg[:110]}
 
 
@@ -262,11 +269,13 @@ def main(argv: list[str] | None = None) -> int:
         ex = "" if r["exit"] is None else str(r["exit"])
         print(f"{r['fault']:24s} {r['outcome'][:44]:44s} {stop:>8s} {ex:>5s} "
               f"{'valid' if r['outputs_valid'] else 'INVALID':>8s}")
-    print(f"\n{'bad input':14s} {'cmd':5s} {'exit':>4s} {'ms':>7s} {'RSS MB':>7s}  message")
+    print(f"\n{'bad input':14s} {'cmd':5s} {'exit':>4s} {'ms':>7s} {'+import':>8s} "
+          f"{'RSS MB':>7s}  message (ms: inside cli.main; +import: with Python imports)")
     for b in bad:
         t = "" if b["time_ms"] is None else f"{b['time_ms']:.0f}"
-        print(f"{b['input']:14s} {b['command']:5s} {b['exit']:>4d} {t:>7s} "
-              f"{b['peak_rss_mb']:7.0f}  {b['message']}")
+        ta = "" if b["with_imports_ms"] is None else f"{b['with_imports_ms']:.0f}"
+        print(f"{b['input']:14s} {b['command']:5s} {b['exit']:>4d} {t:>7s} {ta:>8s} "
+              f"{b['peak_rss_mb']:7.0f}  {b['message'].split(': error: ')[-1][-70:]}")
     res = {
         "faults_survived": sum(bool(r.get("survived")) for r in rows),
         "faults_total": len(rows),

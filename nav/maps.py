@@ -289,12 +289,55 @@ def _read_pgm(p: Path, max_cells: int) -> np.ndarray:
     return raw.reshape(h, w).astype(np.float64) * (255.0 / maxval)
 
 
+def flow_depth_line(text: str, max_depth: int) -> int | None:
+    """The 1-based line where YAML flow brackets (``[`` / ``{``) first nest deeper than
+    ``max_depth``, or None.
+
+    A linear scan of the raw text (quoted scalars and comments skipped) run before
+    PyYAML's scanner, whose simple-key bookkeeping is quadratic in the flow depth (5000
+    nested ``[`` take seconds before the first event comes out).
+    """
+    depth = 0
+    line = 1
+    quote = ""
+    prev = "\n"
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+        if quote:
+            if ch == "\\" and quote == '"':
+                i += 2
+                continue
+            if ch == quote:
+                quote = ""
+        elif ch in "'\"" and (prev in " \t\n[{,:" or i == 0):
+            quote = ch
+        elif ch == "#" and prev in " \t\n":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif ch in "[{":
+            depth += 1
+            if depth > max_depth:
+                return line
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        prev = ch
+        i += 1
+    return None
+
+
 def _check_yaml_bounds(text: str, p: Path) -> None:
     """Refuse a ``map.yaml`` deeper than :data:`MAX_YAML_DEPTH` or with more than
     :data:`MAX_YAML_EVENTS` parser events (the event parser is iterative; PyYAML's
     composer recurses and would overflow the stack on deep nesting)."""
     import yaml
 
+    line = flow_depth_line(text, MAX_YAML_DEPTH)
+    if line is not None:
+        raise MapError(f"{p}:{line}: YAML nested deeper than {MAX_YAML_DEPTH} levels")
     depth = events = 0
     for ev in yaml.parse(text, Loader=yaml.SafeLoader):
         events += 1

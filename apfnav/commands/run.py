@@ -55,8 +55,6 @@ def check_urdf(path: str | Path) -> None:
     """
     import xml.etree.ElementTree as ET
 
-    from apfnav.robot.sim_world import WHEEL_JOINTS
-
     p = Path(path)
     try:
         if p.stat().st_size > MAX_URDF_BYTES:
@@ -74,6 +72,8 @@ def check_urdf(path: str | Path) -> None:
                          f"{str(exc).split(':')[0]})") from None
     if root.tag != "robot":
         raise InputError(f"{p}: not a URDF: the root element is <{root.tag}>, not <robot>")
+    from apfnav.robot.sim_world import WHEEL_JOINTS  # imports PyBullet: after the parse
+
     joints = {j.get("name") for j in root.iter("joint")}
     missing = [n for n in WHEEL_JOINTS if n not in joints]
     if missing:
