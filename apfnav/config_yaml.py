@@ -145,10 +145,10 @@ def load_yaml_with_lines(path: str | Path) -> tuple[dict[str, Any], SourceMap]:
 
 
 def check_bounds(text: str, shown: str, max_depth: int = MAX_DEPTH) -> None:
-    """Refuse YAML nested deeper than ``max_depth``: flow brackets from the raw text
-    (:func:`apfnav.nav.maps.flow_depth_line`, before PyYAML's scanner, which is
-    quadratic in flow depth), then block nesting from the event stream (before the
-    recursive composer sees it).
+    """Refuse YAML nested deeper than ``max_depth``
+    (:func:`apfnav.nav.maps.yaml_bounds_problem`: flow brackets on the raw text, before
+    PyYAML's scanner, which is quadratic in flow depth; then block nesting on the event
+    stream, before the recursive composer sees it).
 
     Raises
     ------
@@ -157,20 +157,12 @@ def check_bounds(text: str, shown: str, max_depth: int = MAX_DEPTH) -> None:
     yaml.YAMLError
         A syntax error (left to the caller, which reports its line).
     """
-    from apfnav.nav.maps import flow_depth_line  # the same bound for map.yaml files
+    from apfnav.nav.maps import yaml_bounds_problem  # the same bounds as map.yaml files
 
-    line = flow_depth_line(text, max_depth)
-    if line is not None:
-        raise InputError(f"{shown}:{line}: YAML nested deeper than {max_depth} levels")
-    depth = 0
-    for ev in yaml.parse(text, Loader=yaml.SafeLoader):
-        if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-            depth += 1
-            if depth > max_depth:
-                raise InputError(f"{shown}:{ev.start_mark.line + 1}: YAML nested deeper "
-                                 f"than {max_depth} levels")
-        elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-            depth -= 1
+    problem = yaml_bounds_problem(text, max_depth)
+    if problem is not None:
+        line, what = problem
+        raise InputError(f"{shown}{'' if line is None else f':{line}'}: {what}")
 
 
 def expanded_size(node: yaml.Node, shown: str, max_values: int = MAX_VALUES) -> int:

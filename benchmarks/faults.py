@@ -45,28 +45,11 @@ from apfnav.link_watch import BaseGuard, LinkState, LinkWatch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from test_faults import WORLD, make_bad_inputs  # noqa: E402 - one list of bad inputs
+from test_faults import WORLD, make_bad_inputs, virtual_base  # noqa: E402 - shared
 
 LINK_TIMEOUT_S = 0.3
 RATE_HZ = 30
 MAX_TICKS = 900
-
-
-@contextlib.contextmanager
-def virtual_base(config: Path):
-    proc = subprocess.Popen([sys.executable, "-m", "apfnav", "virtual-base", str(config),
-                             "--link", "tcp:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
-    try:
-        url = proc.stdout.readline().strip()
-        yield proc, int(url.rsplit(":", 1)[1])
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                proc.send_signal(signal.SIGCONT)
-                proc.terminate()
-        proc.wait(timeout=30)
-        proc.stdout.close()
 
 
 def _until(guard: BaseGuard, cond, v: float = 0.2) -> tuple[LinkState, float | None]:

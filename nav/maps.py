@@ -329,27 +329,32 @@ def flow_depth_line(text: str, max_depth: int) -> int | None:
     return None
 
 
-def _check_yaml_bounds(text: str, p: Path) -> None:
-    """Refuse a ``map.yaml`` deeper than :data:`MAX_YAML_DEPTH` or with more than
-    :data:`MAX_YAML_EVENTS` parser events (the event parser is iterative; PyYAML's
-    composer recurses and would overflow the stack on deep nesting)."""
+def yaml_bounds_problem(text: str, max_depth: int, max_events: int | None = None
+                        ) -> tuple[int | None, str] | None:
+    """``(line, problem)`` when YAML ``text`` nests deeper than ``max_depth`` or has more
+    than ``max_events`` parser events, else None (``line`` 1-based, None if unknown).
+
+    Flow brackets are counted on the raw text first (:func:`flow_depth_line`), then
+    block nesting on PyYAML's event stream (iterative, unlike its recursive composer).
+    Syntax errors propagate as ``yaml.YAMLError``.
+    """
     import yaml
 
-    line = flow_depth_line(text, MAX_YAML_DEPTH)
+    line = flow_depth_line(text, max_depth)
     if line is not None:
-        raise MapError(f"{p}:{line}: YAML nested deeper than {MAX_YAML_DEPTH} levels")
+        return line, f"YAML nested deeper than {max_depth} levels"
     depth = events = 0
     for ev in yaml.parse(text, Loader=yaml.SafeLoader):
         events += 1
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
-            if depth > MAX_YAML_DEPTH:
-                raise MapError(f"{p}:{ev.start_mark.line + 1}: YAML nested deeper than "
-                               f"{MAX_YAML_DEPTH} levels")
+            if depth > max_depth:
+                return ev.start_mark.line + 1, f"YAML nested deeper than {max_depth} levels"
         elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
             depth -= 1
-        if events > MAX_YAML_EVENTS:
-            raise MapError(f"{p}: YAML has more than {MAX_YAML_EVENTS} items")
+        if max_events is not None and events > max_events:
+            return None, f"YAML has more than {max_events} items"
+    return None
 
 
 def load_ros_yaml(path: str | Path, *, unknown_is_obstacle: bool = True,
@@ -370,7 +375,10 @@ def load_ros_yaml(path: str | Path, *, unknown_is_obstacle: bool = True,
                        f"(limit {MAX_YAML_BYTES})")
     try:
         text = raw.decode("utf-8")
-        _check_yaml_bounds(text, p)
+        problem = yaml_bounds_problem(text, MAX_YAML_DEPTH, MAX_YAML_EVENTS)
+        if problem is not None:
+            line, what = problem
+            raise MapError(f"{p}{'' if line is None else f':{line}'}: {what}")
         meta = yaml.safe_load(text)
     except UnicodeDecodeError as exc:
         raise MapError(f"{p}: not a UTF-8 text file ({exc.reason})") from None
