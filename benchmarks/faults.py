@@ -213,11 +213,13 @@ def bad_input(argv: list[str], expect: str) -> dict:
     t, t_all = (times.split() + ["", ""])[:2]
     refused = (proc.returncode == 2 and "Traceback" not in msg and expect in msg
                and len(msg.splitlines()) == 1)
-    return {"input": Path(argv[2] if argv[0] == "plan" else argv[1]).name,
+    file = Path(argv[2] if argv[0] == "plan" else argv[1])
+    return {"input": file.name,
             "command": argv[0], "exit": proc.returncode,
             "refused": refused, "time_ms": float(t) * 1e3 if t else None,
             "with_imports_ms": float(t_all) * 1e3 if t_all else None,
-            "peak_rss_mb": usage.ru_maxrss / 1024.0, "message": msg[:110]}
+            "peak_rss_mb": usage.ru_maxrss / 1024.0,
+            "message": msg.split(": error: ")[-1].replace(f"{file.parent}/", "")}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -258,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         t = "" if b["time_ms"] is None else f"{b['time_ms']:.0f}"
         ta = "" if b["with_imports_ms"] is None else f"{b['with_imports_ms']:.0f}"
         print(f"{b['input']:14s} {b['command']:5s} {b['exit']:>4d} {t:>7s} {ta:>8s} "
-              f"{b['peak_rss_mb']:7.0f}  {b['message'].split(': error: ')[-1][-70:]}")
+              f"{b['peak_rss_mb']:7.0f}  {b['message'][:72]}")
     res = {
         "faults_survived": sum(bool(r.get("survived")) for r in rows),
         "faults_total": len(rows),
