@@ -3,7 +3,7 @@
 Serves the simulated base of CONFIG's world over the serial protocol
 (docs/protocol.md): the simulator behaves like motor-base firmware on a serial
 line. The first line of stdout is the device path (pty) or URL (tcp) to give to
-the serial drive base; it serves until SIGINT or SIGTERM (exit 0).
+the serial drive base; it serves until SIGINT, SIGTERM or SIGHUP (exit 0).
 """
 
 from __future__ import annotations
