@@ -44,10 +44,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from apfnav import build
+from apfnav.link_watch import LinkState
 from apfnav.metrics import PhaseTimer
 from apfnav.nav.grid import GridMap
 from apfnav.nav.recovery import RecoveryManager
 from apfnav.nav.safety import CollisionMonitor
+from apfnav.outcome import has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
@@ -83,12 +85,13 @@ class SessionOutcome:
 
     summary: dict[str, Any]
     reached_goal: bool
-    collisions: int
+    collisions: int | None
     interrupted: bool
 
     @property
     def success(self) -> bool:
-        return self.reached_goal and self.collisions == 0 and not self.interrupted
+        return session_success(self.reached_goal, self.collisions, self.interrupted,
+                               self.summary.get("end_reason", "goal_reached"))
 
 
 @dataclass
@@ -114,7 +117,9 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     k, det, pred = cfg.robot.kinect, cfg.tracking.detector, cfg.tracking.prediction
     nav = cfg.nav
     stages = Stages(
-        step=StepStage(parts.base, parts.odometry, cfg.session.control_rate_hz),
+        step=StepStage(parts.base, parts.odometry, cfg.session.control_rate_hz,
+                       link_timeout_s=cfg.driver.serial.link_timeout_s,
+                       reconnect_s=cfg.driver.serial.reconnect_s),
         sense=SenseStage(parts.camera, stride=k.effective_stride,
                          height_min_m=det.height_min_m, height_max_m=det.height_max_m),
         lidar=LidarSenseStage(parts.lidar),
@@ -209,7 +214,11 @@ class Session:
                              start_xy=tuple(cfg.session.start.xy_m),
                              goals_xy=[tuple(g) for g in goals])
         stages = build_stages(cfg, parts, trace)
-        truth = TruthRecorder(parts.world, parts.static_grid, cfg.robot.radius_m, trace)
+        # a real or external base has no ground truth: the world is not read
+        ground_truth = has_ground_truth(cfg.driver.kind, cfg.driver.serial.virtual_base)
+        truth = TruthRecorder(parts.world if ground_truth else None, parts.static_grid,
+                              cfg.robot.radius_m, trace)
+        link_lost = None
         timer = PhaseTimer()
         bar = progress_bar(cfg.session.timeout_s, enabled=self.progress and cfg.output.progress)
         goal_i, reason, interrupted = 0, "timeout", False
@@ -220,6 +229,10 @@ class Session:
             while True:
                 t, command, dist_goal = self._tick(stages, parts, truth, timer, log, command,
                                                    goals[goal_i], goal_i)
+                if command.source == "link_lost":
+                    reason = "link_lost"
+                    link_lost = stages.step.guard.describe_loss(parts.driver_name)
+                    break
                 bar.update_to(t, rtf=t / max(time.perf_counter() - wall0, 1e-9),
                               dist_m=dist_goal)
                 if dist_goal <= cfg.nav.goal_tolerance_m:
@@ -249,10 +262,11 @@ class Session:
         trace.costmap_grid = parts.costmap.as_grid()
         result = summary(cfg, parts, stages, truth, timer, goals=goals, goals_reached=goal_i,
                          t_s=t, wall_s=time.perf_counter() - wall0, reason=reason,
-                         interrupted=interrupted, speeds=self._speeds)
+                         interrupted=interrupted, speeds=self._speeds,
+                         ground_truth=ground_truth, link_lost=link_lost)
         self._write_outputs(result, trace, parts, log, goals, stages)
         return SessionOutcome(summary=result, reached_goal=result["reached_goal"],
-                              collisions=int(truth.collisions), interrupted=interrupted)
+                              collisions=result["collisions"], interrupted=interrupted)
 
     def _tick(self, s: Stages, parts: build.SessionParts, truth: TruthRecorder,
               timer: PhaseTimer, log: JsonlLog, command: Command, goal: np.ndarray,
@@ -261,6 +275,12 @@ class Session:
         with timer.phase("step"):
             tick = s.step.run(command)
             parts.world_script.apply(tick.t_s)
+        if tick.link is not LinkState.OK:
+            # wheels stopped by the guard; the pipeline pauses until the link is back
+            timer.end_tick()
+            lost = tick.link is LinkState.LOST
+            return tick.t_s, Command(0.0, 0.0, "link_lost" if lost else "link_down"), \
+                float(np.hypot(*(goal - tick.xy)))
         world_now = truth.sample()
         perception = None
         with timer.phase("sense"):

@@ -16,6 +16,7 @@ import numpy as np
 
 from apfnav.metrics import PhaseTimer
 from apfnav.nav.planner import polyline_length
+from apfnav.outcome import goal_reached, session_success
 from apfnav.stages.plan import PlanState
 from apfnav.stages.types import Command, Tick, TrackingOut
 from apfnav.tracking.collision import CollisionPrediction
@@ -76,7 +77,8 @@ def _tracking_stats(parts: SessionParts) -> dict[str, Any]:
 def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: TruthRecorder,
             timer: PhaseTimer, *, goals: list[np.ndarray], goals_reached: int, t_s: float,
             wall_s: float, reason: str, interrupted: bool,
-            speeds: list[tuple[float, float]] | None = None) -> dict[str, Any]:
+            speeds: list[tuple[float, float]] | None = None, ground_truth: bool = True,
+            link_lost: str | None = None) -> dict[str, Any]:
     """The ``summary.json`` mapping of a finished session.
 
     The robot stops when it *believes* it is at the goal (odometry); with ground
@@ -88,11 +90,11 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
     goal_error = (None if not trace.true_path else
                   float(np.hypot(*(np.asarray(trace.true_path[-1]) - goals[-1]))))
     believed = goals_reached == len(goals)
-    reached = believed and (goal_error is None
-                            or goal_error <= 2.0 * cfg.nav.goal_tolerance_m)
+    reached = goal_reached(believed, goal_error, ground_truth=ground_truth,
+                           tolerance_m=cfg.nav.goal_tolerance_m)
     m = truth.metrics()
     collisions = m["collisions"]
-    success = bool(reached and not collisions and not interrupted)
+    success = session_success(reached, collisions, interrupted, reason)
     return {
         "success": success,
         "reached_goal": reached,
@@ -131,7 +133,10 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "safety": stages.safety.monitor.stats.as_dict(),
         "anticipation_limited_ticks": stages.anticipate.limits,
         "driver": parts.driver_name,
-        "ground_truth": parts.driver_name in ("sim", "serial:virtual"),
+        "ground_truth": ground_truth,
+        "link_lost": link_lost,
+        "link": {**(parts.base.link_stats() or {}),
+                 "watch": stages.step.guard.watch.summary()},
         "renderer": getattr(parts.camera, "renderer", None),
         "seed": cfg.session.seed,
         "wall_s": wall_s,

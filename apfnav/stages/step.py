@@ -1,37 +1,37 @@
 """Step stage: command the base, advance one control period, integrate odometry.
 
-The session clock starts at the session's start: the first feedback's device time,
-less one control period (and at least 0), is taken as the device's time at the
-start -- a simulated base starts at 0, a real base may have been up for minutes.
-Without feedback the clock advances by one period.
+The base is driven through :class:`apfnav.link_watch.BaseGuard`: no fresh feedback
+within ``link_timeout_s`` (or the base reporting its link down, or a base that
+cannot step) commands stop and the session pauses; the link then has
+``reconnect_s`` to come back before the session ends with ``end_reason:
+link_lost``. The session clock (:class:`apfnav.link_watch.SessionClock`) starts
+at the session's start, whatever the device's uptime.
 """
 
 from __future__ import annotations
 
+from apfnav.link_watch import BaseGuard, LinkState, LinkWatch, SessionClock
 from apfnav.robot.drive import DriveBase
 from apfnav.robot.odometry import Odometry
 from apfnav.stages.types import Command, Tick
 
 
 class StepStage:
-    """``run(command) -> Tick``. Owns the session clock."""
+    """``run(command) -> Tick``; :attr:`Tick.link` says whether the link is ok."""
 
-    def __init__(self, base: DriveBase, odometry: Odometry, control_rate_hz: float) -> None:
-        self.base = base
+    def __init__(self, base: DriveBase, odometry: Odometry, control_rate_hz: float, *,
+                 link_timeout_s: float = 1.0, reconnect_s: float = 5.0) -> None:
         self.odometry = odometry
         self.dt_s = 1.0 / control_rate_hz
-        self._device_t0_s: float | None = None
-        self.t_s = 0.0
+        self.guard = BaseGuard(base, LinkWatch(link_timeout_s, reconnect_s),
+                               SessionClock(self.dt_s))
+
+    @property
+    def t_s(self) -> float:
+        return self.guard.clock.t_s
 
     def run(self, command: Command) -> Tick:
-        self.base.set_twist(command.v_m_s, command.omega_rad_s)
-        fb = self.base.tick()
-        if fb is not None:
-            pose = self.odometry.update(fb)
-            if self._device_t0_s is None:
-                self._device_t0_s = max(fb.device_time_s - self.dt_s, 0.0)
-            self.t_s = fb.device_time_s - self._device_t0_s
-        else:
-            pose = self.odometry.pose
-            self.t_s += self.dt_s
-        return Tick(t_s=self.t_s, dt_s=self.dt_s, pose=pose, feedback=fb)
+        step = self.guard.tick(command.v_m_s, command.omega_rad_s)
+        fb = step.feedback if step.state is LinkState.OK else None
+        pose = self.odometry.update(fb) if fb is not None else self.odometry.pose
+        return Tick(t_s=step.t_s, dt_s=self.dt_s, pose=pose, feedback=fb, link=step.state)

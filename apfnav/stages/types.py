@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apfnav.link_watch import LinkState
 from apfnav.robot.drive import WheelFeedback
 from apfnav.robot.odometry import Pose2D
 from apfnav.tracking.detect import Detection
@@ -20,12 +21,14 @@ class Tick:
     dt_s : control period (s).
     pose : the believed pose (odometry).
     feedback : the wheel feedback of this tick (``None`` if none arrived).
+    link : the drive-base link's state (:class:`apfnav.link_watch.LinkState`).
     """
 
     t_s: float
     dt_s: float
     pose: Pose2D
     feedback: WheelFeedback | None
+    link: LinkState = LinkState.OK
 
     @property
     def xy(self) -> np.ndarray:
