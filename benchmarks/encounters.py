@@ -76,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reactive", action="store_true",
                     help="social-force walkers that see the robot (world.mover_behaviour)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--modes", default=None,
+                    help="comma-separated subset of full,cv,none,off (default: all)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "bench_encounters")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--set", dest="overrides", action="append", default=[],
@@ -99,6 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     else:
         plans = [(["full"], args.seeds, "full"), (["cv", "none", "off"], args.peer_seeds,
                                                   "peers")]
+    if args.modes:
+        keep = [m.strip() for m in args.modes.split(",") if m.strip()]
+        unknown = sorted(set(keep) - set(MODES))
+        if unknown:
+            ap.error(f"unknown mode(s) {unknown}; choose from {sorted(MODES)}")
+        plans = [([m for m in modes if m in keep], n, tag) for modes, n, tag in plans]
+        plans = [p for p in plans if p[0]]
     rows = []
     for modes, seeds, tag in plans:
         exp = _experiment(out, modes, seeds, overrides, tag)
