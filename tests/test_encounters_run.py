@@ -1,0 +1,45 @@
+"""Encounter library and the prediction switch, end to end (reduced settings).
+
+Every encounter config builds and runs a short session; the patrol encounter
+runs with each prediction model, and only the models that predict act on it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from apfnav.config import load_config
+from apfnav.session import Session
+
+ROOT = Path(__file__).resolve().parents[1]
+ENCOUNTERS = sorted((ROOT / "configs" / "encounters").glob("*.yaml"))
+TINY = ["robot.kinect.width=80", "robot.kinect.height=60", "output.plot=false"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", ENCOUNTERS, ids=lambda p: p.stem)
+def test_every_encounter_runs(path):
+    cfg = load_config(path, [*TINY, "session.timeout_s=2"])
+    s = Session(cfg, None, progress=False).run().summary
+    assert s["end_reason"] in ("timeout", "goal_reached", "collision")
+    assert s["time_s"] >= 2.0 and s["ticks"] > 0
+    assert s["ground_truth"] is True
+
+
+@pytest.mark.slow
+def test_prediction_models_differ_on_the_patrol_encounter():
+    path = ROOT / "configs" / "encounters" / "patrol_learned.yaml"
+    out = {}
+    for model in ("markov", "cv", "none"):
+        cfg = load_config(path, ["robot.kinect.width=160", "robot.kinect.height=120",
+                                 "output.plot=false", "session.timeout_s=30",
+                                 f"tracking.prediction.model={model}"])
+        out[model] = Session(cfg, None, progress=False).run().summary
+    assert out["none"]["predicted_collisions"] == 0
+    assert out["none"]["tracking"]["markov_transitions_learned"] == 0
+    assert out["markov"]["tracking"]["markov_transitions_learned"] > 0
+    assert out["markov"]["predicted_collisions"] + out["cv"]["predicted_collisions"] > 0
+    keys = ("predicted_collisions", "avoidance_actions", "time_s", "path_length_m")
+    assert any(out["markov"][k] != out["cv"][k] for k in keys)
