@@ -34,7 +34,7 @@ def test_prediction_models_differ_on_the_patrol_encounter():
     out = {}
     for model in ("markov", "cv", "none"):
         cfg = load_config(path, ["robot.kinect.width=160", "robot.kinect.height=120",
-                                 "output.plot=false", "session.timeout_s=30",
+                                 "output.plot=false",
                                  f"tracking.prediction.model={model}"])
         out[model] = Session(cfg, None, progress=False).run().summary
     assert out["none"]["predicted_collisions"] == 0

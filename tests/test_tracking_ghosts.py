@@ -125,17 +125,20 @@ def test_motion_test_on_a_tracked_walker_and_a_standing_person():
     assert moving[0].position[0] == pytest.approx(walker.position(59 / 30)[0], abs=0.1)
 
 
-def test_a_young_track_is_neither_moving_nor_static():
-    """Mapping a track as static needs a whole motion window of evidence: a walker
-    confirmed a moment ago must not be written into the map."""
+def test_a_young_walker_track_is_neither_moving_nor_static():
+    """A walker confirmed a moment ago (velocity above the floor, too little history
+    for the motion test) must not be written into the map; a young still track
+    (a box that appeared) may be."""
     from apfnav.tracking.tracker import Track, TrackerParams, is_moving, is_static
 
     p = TrackerParams()
-    tr = Track(id=1, x=np.array([0.0, 0.0, 0.3, 0.0]), P=np.eye(4) * 1e-4)
+    tr = Track(id=1, x=np.array([0.0, 0.3, 0.0, 0.0]), P=np.eye(4) * 1e-4)  # x, vx, y, vy
     tr.confirmed = True
     tr.history = [(0.0, 0.0, 0.0), (0.2, 0.06, 0.0)]
     tr.history_var_m2 = [1e-4, 1e-4]
     assert not is_moving(tr, p) and not is_static(tr, p)
+    tr.x = np.array([0.06, 0.02, 0.0, 0.0])
+    assert is_static(tr, p)        # young and still: a box
     tr.history = [(0.0, 0.0, 0.0), (0.5 * p.motion_window_s, 0.0, 0.0),
                   (p.motion_window_s, 0.0, 0.0)]
     tr.history_var_m2 = [1e-4] * 3

@@ -222,13 +222,20 @@ def max_position_variance(P: np.ndarray) -> float:
 
 
 def is_static(track: Track, params: TrackerParams) -> bool:
-    """A confirmed track that has had a whole motion window (``motion_window_s``) of
-    history and shows no motion (:func:`is_moving` false): a static object, which may
-    be mapped. A track too young to tell is neither moving nor static."""
-    if not track.confirmed or len(track.history) < 2:
+    """A confirmed track that may be mapped as a static object.
+
+    With a whole motion window (``motion_window_s``) of history: it shows no motion
+    (:func:`is_moving` false). Younger: its speed estimate is at most
+    ``min_speed_m_s`` -- a box that appears is mapped within a few frames, while a
+    walker confirmed a moment ago (its Kalman velocity already above the floor) is
+    not written into the map before the motion test can judge it.
+    """
+    if not track.confirmed:
         return False
-    span = track.history[-1][0] - track.history[0][0]
-    return span >= params.motion_window_s - 1e-9 and not is_moving(track, params)
+    span = (track.history[-1][0] - track.history[0][0]) if len(track.history) >= 2 else 0.0
+    if span >= params.motion_window_s - 1e-9:
+        return not is_moving(track, params)
+    return float(np.hypot(*track.velocity)) <= params.min_speed_m_s
 
 
 def is_moving(track: Track, params: TrackerParams) -> bool:
