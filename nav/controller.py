@@ -76,6 +76,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from apfnav.robot.odometry import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -146,9 +147,6 @@ class ControllerParams:
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
 
 
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def project_on_path(path: np.ndarray, p: np.ndarray, start_segment: int = 0

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+from apfnav.robot.odometry import wrap_angle
 
 
 def angle_over_length_rad_m(path_xy: np.ndarray, headings_rad: np.ndarray | None = None
@@ -36,7 +37,7 @@ def angle_over_length_rad_m(path_xy: np.ndarray, headings_rad: np.ndarray | None
         if len(h) != len(p):
             raise ValueError(f"headings_rad has {len(h)} samples, path_xy {len(p)}")
     dh = np.diff(h)
-    dh = (dh + np.pi) % (2.0 * np.pi) - np.pi
+    dh = wrap_angle(dh)
     return float(np.abs(dh).sum() / length)
 
 

@@ -45,13 +45,13 @@ from typing import Any
 
 import numpy as np
 from apfnav.nav.grid import world_to_cell
+from apfnav.robot.odometry import wrap_angle
 
 BEHAVIOURS = ("clear_costmap", "move_to_safe", "spin", "wait")
 """Behaviour names known to :class:`RecoveryManager`."""
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+_wrap = wrap_angle
 
 
 # --------------------------------------------------------------------------- progress

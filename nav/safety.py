@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from apfnav.robot.odometry import wrap_angle
 
 Action = Literal["none", "slowdown", "stop", "approach"]
 ACTIONS: tuple[Action, ...] = ("none", "slowdown", "stop", "approach")
@@ -354,7 +355,7 @@ class RecentPoints:
 
         def polar(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             d = p - sensor_xy
-            b = (np.arctan2(d[:, 1], d[:, 0]) - yaw + math.pi) % (2 * math.pi) - math.pi
+            b = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - yaw)
             return b, np.hypot(d[:, 0], d[:, 1])
 
         first = np.full(nbins, self.range_max_m)

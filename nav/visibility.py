@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from apfnav.robot.odometry import wrap_angle
 
 
 def visible_free_mask(shape: tuple[int, int], resolution_m: float,
@@ -80,7 +81,7 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
     dx = xc[None, :] - sx
     dy = yc[:, None] - sy
     dist = np.hypot(dx, dy)
-    bear = (np.arctan2(dy, dx) - sensor_yaw_rad + math.pi) % (2 * math.pi) - math.pi
+    bear = wrap_angle(np.arctan2(dy, dx) - sensor_yaw_rad)
     i = np.clip(np.searchsorted(b, bear), 1, len(b)) if len(b) > 1 else np.zeros_like(
         bear, dtype=int)
     if len(b) > 1:
@@ -122,7 +123,7 @@ def column_ranges(points_xy_world: np.ndarray, sensor_xy_m: tuple[float, float],
     p = np.asarray(points_xy_world, float).reshape(-1, 2)
     if len(p):
         d = p - np.asarray(sensor_xy_m, float)
-        b = (np.arctan2(d[:, 1], d[:, 0]) - sensor_yaw_rad + math.pi) % (2 * math.pi) - math.pi
+        b = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - sensor_yaw_rad)
         ok = np.abs(b) <= hfov_rad / 2.0
         idx = np.clip(((b[ok] + hfov_rad / 2.0) / width).astype(int), 0, n - 1)
         np.minimum.at(ranges, idx, np.hypot(d[ok, 0], d[ok, 1]))

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from apfnav.robot.odometry import wrap_angle
 
 # Rotation taking optical-frame vectors to a forward-looking body frame
 # (x forward, y left, z up): x_b = z_c, y_b = -x_c, z_b = -y_c.
@@ -168,7 +169,7 @@ def in_view_predicate(pose_xyt: tuple[float, float, float], hfov_rad: float,
         d = math.hypot(dx, dy)
         if not (range_min_m + margin_m <= d <= range_max_m - margin_m):
             return False
-        bearing = (math.atan2(dy, dx) - th + math.pi) % (2 * math.pi) - math.pi
+        bearing = wrap_angle(math.atan2(dy, dx) - th)
         return abs(bearing) <= half - math.atan2(margin_m, d)
 
     return visible

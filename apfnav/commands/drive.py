@@ -1,3 +1,4 @@
+
 """``apfnav drive``: a scripted drive of the simulated base, odometry against ground truth.
 
 The robot drives a square (straight legs closed on odometry distance, 90 degree
@@ -17,6 +18,8 @@ import math
 import sys
 import time
 from pathlib import Path
+
+from apfnav.robot.odometry import wrap_angle
 
 ROOM = {
     "walls": [{"start_m": a, "end_m": b, "height_m": 1.0} for a, b in
@@ -72,8 +75,7 @@ def _check(args: argparse.Namespace) -> None:
     args.camera_wh = (w, h)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+_wrap = wrap_angle
 
 
 def main(args: argparse.Namespace) -> int:
