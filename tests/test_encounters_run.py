@@ -37,9 +37,13 @@ def test_prediction_models_differ_on_the_patrol_encounter():
                                  "output.plot=false",
                                  f"tracking.prediction.model={model}"])
         out[model] = Session(cfg, None, progress=False).run().summary
+    # none predicts nothing; only the Markov model learns the patrol route
     assert out["none"]["predicted_collisions"] == 0
     assert out["none"]["tracking"]["markov_transitions_learned"] == 0
+    assert out["cv"]["tracking"]["markov_transitions_learned"] == 0
     assert out["markov"]["tracking"]["markov_transitions_learned"] > 0
-    assert out["markov"]["predicted_collisions"] + out["cv"]["predicted_collisions"] > 0
-    keys = ("predicted_collisions", "avoidance_actions", "time_s", "path_length_m")
+    # and the sessions they drive are not the same session
+    keys = ("predicted_collisions", "avoidance_actions", "time_s", "path_length_m",
+            "min_separation_m")
     assert any(out["markov"][k] != out["cv"][k] for k in keys)
+    assert any(out["markov"][k] != out["none"][k] for k in keys)
