@@ -253,6 +253,25 @@ class APFController:
         self.free_ahead_m = math.inf
         """Free straight-ahead distance of the last command (m), see :func:`free_distance_ahead`."""
 
+    def _take_path(self, waypoints_m: np.ndarray, dt_s: float, speed_scale: float
+                   ) -> np.ndarray:
+        """Check one command's arguments and take the (K >= 2, 2) path, restarting the
+        progress along it when the waypoints changed."""
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        if not (math.isfinite(speed_scale) and speed_scale >= 0):
+            raise ValueError(f"speed_scale must be >= 0, got {speed_scale!r}")
+        path = np.asarray(waypoints_m, float).reshape(-1, 2)
+        if len(path) == 0:
+            raise ValueError("waypoints_m must hold at least one point")
+        if len(path) == 1:
+            path = np.vstack([path, path])
+        if self._path is None or self._path.shape != path.shape or not np.array_equal(
+                self._path, path):
+            self._path = path.copy()
+            self._segment = 0
+        return path
+
     def advance_index(self, pose: tuple[float, float, float] | np.ndarray,
                       waypoints_m: np.ndarray, index: int) -> int:
         """Index (>= ``index``, <= K - 1) of the next waypoint to reach.
@@ -302,20 +321,8 @@ class APFController:
         -------
         (v_m_s, omega_rad_s): forward speed >= 0 and yaw rate.
         """
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        if not (math.isfinite(speed_scale) and speed_scale >= 0):
-            raise ValueError(f"speed_scale must be >= 0, got {speed_scale!r}")
+        path = self._take_path(waypoints_m, dt_s, speed_scale)
         P = self.params
-        path = np.asarray(waypoints_m, float).reshape(-1, 2)
-        if len(path) == 0:
-            raise ValueError("waypoints_m must hold at least one point")
-        if len(path) == 1:
-            path = np.vstack([path, path])
-        if self._path is None or self._path.shape != path.shape or not np.array_equal(
-                self._path, path):
-            self._path = path.copy()
-            self._segment = 0
         p = np.array([float(pose[0]), float(pose[1])])
         theta = float(pose[2])
         goal = path[-1]
@@ -403,20 +410,8 @@ class PurePursuitController(APFController):
         speed_scale: float = 1.0,
     ) -> tuple[float, float]:
         """One control step; parameters and return as :meth:`APFController.command`."""
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        if not (math.isfinite(speed_scale) and speed_scale >= 0):
-            raise ValueError(f"speed_scale must be >= 0, got {speed_scale!r}")
+        path = self._take_path(waypoints_m, dt_s, speed_scale)
         P = self.params
-        path = np.asarray(waypoints_m, float).reshape(-1, 2)
-        if len(path) == 0:
-            raise ValueError("waypoints_m must hold at least one point")
-        if len(path) == 1:
-            path = np.vstack([path, path])
-        if self._path is None or self._path.shape != path.shape or not np.array_equal(
-                self._path, path):
-            self._path = path.copy()
-            self._segment = 0
         obs = _or_empty(obstacles_xy_m)
         p = np.array([float(pose[0]), float(pose[1])])
         theta = float(pose[2])

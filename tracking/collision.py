@@ -185,6 +185,29 @@ def path_cells(predictor: MarkovPredictor, path_xy_m: np.ndarray, radius_m: floa
     return path_distance(predictor, path_xy_m) <= radius_m + 0.5 * predictor.cell_m
 
 
+def check_rollout(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, threshold: float,
+                  robot_radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The checked arguments of a collision query: ``(times (T,), xy (T, 2))``.
+
+    Raises ValueError for bad shapes, non-finite or non-increasing times, a
+    threshold outside (0, 1] or a negative robot radius.
+    """
+    t = np.asarray(robot_times_s, dtype=float).reshape(-1)
+    xy = np.asarray(robot_xy_m, dtype=float)
+    if xy.shape != (len(t), 2) or len(t) < 1:
+        raise ValueError(f"robot_xy_m must have shape ({len(t)}, 2) matching robot_times_s, "
+                         f"got {xy.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+        raise ValueError("robot_times_s and robot_xy_m must be finite")
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        raise ValueError("robot_times_s must be strictly increasing")
+    if not 0.0 < threshold <= 1.0:
+        raise ValueError(f"threshold must be in (0, 1], got {threshold!r}")
+    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
+        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    return t, xy
+
+
 def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_radius_m: float,
                       tracks: Iterable[Track], predictor: MarkovPredictor,
                       threshold: float = 0.3, horizon_s: float = 3.0,
@@ -223,19 +246,7 @@ def predict_collision(robot_times_s: np.ndarray, robot_xy_m: np.ndarray, robot_r
         grid too coarse for the obstacle (``cell_m`` larger than the collision
         disc's diameter ``2 (robot_radius_m + track.radius_m)``).
     """
-    t = np.asarray(robot_times_s, dtype=float).reshape(-1)
-    xy = np.asarray(robot_xy_m, dtype=float)
-    if xy.shape != (len(t), 2) or len(t) < 1:
-        raise ValueError(f"robot_xy_m must have shape ({len(t)}, 2) matching robot_times_s, "
-                         f"got {xy.shape}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
-        raise ValueError("robot_times_s and robot_xy_m must be finite")
-    if len(t) > 1 and np.any(np.diff(t) <= 0):
-        raise ValueError("robot_times_s must be strictly increasing")
-    if not 0.0 < threshold <= 1.0:
-        raise ValueError(f"threshold must be in (0, 1], got {threshold!r}")
-    if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
-        raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    t, xy = check_rollout(robot_times_s, robot_xy_m, threshold, robot_radius_m)
     _check_window_args(clearance_m, window_quantile, window_extra_s)
     steps = predictor.steps_for(horizon_s)
     tn = np.arange(steps + 1) * predictor.step_s

@@ -45,7 +45,7 @@ import math
 from collections.abc import Iterable
 
 import numpy as np
-from apfnav.tracking.collision import CollisionPrediction, _check_window_args
+from apfnav.tracking.collision import CollisionPrediction, _check_window_args, check_rollout
 from apfnav.tracking.flow import FlowGrid, grid_shape
 from apfnav.tracking.tracker import Track, cv_process_noise, cv_transition
 from scipy.special import ndtr
@@ -203,19 +203,7 @@ class ConstantVelocityPredictor:
         """Earliest step whose disc probability reaches ``threshold`` (module docstring),
         over confirmed tracks, with its conflict window; arguments as
         :func:`apfnav.tracking.collision.predict_collision`."""
-        t = np.asarray(robot_times_s, dtype=float).reshape(-1)
-        xy = np.asarray(robot_xy_m, dtype=float)
-        if xy.shape != (len(t), 2) or len(t) < 1:
-            raise ValueError(f"robot_xy_m must have shape ({len(t)}, 2) matching "
-                             f"robot_times_s, got {xy.shape}")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
-            raise ValueError("robot_times_s and robot_xy_m must be finite")
-        if len(t) > 1 and np.any(np.diff(t) <= 0):
-            raise ValueError("robot_times_s must be strictly increasing")
-        if not 0.0 < threshold <= 1.0:
-            raise ValueError(f"threshold must be in (0, 1], got {threshold!r}")
-        if not (np.isfinite(robot_radius_m) and robot_radius_m >= 0):
-            raise ValueError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+        t, xy = check_rollout(robot_times_s, robot_xy_m, threshold, robot_radius_m)
         _check_window_args(clearance_m, self.window_quantile, self.window_extra_s)
         if not (np.isfinite(horizon_s) and horizon_s >= 0):
             raise ValueError(f"horizon_s must be finite and >= 0, got {horizon_s!r}")
