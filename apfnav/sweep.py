@@ -141,6 +141,13 @@ def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
         records.close()
         bar.close()
         restore()
+        # a run that finished on disk just as the sweep stopped counts as finished,
+        # even if its record had not reached this loop yet
+        for spec in todo:
+            if spec.run_id not in done:
+                rec = load_done(spec, out)
+                if rec is not None and rec["status"] == "ok":
+                    done[spec.run_id] = rec
         rows = to_rows([done[s.run_id] for s in exp.runs if s.run_id in done], exp.param_keys)
         write_csv(rows, out / "results.csv")
     result = SweepResult(rows, len(exp.runs), skipped, len(done) - skipped,
