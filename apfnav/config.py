@@ -856,6 +856,15 @@ class OutputSection(_Section):
     gif_fps: Annotated[int, Field(gt=0, le=60)] = 10
     log: bool = True
     progress: bool = True
+    mcap: Literal[False, True, "failed"] = False
+    """Write ``DIR/session.mcap`` (Foxglove schemas, simulated time; needs
+    ``apfnav[viz]``); ``failed``: keep it only when the session failed."""
+    mcap_points_rate_hz: Annotated[float, Field(ge=0, le=1000)] = 5.0
+    """Depth point clouds per second in the recording (0: none)."""
+    mcap_points_max: Annotated[int, Field(ge=0)] = 2000
+    """Points per recorded cloud at most (evenly decimated)."""
+    mcap_costmap_rate_hz: Annotated[float, Field(gt=0, le=1000)] = 1.0
+    """``/costmap`` grids per second at most (only when the costmap changed)."""
 
 
 # --------------------------------------------------------------------------- root

@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from apfnav import build
+from apfnav import build, recording
 from apfnav.link_watch import LinkState
 from apfnav.metrics import PhaseTimer
 from apfnav.nav.grid import GridMap
@@ -200,9 +200,12 @@ class Session:
         rng = np.random.default_rng(cfg.session.seed)
         parts = build.build_session_parts(cfg, rng, gui=self.gui)
         log = JsonlLog(self.out_dir / "log.jsonl" if self.out_dir and cfg.output.log else None)
+        self._rec = recording.NO_RECORDER  # session.mcap: an observer at the end of the tick
         try:
+            self._rec = recording.recorder_for(cfg, self.out_dir, parts)
             outcome = self._loop(parts, log, wall0)
         finally:
+            self._rec.close()
             log.close()
             parts.close()
         return outcome
@@ -265,6 +268,7 @@ class Session:
                          interrupted=interrupted, speeds=self._speeds,
                          ground_truth=ground_truth, link_lost=link_lost)
         self._write_outputs(result, trace, parts, log, goals, stages)
+        self._rec.on_summary(result)
         return SessionOutcome(summary=result, reached_goal=result["reached_goal"],
                               collisions=result["collisions"], interrupted=interrupted)
 
@@ -322,6 +326,10 @@ class Session:
         log.write(log_record(tick, command, world_now, truth.collisions, plan,
                              s.avoid.speed_scale, tracking, prediction, goal_i,
                              speed_limit_m_s=limit))
+        self._rec.on_tick(tick=tick, command=command, truth_sample=world_now, truth=truth,
+                          plan=plan, tracking=tracking, prediction=prediction,
+                          perceptions=(perception, scan), speed_scale=s.avoid.speed_scale,
+                          speed_limit_m_s=limit, goal_xy=goal)
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,

@@ -37,6 +37,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="override a config field, e.g. --set session.seed=3 "
                    "(repeatable; VALUE is parsed as YAML)")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write DIR/session.mcap (Foxglove / Lichtblick; the same as "
+                   "--set output.mcap=true; needs apfnav[viz])")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
@@ -84,7 +87,11 @@ def check_urdf(path: str | Path) -> None:
 def main(args: argparse.Namespace) -> int:
     from apfnav.config import load_config
 
-    cfg = load_config(args.config, args.overrides)  # before PyBullet is even imported
+    overrides = [*args.overrides, *(["output.mcap=true"] if getattr(args, "mcap", False) else [])]
+    cfg = load_config(args.config, overrides)  # before PyBullet is even imported
+    if cfg.output.mcap:
+        from apfnav.recording import require_viz
+        require_viz()
     if cfg.robot.urdf:
         check_urdf(cfg.resolve_path(cfg.robot.urdf))
     from apfnav.session import Session
@@ -98,7 +105,8 @@ def main(args: argparse.Namespace) -> int:
         f"path_length_m={s['path_length_m']:.2f} replans={s['replans']} "
         f"predicted_collisions={s['predicted_collisions']} rtf={s['rtf']:.2f}\n"
         f"outputs: {out}/summary.json, {out}/log.jsonl"
-        + (f", {out}/session.png" if cfg.output.plot else ""),
+        + (f", {out}/session.png" if cfg.output.plot else "")
+        + (f", {out}/session.mcap" if (out / "session.mcap").exists() else ""),
         file=sys.stdout,
     )
     if s.get("end_reason") == "link_lost":
