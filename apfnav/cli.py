@@ -56,6 +56,7 @@ COMMANDS: dict[str, str] = {
     "virtual-base": "virtual_base",
     "sweep": "sweep",
     "report": "report",
+    "convert": "convert",
 }
 
 

@@ -222,6 +222,7 @@ TENTATIVE_COLOR = color(0.6, 0.6, 0.6, 0.5)
 PREDICTION_COLOR = color(0.8, 0.1, 0.8, 0.5)
 COLLISION_COLOR = color(1.0, 0.0, 0.0, 0.9)
 TEXT_COLOR = color(1.0, 1.0, 1.0)
+MOVER_COLOR = color(0.1, 0.7, 0.2, 0.35)
 
 
 def _points(xy: np.ndarray, z_m: float) -> list[Point3]:
@@ -301,6 +302,19 @@ def tracks_scene(tracks: Sequence[Sequence[float]], frame_id: str, t_s: float,
                                               shaft_diameter=0.04, head_length=0.1,
                                               head_diameter=0.1, color=c)]
         ents.append(_entity(f"track/{int(tid)}", frame_id, t_s, **prims))
+    return scene(t_s, ents)
+
+
+def movers_scene(movers: Sequence[Sequence[float]], frame_id: str, t_s: float,
+                 height_m: float = 1.6) -> SceneUpdate:
+    """Ground-truth movers ``(id, x_m, y_m, radius_m)``: a green cylinder and ``walker id``."""
+    ents = [_entity(f"mover/{int(mid)}", frame_id, t_s,
+                    cylinders=[CylinderPrimitive(pose=pose2d(x, y, 0.0, 0.5 * height_m),
+                                                 size=Vector3(x=2 * r, y=2 * r, z=height_m),
+                                                 bottom_scale=1.0, top_scale=1.0,
+                                                 color=MOVER_COLOR)],
+                    texts=[_text(x, y, height_m + 0.45, f"walker {int(mid)}", MOVER_COLOR)])
+            for mid, x, y, r in movers]
     return scene(t_s, ents)
 
 

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.summary import Summary
 from mcap.well_known import MessageEncoding
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -27,12 +29,28 @@ class Channel:
     schema_encoding: str
 
 
+def summary_of(path: str | Path) -> Summary:
+    """The summary section of a finished recording.
+
+    Raises
+    ------
+    ValueError
+        The file has no valid footer or summary (the recording was not closed).
+    """
+    with open(path, "rb") as fh:
+        try:
+            summary = make_reader(fh).get_summary()
+        except (OSError, McapError) as exc:
+            raise ValueError(f"{path}: not a finished MCAP file (the recording was not "
+                             f"closed): {exc}") from None
+    if summary is None or summary.statistics is None:
+        raise ValueError(f"{path}: no summary section (the recording was not closed)")
+    return summary
+
+
 def channels(path: str | Path) -> dict[str, Channel]:
     """The channels of a finished recording, by topic (from its summary section)."""
-    with open(path, "rb") as fh:
-        summary = make_reader(fh).get_summary()
-    if summary is None:
-        raise ValueError(f"{path}: no summary section (the recording was not closed)")
+    summary = summary_of(path)
     out = {}
     for ch in summary.channels.values():
         schema = summary.schemas.get(ch.schema_id)
@@ -43,10 +61,7 @@ def channels(path: str | Path) -> dict[str, Channel]:
 
 def message_counts(path: str | Path) -> dict[str, int]:
     """Messages per topic, from the recording's statistics record."""
-    with open(path, "rb") as fh:
-        summary = make_reader(fh).get_summary()
-    if summary is None or summary.statistics is None:
-        raise ValueError(f"{path}: no statistics (the recording was not closed)")
+    summary = summary_of(path)
     topic = {cid: ch.topic for cid, ch in summary.channels.items()}
     return {topic[cid]: n for cid, n in summary.statistics.channel_message_counts.items()}
 

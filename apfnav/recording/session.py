@@ -12,6 +12,7 @@ topic          schema                     written
 /pose/true     foxglove.PoseInFrame       every tick with ground truth (frame ``map``)
 /pose/odom     foxglove.PoseInFrame       every tick (frame ``odom``)
 /pose/localized foxglove.PoseInFrame      every tick a localized pose is given
+/movers/true   foxglove.SceneUpdate       every tick with movers: where they truly are
 /camera/points foxglove.PointCloud        Kinect frames, at most ``points_rate_hz``,
                                           at most ``points_max`` points (decimated)
 /lidar/points  foxglove.PointCloud        the same for the lidar
@@ -195,6 +196,9 @@ class SessionRecorder:
         if truth_sample.pose is not None:
             out.write_proto("/pose/true", fm.pose_in_frame(truth_sample.pose, TRUTH_FRAME, t), t)
         out.write_proto("/pose/odom", fm.pose_in_frame(odom3, BELIEF_FRAME, t), t)
+        if truth_sample.movers:
+            out.write_proto("/movers/true", fm.movers_scene(
+                [(m[0], m[1], m[2], m[5]) for m in truth_sample.movers], TRUTH_FRAME, t), t)
         if localized3 is not None:
             out.write_proto("/pose/localized", fm.pose_in_frame(localized3, TRUTH_FRAME, t), t)
         for p in perceptions:
