@@ -129,16 +129,6 @@ def test_tracks_and_predictions_carry_ids_and_text(demo_run):
     for e in scene.entities:
         assert e.texts and e.texts[0].text.startswith(f"#{e.id.split('/')[1]} ")
     assert scene.deletions[0].type == scene.deletions[0].Type.ALL
-    # a predicted collision in the log is a "collision" entity at the same point
-    hits = [r for r in log if r["predicted_collision"] is not None]
-    pred_by_t = {fm.time_ns(t): m for t, m in msgs["/predictions"]}
-    for r in hits:
-        m = pred_by_t.get(fm.time_ns(r["t"]))
-        if m is None:
-            continue  # a tick without a frame
-        col = next(e for e in m.entities if e.id == "collision")
-        p = col.spheres[0].pose.position
-        assert (p.x, p.y) == pytest.approx(tuple(r["predicted_collision"]["point_m"]))
 
 
 @pytest.mark.slow

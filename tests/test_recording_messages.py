@@ -105,6 +105,22 @@ def test_constant_velocity_futures():
     assert np.allclose(xy[-1], [2.0, 0.0]) and np.allclose(xy[0], [1.0, 2.0])
 
 
+def test_predictions_scene_draws_futures_and_the_collision_point():
+    futures = fm.constant_velocity_futures([(4, 0.0, 0.0, 1.0, 0.0)], 0.5, 1.0)
+    col = {"time_s": 2.5, "point_m": [3.0, -1.0], "track_id": 4, "probability": 0.75}
+    msg = fm.predictions_scene(futures, col, "odom", 1.0)
+    by_id = {e.id: e for e in msg.entities}
+    assert set(by_id) == {"prediction/4", "collision"}
+    line = by_id["prediction/4"].lines[0]
+    assert [(p.x, p.y) for p in line.points] == [(0.0, 0.0), (0.5, 0.0), (1.0, 0.0)]
+    assert by_id["prediction/4"].texts[0].text == "#4 +1.0 s"
+    c = by_id["collision"]
+    assert (c.spheres[0].pose.position.x, c.spheres[0].pose.position.y) == (3.0, -1.0)
+    assert c.texts[0].text == "collision #4 in 2.5 s, p=0.75"
+    assert msg.deletions[0].type == msg.deletions[0].Type.ALL
+    assert fm.predictions_scene([], None, "odom", 1.0).entities == []
+
+
 def test_point_cloud_round_trip():
     pts = np.array([[0.5, -1.0, 0.25], [3.0, 2.0, 1.5]])
     msg = fm.point_cloud(pts, "odom", 0.5)
