@@ -214,6 +214,8 @@ class SimWorld:
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         if self.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
+            # no redraw per created body (minutes on a software renderer); on below
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
         # Floor: an infinite collision plane (cheaper contacts than a box); its visual
         # is added after the obstacles as tiles of at most 20 m (rasterisers lose
         # depth precision on huge triangles).
@@ -295,6 +297,13 @@ class SimWorld:
         lo, hi = p.getAABB(self.robot_id, -1, physicsClientId=c)
         self._robot_radius_m = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
         self._robot_urdf = urdf_path
+        self.view = None
+        """:class:`apfnav.robot.sim_gui.SimGui` with the GUI (the world framed), else ``None``."""
+        if self.gui:
+            from apfnav.robot.sim_gui import SimGui, world_bounds
+            self.view = SimGui(c)
+            self.view.frame(*world_bounds(*self.prisms(), [xy]))
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=c)
 
     def _build_movers(self, items: list[Mapping]) -> None:
         """Realise each mover's per-seed parameters, make its walker and its body."""

@@ -55,13 +55,55 @@ def require_viz(what: str = "output.mcap") -> None:
                          "pip install 'apfnav[viz]'")
 
 
+class Observers:
+    """Several end-of-tick observers behind one: each gets every call; :meth:`close`
+    closes them all, even when one raises."""
+
+    def __init__(self, observers: list[Any]) -> None:
+        self.observers = observers
+
+    def on_tick(self, **kwargs: Any) -> None:
+        for o in self.observers:
+            o.on_tick(**kwargs)
+
+    def on_summary(self, summary: dict[str, Any]) -> None:
+        for o in self.observers:
+            o.on_summary(summary)
+
+    def close(self) -> None:
+        errors = []
+        for o in self.observers:
+            try:
+                o.close()
+            except Exception as exc:  # noqa: BLE001 - close the others, then raise
+                errors.append(exc)
+        if errors:
+            raise errors[0]
+
+
 def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionParts) -> Any:
-    """The session's recorder: a :class:`~apfnav.recording.session.SessionRecorder`
-    writing ``out_dir/session.mcap`` when ``output.mcap`` is on (``true`` or
-    ``failed``) and there is an output directory, else one that does nothing."""
+    """The session's end-of-tick observer: the recorder
+    (:class:`~apfnav.recording.session.SessionRecorder`, ``out_dir/session.mcap``) when
+    ``output.mcap`` is on (``true`` or ``failed``) and there is an output directory,
+    and the live view (:class:`~apfnav.recording.live_view.LiveView`) when the world
+    has a GUI; :data:`NO_RECORDER` when neither."""
+    observers = []
+    view = getattr(parts.world, "view", None)
+    if view is not None:
+        from apfnav.recording.live_view import LiveView
+        pred = cfg.tracking.prediction
+        observers.append(LiveView(view, parts.costmap, step_s=pred.step_s,
+                                  horizon_s=pred.horizon_s))
     mode = cfg.output.mcap
-    if out_dir is None or mode is False:
+    if out_dir is not None and mode is not False:
+        observers.append(_recorder(cfg, Path(out_dir), parts))
+    if not observers:
         return NO_RECORDER
+    return observers[0] if len(observers) == 1 else Observers(observers)
+
+
+def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Any:
+    mode = cfg.output.mcap
     require_viz()
     from apfnav import __version__
     from apfnav.recording.session import RecordingOptions, SessionRecorder

@@ -1,0 +1,340 @@
+"""The PyBullet GUI (``--gui``): a camera that frames the world and follows the robot,
+and debug lines that draw what the robot thinks. Nothing of it runs in DIRECT mode.
+
+Camera geometry (pure NumPy, tested without a GUI). PyBullet's debug-visualizer
+camera is given as ``(distance, yaw, pitch, target)``; its viewing direction is
+
+    f = (-sin(yaw) cos(pitch), cos(yaw) cos(pitch), sin(pitch))
+
+and the eye sits at ``target - distance * f`` (the same as
+``computeViewMatrixFromYawPitchRoll(..., upAxisIndex=2)``). Its projection has
+``P[1,1] = 1`` (a 90 degree vertical field of view, measured with
+``getDebugVisualizerCamera`` under a virtual display) and ``P[0,0] = 1/aspect``.
+A point ``p`` has camera depth ``z = (p - target) . f + distance`` and lateral
+offsets ``x = (p - target) . r``, ``y = (p - target) . u`` that do not depend on
+the distance, so the smallest distance that keeps every point inside the view,
+shrunk by a margin ``m``, is in closed form:
+
+    distance = max_p max(|x| / (tan(h/2) (1 - m)), |y| / (tan(v/2) (1 - m))) - (p - target) . f
+
+Keys in the GUI window: ``f`` toggles following the robot, ``r`` frames the world
+again. The debug items (lines and texts) are drawn at a few Hz of session time and
+*replaced* in place (``replaceItemUniqueId``), never added per update.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+GUI_VFOV_DEG = 90.0
+"""Vertical field of view of PyBullet's debug visualizer (its projection's P[1,1] = 1)."""
+DEFAULT_PITCH_DEG = -60.0
+DEFAULT_ASPECT = 4.0 / 3.0
+"""Width / height of PyBullet's default GUI window (1024 x 768)."""
+FOLLOW_DISTANCE_M = 3.0
+KEY_FOLLOW = ord("f")
+KEY_REFRAME = ord("r")
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """A debug-visualizer camera: ``resetDebugVisualizerCamera``'s four arguments."""
+
+    distance_m: float
+    yaw_deg: float
+    pitch_deg: float
+    target_m: tuple[float, float, float]
+
+
+def camera_basis(yaw_deg: float, pitch_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(forward, right, up)`` unit vectors of the camera (see the module docstring)."""
+    y, q = math.radians(yaw_deg), math.radians(pitch_deg)
+    f = np.array([-math.sin(y) * math.cos(q), math.cos(y) * math.cos(q), math.sin(q)])
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    return f, r, np.cross(r, f)
+
+
+def camera_eye(cam: CameraPose) -> np.ndarray:
+    """(3,) eye position (m): ``target - distance * forward``."""
+    f, _, _ = camera_basis(cam.yaw_deg, cam.pitch_deg)
+    return np.asarray(cam.target_m, dtype=float) - cam.distance_m * f
+
+
+def project_ndc(points_m: np.ndarray, cam: CameraPose, *, vfov_deg: float = GUI_VFOV_DEG,
+                aspect: float = DEFAULT_ASPECT) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised device coordinates (N, 2) (-1..1 across the view) and depths (N,) (m)
+    of (N, 3) world points seen by ``cam``."""
+    f, r, u = camera_basis(cam.yaw_deg, cam.pitch_deg)
+    d = np.asarray(points_m, dtype=float).reshape(-1, 3) - camera_eye(cam)
+    z = d @ f
+    tv = math.tan(math.radians(vfov_deg) / 2)
+    ndc = np.stack([(d @ r) / (z * tv * aspect), (d @ u) / (z * tv)], axis=1)
+    return ndc, z
+
+
+def frame_points(points_m: np.ndarray, target_m: Sequence[float], yaw_deg: float,
+                 pitch_deg: float, *, vfov_deg: float = GUI_VFOV_DEG,
+                 aspect: float = DEFAULT_ASPECT, margin: float = 0.05,
+                 min_distance_m: float = 0.5) -> CameraPose:
+    """The closest camera looking at ``target_m`` along ``(yaw, pitch)`` that keeps every
+    (N, 3) point inside the view shrunk by ``margin`` (closed form, module docstring)."""
+    if not 0 <= margin < 1:
+        raise ValueError(f"margin must be in [0, 1), got {margin!r}")
+    f, r, u = camera_basis(yaw_deg, pitch_deg)
+    d = np.asarray(points_m, dtype=float).reshape(-1, 3) - np.asarray(target_m, dtype=float)
+    tv = math.tan(math.radians(vfov_deg) / 2) * (1 - margin)
+    th = tv * aspect
+    need = np.maximum(np.abs(d @ r) / th, np.abs(d @ u) / tv) - d @ f
+    dist = max(float(need.max()) if len(need) else 0.0, min_distance_m)
+    return CameraPose(dist, float(yaw_deg), float(pitch_deg),
+                      tuple(float(v) for v in target_m))
+
+
+def frame_bounds(lo_xy: Sequence[float], hi_xy: Sequence[float], *, height_m: float = 1.0,
+                 pitch_deg: float = DEFAULT_PITCH_DEG, aspect: float = DEFAULT_ASPECT,
+                 vfov_deg: float = GUI_VFOV_DEG, margin: float = 0.05) -> CameraPose:
+    """Frame the box ``[lo, hi] x [0, height_m]`` (m): look at its floor centre, with the
+    longer side of the floor along the longer side of the window (yaw 0: looking
+    along +y, the x side across the window; yaw 90: looking along -x, the y side
+    across)."""
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    w, h = x1 - x0, y1 - y0
+    # the orientation that needs the smaller view: max(across / aspect, depth)
+    yaw = 0.0 if max(w / aspect, h) <= max(h / aspect, w) else 90.0
+    corners = np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (0.0, height_m)])
+    return frame_points(corners, (0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0), yaw, pitch_deg,
+                        vfov_deg=vfov_deg, aspect=aspect, margin=margin)
+
+
+def world_bounds(boxes: np.ndarray, cylinders: np.ndarray,
+                 points_xy: Sequence[Sequence[float]] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Floor bounding box ``(lo (2,), hi (2,))`` (m) of :meth:`SimWorld.prisms` rows --
+    boxes ``(cx, cy, half_x, half_y, yaw, h)``, cylinders ``(cx, cy, r, h)`` -- and
+    extra points (the robot's start)."""
+    pts = [np.asarray(points_xy, dtype=float).reshape(-1, 2)]
+    b = np.asarray(boxes, dtype=float).reshape(-1, 6)
+    if len(b):
+        c, s = np.abs(np.cos(b[:, 4])), np.abs(np.sin(b[:, 4]))
+        ex = c * b[:, 2] + s * b[:, 3]      # half extents of the rotated box
+        ey = s * b[:, 2] + c * b[:, 3]
+        pts += [np.stack([b[:, 0] - ex, b[:, 1] - ey], 1),
+                np.stack([b[:, 0] + ex, b[:, 1] + ey], 1)]
+    cy = np.asarray(cylinders, dtype=float).reshape(-1, 4)
+    if len(cy):
+        pts += [cy[:, :2] - cy[:, 2:3], cy[:, :2] + cy[:, 2:3]]
+    allp = np.vstack(pts)
+    if len(allp) == 0:
+        return np.zeros(2), np.ones(2)
+    return allp.min(axis=0), allp.max(axis=0)
+
+
+# ----------------------------------------------------------------- the live window
+
+def is_gui(client: int) -> bool:
+    """Whether a PyBullet client has the GUI (``False`` for DIRECT, or disconnected)."""
+    try:
+        info = p.getConnectionInfo(physicsClientId=client)
+    except p.error:
+        return False
+    return bool(info.get("isConnected")) and info.get("connectionMethod") == p.GUI
+
+
+def window_aspect(client: int) -> float:
+    """Width / height of the GUI window (the default when it is not known yet)."""
+    w, h = p.getDebugVisualizerCamera(physicsClientId=client)[:2]
+    return w / h if w > 0 and h > 0 else DEFAULT_ASPECT
+
+
+def reset_camera(client: int, cam: CameraPose) -> None:
+    p.resetDebugVisualizerCamera(cam.distance_m, cam.yaw_deg, cam.pitch_deg,
+                                 list(cam.target_m), physicsClientId=client)
+
+
+class DebugItems:
+    """A pool of debug lines and texts, and one item of points, redrawn in place with
+    ``replaceItemUniqueId``.
+
+    :meth:`lines` draws ``n`` segments: the first ``n`` pooled items are replaced, new
+    ones are added only when the pool is short, and the unused rest collapse to a point
+    under the floor (kept for the next update, not removed and re-added).
+    """
+
+    HIDDEN = ([0.0, 0.0, -10.0], [0.0, 0.0, -10.0])
+
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self._lines: list[int] = []
+        self._texts: list[int] = []
+        self._points: int | None = None
+
+    def lines(self, segments: Sequence[tuple[Sequence[float], Sequence[float]]],
+              colors: Sequence[Sequence[float]], width: float = 2.0) -> None:
+        n = len(segments)
+        for i in range(max(n, len(self._lines))):
+            a, b = segments[i] if i < n else self.HIDDEN
+            kw = {"replaceItemUniqueId": self._lines[i]} if i < len(self._lines) else {}
+            uid = p.addUserDebugLine(list(a), list(b), lineColorRGB=list(colors[i] if i < n
+                                                                         else (0, 0, 0)),
+                                     lineWidth=width, lifeTime=0, physicsClientId=self.client,
+                                     **kw)
+            if i >= len(self._lines):
+                self._lines.append(uid)
+
+    def texts(self, labels: Sequence[tuple[str, Sequence[float], Sequence[float]]]) -> None:
+        n = len(labels)
+        for i in range(max(n, len(self._texts))):
+            text, at, rgb = labels[i] if i < n else ("", self.HIDDEN[0], (0, 0, 0))
+            kw = {"replaceItemUniqueId": self._texts[i]} if i < len(self._texts) else {}
+            uid = p.addUserDebugText(text, list(at), textColorRGB=list(rgb), textSize=1.2,
+                                     lifeTime=0, physicsClientId=self.client, **kw)
+            if i >= len(self._texts):
+                self._texts.append(uid)
+
+    def points(self, xyz: np.ndarray, colors: np.ndarray, size: float = 4.0) -> None:
+        """All ``(N, 3)`` points in one debug item (one call, replaced in place)."""
+        pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        rgb = np.asarray(colors, dtype=float).reshape(-1, 3)
+        if len(pts) == 0:
+            pts, rgb = np.array([self.HIDDEN[0]]), np.zeros((1, 3))
+        kw = {"replaceItemUniqueId": self._points} if self._points is not None else {}
+        uid = p.addUserDebugPoints(pts.tolist(), rgb.tolist(), pointSize=size, lifeTime=0,
+                                   physicsClientId=self.client, **kw)
+        if self._points is None:
+            self._points = uid
+
+    @property
+    def count(self) -> int:
+        return len(self._lines) + len(self._texts) + (self._points is not None)
+
+
+PLAN_RGB = (0.1, 0.3, 1.0)
+MIDPOINT_RGB = (1.0, 0.55, 0.0)
+TRACK_RGB = (0.8, 0.1, 0.8)
+COLLISION_RGB = (1.0, 0.0, 0.0)
+OCCUPIED_RGB = (0.9, 0.3, 0.3)
+Z_M = 0.03
+
+
+def _circle(x: float, y: float, r: float, n: int = 8) -> list[tuple[list, list]]:
+    a = np.linspace(0, 2 * math.pi, n + 1)
+    pts = [[x + r * math.cos(t), y + r * math.sin(t), Z_M] for t in a]
+    return list(zip(pts[:-1], pts[1:], strict=True))
+
+
+def _cross(x: float, y: float, h: float) -> list[tuple[list, list]]:
+    return [([x - h, y - h, Z_M], [x + h, y + h, Z_M]), ([x - h, y + h, Z_M], [x + h, y - h, Z_M])]
+
+
+def _polyline(xy: np.ndarray) -> list[tuple[list, list]]:
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    return [([a[0], a[1], Z_M], [b[0], b[1], Z_M]) for a, b in zip(xy[:-1], xy[1:], strict=True)]
+
+
+class SimGui:
+    """The live view of a GUI client: world framing, follow mode, debug drawing.
+
+    Parameters
+    ----------
+    client : a PyBullet client connected with ``p.GUI`` (raises ``ValueError`` otherwise).
+    rate_hz : debug redraws per second of session time.
+    """
+
+    def __init__(self, client: int, *, rate_hz: float = 5.0, follow: bool = False) -> None:
+        if not is_gui(client):
+            raise ValueError(f"PyBullet client {client} has no GUI (DIRECT mode)")
+        if rate_hz <= 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+        self.client = client
+        self.period_s = 1.0 / rate_hz
+        self.follow = follow
+        self.items = DebugItems(client)
+        self.home: CameraPose | None = None
+        self._last_t = -math.inf
+        self.updates = 0
+
+    def frame(self, lo_xy: Sequence[float], hi_xy: Sequence[float], height_m: float = 1.0
+              ) -> CameraPose:
+        """Point the camera at the whole floor ``[lo, hi]`` and remember it as home."""
+        self.home = frame_bounds(lo_xy, hi_xy, height_m=height_m,
+                                 aspect=window_aspect(self.client))
+        reset_camera(self.client, self.home)
+        return self.home
+
+    def poll_keys(self, robot_xy: Sequence[float] | None = None) -> None:
+        """``f`` toggles follow, ``r`` goes back to the framed world."""
+        events = p.getKeyboardEvents(physicsClientId=self.client)
+        if events.get(KEY_FOLLOW, 0) & p.KEY_WAS_TRIGGERED:
+            self.follow = not self.follow
+        if events.get(KEY_REFRAME, 0) & p.KEY_WAS_TRIGGERED:
+            self.follow = False
+            if self.home is not None:
+                reset_camera(self.client, self.home)
+
+    def _follow(self, robot_xy: Sequence[float]) -> None:
+        cam = p.getDebugVisualizerCamera(physicsClientId=self.client)
+        yaw, pitch, dist = cam[8], cam[9], cam[10]   # keep what the user set
+        reset_camera(self.client, CameraPose(min(dist, FOLLOW_DISTANCE_M), yaw, pitch,
+                                             (float(robot_xy[0]), float(robot_xy[1]), 0.0)))
+
+    def tick(self, t_s: float, robot_xy: Sequence[float]) -> bool:
+        """Every tick: read the keys, move the camera when following; returns whether a
+        redraw is due (at most every ``1 / rate_hz`` s of session time)."""
+        self.poll_keys()
+        if self.follow:
+            self._follow(robot_xy)
+        return t_s - self._last_t >= self.period_s - 1e-9
+
+    def draw(self, t_s: float, *, plan_xy: np.ndarray | None = None,
+             midpoints_xy: np.ndarray | None = None, tracks: Sequence[Sequence[float]] = (),
+             futures_xy: Sequence[np.ndarray] = (), collision_xy: Sequence[float] | None = None,
+             occupied_xy: np.ndarray | None = None) -> None:
+        """Redraw the debug items.
+
+        plan_xy (K, 2), midpoints_xy (M, 2), tracks ``(id, x, y, vx, vy, radius)``,
+        futures_xy: one (T, 2) predicted polyline per moving track, collision_xy (2,),
+        occupied_xy (N, 2): costmap cells to mark (m).
+        """
+        self._last_t = t_s
+        segs: list = []
+        cols: list = []
+        pts: list = []
+        pcols: list = []
+
+        def add(s: list, rgb: Sequence[float]) -> None:
+            segs.extend(s)
+            cols.extend([rgb] * len(s))
+
+        def dots(xy: np.ndarray, z: float, rgb: Sequence[float]) -> None:
+            xy = np.asarray(xy if xy is not None else [], dtype=float).reshape(-1, 2)
+            pts.extend([x, y, z] for x, y in xy)
+            pcols.extend([rgb] * len(xy))
+
+        if plan_xy is not None and len(plan_xy) > 1:
+            add(_polyline(plan_xy), PLAN_RGB)
+        dots(midpoints_xy, 0.1, MIDPOINT_RGB)
+        labels = []
+        for tid, x, y, vx, vy, r in tracks:
+            add(_circle(x, y, r), TRACK_RGB)
+            add([([x, y, Z_M], [x + vx, y + vy, Z_M])], TRACK_RGB)
+            labels.append((f"#{int(tid)}", [x, y, 1.0], TRACK_RGB))
+        for fut in futures_xy:
+            dots(fut, Z_M, TRACK_RGB)
+        if collision_xy is not None:
+            add(_cross(float(collision_xy[0]), float(collision_xy[1]), 0.2), COLLISION_RGB)
+            labels.append(("collision", [collision_xy[0], collision_xy[1], 0.6], COLLISION_RGB))
+        dots(occupied_xy, 0.05, OCCUPIED_RGB)
+        # without rendering while the items change: each call would wait for a frame
+        p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=self.client)
+        try:
+            self.items.lines(segs, cols)
+            self.items.texts(labels)
+            self.items.points(np.array(pts), np.array(pcols))
+        finally:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
+        self.updates += 1
