@@ -18,13 +18,13 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from apfnav.sweep_results import aggregate, format_table, to_rows, write_csv
 from apfnav.sweep_run import execute_run, load_done
-from apfnav.sweep_spec import Experiment, load_experiment
+from apfnav.sweep_spec import Experiment, Override, load_experiment
 
 BACKENDS = ("local", "ray")
 
@@ -77,7 +77,8 @@ def write_report(out_dir: str | Path, rows: list[dict[str, Any]]) -> str:
 def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
               backend: str = "local", ray_address: str | None = None,
               retry_failed: bool = False, progress: bool = True,
-              task: Callable[..., dict[str, Any]] = execute_run) -> SweepResult:
+              task: Callable[..., dict[str, Any]] = execute_run,
+              mcap: str | None = None) -> SweepResult:
     """Run every session of the experiment not yet done in ``out_dir``.
 
     Parameters
@@ -90,6 +91,8 @@ def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
     retry_failed: rerun runs recorded as failed (default: keep their record).
     progress: a progress bar over runs on stderr.
     task: the per-run function (local backend only).
+    mcap: ``failed`` or ``all``: each run writes ``session.mcap``, kept only when the run
+        failed (``output.mcap: failed``) or always; the run ids stay the same.
 
     Raises
     ------
@@ -111,6 +114,10 @@ def run_sweep(path: str | Path, out_dir: str | Path, workers: int = 1, *,
         if rec is not None and not (retry_failed and rec["status"] == "failed"):
             done[spec.run_id] = rec
     todo = [s for s in exp.runs if s.run_id not in done]
+    if mcap is not None:
+        value = {"failed": "failed", "all": True}[mcap]
+        todo = [replace(s, overrides=(*s.overrides, Override("output.mcap", value, "--mcap", 0)))
+                for s in todo]
     skipped = len(done)
     from tqdm import tqdm
 

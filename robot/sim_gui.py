@@ -174,7 +174,7 @@ class DebugItems:
         self._points: int | None = None
 
     def lines(self, segments: Sequence[tuple[Sequence[float], Sequence[float]]],
-              colors: Sequence[Sequence[float]], width: float = 2.0) -> None:
+              colors: Sequence[Sequence[float]], width: float = 3.0) -> None:
         n = len(segments)
         for i in range(max(n, len(self._lines))):
             a, b = segments[i] if i < n else self.HIDDEN
@@ -196,7 +196,7 @@ class DebugItems:
             if i >= len(self._texts):
                 self._texts.append(uid)
 
-    def points(self, xyz: np.ndarray, colors: np.ndarray, size: float = 4.0) -> None:
+    def points(self, xyz: np.ndarray, colors: np.ndarray, size: float = 6.0) -> None:
         """All ``(N, 3)`` points in one debug item (one call, replaced in place)."""
         pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
         rgb = np.asarray(colors, dtype=float).reshape(-1, 3)

@@ -36,6 +36,12 @@ SCHEMAS = {"/map": "foxglove.Grid", "/costmap": "foxglove.Grid",
            "/movers/true": "foxglove.SceneUpdate", "/cmd": "apfnav.cmd",
            "/summary": "apfnav.summary"}
 
+SHORT = ("world: {size_m: [3.0, 2.0], resolution_m: 0.05, enclose: true}\n"
+         "session: {start: {xy_m: [0.6, 1.0], yaw_rad: 0.0}, goal_xy_m: [1.6, 1.0],"
+         " timeout_s: 20}\n"
+         "robot: {kinect: {width: 160, height: 120}}\n"
+         "output: {plot: false}\n")
+
 
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
@@ -134,11 +140,7 @@ def test_tracks_and_predictions_carry_ids_and_text(demo_run):
 @pytest.mark.slow
 def test_recording_of_a_successful_run_is_dropped_with_mcap_failed(tmp_path):
     yaml = tmp_path / "short.yaml"
-    yaml.write_text("world: {size_m: [3.0, 2.0], resolution_m: 0.05, enclose: true}\n"
-                    "session: {start: {xy_m: [0.6, 1.0], yaw_rad: 0.0}, goal_xy_m: [1.6, 1.0],"
-                    " timeout_s: 20}\n"
-                    "robot: {kinect: {width: 160, height: 120}}\n"
-                    "output: {plot: false, mcap: failed}\n")
+    yaml.write_text(SHORT.replace("plot: false", "plot: false, mcap: failed"))
     out = tmp_path / "ok"
     assert main(["run", str(yaml), "--out", str(out), "--quiet"]) == 0
     assert json.loads((out / "summary.json").read_text())["success"] is True
@@ -148,6 +150,25 @@ def test_recording_of_a_successful_run_is_dropped_with_mcap_failed(tmp_path):
     assert main(["run", str(yaml), "--out", str(out2), "--quiet", "--mcap"]) == 0
     counts = reader.message_counts(out2 / "session.mcap")
     assert counts["/tf"] == len((out2 / "log.jsonl").read_text().splitlines())
+
+
+@pytest.mark.slow
+def test_sweep_records_failed_runs_only(tmp_path):
+    (tmp_path / "short.yaml").write_text(SHORT)
+    exp = tmp_path / "exp.yaml"
+    exp.write_text("base: short.yaml\n"
+                   "variants: {ok: {}, late: {session.timeout_s: 1.0}}\n"
+                   "seeds: [0]\n")
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(exp), "--out", str(out), "--quiet", "--mcap", "failed"]) == 0
+    runs = {d.name.split("__")[1]: d for d in (out / "runs").iterdir()}
+    assert json.loads((runs["ok"] / "summary.json").read_text())["success"] is True
+    assert not (runs["ok"] / "session.mcap").exists()
+    assert json.loads((runs["late"] / "summary.json").read_text())["end_reason"] == "timeout"
+    counts = reader.message_counts(runs["late"] / "session.mcap")
+    assert counts["/tf"] == len((runs["late"] / "log.jsonl").read_text().splitlines())
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert "output.mcap" not in header   # not a parameter of the experiment
 
 
 @pytest.mark.slow

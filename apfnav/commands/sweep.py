@@ -32,17 +32,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="Ray cluster to join (default: $RAY_ADDRESS, else a local instance)")
     p.add_argument("--retry-failed", action="store_true",
                    help="rerun runs recorded as failed (default: keep their record)")
+    p.add_argument("--mcap", choices=("failed", "all"), default=None,
+                   help="record DIR/runs/<run_id>/session.mcap for the failed runs only, or "
+                   "for all (output.mcap; needs apfnav[viz]; see docs/viewing.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     from apfnav.sweep import run_sweep, write_report
+    if args.mcap:
+        from apfnav.recording import require_viz
+        require_viz("--mcap")
 
     try:
         res = run_sweep(args.experiment, args.out, args.workers, backend=args.backend,
                         ray_address=args.ray_address, retry_failed=args.retry_failed,
-                        progress=not args.quiet)
+                        progress=not args.quiet, mcap=args.mcap)
     except KeyboardInterrupt as exc:
         res = exc.args[0] if exc.args else None
         if res is not None:
