@@ -33,7 +33,7 @@ SCHEMAS = {"/map": "foxglove.Grid", "/costmap": "foxglove.Grid",
            "/pose/odom": "foxglove.PoseInFrame", "/camera/points": "foxglove.PointCloud",
            "/plan": "foxglove.SceneUpdate", "/midpoints": "foxglove.SceneUpdate",
            "/tracks": "foxglove.SceneUpdate", "/predictions": "foxglove.SceneUpdate",
-           "/movers/true": "foxglove.SceneUpdate", "/cmd": "apfnav.cmd",
+           "/movers/true": "foxglove.SceneUpdate", "/log": "foxglove.Log", "/cmd": "apfnav.cmd",
            "/summary": "apfnav.summary"}
 
 SHORT = ("world: {size_m: [3.0, 2.0], resolution_m: 0.05, enclose: true}\n"
@@ -81,6 +81,8 @@ def test_message_counts_match_ticks_and_frames(demo_run):
     final = msgs["/summary"][-1][1]
     assert final["final"] is True and final["summary"]["end_reason"] == "timeout"
     assert final["summary"]["ticks"] == ticks
+    logs = [m for _, m in msgs["/log"]]
+    assert logs[0].message.startswith("plan 1: ") and logs[-1].message.startswith("end: timeout")
 
 
 @pytest.mark.slow
@@ -228,3 +230,25 @@ def test_convert_log_to_mcap(demo_run, tmp_path, capsys):
     assert "log.jsonl:2" in capsys.readouterr().err
     with pytest.raises(InputError, match="no such log"):
         convert_log(tmp_path, tmp_path / "x.mcap")
+
+
+@pytest.mark.slow
+def test_foxglove_layout_shows_what_the_recording_holds(demo_run):
+    """docs/foxglove_layout.json: every topic and plotted field is in a live recording."""
+    _, _, _, _, msgs = demo_run
+    layout = json.loads((ROOT / "docs" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+    optional = {"/lidar/points", "/pose/localized"}   # with a lidar, with a localizer
+    shown = set(panels["3D!apfnav"]["topics"])
+    assert shown - optional <= set(msgs) and "/map" in shown and "/tracks" in shown
+    for pid in ("Plot!speed", "Plot!clearance"):
+        for path in panels[pid]["paths"]:
+            topic, field = path["value"].split(".")
+            assert field in msgs[topic][0][1], path["value"]
+    assert panels["Log!events"]["topicToRender"] in msgs
+    assert panels["RawMessages!summary"]["topicPath"] in msgs
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)

@@ -29,6 +29,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Grid_pb2 import Grid
 from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
 from foxglove_schemas_protobuf.Point3_pb2 import Point3
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
@@ -207,6 +208,11 @@ def decimate(points: np.ndarray, max_points: int) -> np.ndarray:
     if max_points <= 0:
         return points[:0]
     return points[np.linspace(0, n - 1, max_points).astype(int)]
+
+
+def log_message(t_s: float, level: str, message: str, name: str = "apfnav") -> Log:
+    """A ``foxglove.Log`` line (``level``: DEBUG, INFO, WARNING, ERROR) for the Log panel."""
+    return Log(timestamp=stamp(t_s), level=Log.Level.Value(level), message=message, name=name)
 
 
 # ------------------------------------------------------------------ scene entities

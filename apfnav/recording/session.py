@@ -2,32 +2,34 @@
 
 Channels (Foxglove schemas; frames ``map``, ``odom``, ``base_link``, ``camera``):
 
-============== ========================== ==============================================
-topic          schema                     written
-============== ========================== ==============================================
-/map           foxglove.Grid              once, at the first tick (the world's static map)
-/costmap       foxglove.Grid              first tick, then on change, at most
-                                          ``costmap_rate_hz``
-/tf            foxglove.FrameTransforms   every tick: map->odom->base_link(->camera)
-/pose/true     foxglove.PoseInFrame       every tick with ground truth (frame ``map``)
-/pose/odom     foxglove.PoseInFrame       every tick (frame ``odom``)
-/pose/localized foxglove.PoseInFrame      every tick a localized pose is given
-/movers/true   foxglove.SceneUpdate       every tick with movers: where they truly are
-/camera/points foxglove.PointCloud        Kinect frames, at most ``points_rate_hz``,
-                                          at most ``points_max`` points (decimated)
-/lidar/points  foxglove.PointCloud        the same for the lidar
-/plan          foxglove.SceneUpdate       first tick and whenever the plan or its next
-                                          waypoint changes
-/midpoints     foxglove.SceneUpdate       with each new global plan
-/tracks        foxglove.SceneUpdate       every tick that processed a sensor frame
-/predictions   foxglove.SceneUpdate       with /tracks: constant-velocity futures of
-                                          the moving tracks + the predicted collision
-/cmd           JSON                       every tick: the twist and its source, speed
-                                          scale and limit
-/summary       JSON                       every tick: running figures to plot; the
-                                          last message (``final: true``) holds
-                                          summary.json
-============== ========================== ==============================================
+================ ========================== ==============================================
+topic            schema                     written
+================ ========================== ==============================================
+/map             foxglove.Grid              once, at the first tick (the world's static map)
+/costmap         foxglove.Grid              first tick, then on change, at most
+                                            ``costmap_rate_hz``
+/tf              foxglove.FrameTransforms   every tick: map->odom->base_link(->camera)
+/pose/true       foxglove.PoseInFrame       every tick with ground truth (frame ``map``)
+/pose/odom       foxglove.PoseInFrame       every tick (frame ``odom``)
+/pose/localized  foxglove.PoseInFrame      every tick a localized pose is given
+/movers/true     foxglove.SceneUpdate       every tick with movers: where they truly are
+/camera/points   foxglove.PointCloud        Kinect frames, at most ``points_rate_hz``,
+                                            at most ``points_max`` points (decimated)
+/lidar/points    foxglove.PointCloud        the same for the lidar
+/plan            foxglove.SceneUpdate       first tick and whenever the plan or its next
+                                            waypoint changes
+/midpoints       foxglove.SceneUpdate       with each new global plan
+/tracks          foxglove.SceneUpdate       every tick that processed a sensor frame
+/predictions     foxglove.SceneUpdate       with /tracks: constant-velocity futures of
+                                            the moving tracks + the predicted collision
+/log             foxglove.Log               events: a new plan (INFO), a predicted collision
+                                            appearing (WARNING), a contact (ERROR), the end
+/cmd             JSON                       every tick: the twist and its source, speed
+                                            scale and limit
+/summary         JSON                       every tick: running figures to plot; the
+                                            last message (``final: true``) holds
+                                            summary.json
+================ ========================== ==============================================
 
 The session's belief (costmap, plan, tracks, points) lives in the ``odom`` frame:
 the robot back-projects with its odometry pose. Ground truth lives in ``map``.
@@ -57,7 +59,7 @@ if TYPE_CHECKING:
     from apfnav.truth import TruthRecorder, TruthSample
 
 TOPICS = ("/map", "/costmap", "/tf", "/pose/true", "/pose/odom", "/camera/points", "/plan",
-          "/midpoints", "/tracks", "/predictions", "/cmd", "/summary")
+          "/midpoints", "/tracks", "/predictions", "/movers/true", "/log", "/cmd", "/summary")
 """The channels every simulated session's recording has (see the module docstring)."""
 BELIEF_FRAME = "odom"
 TRUTH_FRAME = "map"
@@ -155,6 +157,8 @@ class SessionRecorder:
         self._plans_seen = 0
         self._midpoints_seen = 0
         self._last_t = 0.0
+        self._predicting = False
+        self._collisions = 0
         self.kept: bool | None = None
         """After :meth:`on_summary`: whether the file was kept (``keep: failed``)."""
 
@@ -224,6 +228,22 @@ class SessionRecorder:
                                                     else None)}, t)
         out.write_json("/summary", self._figures(t, odom3, truth_sample, truth, plan, rows,
                                                  collision, speed_scale, goal_xy), t)
+        self._events(t, plan, truth, collision)
+
+    def _events(self, t: float, plan: PlanState, truth: TruthRecorder,
+                collision: dict | None) -> None:
+        """``/log`` lines on the rising edges of what a viewer wants to find on the timeline."""
+        if (collision is not None) != self._predicting:
+            self._predicting = collision is not None
+            if collision is not None:
+                self.out.write_proto("/log", fm.log_message(
+                    t, "WARNING", f"collision predicted with track #{collision['track_id']} "
+                    f"in {float(collision['time_s']):.1f} s at ({collision['point_m'][0]:.2f}, "
+                    f"{collision['point_m'][1]:.2f}), p={float(collision['probability']):.2f}"), t)
+        if truth.collisions > self._collisions:
+            self._collisions = truth.collisions
+            self.out.write_proto("/log", fm.log_message(
+                t, "ERROR", f"contact: collision {truth.collisions}"), t)
 
     def _figures(self, t: float, odom3: tuple, truth_sample: TruthSample,
                  truth: TruthRecorder, plan: PlanState, rows: list[tuple],
@@ -276,6 +296,10 @@ class SessionRecorder:
         key = (plan.found, plan.index, wp.shape, wp.tobytes())
         if key != self._plan_key:
             self.out.write_proto("/plan", fm.plan_scene(wp, plan.index, BELIEF_FRAME, t), t)
+            if self._plan_key is None or key[2:] != self._plan_key[2:]:
+                self.out.write_proto("/log", fm.log_message(
+                    t, "INFO", f"plan {plan.plans}: {len(wp)} waypoints" if plan.found
+                    else f"no plan ({plan.failures} failures)"), t)
             self._plan_key = key
         trace = truth.trace
         if len(trace.plans) != self._plans_seen or self.ticks == 0:
@@ -293,6 +317,10 @@ class SessionRecorder:
         with signals_deferred():
             self.out.write_json("/summary", {"t_s": t, "final": True, "summary": summary},
                                 max(t, self._last_t))
+            self.out.write_proto("/log", fm.log_message(
+                max(t, self._last_t), "INFO" if summary.get("success") else "WARNING",
+                f"end: {summary.get('end_reason')}, reached_goal={summary.get('reached_goal')}, "
+                f"collisions={summary.get('collisions')}, time_s={t:.2f}"), max(t, self._last_t))
             self.close()
         self.kept = not (self.options.keep == "failed" and bool(summary.get("success")))
         if not self.kept:
