@@ -213,6 +213,8 @@ def test_convert_log_to_mcap(demo_run, tmp_path, capsys):
     assert counts["/tf"] == counts["/pose/true"] == counts["/cmd"] == len(log)
     assert counts["/summary"] == len(log) + 1
     assert not {"/costmap", "/camera/points", "/midpoints"} & set(counts)
+    ends = [m.message for _, m in reader.read_topics(path, ["/log"])["/log"]]
+    assert ends[-1].startswith("end: timeout")
     msgs = reader.read_topics(path, ["/map", "/pose/true", "/tracks"])
     assert np.array_equal(fm.grid_values(msgs["/map"][0][1]) == 100, cfg.static_grid().occupied)
     k = len(log) // 2

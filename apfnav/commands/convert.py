@@ -12,7 +12,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "convert", help="build session.mcap (Foxglove / Lichtblick) from a run's log.jsonl",
         description="Build a recording of a run made without output.mcap from its "
         "DIR/log.jsonl (and DIR/summary.json): /tf, /pose/true, /pose/odom, /cmd, "
-        "/summary, /plan (the next waypoint only), /tracks, /predictions, /movers/true; "
+        "/summary, /plan (the next waypoint only), /tracks, /predictions, /movers/true, "
+        "/log; "
         "/map and the camera frame with --config. The log holds no costmap, point "
         "clouds or midpoints: record those live with 'apfnav run ... --mcap'. "
         "See docs/viewing.md.",

@@ -12,7 +12,8 @@ as the log holds the data:
 * ``/tracks`` and ``/predictions`` (constant-velocity futures + the predicted
   collision) when they change; track radii are not logged (drawn at
   ``track_radius_m``);
-* ``/movers/true`` every tick with movers;
+* ``/movers/true`` every tick with movers; ``/log``: predicted collisions appearing,
+  contacts and the end;
 * ``/map`` (and the camera on ``/tf``) only with the run's config;
 * the last ``/summary`` message holds ``summary.json`` when the run has one.
 
@@ -131,6 +132,7 @@ def _write(rec: McapRecording, records: list[tuple[int, dict]], grid: Any,
     last_wp: Any = ()
     last_tracks: Any = ()
     last_pred: Any = ()
+    collisions = 0
     t = 0.0
     for n, (_, r) in enumerate(records):
         t = float(r["t"])
@@ -151,6 +153,14 @@ def _write(rec: McapRecording, records: list[tuple[int, dict]], grid: Any,
             last_wp = wp
         tracks = r.get("tracks") or []
         pred = r.get("predicted_collision")
+        if pred is not None and last_pred in ((), None):
+            rec.write_proto("/log", fm.log_message(
+                t, "WARNING", f"collision predicted with track #{pred.get('track_id')} in "
+                f"{float(pred.get('time_s') or 0):.1f} s"), t)
+        if (r.get("collisions") or 0) > collisions:
+            collisions = r["collisions"]
+            rec.write_proto("/log", fm.log_message(t, "ERROR", f"contact: collision {collisions}"),
+                            t)
         if tracks != last_tracks or pred != last_pred:
             rows = [(tid, x, y, vx, vy, TRACK_RADIUS_M, True) for tid, x, y, vx, vy in tracks]
             rec.write_proto("/tracks", fm.tracks_scene(rows, BELIEF_FRAME, t), t)
@@ -170,3 +180,7 @@ def _write(rec: McapRecording, records: list[tuple[int, dict]], grid: Any,
             "predicted_collision_in_s": None if pred is None else pred.get("time_s")}, t)
     if summary is not None:
         rec.write_json("/summary", {"t_s": t, "final": True, "summary": summary}, t)
+        rec.write_proto("/log", fm.log_message(
+            t, "INFO" if summary.get("success") else "WARNING",
+            f"end: {summary.get('end_reason')}, reached_goal={summary.get('reached_goal')}, "
+            f"collisions={summary.get('collisions')}, time_s={t:.2f}"), t)
