@@ -4,6 +4,7 @@ DIRECT mode."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
@@ -88,7 +89,7 @@ def test_world_bounds_of_rotated_boxes_cylinders_and_points():
 
 
 def test_nothing_of_the_gui_runs_in_direct_mode():
-    cfg = load_config(__import__("pathlib").Path(__file__).parents[1] / "configs" / "demo.yaml")
+    cfg = load_config(Path(__file__).parents[1] / "configs" / "demo.yaml")
     with SimWorld(cfg.world_spec(), rng=np.random.default_rng(0)) as w:
         assert w.view is None and not is_gui(w.client)
         with pytest.raises(ValueError, match="no GUI"):
