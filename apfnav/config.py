@@ -786,6 +786,27 @@ class LaneSection(_Section):
     """Extra margin kept before an unseen lane crossing."""
 
 
+class LookSection(_Section):
+    """Look before crossing: turn the camera to unseen space near the path ahead
+    (see :mod:`apfnav.nav.looking`)."""
+
+    enabled: bool = True
+    reach_m: PosFloat = 1.2
+    """Unseen space this close to the path's swept disc is a hazard."""
+    ahead_m: PosFloat = 1.5
+    """How far along the path hazards are looked for."""
+    omega_rad_s: PosFloat = 1.2
+    """Turn rate of a look."""
+    hold_s: NonNegFloat = 0.35
+    """Hold still once aligned, so a depth frame sees the target."""
+    max_look_s: PosFloat = 4.0
+    fresh_s: NonNegFloat = 6.0
+    """A looked-at point counts as seen this long ..."""
+    fresh_radius_m: NonNegFloat = 1.0
+    """... for hazards within this radius of it."""
+    min_interval_s: NonNegFloat = 1.0
+
+
 class AnticipationSection(_Section):
     """Occlusion-aware speed: stop before any cell an unseen walker could occupy
     (see :mod:`apfnav.nav.anticipation` and :mod:`apfnav.nav.visibility`)."""
@@ -805,6 +826,10 @@ class AnticipationSection(_Section):
     blind_rays_clear: bool = True
     """A depth column with a return also clears its blind range (the ray crossed it)."""
     lane: LaneSection = Field(default_factory=LaneSection)
+    behind_m: NonNegFloat | None = 0.3
+    """Unseen space this far behind the robot (along its path) does not spread:
+    walkers from behind overtake a robot they see. ``null``: it spreads everywhere."""
+    look: LookSection = Field(default_factory=LookSection)
 
 
 # --------------------------------------------------------------------------- session
@@ -1049,7 +1074,22 @@ class ExperimentConfig(_Section):
             walker_speed_m_s=a.walker_speed_m_s, walker_radius_m=a.walker_radius_m,
             decel_m_s2=a.decel_m_s2 if a.decel_m_s2 is not None else self.nav.max_accel_m_s2,
             reaction_s=a.reaction_s, margin_m=a.margin_m, ignore_radius_m=a.ignore_radius_m,
-            lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m)
+            lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m,
+            behind_m=a.behind_m if a.behind_m is not None else 0.0)
+
+    def look_params(self):
+        """:class:`apfnav.nav.looking.LookParams` from ``anticipation.look`` (``None`` when
+        off)."""
+        from apfnav.nav.looking import LookParams
+        lk = self.anticipation.look
+        if not (self.anticipation.enabled and lk.enabled):
+            return None
+        return LookParams(reach_m=lk.reach_m, ahead_m=lk.ahead_m,
+                          omega_rad_s=min(lk.omega_rad_s, self.nav.max_omega_rad_s),
+                          hold_s=lk.hold_s, max_look_s=lk.max_look_s, fresh_s=lk.fresh_s,
+                          fresh_radius_m=lk.fresh_radius_m, min_interval_s=lk.min_interval_s,
+                          ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
+                          + 0.15)
 
     def detector_params(self):
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the

@@ -146,7 +146,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
             blind_rays_clear=cfg.anticipation.blind_rays_clear,
             enabled=cfg.anticipation.enabled and parts.camera is not None,
             flow=(FlowOnGrid(parts.predictor, parts.costmap)
-                  if cfg.anticipation.lane.enabled else None)),
+                  if cfg.anticipation.lane.enabled else None),
+            look=cfg.look_params(), behind_rule=cfg.anticipation.behind_m is not None),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,
@@ -310,6 +311,9 @@ class Session:
             limit = s.anticipate.run(tick, plan, cruise)
             scale = min(s.avoid.speed_scale, limit / cruise)
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
+            command = s.anticipate.look(tick, command,
+                                        busy=s.avoid.engaged(tick.t_s)
+                                        or s.anticipate.walker_near(tick, tracking.moving))
             command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)

@@ -10,6 +10,7 @@ goal at the end).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -132,6 +133,9 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "safety_stops": stages.safety.monitor.stats.triggers["stop"],
         "safety": stages.safety.monitor.stats.as_dict(),
         "anticipation_limited_ticks": stages.anticipate.limits,
+        "looks": (dataclasses.asdict(stages.anticipate.looker.stats)
+                  if stages.anticipate.looker is not None
+                  else {"looks": 0, "abandoned": 0, "ticks": 0}),
         "driver": parts.driver_name,
         "ground_truth": ground_truth,
         "link_lost": link_lost,

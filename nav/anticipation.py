@@ -20,6 +20,10 @@ has not seen could be. It starts as every cell not statically occupied
    through its body, so those cells were seen free only because no one stands
    there.
 
+3. optionally (``behind``), cells more than ``behind_m`` behind the robot along
+   its direction of travel stay in ``P`` but do not spread: walkers from behind
+   overtake a robot they can see.
+
 This one rule covers occlusion edges (shadows behind obstacles), the blind
 flanks of the 57 degree view and the 0.8 m blind range.
 
@@ -92,6 +96,8 @@ class AnticipationParams:
     ignore_radius_m: ``P`` this close to the robot is ignored (``None``: ``R + 0.15``).
     lane_threshold: flow at or above which a cell is a lane cell.
     lane_margin_m: extra margin before an unseen lane crossing.
+    behind_m: with ``update(..., behind=...)``, phantoms this far behind the robot
+        do not spread.
     """
 
     walker_speed_m_s: float = 1.5
@@ -102,12 +108,14 @@ class AnticipationParams:
     ignore_radius_m: float | None = None
     lane_threshold: float = 0.2
     lane_margin_m: float = 0.3
+    behind_m: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("walker_speed_m_s", "decel_m_s2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("walker_radius_m", "reaction_s", "margin_m", "lane_margin_m"):
+        for name in ("walker_radius_m", "reaction_s", "margin_m", "lane_margin_m",
+                     "behind_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.ignore_radius_m is not None and self.ignore_radius_m < 0:
@@ -134,6 +142,8 @@ class PhantomWalkers:
     shape: (rows, cols) of the grid.
     resolution_m: cell edge (m).
     params: :class:`AnticipationParams` (``walker_speed_m_s``, ``walker_radius_m``).
+    origin_m: world position of the grid's lower-left corner; needed for the
+        ``behind`` rule of :meth:`update`.
 
     Attributes
     ----------
@@ -141,18 +151,26 @@ class PhantomWalkers:
     """
 
     def __init__(self, shape: tuple[int, int], resolution_m: float,
-                 params: AnticipationParams | None = None) -> None:
+                 params: AnticipationParams | None = None,
+                 origin_m: tuple[float, float] | None = None) -> None:
         self.shape = (int(shape[0]), int(shape[1]))
         self.resolution_m = float(resolution_m)
         self.params = params or AnticipationParams()
         self.P: np.ndarray | None = None
         self._t_s: float | None = None
         self._debt_cells = 0.0
+        self._grid: tuple[np.ndarray, np.ndarray] | None = None
+        if origin_m is not None:
+            rows, cols = self.shape
+            res = self.resolution_m
+            self._grid = (origin_m[0] + (np.arange(cols) + 0.5) * res,
+                          origin_m[1] + (rows - np.arange(rows) - 0.5) * res)
         r_body = self.params.walker_radius_m - 0.5 * self.resolution_m
         self._body_cells = r_body / self.resolution_m if r_body > 0 else 0.0
 
     def update(self, t_s: float, visible_free: np.ndarray,
-               static_occupied: np.ndarray) -> np.ndarray:
+               static_occupied: np.ndarray,
+               behind: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Grow ``P`` for the time since the last call, then clear what was seen free.
 
         Parameters
@@ -161,6 +179,12 @@ class PhantomWalkers:
         visible_free: (rows, cols) bool, cells observed free this frame.
         static_occupied: (rows, cols) bool, cells no walker can enter (the static
             map, not the sensed costmap: sensed cells include the walkers themselves).
+        behind: optional ``(xy_m, direction)``: the robot's position and its direction
+            of travel. ``P`` cells more than ``params.behind_m`` behind the line
+            through ``xy_m`` across ``direction`` do not spread (they stay in ``P``):
+            a walker coming from behind overtakes a robot it can see, so it is not
+            the unseen walker this rule guards against, and without the cut the
+            space behind the robot would flood its blind flanks every frame.
 
         Returns
         -------
@@ -179,8 +203,14 @@ class PhantomWalkers:
             dt = max(float(t_s) - float(self._t_s), 0.0)
             self._debt_cells += self.params.walker_speed_m_s * dt / self.resolution_m
             n = int(math.ceil(self._debt_cells - 1e-9))
-            for _ in range(max(n, 0)):
-                self.P = _grow_square(self.P) & free
+            if behind is not None and n > 0:
+                src = self.P & ~self._behind_mask(*behind)
+                for _ in range(n):
+                    src = _grow_square(src) & free
+                self.P = self.P | src
+            else:
+                for _ in range(max(n, 0)):
+                    self.P = _grow_square(self.P) & free
             self._debt_cells -= max(n, 0)
             self.P &= free
         self._t_s = float(t_s)
@@ -195,6 +225,18 @@ class PhantomWalkers:
         else:
             self.P &= ~vis
         return self.P
+
+
+    def _behind_mask(self, xy_m: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """(rows, cols) bool: cell centres more than ``behind_m`` behind ``xy_m``."""
+        d = np.asarray(direction, float)
+        n = float(np.hypot(*d))
+        if self._grid is None or n <= 0:
+            return np.zeros(self.shape, bool)
+        d = d / n
+        xc, yc = self._grid
+        along = (xc[None, :] - float(xy_m[0])) * d[0] + (yc[:, None] - float(xy_m[1])) * d[1]
+        return along < -self.params.behind_m
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,8 @@ the observed range limits, and in front of the first hit of its column:
 * the blind range (``dist - res / 2 < range_min_m``, the Kinect's 0.8 m) is not
   measured. With ``blind_rays_clear`` (default) a column *with* a return clears
   its blind segment too: the light travelled through it to the hit and back, so
-  nothing stands there. A column with no return leaves its blind segment
+  nothing stands there. So does a column in which the floor was seen beyond the
+  blind range (``blind_clear``). A column with neither leaves its blind segment
   unobserved (it may hold an object too close to measure). ``False`` gives the
   literal rule: the blind range is never observed.
 * cells behind a hit are in its shadow: not observed.
@@ -34,7 +35,8 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
                       origin_m: tuple[float, float], sensor_xy_m: tuple[float, float],
                       sensor_yaw_rad: float, bearings_rad: np.ndarray, ranges_m: np.ndarray,
                       range_min_m: float, range_max_m: float, hfov_rad: float,
-                      blind_rays_clear: bool = True) -> np.ndarray:
+                      blind_rays_clear: bool = True,
+                      blind_clear: np.ndarray | None = None) -> np.ndarray:
     """(rows, cols) bool: the cells observed free this frame (see the module docstring).
 
     Parameters
@@ -46,6 +48,9 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
     ranges_m: (K,) first hit per column (m); ``nan``/``inf``/``<= 0`` = no return.
     range_min_m, range_max_m, hfov_rad: observed range and horizontal field of view.
     blind_rays_clear: a column with a return also clears its blind segment.
+    blind_clear: optional (K,) bool, columns whose blind segment is known clear for
+        another reason (e.g. the floor was seen beyond it: anything standing in the
+        blind range would have hidden it); used with ``blind_rays_clear``.
     """
     rows, cols = int(shape[0]), int(shape[1])
     res = float(resolution_m)
@@ -59,6 +64,13 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
     order = np.argsort(b)
     b, r = b[order], r[order]
     has_return = np.isfinite(r) & (r > 0)
+    if blind_clear is not None:
+        bc = np.asarray(blind_clear, bool).ravel()
+        if bc.shape != r.shape:
+            raise ValueError(f"blind_clear {bc.shape} and ranges_m {r.shape} differ in shape")
+        clears = has_return | bc[order]
+    else:
+        clears = has_return
     hit = np.where(has_return, np.minimum(r, range_max_m), range_max_m)
     sx, sy = float(sensor_xy_m[0]), float(sensor_xy_m[1])
     ox, oy = float(origin_m[0]), float(origin_m[1])
@@ -87,9 +99,9 @@ def visible_free_mask(shape: tuple[int, int], resolution_m: float,
     if len(b) > 1:
         lo, hi = i - 1, np.minimum(i, len(b) - 1)
         col_hit = np.minimum(hit[lo], hit[hi])
-        col_ret = has_return[lo] & has_return[hi]
+        col_ret = clears[lo] & clears[hi]
     else:
-        col_hit, col_ret = np.full(bear.shape, hit[0]), np.full(bear.shape, has_return[0])
+        col_hit, col_ret = np.full(bear.shape, hit[0]), np.full(bear.shape, clears[0])
     free = (np.abs(bear) <= hfov_rad / 2.0) & (dist + res / 2.0 <= col_hit)
     beyond_min = dist - res / 2.0 >= range_min_m
     if blind_rays_clear:

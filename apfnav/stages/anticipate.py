@@ -11,6 +11,11 @@ where the path crosses a lane the predictor has learned walkers use
 (:func:`apfnav.nav.anticipation.occlusion_speed_limit`). The limit acts as a cap
 on the speed scale the controller gets. docs/tracking.md states every rule and
 its parameters.
+
+Look before crossing (:mod:`apfnav.nav.looking`): where unseen space outside the
+camera's view comes near the path ahead (a doorway, a corner, an open flank),
+:meth:`AnticipateStage.look` stops the robot and turns the camera to it before
+going on, unless avoidance is busy with a walker it sees.
 """
 
 from __future__ import annotations
@@ -20,10 +25,11 @@ import math
 import numpy as np
 
 from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers, occlusion_speed_limit
-from apfnav.nav.costmap import Costmap
+from apfnav.nav.costmap import Costmap, dilate
+from apfnav.nav.looking import LookBehaviour, LookParams, LookTarget, find_look_target
 from apfnav.nav.visibility import column_ranges, visible_free_mask
 from apfnav.stages.plan import PlanState
-from apfnav.stages.types import Perception, Tick
+from apfnav.stages.types import Command, Perception, Tick
 from apfnav.trajectory import remaining_path
 
 
@@ -71,12 +77,14 @@ class FlowOnGrid:
 
 
 class AnticipateStage:
-    """``observe(tick, perception)`` on frames; ``run(tick, plan) -> speed limit (m/s)``."""
+    """``observe(tick, perception)`` on frames; ``run(tick, plan) -> speed limit (m/s)``;
+    ``look(tick, command, busy) -> Command`` (the look-before-crossing override)."""
 
     def __init__(self, costmap: Costmap, params: AnticipationParams, *, hfov_deg: float,
                  range_min_m: float, range_max_m: float, n_columns: int, lookahead_m: float,
                  robot_radius_m: float, blind_rays_clear: bool = True,
-                 enabled: bool = True, flow=None) -> None:
+                 enabled: bool = True, flow=None, look: LookParams | None = None,
+                 behind_rule: bool = True) -> None:
         self.costmap = costmap
         self.params = params
         self.hfov_rad = math.radians(hfov_deg)
@@ -89,7 +97,14 @@ class AnticipateStage:
         self.enabled = enabled
         self.flow = flow
         """Callable -> (rows, cols) learned walker flow on the costmap grid, or None."""
-        self.phantoms = PhantomWalkers(costmap.shape, costmap.resolution_m, params)
+        self.phantoms = PhantomWalkers(costmap.shape, costmap.resolution_m, params,
+                                       origin_m=tuple(costmap.origin_m))
+        self.behind_rule = behind_rule
+        self.looker = LookBehaviour(look) if look is not None else None
+        self.target: LookTarget | None = None
+        self._edge_mask: np.ndarray | None = None
+        self._edge_key: int | None = None
+        self._travel: np.ndarray | None = None
         self.limits = 0
         """Ticks on which the occlusion limit was below the cruise speed."""
         self.last = None
@@ -101,19 +116,35 @@ class AnticipateStage:
         bearings, ranges = column_ranges(perception.obstacle_points_m[:, :2],
                                          tuple(perception.sensor_xy_m), yaw, self.hfov_rad,
                                          self.n_columns)
+        # the floor seen beyond the blind range in a column: nothing stands in front of it
+        _, floor_r = column_ranges(perception.floor_xy_m, tuple(perception.sensor_xy_m), yaw,
+                                   self.hfov_rad, self.n_columns)
         c = self.costmap
         visible = visible_free_mask(c.shape, c.resolution_m, c.origin_m,
                                     tuple(perception.sensor_xy_m), yaw, bearings, ranges,
                                     self.range_min_m, self.range_max_m, self.hfov_rad,
-                                    blind_rays_clear=self.blind_rays_clear)
-        self.phantoms.update(perception.t_s, visible, c.occupied)
+                                    blind_rays_clear=self.blind_rays_clear,
+                                    blind_clear=np.isfinite(floor_r)
+                                    & (floor_r >= self.range_min_m))
+        behind = ((tick.xy, self._travel) if self.behind_rule and self._travel is not None
+                  else None)
+        self.phantoms.update(perception.t_s, visible, c.occupied, behind)
 
     def run(self, tick: Tick, plan: PlanState, cruise_m_s: float) -> float:
         """The speed limit (m/s) on the path ahead; ``inf`` when off or without a plan."""
+        self.target = None
         if not self.enabled or not plan.found or self.phantoms.P is None:
             return math.inf
         path = clip_path(remaining_path(tick.xy, plan.waypoints_m, plan.index),
                          self.lookahead_m)
+        self._travel = self._direction(path)
+        R = self.robot_radius_m + self.params.walker_radius_m
+        self.target = None
+        if self.looker is not None:
+            self.target = find_look_target(path, self.phantoms.P, self.costmap.as_grid(),
+                                           tick.xy, tick.pose.theta_rad, self.hfov_rad, R,
+                                           self.looker.params,
+                                           candidates=self._edges(), travel_dir=self._travel)
         flow = self.flow() if self.flow is not None else None
         lim = occlusion_speed_limit(path, self.phantoms.P, self.costmap.as_grid(),
                                     self.robot_radius_m, self.params.walker_radius_m,
@@ -122,3 +153,40 @@ class AnticipateStage:
         if lim.v_max_m_s < cruise_m_s:
             self.limits += 1
         return float(lim.v_max_m_s)
+
+    def _edges(self) -> np.ndarray:
+        """Cells within ``edge_m`` of a mapped obstacle (recomputed when the map changes)."""
+        occ = self.costmap.occupied
+        if self._edge_key != self.costmap.version or self._edge_mask is None:
+            cells = self.looker.params.edge_m / self.costmap.resolution_m
+            self._edge_mask = dilate(occ, cells) if occ.any() else np.zeros(occ.shape, bool)
+            self._edge_key = self.costmap.version
+        return self._edge_mask
+
+    @staticmethod
+    def _direction(path: np.ndarray) -> np.ndarray | None:
+        """Unit direction of travel: towards the path point 0.5 m ahead (or its end)."""
+        if len(path) < 2:
+            return None
+        end = clip_path(path, 0.5)[-1]
+        d = end - path[0]
+        n = float(np.hypot(*d))
+        return d / n if n > 1e-6 else None
+
+    def walker_near(self, tick: Tick, moving) -> bool:
+        """A moving track within ``look.busy_track_m`` of the robot: keep the camera on
+        the walkers it sees rather than look away."""
+        if self.looker is None:
+            return False
+        r = self.looker.params.busy_track_m
+        return any(float(np.hypot(*(np.asarray(t.position) - tick.xy))) <= r for t in moving)
+
+    def look(self, tick: Tick, command: Command, busy: bool) -> Command:
+        """The look-before-crossing override of ``command`` (unchanged when no look runs)."""
+        if not self.enabled or self.looker is None:
+            return command
+        twist = self.looker.update(tick.t_s, tick.xy, tick.pose.theta_rad, self.target,
+                                   busy=busy)
+        if twist is None:
+            return command
+        return Command(twist[0], twist[1], "look")

@@ -136,6 +136,12 @@ class AvoidStage:
     def holding_local_plan(self, t_s: float) -> bool:
         return t_s < self._local_plan_until_s
 
+    def engaged(self, t_s: float) -> bool:
+        """A collision is predicted, or a yield, pass or local plan is running: the
+        camera should stay on the walker (no look-before-crossing)."""
+        return (self._active or self._yield is not None or t_s < self._pass_until_s
+                or t_s < self._local_plan_until_s or self.speed_scale < 1.0)
+
     def _predict(self, path_ahead: np.ndarray, moving: list[Track]
                  ) -> CollisionPrediction | None:
         q = self.query

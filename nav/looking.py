@@ -1,0 +1,280 @@
+"""Look before crossing: turn the camera to unseen space that borders the path ahead.
+
+A 57 degree camera sees nothing of its flanks. Where unseen space (the phantom
+set ``P`` of :mod:`apfnav.nav.anticipation`) comes within ``reach_m`` of the path
+ahead -- a doorway, a corner, the open side of a room -- a walker could step onto
+the path from there before the camera would see it. A careful driver looks
+first. :class:`LookBehaviour` does that:
+
+1. **Hazard** (:func:`find_look_target`): among the path samples within
+   ``ahead_m`` of the robot (arc length), the first one whose disc of radius
+   ``R + reach_m`` (``R`` = robot + walker radius) holds a ``P`` cell that lies
+   *outside* the camera's current field of view (``|bearing| > hfov / 2 -
+   fov_margin``) and farther than ``ignore_m`` from the robot. The target is the
+   nearest such cell to that sample. Cells in view that are still in ``P``
+   (shadows behind obstacles) are left to the occlusion speed limit: turning
+   does not show them. Only cells within ``edge_m`` of a mapped obstacle count
+   (``candidates``: the door jambs, corners and furniture edges walkers step out
+   from; open floor at the flanks would call for a look every metre), and none
+   more than ``behind_m`` behind the robot along its direction of travel.
+2. **Look**: stop (``v = 0``) and turn on the spot towards the target at
+   ``omega_rad_s`` until the bearing error is below ``aligned_deg``, hold still
+   for ``hold_s`` (so at least one depth frame clears what it sees), then hand
+   control back. A look is abandoned after ``max_look_s``.
+3. **Freshness**: a look at a point makes every hazard within ``fresh_radius_m``
+   of it "looked at" for ``fresh_s``, so the robot does not look at the same
+   doorway over and over while ``P`` grows back from a room it cannot see into;
+   looks start at most every ``min_interval_s`` and ``min_travel_m`` of travel,
+   only at unseen space at least ``deep_m`` inside ``P`` (room for a walker, not
+   a sliver beside a wall), and never while ``busy`` (avoidance is handling a
+   seen walker, or the session sees a moving track within ``busy_track_m``:
+   the camera stays on it).
+
+The rule is a heuristic, not a guarantee: a walker at top speed from deep inside
+an unseen room can still reach the path while the robot crosses the doorway.
+What it buys is that a walker approaching a doorway or a blind flank is seen,
+tracked and predicted before the robot is on its line. Pure NumPy / SciPy; the
+grid follows :mod:`apfnav.nav.grid`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from apfnav.nav.grid import GridMap, world_to_cell
+from apfnav.robot.odometry import wrap_angle
+from scipy.ndimage import distance_transform_edt
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class LookParams:
+    """Parameters of :class:`LookBehaviour` (m, s, deg). See the module docstring."""
+
+    reach_m: float = 1.2
+    ahead_m: float = 1.5
+    fov_margin_deg: float = 5.0
+    aligned_deg: float = 8.0
+    omega_rad_s: float = 1.2
+    hold_s: float = 0.35
+    max_look_s: float = 4.0
+    fresh_s: float = 6.0
+    fresh_radius_m: float = 1.0
+    min_interval_s: float = 1.0
+    ignore_m: float = 0.6
+    behind_m: float = 0.3
+    edge_m: float = 0.5
+    deep_m: float = 0.25
+    min_travel_m: float = 1.5
+    busy_track_m: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("reach_m", "ahead_m", "omega_rad_s", "max_look_s", "aligned_deg"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("fov_margin_deg", "hold_s", "fresh_s", "fresh_radius_m",
+                     "min_interval_s", "ignore_m", "behind_m", "edge_m", "deep_m",
+                     "min_travel_m", "busy_track_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class LookTarget:
+    """A hazard: the unseen cell ``point_m`` near the path sample at arc ``arc_m``."""
+
+    point_m: tuple[float, float]
+    arc_m: float
+    bearing_rad: float
+    """World bearing from the robot to ``point_m``."""
+
+
+def _samples(path: np.ndarray, step_m: float, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    seg = np.diff(path, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    end = min(float(cum[-1]), float(length_m))
+    arc = np.arange(0.0, end + 1e-12, step_m)
+    if len(arc) == 0:
+        arc = np.array([0.0])
+    xy = np.stack([np.interp(arc, cum, path[:, 0]), np.interp(arc, cum, path[:, 1])], axis=1)
+    return arc, xy
+
+
+def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
+                     robot_xy: np.ndarray, yaw_rad: float, hfov_rad: float, R_m: float,
+                     params: LookParams | None = None, *,
+                     candidates: np.ndarray | None = None,
+                     travel_dir: np.ndarray | None = None) -> LookTarget | None:
+    """The first hazard along the path ahead (module docstring, rule 1), or ``None``.
+
+    Parameters
+    ----------
+    path_ahead_xy: (K, 2) world polyline from the robot onward (m).
+    P: (rows, cols) bool phantom cells.
+    grid: geometry of ``P``.
+    robot_xy, yaw_rad: the robot's position (m) and heading (rad); the camera looks
+        along the heading.
+    hfov_rad: the camera's horizontal field of view.
+    R_m: robot radius + walker radius (m).
+    candidates: optional (rows, cols) bool: only ``P`` cells here can be targets (the
+        session passes the cells within ``edge_m`` of a mapped obstacle: door jambs,
+        corners, furniture -- the edges unseen walkers step out from).
+    travel_dir: optional (2,) direction of travel: cells more than ``behind_m``
+        behind the robot along it are not targets.
+    """
+    p = params or LookParams()
+    path = np.asarray(path_ahead_xy, float).reshape(-1, 2)
+    Pm = np.asarray(P, bool)
+    if len(path) < 2 or not Pm.any():
+        return None
+    res = grid.resolution_m
+    if p.deep_m > 0:
+        # only unseen space wide enough to hide a walker: at least deep_m inside P
+        Pm = distance_transform_edt(Pm) * res >= p.deep_m
+    if candidates is not None:
+        Pm = Pm & np.asarray(candidates, bool)
+    arc, samples = _samples(path, res, p.ahead_m)
+    reach = R_m + p.reach_m
+    lo = samples.min(axis=0) - reach - res
+    hi = samples.max(axis=0) + reach + res
+    cl = world_to_cell(np.array([[lo[0], hi[1]], [hi[0], lo[1]]]), grid.rows, res,
+                       grid.origin_m)
+    c0, r0 = max(int(cl[0, 0]), 0), max(int(cl[0, 1]), 0)
+    c1, r1 = min(int(cl[1, 0]) + 1, grid.cols), min(int(cl[1, 1]) + 1, grid.rows)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    rr, cc = np.nonzero(Pm[r0:r1, c0:c1])
+    if len(rr) == 0:
+        return None
+    xy = grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=1))
+    d = xy - np.asarray(robot_xy, float)
+    dist = np.hypot(d[:, 0], d[:, 1])
+    bearing = np.arctan2(d[:, 1], d[:, 0])
+    out_of_view = np.abs(wrap_angle(bearing - yaw_rad)) > (
+        hfov_rad / 2.0 - math.radians(p.fov_margin_deg))
+    keep = out_of_view & (dist > p.ignore_m)
+    if travel_dir is not None:
+        t = np.asarray(travel_dir, float)
+        n = float(np.hypot(*t))
+        if n > 0:
+            keep &= (d @ (t / n)) >= -p.behind_m
+    if not keep.any():
+        return None
+    xy, bearing = xy[keep], bearing[keep]
+    tree = cKDTree(xy)
+    dd, idx = tree.query(samples, k=1, distance_upper_bound=reach + 1e-9)
+    hit = np.isfinite(dd)
+    if not hit.any():
+        return None
+    i = int(np.argmax(hit))
+    j = int(idx[i])
+    return LookTarget((float(xy[j, 0]), float(xy[j, 1])), float(arc[i]), float(bearing[j]))
+
+
+@dataclass
+class LookStats:
+    """Counters for ``summary.json``."""
+
+    looks: int = 0
+    """Looks started."""
+    abandoned: int = 0
+    """Looks that ran out of ``max_look_s``."""
+    ticks: int = 0
+    """Control ticks spent looking."""
+    events: list[dict] = field(default_factory=list)
+    """One record per look started: ``t_s``, ``point_m``, ``arc_m`` (first 100)."""
+
+
+@dataclass
+class _Look:
+    target: LookTarget
+    start_s: float
+    aligned_s: float | None = None
+
+
+@dataclass
+class LookBehaviour:
+    """The look-before-crossing state machine (module docstring, rules 2-3).
+
+    ``update(...)`` returns the twist ``(v_m_s, omega_rad_s)`` while a look runs and
+    ``None`` otherwise.
+    """
+
+    params: LookParams = field(default_factory=LookParams)
+    stats: LookStats = field(default_factory=LookStats)
+    _look: _Look | None = None
+    _looked: list[tuple[float, float, float]] = field(default_factory=list)
+    """(t_s, x_m, y_m) of finished looks."""
+    _last_start_s: float = -math.inf
+    _last_xy: np.ndarray | None = None
+
+    @property
+    def active(self) -> bool:
+        return self._look is not None
+
+    def _fresh(self, t_s: float, point: tuple[float, float]) -> bool:
+        p = self.params
+        self._looked = [lk for lk in self._looked if t_s - lk[0] <= p.fresh_s]
+        return any(math.hypot(point[0] - x, point[1] - y) <= p.fresh_radius_m
+                   for _, x, y in self._looked)
+
+    def update(self, t_s: float, robot_xy: np.ndarray, yaw_rad: float,
+               target: LookTarget | None, *, busy: bool = False
+               ) -> tuple[float, float] | None:
+        """Advance one control tick.
+
+        Parameters
+        ----------
+        t_s: session time (s).
+        robot_xy, yaw_rad: believed pose.
+        target: this tick's hazard (:func:`find_look_target`), or ``None``.
+        busy: avoidance is engaged with a seen walker: no new look starts and a
+            running one is dropped.
+        """
+        p = self.params
+        lk = self._look
+        if lk is not None and busy:
+            self._finish(t_s, abandoned=False)
+            return None
+        if lk is None:
+            travelled = (math.inf if self._last_xy is None
+                         else float(np.hypot(*(np.asarray(robot_xy) - self._last_xy))))
+            if (busy or target is None or t_s - self._last_start_s < p.min_interval_s
+                    or travelled < p.min_travel_m or self._fresh(t_s, target.point_m)):
+                return None
+            lk = self._look = _Look(target, t_s)
+            self._last_start_s = t_s
+            self._last_xy = np.asarray(robot_xy, float).copy()
+            self.stats.looks += 1
+            if len(self.stats.events) < 100:
+                self.stats.events.append({"t_s": round(t_s, 3),
+                                          "point_m": [round(c, 3) for c in target.point_m],
+                                          "arc_m": round(target.arc_m, 3)})
+        self.stats.ticks += 1
+        tx, ty = lk.target.point_m
+        err = float(wrap_angle(math.atan2(ty - robot_xy[1], tx - robot_xy[0]) - yaw_rad))
+        if abs(err) <= math.radians(p.aligned_deg):
+            if lk.aligned_s is None:
+                lk.aligned_s = t_s
+            if t_s - lk.aligned_s >= p.hold_s:
+                self._finish(t_s, abandoned=False)
+                return None
+            return (0.0, 0.0)
+        if t_s - lk.start_s > p.max_look_s:
+            self._finish(t_s, abandoned=True)
+            return None
+        lk.aligned_s = None
+        # proportional turn, saturated, never below a crawl so it converges
+        omega = math.copysign(min(p.omega_rad_s, max(2.0 * abs(err), 0.3)), err)
+        return (0.0, omega)
+
+    def _finish(self, t_s: float, *, abandoned: bool) -> None:
+        lk = self._look
+        if lk is None:
+            return
+        self._looked.append((t_s, *lk.target.point_m))
+        if abandoned:
+            self.stats.abandoned += 1
+        self._look = None

@@ -1,0 +1,188 @@
+"""Look before crossing: the hazard search, the look state machine, the 'behind' growth
+rule of the phantom set and the floor-cleared blind range."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers
+from apfnav.nav.grid import GridMap
+from apfnav.nav.looking import LookBehaviour, LookParams, find_look_target
+from apfnav.nav.visibility import visible_free_mask
+
+RES = 0.05
+HFOV = math.radians(57.0)
+R = 0.43  # robot 0.18 + walker 0.25
+
+
+def cells_in(shape: tuple[int, int], box: tuple[float, float, float, float]) -> np.ndarray:
+    """Cells (grid origin (0, 0)) whose centre lies in the box (xmin, ymin, xmax, ymax)."""
+    rows, cols = shape
+    x = (np.arange(cols) + 0.5) * RES
+    y = (rows - np.arange(rows) - 0.5) * RES
+    return (((y >= box[1]) & (y <= box[3]))[:, None]
+            & ((x >= box[0]) & (x <= box[2]))[None, :])
+
+
+def straight_path(x0: float, y: float, length: float) -> np.ndarray:
+    return np.array([[x0, y], [x0 + length, y]])
+
+
+# --------------------------------------------------------------------------- hazard
+
+def test_unseen_doorway_on_the_flank_is_the_target() -> None:
+    shape = (100, 160)  # 8 m x 5 m
+    grid = GridMap(np.zeros(shape, bool), RES)
+    robot = np.array([2.0, 1.5])
+    # unseen space only in a 1 m square around (3.0, 3.0): 1.5 m to the left, 1 m ahead
+    P = cells_in(shape, (2.5, 2.5, 3.5, 3.5))
+    t = find_look_target(straight_path(2.0, 1.5, 4.0), P, grid, robot, 0.0, HFOV, R,
+                         LookParams(deep_m=0.0))
+    assert t is not None
+    # first path sample whose R + reach disc (1.63 m) touches the square's nearest
+    # corner (2.5, 2.5), 1.0 m above the path: x = 2.5 - sqrt(1.63^2 - 1.0^2)
+    x_touch = 2.5 - math.sqrt((R + LookParams().reach_m) ** 2 - 1.0 ** 2)
+    assert t.arc_m == pytest.approx(max(x_touch - 2.0, 0.0), abs=RES)
+    assert t.point_m[1] == pytest.approx(2.5, abs=RES)
+    assert math.degrees(t.bearing_rad) > 28.5  # out of view: that is why it is a target
+
+
+def test_a_sliver_too_thin_to_hide_a_walker_is_no_target() -> None:
+    shape = (100, 160)
+    grid = GridMap(np.zeros(shape, bool), RES)
+    robot = np.array([2.0, 1.5])
+    path = straight_path(2.0, 1.5, 4.0)
+    sliver = cells_in(shape, (2.5, 2.6, 4.5, 2.9))  # 0.3 m wide strip, 1.1-1.4 m aside
+    assert find_look_target(path, sliver, grid, robot, 0.0, HFOV, R,
+                            LookParams(deep_m=0.0)) is not None
+    assert find_look_target(path, sliver, grid, robot, 0.0, HFOV, R,
+                            LookParams(deep_m=0.25)) is None
+    # a 1 m wide region at the same place is deep enough
+    room = cells_in(shape, (2.5, 2.6, 4.5, 3.6))
+    t = find_look_target(path, room, grid, robot, 0.0, HFOV, R, LookParams(deep_m=0.25))
+    assert t is not None and t.point_m[1] >= 2.6 + 0.25 - RES
+
+
+def test_no_target_when_the_unseen_space_is_in_view_far_or_absent() -> None:
+    shape = (100, 160)
+    grid = GridMap(np.zeros(shape, bool), RES)
+    robot = np.array([2.0, 1.5])
+    path = straight_path(2.0, 1.5, 4.0)
+    # a shadow straight ahead, inside the camera's view: turning would not show it
+    ahead = cells_in(shape, (3.5, 1.3, 3.8, 1.7))
+    assert find_look_target(path, ahead, grid, robot, 0.0, HFOV, R) is None
+    # the same square as in the doorway test, but 2.5 m to the side: beyond reach
+    far = cells_in(shape, (2.5, 4.2, 3.5, 4.9))
+    assert find_look_target(path, far, grid, robot, 0.0, HFOV, R) is None
+    assert find_look_target(path, np.zeros(shape, bool), grid, robot, 0.0, HFOV, R) is None
+    # the doorway square, but the robot already faces it (45 degrees left)
+    door = cells_in(shape, (2.5, 2.5, 3.5, 3.5))
+    facing = math.atan2(1.5, 1.0)
+    assert find_look_target(path, door, grid, robot, facing, HFOV, R) is None
+
+
+# --------------------------------------------------------------------------- behaviour
+
+def drive(look: LookBehaviour, target, t0: float, yaw: float, dt: float = 1 / 30,
+          steps: int = 400, busy: bool = False):
+    """Integrate the look's turn on a robot at (0, 0); returns (twists, final yaw, t)."""
+    out = []
+    t = t0
+    for _ in range(steps):
+        tw = look.update(t, np.zeros(2), yaw, target, busy=busy)
+        if tw is None:
+            break
+        out.append(tw)
+        yaw += tw[1] * dt
+        t += dt
+    return out, yaw, t
+
+
+def test_look_turns_to_the_target_holds_then_hands_back() -> None:
+    p = LookParams(min_travel_m=0.0)
+    target = find_look_target(straight_path(0.0, 0.0, 4.0),
+                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
+                              np.zeros(2), 0.0, HFOV, R, p)
+    assert target is not None
+    look = LookBehaviour(p)
+    twists, yaw, t = drive(look, target, 0.0, 0.0)
+    assert twists and all(v == 0.0 for v, _ in twists)  # it never drives while looking
+    assert all(w > 0 for _, w in twists if w != 0.0)  # the target is on the left
+    assert abs(yaw - target.bearing_rad) <= math.radians(p.aligned_deg) + 1e-9
+    held = sum(1 for v, w in twists if w == 0.0)
+    assert held * (1 / 30) == pytest.approx(p.hold_s, abs=2 / 30)
+    assert look.stats.looks == 1 and not look.active
+    # the same place is fresh: no second look until fresh_s has passed
+    assert look.update(t + 2.0, np.zeros(2), 0.0, target) is None
+    assert look.update(t + p.fresh_s + 0.1, np.zeros(2), 0.0, target) is not None
+    assert look.stats.looks == 2
+    assert [e["point_m"] for e in look.stats.events] == [[round(c, 3) for c in target.point_m]] * 2
+
+
+def test_no_new_look_before_the_robot_has_travelled_min_travel() -> None:
+    target = find_look_target(straight_path(0.0, 0.0, 4.0),
+                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
+                              np.zeros(2), 0.0, HFOV, R, LookParams(deep_m=0.0))
+    look = LookBehaviour(LookParams(min_travel_m=1.5, fresh_s=0.0))
+    _, _, t = drive(look, target, 0.0, 0.0)
+    assert look.stats.looks == 1
+    assert look.update(t + 5.0, np.array([1.0, 0.0]), 0.0, target) is None  # 1.0 m only
+    assert look.update(t + 5.0, np.array([1.6, 0.0]), 0.0, target) is not None
+    assert look.stats.looks == 2
+
+
+def test_look_yields_to_avoidance_and_gives_up_after_max_time() -> None:
+    target = find_look_target(straight_path(0.0, 0.0, 4.0),
+                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
+                              np.zeros(2), 0.0, HFOV, R)
+    look = LookBehaviour(LookParams(max_look_s=0.5))
+    assert look.update(0.0, np.zeros(2), 0.0, target, busy=True) is None
+    assert look.stats.looks == 0
+    # a robot that cannot turn: the look is abandoned after max_look_s
+    for i in range(40):
+        tw = look.update(i / 30, np.zeros(2), 0.0, target)
+        if tw is None:
+            break
+    assert look.stats.abandoned == 1 and not look.active
+
+
+# --------------------------------------------------------------------------- growth
+
+def test_phantoms_behind_the_robot_do_not_spread() -> None:
+    shape = (40, 200)  # 10 m x 2 m corridor, all free
+    occ = np.zeros(shape, bool)
+    params = AnticipationParams(walker_radius_m=0.0, behind_m=0.3)
+    seen = cells_in(shape, (4.0, 0.0, 6.0, 2.0))  # a 2 m stretch seen around the robot
+    robot, heading = np.array([5.0, 1.0]), np.array([1.0, 0.0])
+    fronts = {}
+    for rule in (False, True):
+        ph = PhantomWalkers(shape, RES, params, origin_m=(0.0, 0.0))
+        ph.update(0.0, seen, occ)
+        ph.update(0.2, np.zeros(shape, bool), occ,
+                  (robot, heading) if rule else None)  # 0.3 m of growth
+        clear_cols = np.flatnonzero(~ph.P.any(axis=0))
+        fronts[rule] = (clear_cols[0] * RES, (clear_cols[-1] + 1) * RES)
+    # without the rule both edges close in by 0.3 m; with it only the one ahead
+    assert fronts[False] == pytest.approx((4.3, 5.7), abs=1e-9)
+    assert fronts[True] == pytest.approx((4.0, 5.7), abs=1e-9)
+
+
+def test_floor_seen_beyond_the_blind_range_clears_it() -> None:
+    shape = (80, 80)
+    bearings = np.linspace(-HFOV / 2, HFOV / 2, 100)
+    no_return = np.full(100, np.nan)
+    kw = dict(range_min_m=0.8, range_max_m=1.5, hfov_rad=HFOV)
+    near = cells_in(shape, (2.1, 1.95, 2.5, 2.05))  # straight ahead, within 0.5 m
+    m0 = visible_free_mask(shape, RES, (0, 0), (2.0, 2.0), 0.0, bearings, no_return, **kw)
+    m1 = visible_free_mask(shape, RES, (0, 0), (2.0, 2.0), 0.0, bearings, no_return,
+                           blind_clear=np.ones(100, bool), **kw)
+    assert not (m0 & near).any()  # no return, no floor: the blind range is unknown
+    assert (m1 & near).sum() == near.sum()  # the floor was seen through it
+    with pytest.raises(ValueError, match="blind_clear"):
+        visible_free_mask(shape, RES, (0, 0), (2.0, 2.0), 0.0, bearings, no_return,
+                          blind_clear=np.ones(3, bool), **kw)
