@@ -313,7 +313,9 @@ class Session:
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
             command = s.anticipate.look(tick, command,
                                         busy=s.avoid.engaged(tick.t_s)
-                                        or s.anticipate.walker_near(tick, tracking.moving))
+                                        or s.anticipate.walker_near(
+                                            tick, [t for t in tracking.tracks
+                                                   if not is_static(t, parts.tracker.params)]))
             command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)

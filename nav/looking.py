@@ -27,8 +27,8 @@ first. :class:`LookBehaviour` does that:
    looks start at most every ``min_interval_s`` and ``min_travel_m`` of travel,
    only at unseen space at least ``deep_m`` inside ``P`` (room for a walker, not
    a sliver beside a wall), and never while ``busy`` (avoidance is handling a
-   seen walker, or the session sees a moving track within ``busy_track_m``:
-   the camera stays on it).
+   seen walker, or the session has a track that is not judged static --
+   tentative, young or moving -- within ``busy_track_m``: the camera stays on it).
 
 The rule is a heuristic, not a guarantee: a walker at top speed from deep inside
 an unseen room can still reach the path while the robot crosses the doorway.
@@ -68,7 +68,7 @@ class LookParams:
     edge_m: float = 0.5
     deep_m: float = 0.25
     min_travel_m: float = 1.5
-    busy_track_m: float = 3.0
+    busy_track_m: float = 6.0
 
     def __post_init__(self) -> None:
         for name in ("reach_m", "ahead_m", "omega_rad_s", "max_look_s", "aligned_deg"):

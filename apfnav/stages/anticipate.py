@@ -173,13 +173,14 @@ class AnticipateStage:
         n = float(np.hypot(*d))
         return d / n if n > 1e-6 else None
 
-    def walker_near(self, tick: Tick, moving) -> bool:
-        """A moving track within ``look.busy_track_m`` of the robot: keep the camera on
-        the walkers it sees rather than look away."""
+    def walker_near(self, tick: Tick, tracks) -> bool:
+        """One of ``tracks`` (the session passes every track that is not judged static:
+        tentative, young or moving) within ``look.busy_track_m`` of the robot: keep the
+        camera on what may be a walker rather than look away."""
         if self.looker is None:
             return False
         r = self.looker.params.busy_track_m
-        return any(float(np.hypot(*(np.asarray(t.position) - tick.xy))) <= r for t in moving)
+        return any(float(np.hypot(*(np.asarray(t.position) - tick.xy))) <= r for t in tracks)
 
     def look(self, tick: Tick, command: Command, busy: bool) -> Command:
         """The look-before-crossing override of ``command`` (unchanged when no look runs)."""
