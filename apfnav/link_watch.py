@@ -182,6 +182,10 @@ class BaseGuard:
     watch: the :class:`LinkWatch` deciding the link's state.
     clock: the :class:`SessionClock` (default: one at ``base.control_period_s``).
     wall: wall clock (s), ``time.monotonic``.
+    pace: called with ``base.control_period_s`` after a tick whose base raised
+        :class:`apfnav.robot.drive.BaseUnreachable` (``time.sleep``): a base that fails
+        at once (a simulator whose physics server is gone) is retried at the control
+        rate through the reconnect window instead of in a busy loop.
 
     Attributes
     ----------
@@ -191,11 +195,13 @@ class BaseGuard:
     """
 
     def __init__(self, base: DriveBase, watch: LinkWatch, clock: SessionClock | None = None,
-                 wall: Callable[[], float] = time.monotonic) -> None:
+                 wall: Callable[[], float] = time.monotonic,
+                 pace: Callable[[float], None] = time.sleep) -> None:
         self.base = base
         self.watch = watch
         self.clock = clock or SessionClock(base.control_period_s)
         self.wall = wall
+        self.pace = pace
         self.stops = 0
         self.last_error: str | None = None
 
@@ -210,6 +216,7 @@ class BaseGuard:
         except BaseUnreachable as exc:  # e.g. a simulated base that can no longer step
             fb, link_up = None, False
             self.last_error = str(exc)
+            self.pace(self.base.control_period_s)
         t_s, fresh = self.clock.update(fb) if fb is not None else (self.clock.t_s, False)
         state = self.watch.update(self.wall(), fresh=fresh, link_up=link_up)
         if state is LinkState.STOPPING:

@@ -64,7 +64,7 @@ from apfnav.stages.safety import SafetyStage
 from apfnav.stages.sense import LidarSenseStage, SenseStage
 from apfnav.stages.step import StepStage
 from apfnav.stages.track import TrackStage
-from apfnav.stages.types import Command
+from apfnav.stages.types import Command, Tick
 from apfnav.tracking.detect import StaticPrior
 from apfnav.tracking.map_filter import MapFilterParams
 from apfnav.tracking.tracker import is_static
@@ -281,6 +281,20 @@ class Session:
             lost = tick.link is LinkState.LOST
             return tick.t_s, Command(0.0, 0.0, "link_lost" if lost else "link_down"), \
                 float(np.hypot(*(goal - tick.xy)))
+        try:
+            return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
+        except Exception:
+            if parts.world is None or parts.base.link_up:
+                raise
+            # the simulator's physics server died after this tick's step (while sensing):
+            # a link that went down; the next step raises BaseUnreachable in the guard
+            timer.end_tick()
+            return tick.t_s, Command(0.0, 0.0, "link_down"), float(np.hypot(*(goal - tick.xy)))
+
+    def _pipeline(self, s: Stages, parts: build.SessionParts, truth: TruthRecorder,
+                  timer: PhaseTimer, log: JsonlLog, command: Command, goal: np.ndarray,
+                  goal_i: int, tick: Tick) -> tuple[float, Command, float]:
+        """Sense, track, map, predict, plan, control, safety for one tick whose link is ok."""
         world_now = truth.sample()
         perception = None
         with timer.phase("sense"):

@@ -17,6 +17,10 @@ Implements :class:`apfnav.robot.drive.DriveBase`.
   cannot see.
 * Optional command watchdog (``command_timeout_s``): without a command for that
   long (simulated time) the wheels are stopped and ``WATCHDOG_TRIPPED`` is set.
+* A dead physics client (``p.disconnect`` from elsewhere, a GUI window closed, a
+  shared-memory server gone): :meth:`SimDriveBase.tick` raises
+  :class:`apfnav.robot.drive.BaseUnreachable`, which a session treats like a serial
+  link that went down (wheels stopped, reconnect window, ``end_reason: link_lost``).
 
 Determinism: the same seed and the same command sequence give bit-identical
 ticks (PyBullet DIRECT is deterministic; the only randomness is ``rng``).
@@ -31,6 +35,7 @@ import numpy as np
 import pybullet as p
 from apfnav.robot.drive import (
     PHYSICS_RATE_HZ,
+    BaseUnreachable,
     DriveBase,
     StatusFlags,
     WheelFeedback,
@@ -129,11 +134,31 @@ class SimDriveBase(DriveBase):
         return self._latest
 
     def tick(self) -> WheelFeedback | None:
-        """Step the world by one control period (240 / control_rate_hz physics steps)."""
+        """Step the world by one control period (240 / control_rate_hz physics steps).
+
+        Raises
+        ------
+        BaseUnreachable
+            The PyBullet client is no longer connected to its physics server. Any other
+            ``pybullet.error`` (the client still connected: a bug) propagates unchanged.
+        """
         if self._closed:
             raise ValueError("tick() on a closed SimDriveBase")
-        self.world.step(self._steps_per_tick)
+        try:
+            self.world.step(self._steps_per_tick)
+        except p.error as exc:
+            client = self.world.client
+            if client >= 0 and p.isConnected(physicsClientId=client):
+                raise
+            raise BaseUnreachable(f"PyBullet physics server of client {client} is gone "
+                                  f"({exc})") from exc
         return self._latest
+
+    @property
+    def link_up(self) -> bool:
+        """False once the world's PyBullet client has lost its physics server."""
+        client = self.world.client
+        return client >= 0 and bool(p.isConnected(physicsClientId=client))
 
     @property
     def commanded_wheel_velocities(self) -> tuple[float, float]:

@@ -266,6 +266,55 @@ def test_session_killed_base_ends_link_lost_with_outputs(world_cfg, tmp_path):
     assert b"link_lost" in err or b"lost" in err
 
 
+@pytest.mark.parametrize("during", ["stepping", "sensing"])
+def test_session_sim_base_whose_physics_server_dies_ends_link_lost(monkeypatch, world_cfg,
+                                                                 tmp_path, during):
+    """The PyBullet client of a simulated base is disconnected from outside the base mid-run
+    (as when a GUI window is closed or a shared-memory server dies), either inside a physics
+    step or after the step while the session reads the world: the base raises
+    BaseUnreachable, the wheels are commanded to stop, and after the reconnect window the
+    session ends ``link_lost`` with exit 1 and its outputs written."""
+    import pybullet as p
+
+    from apfnav import build
+
+    real_build = build.build_session_parts
+    seen: dict = {}
+
+    def build_with_a_dying_server(*a, **k):
+        parts = real_build(*a, **k)
+        world = parts.world
+
+        steps_per_tick = round(240 / parts.base.control_rate_hz)
+
+        def kill() -> None:
+            # "sensing": after the last physics step of a tick, so that step succeeds
+            boundary = during == "stepping" or world.steps % steps_per_tick == 0
+            if "killed_at_s" not in seen and world.time_s >= 1.0 and boundary:
+                seen["killed_at_s"] = world.time_s
+                seen["cmd_at_kill"] = parts.base.commanded_wheel_velocities
+                p.disconnect(physicsClientId=world.client)
+
+        world.add_step_callback(kill, before=during == "stepping")
+        seen["parts"] = parts
+        return parts
+
+    monkeypatch.setattr(build, "build_session_parts", build_with_a_dying_server)
+    out = tmp_path / "out"
+    rc = cli_main(["run", str(world_cfg), "--out", str(out), "--quiet",
+                   "--set", "session.goal_xy_m=[5.5,2.5]", "--set", "session.timeout_s=600",
+                   "--set", "driver.serial.reconnect_s=0.5"])
+    assert rc == EXIT_FAILED
+    assert seen["cmd_at_kill"] != (0.0, 0.0)  # it was driving when the server died
+    assert seen["parts"].base.commanded_wheel_velocities == (0.0, 0.0)
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "link_lost" and s["interrupted"] is False
+    assert "physics server" in s["link_lost"] and s["driver"] in s["link_lost"]
+    assert s["link"]["watch"]["outages"] == 1 and s["link"]["watch"]["state"] == "lost"
+    assert s["time_s"] == pytest.approx(seen["killed_at_s"], abs=0.05)  # its clock stopped
+    assert s["ground_truth"] is True and s["path_length_m"] > 0.1
+
+
 @pytest.mark.slow
 def test_session_external_base_with_corruption_reaches_goal_exit_0(world_cfg, tmp_path):
     out = tmp_path / "out"

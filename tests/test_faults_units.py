@@ -151,8 +151,10 @@ def test_guard_treats_a_base_that_cannot_step_as_link_down():
 
     base = _DyingBase(ok_ticks=3)
     wall = iter(np.arange(0.0, 10.0, 0.1).tolist())
-    guard = BaseGuard(base, LinkWatch(0.5, 0.5), wall=lambda: next(wall))
+    paced = []
+    guard = BaseGuard(base, LinkWatch(0.5, 0.5), wall=lambda: next(wall), pace=paced.append)
     states = [guard.tick(0.2, 0.0).state for _ in range(12)]
+    assert paced == [base.control_period_s] * 9  # each failed tick waits one period
     assert states[:3] == [LinkState.OK] * 3
     assert states[3] is LinkState.STOPPING and base.stopped == 1
     assert states[-1] is LinkState.LOST
