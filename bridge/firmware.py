@@ -140,13 +140,16 @@ class VirtualFirmware:
         return flags
 
     def feedback_message(self) -> Feedback:
+        """The FEEDBACK of the base's latest sample; ``gyro_z_rad_s`` is the motor model's
+        (None, sent as NaN, when it has no gyro)."""
         fb = self.base.latest_feedback()
         if fb is None:
-            t_us, left, right = self.device_us, 0, 0
+            t_us, left, right, gyro = self.device_us, 0, 0, None
         else:
             t_us, left, right = fb.device_time_us, fb.ticks_left, fb.ticks_right
+            gyro = fb.gyro_z_rad_s
         return Feedback(wrap_u32(t_us), wrap_i32(left), wrap_i32(right), int(self.flags()),
-                        self._last_cmd_seq)
+                        self._last_cmd_seq, gyro)
 
     # -- bytes in / out ----------------------------------------------------------------------
 

@@ -28,8 +28,16 @@ from typing import ClassVar
 
 from apfnav.bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
 
-PROTOCOL_VERSION = 1
-"""Carried in HELLO / HELLO_REPLY; a device refuses any other value."""
+PROTOCOL_VERSION = 2
+"""Carried in HELLO / HELLO_REPLY; a device refuses any other value. Version 2 added
+FEEDBACK's ``gyro_z_rad_s``. HELLO and HELLO_REPLY keep their layout in every version, so
+each side can tell which version the other speaks."""
+
+OPTIONAL_F64 = "optional f64"
+"""A :attr:`Message.RANGES` entry: a float64 field that may be absent -- ``None`` in
+Python, a quiet NaN on the wire (``NO_VALUE_F64``); infinities are refused."""
+NO_VALUE_F64 = struct.pack("<d", math.nan)
+"""The wire bytes of an absent optional float64: ``00 00 00 00 00 00 f8 7f``."""
 
 HEADER = struct.Struct("<BH")
 CRC = struct.Struct("<H")
@@ -71,11 +79,14 @@ class ProtocolError(ValueError):
     msg_type, seq: of the offending frame (for the REFUSE reply).
     """
 
-    def __init__(self, code: ErrorCode, msg_type: int, seq: int, detail: str) -> None:
+    def __init__(self, code: ErrorCode, msg_type: int, seq: int, detail: str,
+                 peer_version: int | None = None) -> None:
         super().__init__(f"{code.name}: {detail}")
         self.code = code
         self.msg_type = msg_type
         self.seq = seq
+        self.peer_version = peer_version
+        """BAD_VERSION: the version the other side's HELLO / HELLO_REPLY carried."""
 
 
 class FrameError(ValueError):
@@ -100,8 +111,9 @@ class Message:
 
     TYPE: ClassVar[int] = -1
     FMT: ClassVar[struct.Struct] = struct.Struct("<")
-    RANGES: ClassVar[tuple[tuple[int, int] | None, ...]] = ()
-    """(lo, hi) per integer field; None for a float64 field (finite)."""
+    RANGES: ClassVar[tuple[tuple[int, int] | str | None, ...]] = ()
+    """(lo, hi) per integer field; None for a float64 field (finite); :data:`OPTIONAL_F64`
+    for a float64 field that may be None (NaN on the wire)."""
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -111,10 +123,25 @@ class Message:
         """Field values in wire order."""
         return tuple(getattr(self, f) for f in self.field_names())
 
+    def wire_values(self) -> tuple[int | float, ...]:
+        """Field values as packed: an absent optional float64 (None) becomes NaN."""
+        return tuple(math.nan if (rng == OPTIONAL_F64 and v is None) else v
+                     for v, rng in zip(self.fields(), self.RANGES, strict=True))
+
+    @classmethod
+    def from_wire(cls, values: tuple[int | float, ...]) -> Message:
+        """Build a message from unpacked values: a NaN optional float64 becomes None.
+
+        Raises ValueError for a non-finite float (the receiver refuses OUT_OF_RANGE)."""
+        return cls(*(None if (rng == OPTIONAL_F64 and math.isnan(v)) else v
+                     for v, rng in zip(values, cls.RANGES, strict=True)))
+
     def __post_init__(self) -> None:
         for name, value, rng in zip(self.field_names(), self.fields(), self.RANGES,
                                     strict=True):
-            if rng is None:  # float64 field: any finite value
+            if rng == OPTIONAL_F64 and value is None:
+                continue
+            if rng is None or rng == OPTIONAL_F64:  # float64 field: any finite value
                 if isinstance(value, bool) or not isinstance(value, (int, float)) \
                         or not math.isfinite(value):
                     raise ValueError(
@@ -202,17 +229,20 @@ class HelloReply(Message):
 
 @dataclass(frozen=True)
 class Feedback(Message):
-    """Device time (us, u32, wraps), cumulative ticks (int32, wrap), status flags, and the
-    sequence number of the last wheel command (SET_WHEELS or STOP) the device applied."""
+    """Device time (us, u32, wraps), cumulative ticks (int32, wrap), status flags, the
+    sequence number of the last wheel command (SET_WHEELS or STOP) the device applied,
+    and (version 2) the yaw rate of the base's single-axis gyro (rad/s, float64,
+    counter-clockwise positive; None -- NaN on the wire -- when the base has no gyro)."""
 
     TYPE: ClassVar[int] = 0x82
-    FMT: ClassVar[struct.Struct] = struct.Struct("<IiiBH")
-    RANGES: ClassVar = (_u(32), _i(32), _i(32), _u(8), _u(16))
+    FMT: ClassVar[struct.Struct] = struct.Struct("<IiiBHd")
+    RANGES: ClassVar = (_u(32), _i(32), _i(32), _u(8), _u(16), OPTIONAL_F64)
     device_time_us: int = 0
     ticks_left: int = 0
     ticks_right: int = 0
     flags: int = 0
     ack_seq: int = 0
+    gyro_z_rad_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -270,7 +300,7 @@ def wrap_i32(value: int) -> int:
 
 def encode_frame(msg: Message, seq: int) -> bytes:
     """Frame bytes before COBS: header, body, CRC-16/XMODEM (little-endian)."""
-    raw = HEADER.pack(msg.TYPE, seq & 0xFFFF) + msg.FMT.pack(*msg.fields())
+    raw = HEADER.pack(msg.TYPE, seq & 0xFFFF) + msg.FMT.pack(*msg.wire_values())
     return raw + CRC.pack(binascii.crc_hqx(raw, 0))
 
 
@@ -314,12 +344,13 @@ def decode_body(msg_type: int, seq: int, body: bytes) -> Message:
         raise ProtocolError(ErrorCode.BAD_LENGTH, msg_type, seq,
                             f"{cls.__name__} body {len(body)} bytes, expected {cls.FMT.size}")
     try:
-        msg = cls(*cls.FMT.unpack(body))
+        msg = cls.from_wire(cls.FMT.unpack(body))
     except ValueError as exc:  # a non-finite float
         raise ProtocolError(ErrorCode.OUT_OF_RANGE, msg_type, seq, str(exc)) from None
     if isinstance(msg, Hello | HelloReply) and msg.version != PROTOCOL_VERSION:
         raise ProtocolError(ErrorCode.BAD_VERSION, msg_type, seq,
-                            f"protocol version {msg.version}, this side speaks {PROTOCOL_VERSION}")
+                            f"protocol version {msg.version}, this side speaks {PROTOCOL_VERSION}",
+                            peer_version=msg.version)
     return msg
 
 
@@ -466,11 +497,14 @@ class SeqTracker:
 def random_message(rng) -> Message:
     """A message of a random type with random in-range field values, for fuzzing and
     benchmarks: integer fields uniform over their ``RANGES``, float fields normal
-    (sd 10), ``version`` always :data:`PROTOCOL_VERSION`. ``rng``: a NumPy Generator."""
+    (sd 10), optional floats absent with probability 1/4, ``version`` always
+    :data:`PROTOCOL_VERSION`. ``rng``: a NumPy Generator."""
     cls = list(MESSAGE_TYPES.values())[int(rng.integers(len(MESSAGE_TYPES)))]
-    values: list[float | int] = []
+    values: list[float | int | None] = []
     for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
-        if r is None:
+        if r == OPTIONAL_F64:
+            values.append(None if rng.random() < 0.25 else float(rng.normal(0.0, 10.0)))
+        elif r is None:
             values.append(float(rng.normal(0.0, 10.0)))
         else:
             values.append(PROTOCOL_VERSION if name == "version"

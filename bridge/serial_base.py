@@ -6,7 +6,9 @@ thread runs its own frame parser (``read(in_waiting or 1)``; ``inter_byte_timeou
 is not used -- it is VTIME in tenths of a second), answers nothing itself, and keeps
 the link state:
 
-* handshake: HELLO -> HELLO_REPLY (version, mode, rates checked) -> CONFIGURE -> ACK;
+* handshake: HELLO -> HELLO_REPLY (version, mode, rates checked) -> CONFIGURE -> ACK,
+  its state in one :class:`apfnav.bridge.handshake.Handshake` (with the version probe
+  that lets the error for an older device name both versions);
 * heartbeats every ``heartbeat_interval_s``, echoed by the device;
 * link loss: no valid frame for ``link_timeout_s`` => :attr:`SerialDriveBase.link_up`
   is False and :meth:`~SerialDriveBase.latest_feedback` carries ``StatusFlags.LINK_DOWN``;
@@ -21,6 +23,7 @@ dict for a session summary in :meth:`SerialDriveBase.link_stats`.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import threading
 import time
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 
 import serial
 from apfnav.bridge.errors import PortError, ProtocolMismatch
+from apfnav.bridge.handshake import Handshake, version_mismatch_text
 from apfnav.bridge.protocol import (
     Ack,
     Configure,
@@ -189,10 +193,7 @@ class SerialDriveBase(DriveBase):
         self._decoder = FrameDecoder()
         self._rx_seq = SeqTracker()
         self._tx_seq = 0
-        self._ready = False
-        self._hello_seq: int | None = None
-        self._hello_sent_s = -math.inf
-        self._configure_seq: int | None = None
+        self._hs = Handshake()
         self._last_rx_s = -math.inf
         self._last_hb_s = -math.inf
         self._feedback: WheelFeedback | None = None
@@ -205,7 +206,6 @@ class SerialDriveBase(DriveBase):
         self._pending: collections.OrderedDict[int, float] = collections.OrderedDict()
         self._rtt_ms: collections.deque[float] = collections.deque(maxlen=_RTT_SAMPLES)
         self._error: BaseException | None = None
-        self._had_session = False
         self._down_since: float | None = None
         self._down_total_s = 0.0
         self._counts = collections.Counter()
@@ -216,12 +216,12 @@ class SerialDriveBase(DriveBase):
         self._thread.start()
         deadline = time.monotonic() + connect_timeout_s
         with self._cond:
-            while not self._ready and self._error is None:
+            while not self._hs.ready and self._error is None:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
                 self._cond.wait(left)
-            error, ready = self._error, self._ready
+            error, ready = self._error, self._hs.ready
         if not ready:
             self.close()
             if isinstance(error, ProtocolMismatch):
@@ -246,9 +246,7 @@ class SerialDriveBase(DriveBase):
         with self._lock:
             self._port = port
             self._decoder.reset()
-            self._ready = False
-            self._hello_seq = None
-            self._hello_sent_s = -math.inf
+            self._hs.restart()
 
     def _lose(self, port: serial.SerialBase | None, reason: str) -> None:
         """The port failed: close it; the reader reopens it."""
@@ -256,7 +254,7 @@ class SerialDriveBase(DriveBase):
             if port is None or self._port is not port:
                 return
             self._port = None
-            self._ready = False
+            self._hs.down()
             self._counts["link_losses"] += 1
             self._error = None
             self._cond.notify_all()
@@ -337,7 +335,7 @@ class SerialDriveBase(DriveBase):
 
     def _track_link_locked(self, now: float) -> None:
         """Account link-down time and events (after the first handshake only)."""
-        if not self._had_session:
+        if not self._hs.had_session:
             return
         up = self._link_up_locked(now)
         if up and self._down_since is not None:
@@ -348,11 +346,16 @@ class SerialDriveBase(DriveBase):
             self._counts["link_down_events"] += 1
 
     def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
-        if not self._ready:
-            if now - self._hello_sent_s >= 0.1:
+        if not self._hs.ready:
+            with self._cond:
+                if self._hs.probe_expired(now) and self._error is None:
+                    self._error = ProtocolMismatch(self._hs.refusal_text(self.url))
+                    self._cond.notify_all()
+                due = self._hs.hello_due(now)
+            if due:
                 seq, wire = self._frame(Hello())
                 with self._lock:
-                    self._hello_seq, self._hello_sent_s = seq, now
+                    self._hs.hello_sent(seq, now)
                 self._write(wire)
             return
         if now - self._last_hb_s >= self.heartbeat_interval_s:
@@ -368,6 +371,8 @@ class SerialDriveBase(DriveBase):
                 if item.code == ErrorCode.BAD_VERSION:
                     with self._cond:
                         self._error = ProtocolMismatch(
+                            version_mismatch_text(self.url, item.peer_version)
+                            if item.peer_version is not None else
                             f"device on {self.url!r} speaks another protocol version ({item})")
                         self._cond.notify_all()
                 continue
@@ -383,21 +388,26 @@ class SerialDriveBase(DriveBase):
                     self._on_feedback(msg, now)
                 elif isinstance(msg, Ack):
                     self._ack(msg.acked_seq, now)
-                    if msg.acked_seq == self._configure_seq and not self._ready:
-                        self._ready = True
-                        if self._had_session:
+                    if self._hs.acked(msg.acked_seq):
+                        if self._hs.sessions > 1:
                             self._counts["reconnects"] += 1
-                        self._had_session = True
                         self._error = None
                 elif isinstance(msg, Refuse):
-                    self._on_refuse(msg)
+                    probe = self._on_refuse(msg, now)
+                    if probe:
+                        self._cond.release()
+                        try:
+                            for version in probe:
+                                self._write(self._frame(Hello(version))[1])
+                        finally:
+                            self._cond.acquire()
                 elif isinstance(msg, HeartbeatReply):
                     pass
                 self._cond.notify_all()
 
     def _on_hello_reply(self, seq: int, msg: HelloReply, now: float) -> None:
         with self._cond:
-            if self._ready or self._hello_seq is None:
+            if not self._hs.expects_reply():
                 return
             self._rx_seq.reset(seq)
             self._last_rx_s = now
@@ -412,12 +422,11 @@ class SerialDriveBase(DriveBase):
                            f"host control_rate_hz={self.control_rate_hz}")
             if problem is not None:
                 self._error = ProtocolMismatch(problem)
-                self._hello_seq = None
-                self._hello_sent_s = now + self.reconnect_interval_s  # retry slowly
+                self._hs.restart(retry_at_s=now + self.reconnect_interval_s)  # retry slowly
                 self._cond.notify_all()
                 return
             seq_cfg, wire = self._frame(self._configure)
-            self._configure_seq = seq_cfg
+            self._hs.configure_sent(seq_cfg)
         self._write(wire)
 
     def _on_feedback(self, msg: Feedback, now: float) -> None:
@@ -426,7 +435,8 @@ class SerialDriveBase(DriveBase):
             self._t_offset += 1 << 32
         self._t_raw_last = msg.device_time_us
         self._feedback = WheelFeedback(self._t_offset + msg.device_time_us, msg.ticks_left,
-                                       msg.ticks_right, StatusFlags(msg.flags & 0x7F))
+                                       msg.ticks_right, StatusFlags(msg.flags & 0x7F),
+                                       msg.gyro_z_rad_s)
         self._ack(msg.ack_seq, now)
         self._reply_seq = msg.ack_seq
 
@@ -435,19 +445,22 @@ class SerialDriveBase(DriveBase):
         if sent is not None:
             self._rtt_ms.append((now - sent) * 1000.0)
 
-    def _on_refuse(self, msg: Refuse) -> None:
+    def _on_refuse(self, msg: Refuse, now: float) -> tuple[int, ...] | None:
+        """Account a REFUSE (lock held); the older versions to send a HELLO of, if any."""
         self._counts["refusals"] += 1
         self._refused_seq = msg.refused_seq
-        if msg.refused_seq == self._configure_seq and msg.refused_type == Configure.TYPE:
+        if (msg.refused_seq == self._hs.configure_seq
+                and msg.refused_type == Configure.TYPE):
             self._error = ProtocolMismatch(
                 f"device on {self.url!r} refused {self._configure} (error {msg.error})")
         if msg.error == ErrorCode.NOT_READY:  # the device restarted: handshake again
-            self._ready = False
-            self._hello_seq = None
-            self._hello_sent_s = -math.inf
+            self._hs.restart()
         elif msg.error == ErrorCode.BAD_VERSION:
-            self._error = ProtocolMismatch(
-                f"device on {self.url!r} refused protocol version {Hello().version}")
+            probe = self._hs.refused_version(now)
+            if not probe:  # nothing older to ask, or the probe was refused too
+                self._error = ProtocolMismatch(self._hs.refusal_text(self.url))
+            return probe
+        return None
 
     # -- DriveBase ---------------------------------------------------------------------------
 
@@ -458,7 +471,7 @@ class SerialDriveBase(DriveBase):
             return self._link_up_locked(time.monotonic())
 
     def _link_up_locked(self, now: float) -> bool:
-        return (self._port is not None and self._ready
+        return (self._port is not None and self._hs.ready
                 and now - self._last_rx_s <= self.link_timeout_s)
 
     def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
@@ -490,8 +503,7 @@ class SerialDriveBase(DriveBase):
             if fb is None:
                 return None
             if not self._link_up_locked(time.monotonic()):
-                return WheelFeedback(fb.device_time_us, fb.ticks_left, fb.ticks_right,
-                                     fb.flags | StatusFlags.LINK_DOWN)
+                return dataclasses.replace(fb, flags=fb.flags | StatusFlags.LINK_DOWN)
             return fb
 
     def tick(self) -> WheelFeedback | None:
@@ -525,7 +537,7 @@ class SerialDriveBase(DriveBase):
         # an exchange would silently lose a step. One that answers nothing at all (not
         # even heartbeats) for link_timeout_s is down: return at once, LINK_DOWN set.
         with self._lock:
-            session = self._port is not None and self._ready
+            session = self._port is not None and self._hs.ready
         if not session:
             time.sleep(self.control_period_s)  # pace a caller looping on a dead link
             return self.latest_feedback()
@@ -538,7 +550,7 @@ class SerialDriveBase(DriveBase):
                     break
                 now = time.monotonic()
                 if (now - start >= self.reply_timeout_s or self._port is None
-                        or not self._ready or now - self._last_rx_s > self.link_timeout_s):
+                        or not self._hs.ready or now - self._last_rx_s > self.link_timeout_s):
                     break  # no answer in time, or the device fell silent (link down)
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
@@ -562,7 +574,7 @@ class SerialDriveBase(DriveBase):
             thread.join(timeout=2.0)
         with self._lock:
             port, self._port = self._port, None
-            self._ready = False
+            self._hs.down()
         if port is not None:
             try:
                 port.close()

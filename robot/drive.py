@@ -62,12 +62,16 @@ class WheelFeedback:
         Cumulative encoder ticks per wheel (int32 on the wire, wraps like one).
     flags:
         :class:`StatusFlags`.
+    gyro_z_rad_s:
+        Yaw rate from the base's single-axis gyro (rad/s, counter-clockwise positive),
+        ``None`` when the base has none. Serial protocol version 2 carries it in FEEDBACK.
     """
 
     device_time_us: int
     ticks_left: int
     ticks_right: int
     flags: StatusFlags = StatusFlags.NONE
+    gyro_z_rad_s: float | None = None
 
     @property
     def device_time_s(self) -> float:

@@ -16,6 +16,8 @@ from apfnav.bridge.protocol import (
     MAX_ENCODED_LEN,
     MAX_FRAME_LEN,
     MESSAGE_TYPES,
+    NO_VALUE_F64,
+    OPTIONAL_F64,
     PROTOCOL_VERSION,
     ErrorCode,
     Feedback,
@@ -104,24 +106,45 @@ def test_set_wheels_frame_bytes_match_spec():
 
 def test_feedback_example_of_spec():
     fb = Feedback(device_time_us=1_000_000, ticks_left=1234, ticks_right=-1234,
-                  flags=int(StatusFlags.BUMPER), ack_seq=7)
+                  flags=int(StatusFlags.BUMPER), ack_seq=7, gyro_z_rad_s=0.5)
     frame = (bytes([0x82, 0x2A, 0x00]) + (1_000_000).to_bytes(4, "little")
              + (1234).to_bytes(4, "little", signed=True)
-             + (-1234).to_bytes(4, "little", signed=True) + bytes([0x04, 0x07, 0x00]))
+             + (-1234).to_bytes(4, "little", signed=True) + bytes([0x04, 0x07, 0x00])
+             + bytes([0, 0, 0, 0, 0, 0, 0xE0, 0x3F]))  # f64 0.5
     frame += binascii.crc_hqx(frame, 0).to_bytes(2, "little")
     assert encode_frame(fb, 42) == frame
-    assert frame[-2:] == bytes([0x53, 0x74])
+    assert frame[-2:] == bytes([0x7A, 0x5A])
     assert encode(fb, 42).hex(" ") == ("00 03 82 2a 04 40 42 0f 03 d2 04 01 07 2e fb ff ff "
-                                       "04 07 03 53 74 00")
+                                       "04 07 01 01 01 01 01 01 05 e0 3f 7a 5a 00")
+
+
+def test_feedback_without_gyro_carries_nan_and_decodes_to_none():
+    fb = Feedback(1_000_000, 1234, -1234, 4, 7)
+    assert fb.gyro_z_rad_s is None
+    frame = encode_frame(fb, 42)
+    assert frame[18:26] == NO_VALUE_F64 == bytes([0, 0, 0, 0, 0, 0, 0xF8, 0x7F])
+    assert encode(fb, 42).hex(" ").endswith("05 f8 7f 64 98 00")
+    assert decode(encode(fb, 42)[1:-1]) == (42, fb)
+
+
+@pytest.mark.parametrize("bad", [math.inf, -math.inf])
+def test_feedback_with_an_infinite_gyro_is_refused_out_of_range(bad):
+    raw = (bytes([0x82, 1, 0]) + struct.pack("<IiiBHd", 0, 0, 0, 0, 0, bad))
+    block = cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little"))
+    with pytest.raises(ProtocolError) as err:
+        decode(block)
+    assert err.value.code == ErrorCode.OUT_OF_RANGE
+    with pytest.raises(ValueError, match="gyro_z_rad_s"):
+        Feedback(gyro_z_rad_s=bad)
 
 
 def test_feedback_layout_little_endian():
     fb = Feedback(device_time_us=0x01020304, ticks_left=-2, ticks_right=70000, flags=0b101,
-                  ack_seq=0xBEEF)
+                  ack_seq=0xBEEF, gyro_z_rad_s=-1.25)
     frame = encode_frame(fb, 0x1234)
     assert frame[:3] == bytes([0x82, 0x34, 0x12])
-    assert struct.unpack("<IiiBH", frame[3:-2]) == (0x01020304, -2, 70000, 5, 0xBEEF)
-    assert len(frame) == 3 + 15 + 2 <= MAX_FRAME_LEN
+    assert struct.unpack("<IiiBHd", frame[3:-2]) == (0x01020304, -2, 70000, 5, 0xBEEF, -1.25)
+    assert len(frame) == 3 + 23 + 2 <= MAX_FRAME_LEN
 
 
 def test_every_message_fits_the_frame_bound():
@@ -167,6 +190,8 @@ def _message_strategy(cls):
     for name, rng in zip(cls.field_names(), cls.RANGES, strict=True):
         if rng is None:
             fields.append(st.floats(allow_nan=False, allow_infinity=False))
+        elif rng == OPTIONAL_F64:
+            fields.append(st.none() | st.floats(allow_nan=False, allow_infinity=False))
         else:
             fields.append(st.just(PROTOCOL_VERSION) if name == "version" else st.integers(*rng))
     return st.tuples(*fields).map(lambda values: cls(*values))

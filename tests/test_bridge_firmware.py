@@ -41,11 +41,14 @@ class IntegratingMotor(DriveBase):
     ``max_wheel_speed_rad_s``, no acceleration limit).
 
     Records ``(device_time_us, kind)`` of every command so tests can read when the
-    device stopped the wheels.
+    device stopped the wheels. With ``gyro=True`` the feedback carries the body yaw rate
+    of the commanded wheel speeds, ``r (w_r - w_l) / L`` (rad/s), as a gyro would read it.
     """
 
-    def __init__(self, control_rate_hz: float = 60, wheel: WheelParams | None = None) -> None:
+    def __init__(self, control_rate_hz: float = 60, wheel: WheelParams | None = None,
+                 gyro: bool = False) -> None:
         self.wheel = wheel or WheelParams()
+        self.gyro = gyro
         self.control_rate_hz = control_rate_hz
         self.n_ticks = 0
         self.angle = [0.0, 0.0]
@@ -75,8 +78,9 @@ class IntegratingMotor(DriveBase):
         self.angle = [self.angle[0] + self.cmd[0] * dt, self.angle[1] + self.cmd[1] * dt]
         self.n_ticks += 1
         k = 1.0 / self.wheel.rad_per_tick
+        yaw_rate = self.wheel.wheels_to_twist(*self.cmd)[1] if self.gyro else None
         self._fb = WheelFeedback(self.time_us, round(self.angle[0] * k),
-                                 round(self.angle[1] * k), self.flags)
+                                 round(self.angle[1] * k), self.flags, yaw_rate)
         return self._fb
 
     def close(self) -> None:
@@ -115,7 +119,7 @@ def test_commands_refused_before_hello_heartbeat_answered():
 def test_hello_reply_reports_mode_and_rates():
     fw = VirtualFirmware(IntegratingMotor(60), lockstep=True, watchdog_timeout_s=0.6,
                          feedback_rate_hz=25)
-    assert Host(fw).send(Hello()) == [HelloReply(1, Mode.LOCKSTEP, 600, 25, 60)]
+    assert Host(fw).send(Hello()) == [HelloReply(2, Mode.LOCKSTEP, 600, 25, 60)]
     assert fw.session_open
 
 

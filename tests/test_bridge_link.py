@@ -16,7 +16,14 @@ import numpy as np
 import pytest
 import serial
 from apfnav.bridge.links import PtyLink, TcpLink
-from apfnav.bridge.protocol import FrameDecoder, HelloReply, Refuse, SetWheels, encode
+from apfnav.bridge.protocol import (
+    ErrorCode,
+    FrameDecoder,
+    HelloReply,
+    Refuse,
+    SetWheels,
+    encode,
+)
 from apfnav.bridge.serial_base import PortError, ProtocolMismatch, SerialDriveBase
 from apfnav.bridge.virtual_base import VirtualBase, open_link
 from apfnav.robot.drive import StatusFlags, WheelFeedback
@@ -111,13 +118,48 @@ def test_mode_mismatch_is_refused_by_host():
                 vb2.close()
 
 
-@pytest.mark.parametrize("reply", [HelloReply(version=2), Refuse(0, 0x01, 3)],
-                         ids=["device-speaks-v2", "device-refuses-v1"])
-def test_protocol_version_mismatch(reply):
-    """A scripted device that answers every HELLO with another version or a refusal."""
+@pytest.mark.parametrize("gyro", [True, False], ids=["gyro", "no-gyro"])
+def test_gyro_rate_round_trips_bit_exact_over_the_link(gyro):
+    """Protocol v2: the motor model's yaw rate reaches the host's WheelFeedback unchanged
+    (float64 on the wire); a base without a gyro arrives as None."""
+    motor = IntegratingMotor(60, gyro=gyro)
+    with VirtualBase(motor, PtyLink(), lockstep=True) as vb:
+        vb.start()
+        with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=60) as base:
+            got = []
+            for left, right in SCRIPT:
+                base.set_wheel_velocities(left, right)
+                got.append(base.tick().gyro_z_rad_s)
+    wheel = motor.wheel
+    clip = wheel.max_wheel_speed_rad_s
+    expected = [wheel.wheels_to_twist(max(-clip, min(clip, le)), max(-clip, min(clip, ri)))[1]
+                if gyro else None for le, ri in SCRIPT]
+    assert got == expected
+    assert not gyro or any(g != 0.0 for g in got)
+
+
+def _answer_v1(seq: int, msg) -> object:
+    """What a protocol-version-1 device answers a HELLO with: HELLO_REPLY for version 1
+    (its layout is the same in every version), REFUSE BAD_VERSION for any other."""
+    if getattr(msg, "peer_version", None) == 1:  # the v2 decoder's view of a v1 HELLO
+        return HelloReply(version=1)
+    return Refuse(seq, 0x01, int(ErrorCode.BAD_VERSION))
+
+
+@pytest.mark.parametrize("answer, expected", [
+    (_answer_v1, r"speaks protocol version 1, this host speaks version 2: update the device"),
+    (lambda seq, msg: HelloReply(version=3),
+     r"speaks protocol version 3, this host speaks version 2: update the host"),
+    (lambda seq, msg: Refuse(seq, 0x01, int(ErrorCode.BAD_VERSION)),
+     r"refused protocol version 2.*nor did it answer a HELLO of version 1"),
+], ids=["old-device-v1", "newer-device-v3", "device-refuses-every-version"])
+def test_protocol_version_mismatch_names_both_versions(answer, expected):
+    """A scripted device answering every HELLO (as decoded by this side: a message, or the
+    BAD_VERSION error of a HELLO of another version) with ``answer(seq, item)``."""
     master, slave = os.openpty()
     tty.setraw(slave)
     stop = threading.Event()
+    hellos: list[int] = []
 
     def device():
         dec = FrameDecoder()
@@ -127,19 +169,21 @@ def test_protocol_version_mismatch(reply):
             except OSError:
                 return
             for item in dec.feed(data):
-                if isinstance(item, tuple):
-                    os.write(master, encode(reply, 0))
+                seq, msg = item if isinstance(item, tuple) else (item.seq, item)
+                hellos.append(getattr(msg, "version", None) or msg.peer_version)
+                os.write(master, encode(answer(seq, msg), 0))
 
     t = threading.Thread(target=device, daemon=True)
     t.start()
     try:
-        with pytest.raises(ProtocolMismatch, match="version"):
-            SerialDriveBase(os.ttyname(slave), connect_timeout_s=1.0)
+        with pytest.raises(ProtocolMismatch, match=expected):
+            SerialDriveBase(os.ttyname(slave), connect_timeout_s=2.0)
     finally:
         stop.set()
         os.close(slave)
         os.close(master)
         t.join(2)
+    assert hellos[0] == 2  # our own version first; version 1 only as a probe after a refusal
 
 
 def test_watchdog_over_pty_stops_wheels_and_reports_flag():
