@@ -30,6 +30,7 @@ import serial
 from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
+    PROTOCOL_VERSION,
     Ack,
     Configure,
     ErrorCode,
@@ -208,14 +209,27 @@ def test_size_target_fails_over_budget(built):
 
 def test_handshake_reports_version_mode_and_rates(link):
     reply = _handshake(link)
-    assert reply == HelloReply(version=1, mode=Mode.REALTIME, watchdog_timeout_ms=500,
-                               feedback_rate_hz=50, control_rate_hz=CONTROL_RATE_HZ)
+    assert reply == HelloReply(version=PROTOCOL_VERSION, mode=Mode.REALTIME,
+                               watchdog_timeout_ms=500, feedback_rate_hz=50,
+                               control_rate_hz=CONTROL_RATE_HZ)
     seq = link.send(Configure(300, 20))
     ack = link.wait(lambda m: not isinstance(m, Feedback))
     assert (ack.acked_seq, ack.acked_type) == (seq, Configure.TYPE)
     link.send(Heartbeat(0xDEADBEEF))
     hb = link.wait(lambda m: isinstance(m, HeartbeatReply))
     assert hb.token == 0xDEADBEEF
+
+
+def test_feedback_reports_no_gyro(board):
+    """Protocol v2: the reference board has no gyro fitted (board.h GYRO_FITTED 0), so
+    every FEEDBACK carries gyro_z_rad_s as absent (NaN on the wire), which the host reads
+    as None, also while the wheels turn."""
+    with SerialDriveBase(board.path, control_rate_hz=30) as base:
+        base.set_wheel_velocities(3.0, -3.0)
+        fbs = [base.tick() for _ in range(10)]
+        base.stop()
+    assert fbs[-1].ticks_left > 0 and fbs[-1].ticks_right < 0  # it was turning
+    assert all(fb.gyro_z_rad_s is None for fb in fbs)
 
 
 def test_heartbeats_do_not_feed_the_watchdog_and_feedback_is_periodic(link):
@@ -359,7 +373,7 @@ REFUSAL_CASES = [
     # (name, session first?, wire bytes, expected error)
     ("unknown type", True, _raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
     ("bad length", True, _raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
-    ("bad version", False, encode(Hello(version=2), 100), ErrorCode.BAD_VERSION),
+    ("bad version", False, encode(Hello(version=1), 100), ErrorCode.BAD_VERSION),
     ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),
     ("configure range", True, encode(Configure(5, 50), 100), ErrorCode.OUT_OF_RANGE),
     ("NaN velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),

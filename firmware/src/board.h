@@ -63,6 +63,12 @@
 #define DEFAULT_WATCHDOG_MS 500u
 #define DEFAULT_FEEDBACK_HZ 50u
 
+/* ---- gyro (protocol v2 FEEDBACK gyro_z_rad_s) --------------------------------------------
+ * The reference board has no yaw-rate gyro: every FEEDBACK reports gyro_z_rad_s as absent
+ * (NaN on the wire; the host sees None). A board with one fits it and writes its reading
+ * in send_feedback() (protocol.c). */
+#define GYRO_FITTED 0
+
 /* ---- wheels (Kobuki class, robot.drive.WheelParams defaults) ---------------------------- */
 #define TICKS_PER_REV 2578.33f      /* encoder counts per wheel revolution, x4 decoding */
 #define TICKS_PER_RAD (TICKS_PER_REV / 6.2831853f)

@@ -148,9 +148,12 @@ uint8_t proto_flags(void)
     return f;
 }
 
+/* f64 gyro_z_rad_s when the board has no gyro: a quiet NaN, 00 00 00 00 00 00 f8 7f */
+static const uint8_t no_gyro_f64[8] = {0, 0, 0, 0, 0, 0, 0xF8, 0x7F};
+
 static void send_feedback(void)
 {
-    uint8_t body[15];
+    uint8_t body[23];
     uint32_t t_us;
     int32_t left, right;
     board_sample(&t_us, &left, &right);
@@ -159,6 +162,10 @@ static void send_feedback(void)
     wr32(body + 8, (uint32_t)right);
     body[12] = proto_flags();
     wr16(body + 13, g_proto.last_cmd_seq);
+    /* protocol v2: the reference board has no gyro fitted (board.h GYRO_FITTED 0), so
+     * gyro_z_rad_s is always "absent"; a board with one writes its f64 here instead */
+    for (uint8_t i = 0; i < 8; i++)
+        body[15 + i] = no_gyro_f64[i];
     send(MSG_FEEDBACK, body, sizeof body);
 }
 
@@ -218,7 +225,7 @@ static int8_t body_len(uint8_t type)
     case MSG_CONFIGURE: return 4;
     case MSG_HEARTBEAT: return 4;
     case MSG_HELLO_REPLY: return 8;
-    case MSG_FEEDBACK: return 15;
+    case MSG_FEEDBACK: return 23;
     case MSG_ACK: return 3;
     case MSG_REFUSE: return 4;
     case MSG_HEARTBEAT_REPLY: return 5;

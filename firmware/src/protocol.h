@@ -1,4 +1,4 @@
-/* protocol.h -- device side of the apfnav drive-bridge protocol v1 (docs/protocol.md).
+/* protocol.h -- device side of the apfnav drive-bridge protocol v2 (docs/protocol.md).
  *
  * Portable C99, no AVR headers: the board supplies the hooks declared at the end.
  * Behaviour follows the Python reference device, apfnav.bridge.firmware.VirtualFirmware
@@ -11,7 +11,7 @@
 
 #include <stdint.h>
 
-#define PROTOCOL_VERSION 1
+#define PROTOCOL_VERSION 2         /* v2: FEEDBACK carries gyro_z_rad_s (f64) */
 #define MAX_FRAME_LEN 32
 #define MAX_ENCODED_LEN 33          /* 32 + 32/254 + 1 */
 
