@@ -513,7 +513,8 @@ class SerialDriveBase(DriveBase):
         every ``retransmit_interval_s``) for at most ``reply_timeout_s``; without an answer
         the latest feedback is returned unchanged (same ``device_time_us``; LINK_DOWN set
         when the link is down). Without a session it sleeps one period and returns.
-        Real time: keep-alive re-send, sleep to the next period, latest feedback.
+        Real time: keep-alive re-send, sleep to the next period, latest feedback; the sleep
+        ends early when the link goes down during it (``link_up`` false from then on).
         """
         if self.lockstep:
             return self._tick_lockstep()
@@ -527,9 +528,20 @@ class SerialDriveBase(DriveBase):
         if self._next_tick_s is None or now - self._next_tick_s > period:
             self._next_tick_s = now
         self._next_tick_s += period
-        delay = self._next_tick_s - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        with self._cond:
+            # Sleep to the period's end, but return as soon as a link that was up goes down
+            # (no valid frame for link_timeout_s): the caller stops the wheels then, not up to
+            # one period later. A link already down sleeps the whole period (no busy loop).
+            was_up = self._link_up_locked(time.monotonic())
+            while True:
+                now = time.monotonic()
+                delay = self._next_tick_s - now
+                if delay <= 0 or (was_up and not self._link_up_locked(now)):
+                    break
+                if was_up:
+                    delay = min(delay, max(self._last_rx_s + self.link_timeout_s - now, 0.0)
+                                + 1e-4)
+                self._cond.wait(delay)
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
