@@ -80,6 +80,9 @@ class LinkStats(LinkCounters):
         ``link_timeout_s``) after the first handshake.
     link_down_s: total time the link was down after the first handshake (s).
     retransmits: lockstep commands sent again while waiting for their feedback.
+    heartbeats_sent, heartbeat_replies: HEARTBEAT frames written (one every
+        ``heartbeat_interval_s`` while the link is ready) and HEARTBEAT_REPLY frames
+        received (a device answers each one).
     rtt_count, rtt_p50_ms, rtt_p99_ms, rtt_max_ms: wheel command (SET_WHEELS / STOP) to
         the first frame acknowledging it, over the last 8192 commands (ms; nan if none).
     last_error: the last open / handshake error, or None.
@@ -90,6 +93,8 @@ class LinkStats(LinkCounters):
     link_down_events: int = 0
     link_down_s: float = 0.0
     retransmits: int = 0
+    heartbeats_sent: int = 0
+    heartbeat_replies: int = 0
     rtt_count: int = 0
     rtt_p50_ms: float = math.nan
     rtt_p99_ms: float = math.nan
@@ -210,6 +215,7 @@ class SerialDriveBase(DriveBase):
         self._down_total_s = 0.0
         self._counts = collections.Counter()
         self._next_tick_s: float | None = None
+        self._tick_saw_up = True  # the link state the last real-time tick returned with
 
         self._open()  # raises PortError naming the port
         self._thread = threading.Thread(target=self._run, name=f"serial-base {url}", daemon=True)
@@ -360,7 +366,8 @@ class SerialDriveBase(DriveBase):
             return
         if now - self._last_hb_s >= self.heartbeat_interval_s:
             self._last_hb_s = now
-            self._write(self._frame(Heartbeat(self._tx_seq))[1])
+            if self._write(self._frame(Heartbeat(self._tx_seq))[1]):
+                self._counts["heartbeats_sent"] += 1
         if now - self._last_rx_s > self.link_timeout_s:
             with self._cond:
                 self._cond.notify_all()  # wake a lockstep tick waiting on a dead link
@@ -402,7 +409,7 @@ class SerialDriveBase(DriveBase):
                         finally:
                             self._cond.acquire()
                 elif isinstance(msg, HeartbeatReply):
-                    pass
+                    self._counts["heartbeat_replies"] += 1
                 self._cond.notify_all()
 
     def _on_hello_reply(self, seq: int, msg: HelloReply, now: float) -> None:
@@ -530,18 +537,22 @@ class SerialDriveBase(DriveBase):
         self._next_tick_s += period
         with self._cond:
             # Sleep to the period's end, but return as soon as a link that was up goes down
-            # (no valid frame for link_timeout_s): the caller stops the wheels then, not up to
-            # one period later. A link already down sleeps the whole period (no busy loop).
-            was_up = self._link_up_locked(time.monotonic())
+            # (no valid frame for link_timeout_s), also when it went down since the last
+            # tick returned: the caller stops the wheels then, not up to one period later.
+            # A link already reported down sleeps the whole period (no busy loop).
+            was_up = self._tick_saw_up
             while True:
                 now = time.monotonic()
+                up = self._link_up_locked(now)
                 delay = self._next_tick_s - now
-                if delay <= 0 or (was_up and not self._link_up_locked(now)):
+                if delay <= 0 or (was_up and not up):
                     break
-                if was_up:
+                if up:
                     delay = min(delay, max(self._last_rx_s + self.link_timeout_s - now, 0.0)
                                 + 1e-4)
+                was_up = was_up or up
                 self._cond.wait(delay)
+            self._tick_saw_up = up
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
@@ -612,7 +623,8 @@ class SerialDriveBase(DriveBase):
                 refusals=c["refusals"], frames_sent=c["frames_sent"],
                 reconnects=c["reconnects"], link_losses=c["link_losses"],
                 link_down_events=c["link_down_events"], link_down_s=down_s,
-                retransmits=c["retransmits"], rtt_count=len(rtt),
+                retransmits=c["retransmits"], heartbeats_sent=c["heartbeats_sent"],
+                heartbeat_replies=c["heartbeat_replies"], rtt_count=len(rtt),
                 rtt_p50_ms=_percentile(rtt, 50), rtt_p99_ms=_percentile(rtt, 99),
                 rtt_max_ms=rtt[-1] if rtt else math.nan,
                 last_error=getattr(self, "_last_error_text", None),

@@ -35,7 +35,7 @@ HOST_CFLAGS ?= -O2 -g -std=gnu99 -Wall -Wextra -Werror
 FW_SRC := src/main.c src/protocol.c src/control.c
 FW_HDR := $(wildcard src/*.h)
 SIM_SRC := sim/emulated_base.c sim/motor_model.c
-SIM_HDR := $(wildcard sim/*.h)
+SIM_HDR := $(wildcard sim/*.h) src/protocol.h
 
 .PHONY: all sim-host size flash clean
 all: $(BUILD)/apfnav_base.elf $(BUILD)/apfnav_base.hex $(BUILD)/emulated-base size

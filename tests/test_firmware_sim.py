@@ -28,7 +28,6 @@ import numpy as np
 import pytest
 import serial
 from apfnav.bridge.cobs import cobs_encode
-from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -49,7 +48,6 @@ from apfnav.bridge.protocol import (
 )
 from apfnav.bridge.serial_base import SerialDriveBase
 from apfnav.robot.drive import StatusFlags, WheelParams
-from test_bridge_firmware import IntegratingMotor
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
@@ -316,34 +314,6 @@ def test_ticks_wrap_like_int32(built):
     assert (rest.ticks_right - start) % 2**32 == int(m.group(2))
 
 
-def test_watchdog_stops_the_wheels_after_its_timeout(link):
-    """The reply to the last SET_WHEELS is stamped t0 (just after the command was applied):
-    the first feedback flagged WATCHDOG_TRIPPED is stamped no earlier than t0 + timeout
-    (less 1 ms for the reply's own stamping) and no later than one control period plus
-    one feedback period after it; then the wheels come to rest (the counts stop)."""
-    _handshake(link)
-    link.send(Configure(300, 50))
-    link.wait(lambda m: not isinstance(m, Feedback))
-    seq = link.send(SetWheels(8.0, 8.0))
-    t0 = link.wait(lambda m: isinstance(m, Feedback) and m.ack_seq == seq).device_time_us
-    trip = link.wait(lambda m: isinstance(m, Feedback)
-                     and bool(m.flags & StatusFlags.WATCHDOG_TRIPPED))
-    assert trip.ticks_left > 0 and trip.ticks_right > 0
-    late_us = trip.device_time_us - t0 - 300_000
-    assert -1_000 <= late_us <= 1_000_000 // CONTROL_RATE_HZ + 20_000
-    # decelerate at 40 rad/s^2 (0.2 s from 8 rad/s) plus the motor's lag, then rest
-    rest = link.wait(lambda m: isinstance(m, Feedback)
-                     and m.device_time_us - trip.device_time_us >= 800_000)
-    later = link.wait(lambda m: isinstance(m, Feedback)
-                      and m.device_time_us - rest.device_time_us >= 300_000)
-    assert (later.ticks_left, later.ticks_right) == (rest.ticks_left, rest.ticks_right)
-    assert later.flags & StatusFlags.WATCHDOG_TRIPPED
-    seq = link.send(Stop())  # a wheel command clears the flag
-    link.wait(lambda m: getattr(m, "acked_seq", None) == seq)
-    fb = link.wait(lambda m: isinstance(m, Feedback))
-    assert not fb.flags & StatusFlags.WATCHDOG_TRIPPED
-
-
 def test_duplicate_and_stale_commands_are_dropped(link):
     """Sequence tracking (protocol.md section 4): a repeated or older `seq` gets no answer;
     the next new one does. STOP is answered by ACK (never sent periodically), and replies
@@ -360,48 +330,15 @@ def test_duplicate_and_stale_commands_are_dropped(link):
     assert link.wait(lambda m: not isinstance(m, Feedback)) == Ack(12, Stop.TYPE)
 
 
-# -- refusals: same answers as the Python reference device ------------------------------------
+# -- refusals ----------------------------------------------------------------------------------
+# The refusal codes, the watchdog, heartbeats and reconnects are checked against this board
+# and the Python reference device alike in tests/test_bridge_conformance.py.
 
 def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
     """A frame with a valid CRC around any type and body (the codec refuses to build these)."""
     frame = struct.pack("<BH", msg_type, seq) + body
     frame += struct.pack("<H", binascii.crc_hqx(frame, 0))
     return b"\x00" + cobs_encode(frame) + b"\x00"
-
-
-REFUSAL_CASES = [
-    # (name, session first?, wire bytes, expected error)
-    ("unknown type", True, _raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
-    ("bad length", True, _raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
-    ("bad version", False, encode(Hello(version=1), 100), ErrorCode.BAD_VERSION),
-    ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),
-    ("configure range", True, encode(Configure(5, 50), 100), ErrorCode.OUT_OF_RANGE),
-    ("NaN velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
-     ErrorCode.OUT_OF_RANGE),
-    ("device-to-host type", True, encode(Feedback(), 100), ErrorCode.WRONG_DIRECTION),
-]
-
-
-def _virtual_answer(session: bool, wire: bytes) -> list[Message]:
-    fw = VirtualFirmware(IntegratingMotor(control_rate_hz=60))
-    dec = FrameDecoder()
-    if session:
-        fw.receive(encode(Hello(), 99), 0.0)
-    return [m for _, m in dec.feed(fw.receive(wire, 0.0))]
-
-
-@pytest.mark.parametrize("name,session,wire,error", REFUSAL_CASES,
-                         ids=[c[0] for c in REFUSAL_CASES])
-def test_refusals_match_the_python_reference(link, name, session, wire, error):
-    expected = _virtual_answer(session, wire)
-    assert len(expected) == 1 and isinstance(expected[0], Refuse)
-    assert expected[0].error == error
-    if session:
-        link.send(Hello(), seq=99)
-        link.wait(lambda m: isinstance(m, HelloReply))
-    link.write(wire)
-    got = link.wait(lambda m: isinstance(m, Refuse))
-    assert got == expected[0]
 
 
 def test_motor_fault_input_refuses_set_wheels(board, link):
@@ -444,13 +381,3 @@ def test_garbage_and_damaged_frames_are_ignored_and_the_session_survives(link):
     got = link.wait(lambda m: isinstance(m, Refuse)
                     or (isinstance(m, Feedback) and m.ack_seq == seq))
     assert isinstance(got, Feedback)
-
-
-def test_serial_drive_base_reconnects_after_the_port_is_reopened(board):
-    with SerialDriveBase(board.path, control_rate_hz=30) as base:
-        assert base.link_up
-    with SerialDriveBase(board.path, control_rate_hz=30) as base:
-        assert base.link_up
-        base.set_wheel_velocities(1.0, 1.0)
-        fb = base.tick()
-        assert fb is not None and not fb.flags & StatusFlags.LINK_DOWN

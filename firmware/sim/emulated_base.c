@@ -22,6 +22,7 @@
 #include <pty.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
@@ -37,6 +38,12 @@
 #include "sim_time.h"
 
 #include "motor_model.h"
+
+/* The firmware's own types, laid out as on the AVR (no padding: every AVR type has
+ * alignment 1), to read its counters from the emulated RAM at exit. */
+#pragma pack(push, 1)
+#include "../src/protocol.h"
+#pragma pack(pop)
 
 #define IO_PERIOD_US 200u
 #define HOST_BUF 4096u
@@ -285,6 +292,31 @@ static int open_pty(char *name, size_t cap)
     return 0;
 }
 
+/* Print the firmware's link counters (g_proto.stats in its RAM, located by the ELF's
+ * symbol table) as "proto_stats name=value ..." on stderr. */
+static void report_proto_stats(const elf_firmware_t *fw)
+{
+    for (uint32_t i = 0; i < fw->symbolcount; i++) {
+        const avr_symbol_t *sym = fw->symbol[i];
+        if (strcmp(sym->symbol, "g_proto") != 0)
+            continue;
+        uint32_t at = (sym->addr & 0xFFFFu) + (uint32_t)offsetof(struct proto, stats);
+        if (at + sizeof(struct proto_stats) > g_avr->ramend + 1u)
+            break;
+        struct proto_stats st;
+        memcpy(&st, g_avr->data + at, sizeof st);
+        fprintf(stderr,
+                "emulated-base: proto_stats frames_good=%u crc_errors=%u cobs_errors=%u "
+                "short_frames=%u oversized=%u protocol_errors=%u seq_gaps=%u duplicates=%u "
+                "refusals=%u commands=%u watchdog_trips=%u tx_dropped=%u\n",
+                st.frames_good, st.crc_errors, st.cobs_errors, st.short_frames, st.oversized,
+                st.protocol_errors, st.seq_gaps, st.duplicates, st.refusals, st.commands,
+                st.watchdog_trips, st.tx_dropped);
+        return;
+    }
+    fprintf(stderr, "emulated-base: proto_stats unavailable (no g_proto symbol)\n");
+}
+
 int main(int argc, char **argv)
 {
     const char *elf = NULL, *mcu = "atmega328p";
@@ -388,6 +420,7 @@ int main(int argc, char **argv)
             (unsigned long long)g_count.bytes_in, (unsigned long long)g_count.bytes_out,
             (unsigned long long)g_count.tx_dropped, (unsigned long long)g_count.encoder_edges,
             (long long)g_wheels[0].s.count, (long long)g_wheels[1].s.count, state);
+    report_proto_stats(&fw);
     close(g_master);
     close(g_slave);
     if (state == cpu_Crashed) {
