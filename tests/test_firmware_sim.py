@@ -203,6 +203,45 @@ def test_size_target_fails_over_budget(built):
     assert "over budget" in done.stdout
 
 
+def _intel_hex_image(text: str) -> bytes:
+    """The bytes of an Intel HEX file (data records at their addresses, checksums checked)."""
+    image = bytearray()
+    base = 0
+    for line in text.split():
+        rec = bytes.fromhex(line[1:])
+        assert line[0] == ":" and sum(rec) & 0xFF == 0, line
+        n, addr, kind, data = rec[0], int.from_bytes(rec[1:3], "big"), rec[3], rec[4:-1]
+        assert len(data) == n
+        if kind == 0:
+            at = base + addr
+            image.extend(b"\xff" * max(0, at + n - len(image)))
+            image[at:at + n] = data
+        elif kind in (2, 4):
+            base = int.from_bytes(data, "big") << (4 if kind == 2 else 16)
+    return bytes(image)
+
+
+def test_make_flash_runs_avrdude_with_the_built_image(built, tmp_path):
+    """``make flash PORT=...`` (dry run: ``make -n``; no board here) calls avrdude for the
+    ATmega328P through the Arduino bootloader on that port, writing build/apfnav_base.hex,
+    and that file holds exactly the ELF's flash image (.text + .data)."""
+    done = subprocess.run(["make", "-s", "-n", "-C", str(FIRMWARE), "flash",
+                           "PORT=/dev/ttyUSB7"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    cmd = done.stdout.strip().splitlines()[-1].split()
+    assert cmd[0] == "avrdude"
+    opts = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    assert opts["-p"] == "atmega328p" and opts["-c"] == "arduino"
+    assert opts["-P"] == "/dev/ttyUSB7" and opts["-b"] == "115200"
+    # -D: no chip erase, which would take the Arduino bootloader with it
+    assert "flash:w:build/apfnav_base.hex:i" in cmd and "-D" in cmd
+    binary = tmp_path / "flash.bin"
+    subprocess.run(["avr-objcopy", "-O", "binary", "-R", ".eeprom", str(ELF), str(binary)],
+                   check=True, timeout=60)
+    hex_image = _intel_hex_image((FIRMWARE / "build" / "apfnav_base.hex").read_text())
+    assert hex_image == binary.read_bytes() and len(hex_image) > 1000
+
+
 # -- session --------------------------------------------------------------------------------------
 
 def test_handshake_reports_version_mode_and_rates(link):
@@ -267,6 +306,48 @@ def test_serial_drive_base_drives_the_wheels_at_the_commanded_speed(board):
         assert right == pytest.approx(right_cmd, rel=0.03)
         assert fb.flags == StatusFlags.NONE
         base.stop()
+
+
+STEP_SETTLE_S = 1.0
+"""Stated settling time of a wheel-velocity step from rest (device time, s): from then on
+every 100-ms speed estimate is within STEP_BAND of the set-point."""
+STEP_BAND = 0.02
+STEP_OVERSHOOT = 0.10
+"""Largest overshoot of a 100-ms speed estimate above the set-point (fraction). The ramp
+(40 rad/s^2) winds the PI integrator up a little: about 7 % at 5 rad/s."""
+
+
+@pytest.mark.parametrize("left_cmd, right_cmd", [(5.0, -2.5), (-8.0, 3.0)])
+def test_a_wheel_velocity_step_settles_within_the_stated_time_and_error(board, left_cmd,
+                                                                         right_cmd):
+    """SerialDriveBase drives the emulated board (real time, feedback at 100 Hz): after a
+    step from rest, the wheel speeds measured from the encoder ticks over 100 ms windows of
+    device time stay within STEP_BAND of the set-points from STEP_SETTLE_S on, never
+    exceed them by more than STEP_OVERSHOOT, and turn the commanded way from the start."""
+    with SerialDriveBase(board.path, control_rate_hz=30, feedback_rate_hz=100) as base:
+        base.set_wheel_velocities(left_cmd, right_cmd)
+        samples = [base.tick()]
+        t0 = samples[0].device_time_us
+        while samples[-1].device_time_us - t0 < (STEP_SETTLE_S + 0.6) * 1e6:
+            samples.append(base.tick())
+        base.stop()
+    t = np.array([fb.device_time_us - t0 for fb in samples]) * 1e-6
+    ticks = np.array([[fb.ticks_left, fb.ticks_right] for fb in samples], dtype=float)
+    for wheel, cmd in ((0, left_cmd), (1, right_cmd)):
+        ends, speeds = [], []
+        for i in range(len(t)):
+            j = int(np.searchsorted(t, t[i] + 0.1))
+            if j < len(t):
+                speeds.append((ticks[j, wheel] - ticks[i, wheel]) / TICKS_PER_RAD
+                              / (t[j] - t[i]))
+                ends.append(t[j])
+        ends, speeds = np.array(ends), np.array(speeds)
+        rel = speeds / cmd
+        assert np.all(rel[ends > 0.15] > 0)  # the commanded direction
+        assert rel.max() <= 1 + STEP_OVERSHOOT, rel.max()
+        settled = rel[ends - 0.1 >= STEP_SETTLE_S]  # windows that start after the stated time
+        assert len(settled) >= 5
+        assert np.all(np.abs(settled - 1) <= STEP_BAND), settled
 
 
 def test_decoded_ticks_equal_the_motor_models_edges(board, link):
