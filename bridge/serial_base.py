@@ -637,7 +637,7 @@ class SerialDriveBase(DriveBase):
         ``frames_sent``, ``crc_errors``, ``bad_frames`` (COBS, short, oversized,
         protocol errors), ``seq_gaps``, ``duplicates``, ``reconnects``,
         ``link_losses``, ``link_down_events``, ``link_down_s``, ``retransmits``,
-        ``rtt_p50_ms``, ``rtt_p99_ms``, ``rtt_max_ms``, ``last_error``.
+        ``heartbeats_sent``, ``heartbeat_replies``, ``rtt_p50_ms``, ``rtt_p99_ms``, ``rtt_max_ms``, ``last_error``.
         """
         st = self.stats
 
@@ -654,6 +654,7 @@ class SerialDriveBase(DriveBase):
             "reconnects": st.reconnects, "link_losses": st.link_losses,
             "link_down_events": st.link_down_events, "link_down_s": st.link_down_s,
             "retransmits": st.retransmits,
+            "heartbeats_sent": st.heartbeats_sent, "heartbeat_replies": st.heartbeat_replies,
             "rtt_p50_ms": num(st.rtt_p50_ms), "rtt_p99_ms": num(st.rtt_p99_ms),
             "rtt_max_ms": num(st.rtt_max_ms), "last_error": st.last_error,
         }
