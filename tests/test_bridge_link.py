@@ -443,3 +443,36 @@ def test_device_clock_wrap_unwrapped_by_host_ticks_wrap_like_int32():
         assert host_t == motor_t
         assert host_ticks == wrap_i32(motor_ticks)
     assert got[-1][1] < 0 < got[0][1]   # the left counter wrapped through int32 max
+
+
+def test_handshake_state_machine():
+    """bridge/handshake.py: HELLO retry pacing, the CONFIGURE ack completing a session
+    (and only that ack), sessions counted for reconnects, restart and back-off, and the
+    version probe started once on a BAD_VERSION refusal."""
+    from apfnav.bridge.handshake import HELLO_RETRY_S, VERSION_PROBE_S, Handshake
+
+    hs = Handshake()
+    assert hs.hello_due(0.0) and not hs.expects_reply() and not hs.had_session
+    hs.hello_sent(5, 0.0)
+    assert hs.expects_reply() and not hs.hello_due(HELLO_RETRY_S / 2)
+    assert hs.hello_due(2 * HELLO_RETRY_S)
+    hs.configure_sent(6)
+    assert not hs.acked(5) and not hs.ready  # an ACK of something else
+    assert hs.acked(6) and hs.ready and hs.sessions == 1 and hs.had_session
+    assert not hs.acked(6) and hs.sessions == 1  # a duplicate ACK changes nothing
+    assert not hs.hello_due(100.0) and not hs.expects_reply()
+    hs.down()
+    assert not hs.ready and hs.had_session
+    hs.restart(retry_at_s=10.0)  # back off: no HELLO before 10 s + the retry interval
+    assert not hs.hello_due(10.05) and hs.hello_due(10.0 + 2 * HELLO_RETRY_S)
+    hs.hello_sent(7, 11.0)
+    hs.configure_sent(8)
+    assert hs.acked(8) and hs.sessions == 2  # a reconnect
+    probe = Handshake()
+    assert probe.refused_version(1.0) == (1,)  # one HELLO of each older version
+    assert not probe.hello_due(1.0)  # no HELLO of ours while the probe runs
+    assert not probe.probe_expired(1.0 + VERSION_PROBE_S / 2)
+    assert probe.probe_expired(1.0 + VERSION_PROBE_S)
+    assert probe.refused_version(2.0) is None  # refused again: give up
+    assert "refused protocol version 2" in probe.refusal_text("/dev/x")
+    assert "version 1" in probe.refusal_text("/dev/x")
