@@ -269,6 +269,42 @@ def test_feedback_reports_no_gyro(board):
     assert all(fb.gyro_z_rad_s is None for fb in fbs)
 
 
+GYRO_COUNT_RAD_S = 5000 / 1024 / (6 * 180 / math.pi)
+"""One ADC count of the emulated analog gyro (4.9 mV at 6 mV per deg/s), rad/s."""
+
+
+def test_a_gyro_build_reports_the_motor_models_yaw_rate(built):
+    """A build with GYRO_FITTED=1 samples the analog gyro the emulated board models on A4
+    (ADXRS620 class) and sends its rate in FEEDBACK: about 0 at rest, and while turning on
+    the spot the body yaw rate r (w_r - w_l) / L of the wheel speeds the encoders measured,
+    clockwise negative, to within two ADC counts (the 10-bit quantisation, and simavr's
+    1023-count scale against the datasheet's 1024)."""
+    gyro_dir = FIRMWARE / "build" / "gyro"
+    done = subprocess.run(["make", "-B", "-s", "-C", str(FIRMWARE), "BUILD=build/gyro",
+                           "AVR_EXTRA=-DGYRO_FITTED=1", "build/gyro/apfnav_base.elf"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    b = EmulatedBoard(gyro_dir / "apfnav_base.elf")
+    wheel = WheelParams()
+    try:
+        with SerialDriveBase(b.path, control_rate_hz=30) as base:
+            rest = [base.tick().gyro_z_rad_s for _ in range(5)]
+            base.set_wheel_velocities(3.0, -3.0)
+            turning = [base.tick() for _ in range(60)]  # 2 s: settled after 1 s
+            base.stop()
+    finally:
+        assert b.close() == 0, b.report
+    assert all(abs(g) <= GYRO_COUNT_RAD_S for g in rest), rest
+    a, z = turning[30], turning[-1]
+    dt_s = (z.device_time_us - a.device_time_us) * 1e-6
+    w_l = (z.ticks_left - a.ticks_left) / TICKS_PER_RAD / dt_s
+    w_r = (z.ticks_right - a.ticks_right) / TICKS_PER_RAD / dt_s
+    yaw = wheel.wheels_to_twist(w_l, w_r)[1]
+    assert yaw < -0.8  # turning clockwise at about r * 6 / L = 0.91 rad/s
+    for fb in turning[30:]:
+        assert fb.gyro_z_rad_s == pytest.approx(yaw, abs=2 * GYRO_COUNT_RAD_S)
+
+
 def test_heartbeats_do_not_feed_the_watchdog_and_feedback_is_periodic(link):
     """Feedback arrives at the configured rate in device time; heartbeats alone let the
     watchdog trip at boot + timeout (no wheel command was ever sent)."""

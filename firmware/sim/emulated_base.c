@@ -29,6 +29,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_adc.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
@@ -157,6 +158,27 @@ static void uart_xoff_hook(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq; (void)value; (void)param;
     g_xoff = 1;
+}
+
+/* ---- gyro: an analog yaw-rate sensor on ADC4 (firmware board.h, GYRO_FITTED builds) --------
+ * The body yaw rate of the two modelled wheels, r (w_right - w_left) / L (Kobuki: r =
+ * 35 mm, L = 230 mm; no slip), as the ADXRS620-class output: 2500 mV + 6 mV per deg/s,
+ * clipped to 0..5000 mV, in whole mV. Updated every 1 ms; a firmware without the gyro
+ * never reads it. */
+#define GYRO_WHEEL_RADIUS_M 0.035
+#define GYRO_WHEEL_SEPARATION_M 0.230
+#define GYRO_ADC_CHANNEL 4
+static avr_irq_t *g_gyro_adc;
+
+static avr_cycle_count_t gyro_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    double yaw = GYRO_WHEEL_RADIUS_M * (g_wheels[1].s.w_rad_s - g_wheels[0].s.w_rad_s)
+                 / GYRO_WHEEL_SEPARATION_M;
+    double mv = 2500.0 + yaw * (6.0 * 180.0 / M_PI);
+    mv = mv < 0.0 ? 0.0 : mv > 5000.0 ? 5000.0 : mv;
+    avr_raise_irq(g_gyro_adc, (uint32_t)lround(mv));
+    return when + avr_usec_to_cycles(avr, 1000);
 }
 
 static avr_cycle_count_t io_timer(avr_t *avr, avr_cycle_count_t when, void *param)
@@ -390,6 +412,10 @@ int main(int argc, char **argv)
         avr_cycle_timer_register_usec(g_avr, 1000, wheel_timer, &g_wheels[k]);
     }
     avr_cycle_timer_register_usec(g_avr, IO_PERIOD_US, io_timer, NULL);
+    g_avr->vcc = g_avr->avcc = g_avr->aref = 5000;     /* mV: the ADC's AVCC reference */
+    g_gyro_adc = avr_io_getirq(g_avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + GYRO_ADC_CHANNEL);
+    avr_raise_irq(g_gyro_adc, 2500);
+    avr_cycle_timer_register_usec(g_avr, 1000, gyro_timer, NULL);
     g_avr->sleep = sleep_hook;
 
     struct sigaction sa;

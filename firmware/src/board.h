@@ -64,10 +64,23 @@
 #define DEFAULT_FEEDBACK_HZ 50u
 
 /* ---- gyro (protocol v2 FEEDBACK gyro_z_rad_s) --------------------------------------------
- * The reference board has no yaw-rate gyro: every FEEDBACK reports gyro_z_rad_s as absent
- * (NaN on the wire; the host sees None). A board with one fits it and writes its reading
- * in send_feedback() (protocol.c). */
+ * Optional single-axis analog yaw-rate gyro (ADXRS620 class: ratiometric output, null at
+ * half supply, 6 mV per deg/s, +-300 deg/s) on A4 (PC4, ADC4, AVCC reference). The
+ * reference board has none: GYRO_FITTED 0 (the default) reports gyro_z_rad_s absent in
+ * every FEEDBACK (NaN on the wire; the host sees None) and leaves A4 alone. Build with
+ * AVR_EXTRA=-DGYRO_FITTED=1 when one is wired: the ADC is sampled each control period
+ * (10 bits: 4.9 mV = 0.014 rad/s per count) and FEEDBACK carries the rate, rad/s,
+ * counter-clockwise positive (mount the sensor's axis up, or flip GYRO_INVERT). */
+#ifndef GYRO_FITTED
 #define GYRO_FITTED 0
+#endif
+#define GYRO_ADC_CHANNEL 4u
+#define GYRO_NULL_MV 2500.0f        /* output at zero rate (mV) */
+#define GYRO_MV_PER_RAD_S 343.775f  /* 6 mV per deg/s */
+#define GYRO_VREF_MV 5000.0f        /* AVCC */
+#ifndef GYRO_INVERT
+#define GYRO_INVERT 0
+#endif
 
 /* ---- wheels (Kobuki class, robot.drive.WheelParams defaults) ---------------------------- */
 #define TICKS_PER_REV 2578.33f      /* encoder counts per wheel revolution, x4 decoding */

@@ -188,6 +188,46 @@ uint8_t board_input_flags(void)
     return f;
 }
 
+/* ---- gyro (board.h: optional analog yaw-rate gyro on A4) ------------------------------------ */
+#if GYRO_FITTED
+static float gyro_rad_s;
+
+static void gyro_init(void)
+{
+    DDRC &= (uint8_t)~_BV(PC4);
+    PORTC &= (uint8_t)~_BV(PC4);                      /* no pull-up on an analog input */
+    DIDR0 = _BV(ADC0D + GYRO_ADC_CHANNEL);            /* digital input buffer off */
+    ADMUX = (uint8_t)(_BV(REFS0) | GYRO_ADC_CHANNEL);  /* AVCC reference */
+    ADCSRA = _BV(ADEN) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0) | _BV(ADSC);  /* 125 kHz */
+}
+
+/* Each control period: take the finished conversion (104 us, started the period before)
+ * and start the next one; never waits. */
+static void gyro_sample(void)
+{
+    if (ADCSRA & _BV(ADSC))
+        return;
+    float mv = ((float)ADC + 0.5f) * (GYRO_VREF_MV / 1024.0f);  /* the count's midpoint */
+    float r = (mv - GYRO_NULL_MV) / GYRO_MV_PER_RAD_S;
+    gyro_rad_s = GYRO_INVERT ? -r : r;
+    ADCSRA |= _BV(ADSC);
+}
+
+uint8_t board_gyro_z(float *rad_s)
+{
+    *rad_s = gyro_rad_s;
+    return 1;
+}
+#else
+static void gyro_init(void) {}
+static void gyro_sample(void) {}
+uint8_t board_gyro_z(float *rad_s)
+{
+    (void)rad_s;
+    return 0;
+}
+#endif
+
 /* ---- motor driver --------------------------------------------------------------------------- */
 static void motor_init(void)
 {
@@ -242,6 +282,7 @@ int main(void)
     clock_init();
     encoder_init();
     motor_init();
+    gyro_init();
     control_init();
     proto_init();
     sei();
@@ -265,6 +306,7 @@ int main(void)
             board_sample(&t_us, &left, &right);
             proto_watchdog(t_us);
             control_step(left, right);
+            gyro_sample();
             control_tick_count++;
         }
         uint32_t now = board_now_us();

@@ -91,6 +91,30 @@ uint8_t f64_to_float(const uint8_t *b, float *out)
     return 1;
 }
 
+void float_to_f64(float v, uint8_t *b)
+{
+    uint32_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    uint32_t sign = bits & 0x80000000UL;
+    uint16_t e8 = (uint16_t)((bits >> 23) & 0xFF);
+    uint32_t m = bits & 0x7FFFFFUL;
+    uint32_t hi, lo;
+    if (e8 == 0xFF) {                   /* NaN or infinity: "absent" */
+        hi = 0x7FF80000UL;
+        lo = 0;
+    } else if (e8 == 0) {               /* zero or subnormal */
+        hi = sign;
+        lo = 0;
+    } else {                            /* exponent rebiased 127 -> 1023, mantissa << 29 */
+        hi = sign | ((uint32_t)(e8 - 127 + 1023) << 20) | (m >> 3);
+        lo = (m & 7UL) << 29;
+    }
+    for (uint8_t i = 0; i < 4; i++) {
+        b[i] = (uint8_t)(lo >> (8 * i));
+        b[4 + i] = (uint8_t)(hi >> (8 * i));
+    }
+}
+
 static inline void bump(uint16_t *c)
 {
     if (*c != 0xFFFF)
@@ -162,10 +186,13 @@ static void send_feedback(void)
     wr32(body + 8, (uint32_t)right);
     body[12] = proto_flags();
     wr16(body + 13, g_proto.last_cmd_seq);
-    /* protocol v2: the reference board has no gyro fitted (board.h GYRO_FITTED 0), so
-     * gyro_z_rad_s is always "absent"; a board with one writes its f64 here instead */
-    for (uint8_t i = 0; i < 8; i++)
-        body[15 + i] = no_gyro_f64[i];
+    /* protocol v2: gyro_z_rad_s, "absent" without a gyro (board.h GYRO_FITTED 0) */
+    float gyro;
+    if (board_gyro_z(&gyro))
+        float_to_f64(gyro, body + 15);
+    else
+        for (uint8_t i = 0; i < 8; i++)
+            body[15 + i] = no_gyro_f64[i];
     send(MSG_FEEDBACK, body, sizeof body);
 }
 

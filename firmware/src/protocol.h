@@ -69,6 +69,9 @@ int8_t cobs_decode(const uint8_t *in, uint8_t n, uint8_t *out, uint8_t cap);
 uint8_t cobs_encode(const uint8_t *in, uint8_t n, uint8_t *out);
 /* IEEE-754 binary64 (little-endian bytes) to float; 0 when NaN or infinite. */
 uint8_t f64_to_float(const uint8_t *b, float *out);
+/* float to IEEE-754 binary64 (little-endian bytes), exact; subnormals become 0, NaN and
+ * infinities the absent-value NaN. */
+void float_to_f64(float v, uint8_t *b);
 
 void proto_init(void);
 void proto_rx_byte(uint8_t byte);
@@ -86,6 +89,8 @@ void board_sample(uint32_t *t_us, int32_t *left, int32_t *right);
 void board_set_wheels(float left_rad_s, float right_rad_s);  /* clipped by the board */
 void board_stop_wheels(void);
 uint8_t board_input_flags(void);   /* FLAG_MOTOR_FAULT | FLAG_BUMPER from the inputs */
+/* Yaw rate of the board's gyro (rad/s, counter-clockwise positive); 0 when none fitted. */
+uint8_t board_gyro_z(float *rad_s);
 /* Queue one whole wire frame; 0 when it does not fit (then it is dropped, not queued). */
 uint8_t board_tx(const uint8_t *wire, uint8_t n);
 
