@@ -216,6 +216,10 @@ class SerialDriveBase(DriveBase):
         self._counts = collections.Counter()
         self._next_tick_s: float | None = None
         self._tick_saw_up = True  # the link state the last real-time tick returned with
+        # A link judged silent at the start of a wait may only mean that this process kept
+        # the reader thread from running (a long call holding the GIL): a tick waits this
+        # long (two blocking reads of the reader) before it believes the silence.
+        self._grace_s = 2.0 * self.read_timeout_s
 
         self._open()  # raises PortError naming the port
         self._thread = threading.Thread(target=self._run, name=f"serial-base {url}", daemon=True)
@@ -541,15 +545,18 @@ class SerialDriveBase(DriveBase):
             # tick returned: the caller stops the wheels then, not up to one period later.
             # A link already reported down sleeps the whole period (no busy loop).
             was_up = self._tick_saw_up
+            start = time.monotonic()
             while True:
                 now = time.monotonic()
                 up = self._link_up_locked(now)
                 delay = self._next_tick_s - now
-                if delay <= 0 or (was_up and not up):
+                if delay <= 0 or (was_up and not up and now - start >= self._grace_s):
                     break
                 if up:
                     delay = min(delay, max(self._last_rx_s + self.link_timeout_s - now, 0.0)
                                 + 1e-4)
+                elif was_up:  # down at the tick's start: let the reader catch up first
+                    delay = min(delay, self._grace_s - (now - start))
                 was_up = was_up or up
                 self._cond.wait(delay)
             self._tick_saw_up = up
@@ -572,8 +579,10 @@ class SerialDriveBase(DriveBase):
                 if self._reply_seq == seq or self._refused_seq == seq:
                     break
                 now = time.monotonic()
+                silent = (now - self._last_rx_s > self.link_timeout_s
+                          and now - start >= self._grace_s)
                 if (now - start >= self.reply_timeout_s or self._port is None
-                        or not self._hs.ready or now - self._last_rx_s > self.link_timeout_s):
+                        or not self._hs.ready or silent):
                     break  # no answer in time, or the device fell silent (link down)
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
@@ -584,8 +593,11 @@ class SerialDriveBase(DriveBase):
                     finally:
                         self._cond.acquire()
                     continue
-                self._cond.wait(min(self.retransmit_interval_s - (now - last_tx),
-                                    self.reply_timeout_s - (now - start)))
+                wait_s = min(self.retransmit_interval_s - (now - last_tx),
+                             self.reply_timeout_s - (now - start))
+                if now - start < self._grace_s:  # re-check the silence after the grace
+                    wait_s = min(wait_s, self._grace_s - (now - start))
+                self._cond.wait(wait_s)
         return self.latest_feedback()
 
     def close(self) -> None:
@@ -637,7 +649,8 @@ class SerialDriveBase(DriveBase):
         ``frames_sent``, ``crc_errors``, ``bad_frames`` (COBS, short, oversized,
         protocol errors), ``seq_gaps``, ``duplicates``, ``reconnects``,
         ``link_losses``, ``link_down_events``, ``link_down_s``, ``retransmits``,
-        ``heartbeats_sent``, ``heartbeat_replies``, ``rtt_p50_ms``, ``rtt_p99_ms``, ``rtt_max_ms``, ``last_error``.
+        ``heartbeats_sent``, ``heartbeat_replies``, ``rtt_p50_ms``, ``rtt_p99_ms``,
+        ``rtt_max_ms``, ``last_error``.
         """
         st = self.stats
 
