@@ -209,14 +209,14 @@ class BaseGuard:
         """Command the twist (zero unless the link is ok), tick, and judge the link."""
         if self.watch.state is not LinkState.OK:
             v_m_s = omega_rad_s = 0.0
+        unreachable = False
         try:
             self.base.set_twist(v_m_s, omega_rad_s)
             fb = self.base.tick()
             link_up = self.base.link_up
         except BaseUnreachable as exc:  # e.g. a simulated base that can no longer step
-            fb, link_up = None, False
+            fb, link_up, unreachable = None, False, True
             self.last_error = str(exc)
-            self.pace(self.base.control_period_s)
         t_s, fresh = self.clock.update(fb) if fb is not None else (self.clock.t_s, False)
         state = self.watch.update(self.wall(), fresh=fresh, link_up=link_up)
         if state is LinkState.STOPPING:
@@ -225,6 +225,8 @@ class BaseGuard:
                 self.base.stop()
             except BaseUnreachable:
                 pass
+        if unreachable:  # after the stop: retry at the control rate, not in a busy loop
+            self.pace(self.base.control_period_s)
         return GuardedTick(fb, t_s, state)
 
     def describe_loss(self, port: str) -> str:

@@ -11,7 +11,9 @@ fault: the outcome (``lost``, ``resumed``, ``reconnected``, ``drove``), the wall
 from the fault to the host commanding the wheels to stop (the guard's ``stopping``
 tick, ms), and whether the outputs (here: the host's link counters) are consistent.
 Session level: a real ``apfnav run`` against the external base, the base killed
-mid-session (exit 1, ``link_lost``, outputs valid) and SIGTERM (exit 1, outputs).
+mid-session (exit 1, ``link_lost``, outputs valid) and SIGTERM (exit 1, outputs); and a
+session on the simulated base whose PyBullet physics server is disconnected mid-run
+(exit 1, ``link_lost``, outputs valid; stop ms from the disconnect to the STOP).
 
 Bad inputs: each bad input of issue 10 through the CLI in a fresh process: refused
 when the exit code is 2 with a one-line message and no traceback; the time inside
@@ -187,6 +189,62 @@ def session_fault(world: Path, tmp: Path, name: str, seed: int) -> dict:
     return row
 
 
+def sim_server_fault(world: Path, tmp: Path) -> dict:
+    """A real session on the simulated base (in this process) whose PyBullet client is
+    disconnected from outside the base after 1 s of simulated time: the time from the
+    disconnect to the wheels commanded to stop, the exit code, the end reason, outputs."""
+    import pybullet as p
+
+    from apfnav import build
+    from apfnav.cli import main as cli_main
+
+    out = tmp / "sim_server"
+    row = {"fault": "session: sim server dies", "outcome": "?", "stop_ms": None,
+           "exit": None, "outputs_valid": False}
+    seen: dict = {}
+    real_build = build.build_session_parts
+
+    def build_with_a_dying_server(*a, **k):
+        parts = real_build(*a, **k)
+        world, base = parts.world, parts.base
+        stop = base.stop
+
+        def timed_stop() -> None:
+            if "killed" in seen and "stopped" not in seen:
+                seen["stopped"] = time.monotonic()
+            stop()
+
+        def kill() -> None:
+            if "killed" not in seen and world.time_s >= 1.0:
+                seen["killed"] = time.monotonic()
+                p.disconnect(physicsClientId=world.client)
+
+        base.stop = timed_stop
+        world.add_step_callback(kill, before=True)
+        return parts
+
+    build.build_session_parts = build_with_a_dying_server
+    try:
+        row["exit"] = cli_main(["run", str(world), "--out", str(out), "--quiet",
+                                "--set", "session.timeout_s=600",
+                                "--set", "session.goal_xy_m=[5.5,2.5]",
+                                "--set", "driver.serial.reconnect_s=1.0"])
+    finally:
+        build.build_session_parts = real_build
+    if "stopped" in seen:
+        row["stop_ms"] = (seen["stopped"] - seen["killed"]) * 1e3
+    try:
+        s = json.loads((out / "summary.json").read_text())
+        lines = (out / "log.jsonl").read_text().splitlines()
+        row["outputs_valid"] = bool(lines) and (out / "session.png").exists()
+        row["outcome"] = s["end_reason"]
+    except (OSError, ValueError, KeyError):
+        row["outcome"] = "no summary"
+    row["survived"] = bool(row["outcome"] == "link_lost" and row["exit"] == 1
+                           and row["outputs_valid"] and row["stop_ms"] is not None)
+    return row
+
+
 _CHILD = """
 import sys, time, json
 t_start = time.perf_counter()
@@ -240,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quick:
             for i, name in enumerate(("kill base", "SIGTERM")):
                 rows.append(session_fault(world, tmp, name, args.seed + 100 + i))
+            rows.append(sim_server_fault(world, tmp))
         inputs = tmp / "inputs"
         inputs.mkdir()
         for argv_, expect in make_bad_inputs(inputs):
