@@ -6,7 +6,9 @@ thread runs its own frame parser (``read(in_waiting or 1)``; ``inter_byte_timeou
 is not used -- it is VTIME in tenths of a second), answers nothing itself, and keeps
 the link state:
 
-* handshake: HELLO -> HELLO_REPLY (version, mode, rates checked) -> CONFIGURE -> ACK;
+* handshake: HELLO -> HELLO_REPLY (version, mode, rates checked) -> CONFIGURE -> ACK,
+  its state in one :class:`apfnav.bridge.handshake.Handshake` (with the version probe
+  that lets the error for an older device name both versions);
 * heartbeats every ``heartbeat_interval_s``, echoed by the device;
 * link loss: no valid frame for ``link_timeout_s`` => :attr:`SerialDriveBase.link_up`
   is False and :meth:`~SerialDriveBase.latest_feedback` carries ``StatusFlags.LINK_DOWN``;
@@ -21,6 +23,7 @@ dict for a session summary in :meth:`SerialDriveBase.link_stats`.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import threading
 import time
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 
 import serial
 from apfnav.bridge.errors import PortError, ProtocolMismatch
+from apfnav.bridge.handshake import Handshake, version_mismatch_text
 from apfnav.bridge.protocol import (
     Ack,
     Configure,
@@ -76,6 +80,9 @@ class LinkStats(LinkCounters):
         ``link_timeout_s``) after the first handshake.
     link_down_s: total time the link was down after the first handshake (s).
     retransmits: lockstep commands sent again while waiting for their feedback.
+    heartbeats_sent, heartbeat_replies: HEARTBEAT frames written (one every
+        ``heartbeat_interval_s`` while the link is ready) and HEARTBEAT_REPLY frames
+        received (a device answers each one).
     rtt_count, rtt_p50_ms, rtt_p99_ms, rtt_max_ms: wheel command (SET_WHEELS / STOP) to
         the first frame acknowledging it, over the last 8192 commands (ms; nan if none).
     last_error: the last open / handshake error, or None.
@@ -86,6 +93,8 @@ class LinkStats(LinkCounters):
     link_down_events: int = 0
     link_down_s: float = 0.0
     retransmits: int = 0
+    heartbeats_sent: int = 0
+    heartbeat_replies: int = 0
     rtt_count: int = 0
     rtt_p50_ms: float = math.nan
     rtt_p99_ms: float = math.nan
@@ -189,10 +198,7 @@ class SerialDriveBase(DriveBase):
         self._decoder = FrameDecoder()
         self._rx_seq = SeqTracker()
         self._tx_seq = 0
-        self._ready = False
-        self._hello_seq: int | None = None
-        self._hello_sent_s = -math.inf
-        self._configure_seq: int | None = None
+        self._hs = Handshake()
         self._last_rx_s = -math.inf
         self._last_hb_s = -math.inf
         self._feedback: WheelFeedback | None = None
@@ -205,23 +211,27 @@ class SerialDriveBase(DriveBase):
         self._pending: collections.OrderedDict[int, float] = collections.OrderedDict()
         self._rtt_ms: collections.deque[float] = collections.deque(maxlen=_RTT_SAMPLES)
         self._error: BaseException | None = None
-        self._had_session = False
         self._down_since: float | None = None
         self._down_total_s = 0.0
         self._counts = collections.Counter()
         self._next_tick_s: float | None = None
+        self._tick_saw_up = True  # the link state the last real-time tick returned with
+        # A link judged silent at the start of a wait may only mean that this process kept
+        # the reader thread from running (a long call holding the GIL): a tick waits this
+        # long (two blocking reads of the reader) before it believes the silence.
+        self._grace_s = 2.0 * self.read_timeout_s
 
         self._open()  # raises PortError naming the port
         self._thread = threading.Thread(target=self._run, name=f"serial-base {url}", daemon=True)
         self._thread.start()
         deadline = time.monotonic() + connect_timeout_s
         with self._cond:
-            while not self._ready and self._error is None:
+            while not self._hs.ready and self._error is None:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
                 self._cond.wait(left)
-            error, ready = self._error, self._ready
+            error, ready = self._error, self._hs.ready
         if not ready:
             self.close()
             if isinstance(error, ProtocolMismatch):
@@ -246,9 +256,7 @@ class SerialDriveBase(DriveBase):
         with self._lock:
             self._port = port
             self._decoder.reset()
-            self._ready = False
-            self._hello_seq = None
-            self._hello_sent_s = -math.inf
+            self._hs.restart()
 
     def _lose(self, port: serial.SerialBase | None, reason: str) -> None:
         """The port failed: close it; the reader reopens it."""
@@ -256,7 +264,7 @@ class SerialDriveBase(DriveBase):
             if port is None or self._port is not port:
                 return
             self._port = None
-            self._ready = False
+            self._hs.down()
             self._counts["link_losses"] += 1
             self._error = None
             self._cond.notify_all()
@@ -337,7 +345,7 @@ class SerialDriveBase(DriveBase):
 
     def _track_link_locked(self, now: float) -> None:
         """Account link-down time and events (after the first handshake only)."""
-        if not self._had_session:
+        if not self._hs.had_session:
             return
         up = self._link_up_locked(now)
         if up and self._down_since is not None:
@@ -348,16 +356,22 @@ class SerialDriveBase(DriveBase):
             self._counts["link_down_events"] += 1
 
     def _housekeeping(self, port: serial.SerialBase, now: float) -> None:
-        if not self._ready:
-            if now - self._hello_sent_s >= 0.1:
+        if not self._hs.ready:
+            with self._cond:
+                if self._hs.probe_expired(now) and self._error is None:
+                    self._error = ProtocolMismatch(self._hs.refusal_text(self.url))
+                    self._cond.notify_all()
+                due = self._hs.hello_due(now)
+            if due:
                 seq, wire = self._frame(Hello())
                 with self._lock:
-                    self._hello_seq, self._hello_sent_s = seq, now
+                    self._hs.hello_sent(seq, now)
                 self._write(wire)
             return
         if now - self._last_hb_s >= self.heartbeat_interval_s:
             self._last_hb_s = now
-            self._write(self._frame(Heartbeat(self._tx_seq))[1])
+            if self._write(self._frame(Heartbeat(self._tx_seq))[1]):
+                self._counts["heartbeats_sent"] += 1
         if now - self._last_rx_s > self.link_timeout_s:
             with self._cond:
                 self._cond.notify_all()  # wake a lockstep tick waiting on a dead link
@@ -368,6 +382,8 @@ class SerialDriveBase(DriveBase):
                 if item.code == ErrorCode.BAD_VERSION:
                     with self._cond:
                         self._error = ProtocolMismatch(
+                            version_mismatch_text(self.url, item.peer_version)
+                            if item.peer_version is not None else
                             f"device on {self.url!r} speaks another protocol version ({item})")
                         self._cond.notify_all()
                 continue
@@ -383,21 +399,26 @@ class SerialDriveBase(DriveBase):
                     self._on_feedback(msg, now)
                 elif isinstance(msg, Ack):
                     self._ack(msg.acked_seq, now)
-                    if msg.acked_seq == self._configure_seq and not self._ready:
-                        self._ready = True
-                        if self._had_session:
+                    if self._hs.acked(msg.acked_seq):
+                        if self._hs.sessions > 1:
                             self._counts["reconnects"] += 1
-                        self._had_session = True
                         self._error = None
                 elif isinstance(msg, Refuse):
-                    self._on_refuse(msg)
+                    probe = self._on_refuse(msg, now)
+                    if probe:
+                        self._cond.release()
+                        try:
+                            for version in probe:
+                                self._write(self._frame(Hello(version))[1])
+                        finally:
+                            self._cond.acquire()
                 elif isinstance(msg, HeartbeatReply):
-                    pass
+                    self._counts["heartbeat_replies"] += 1
                 self._cond.notify_all()
 
     def _on_hello_reply(self, seq: int, msg: HelloReply, now: float) -> None:
         with self._cond:
-            if self._ready or self._hello_seq is None:
+            if not self._hs.expects_reply():
                 return
             self._rx_seq.reset(seq)
             self._last_rx_s = now
@@ -412,12 +433,11 @@ class SerialDriveBase(DriveBase):
                            f"host control_rate_hz={self.control_rate_hz}")
             if problem is not None:
                 self._error = ProtocolMismatch(problem)
-                self._hello_seq = None
-                self._hello_sent_s = now + self.reconnect_interval_s  # retry slowly
+                self._hs.restart(retry_at_s=now + self.reconnect_interval_s)  # retry slowly
                 self._cond.notify_all()
                 return
             seq_cfg, wire = self._frame(self._configure)
-            self._configure_seq = seq_cfg
+            self._hs.configure_sent(seq_cfg)
         self._write(wire)
 
     def _on_feedback(self, msg: Feedback, now: float) -> None:
@@ -426,7 +446,8 @@ class SerialDriveBase(DriveBase):
             self._t_offset += 1 << 32
         self._t_raw_last = msg.device_time_us
         self._feedback = WheelFeedback(self._t_offset + msg.device_time_us, msg.ticks_left,
-                                       msg.ticks_right, StatusFlags(msg.flags & 0x7F))
+                                       msg.ticks_right, StatusFlags(msg.flags & 0x7F),
+                                       msg.gyro_z_rad_s)
         self._ack(msg.ack_seq, now)
         self._reply_seq = msg.ack_seq
 
@@ -435,19 +456,22 @@ class SerialDriveBase(DriveBase):
         if sent is not None:
             self._rtt_ms.append((now - sent) * 1000.0)
 
-    def _on_refuse(self, msg: Refuse) -> None:
+    def _on_refuse(self, msg: Refuse, now: float) -> tuple[int, ...] | None:
+        """Account a REFUSE (lock held); the older versions to send a HELLO of, if any."""
         self._counts["refusals"] += 1
         self._refused_seq = msg.refused_seq
-        if msg.refused_seq == self._configure_seq and msg.refused_type == Configure.TYPE:
+        if (msg.refused_seq == self._hs.configure_seq
+                and msg.refused_type == Configure.TYPE):
             self._error = ProtocolMismatch(
                 f"device on {self.url!r} refused {self._configure} (error {msg.error})")
         if msg.error == ErrorCode.NOT_READY:  # the device restarted: handshake again
-            self._ready = False
-            self._hello_seq = None
-            self._hello_sent_s = -math.inf
+            self._hs.restart()
         elif msg.error == ErrorCode.BAD_VERSION:
-            self._error = ProtocolMismatch(
-                f"device on {self.url!r} refused protocol version {Hello().version}")
+            probe = self._hs.refused_version(now)
+            if not probe:  # nothing older to ask, or the probe was refused too
+                self._error = ProtocolMismatch(self._hs.refusal_text(self.url))
+            return probe
+        return None
 
     # -- DriveBase ---------------------------------------------------------------------------
 
@@ -458,7 +482,7 @@ class SerialDriveBase(DriveBase):
             return self._link_up_locked(time.monotonic())
 
     def _link_up_locked(self, now: float) -> bool:
-        return (self._port is not None and self._ready
+        return (self._port is not None and self._hs.ready
                 and now - self._last_rx_s <= self.link_timeout_s)
 
     def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
@@ -490,8 +514,7 @@ class SerialDriveBase(DriveBase):
             if fb is None:
                 return None
             if not self._link_up_locked(time.monotonic()):
-                return WheelFeedback(fb.device_time_us, fb.ticks_left, fb.ticks_right,
-                                     fb.flags | StatusFlags.LINK_DOWN)
+                return dataclasses.replace(fb, flags=fb.flags | StatusFlags.LINK_DOWN)
             return fb
 
     def tick(self) -> WheelFeedback | None:
@@ -501,7 +524,8 @@ class SerialDriveBase(DriveBase):
         every ``retransmit_interval_s``) for at most ``reply_timeout_s``; without an answer
         the latest feedback is returned unchanged (same ``device_time_us``; LINK_DOWN set
         when the link is down). Without a session it sleeps one period and returns.
-        Real time: keep-alive re-send, sleep to the next period, latest feedback.
+        Real time: keep-alive re-send, sleep to the next period, latest feedback; the sleep
+        ends early when the link goes down during it (``link_up`` false from then on).
         """
         if self.lockstep:
             return self._tick_lockstep()
@@ -515,9 +539,27 @@ class SerialDriveBase(DriveBase):
         if self._next_tick_s is None or now - self._next_tick_s > period:
             self._next_tick_s = now
         self._next_tick_s += period
-        delay = self._next_tick_s - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        with self._cond:
+            # Sleep to the period's end, but return as soon as a link that was up goes down
+            # (no valid frame for link_timeout_s), also when it went down since the last
+            # tick returned: the caller stops the wheels then, not up to one period later.
+            # A link already reported down sleeps the whole period (no busy loop).
+            was_up = self._tick_saw_up
+            start = time.monotonic()
+            while True:
+                now = time.monotonic()
+                up = self._link_up_locked(now)
+                delay = self._next_tick_s - now
+                if delay <= 0 or (was_up and not up and now - start >= self._grace_s):
+                    break
+                if up:
+                    delay = min(delay, max(self._last_rx_s + self.link_timeout_s - now, 0.0)
+                                + 1e-4)
+                elif was_up:  # down at the tick's start: let the reader catch up first
+                    delay = min(delay, self._grace_s - (now - start))
+                was_up = was_up or up
+                self._cond.wait(delay)
+            self._tick_saw_up = up
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
@@ -525,7 +567,7 @@ class SerialDriveBase(DriveBase):
         # an exchange would silently lose a step. One that answers nothing at all (not
         # even heartbeats) for link_timeout_s is down: return at once, LINK_DOWN set.
         with self._lock:
-            session = self._port is not None and self._ready
+            session = self._port is not None and self._hs.ready
         if not session:
             time.sleep(self.control_period_s)  # pace a caller looping on a dead link
             return self.latest_feedback()
@@ -537,8 +579,10 @@ class SerialDriveBase(DriveBase):
                 if self._reply_seq == seq or self._refused_seq == seq:
                     break
                 now = time.monotonic()
+                silent = (now - self._last_rx_s > self.link_timeout_s
+                          and now - start >= self._grace_s)
                 if (now - start >= self.reply_timeout_s or self._port is None
-                        or not self._ready or now - self._last_rx_s > self.link_timeout_s):
+                        or not self._hs.ready or silent):
                     break  # no answer in time, or the device fell silent (link down)
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
@@ -549,8 +593,11 @@ class SerialDriveBase(DriveBase):
                     finally:
                         self._cond.acquire()
                     continue
-                self._cond.wait(min(self.retransmit_interval_s - (now - last_tx),
-                                    self.reply_timeout_s - (now - start)))
+                wait_s = min(self.retransmit_interval_s - (now - last_tx),
+                             self.reply_timeout_s - (now - start))
+                if now - start < self._grace_s:  # re-check the silence after the grace
+                    wait_s = min(wait_s, self._grace_s - (now - start))
+                self._cond.wait(wait_s)
         return self.latest_feedback()
 
     def close(self) -> None:
@@ -562,7 +609,7 @@ class SerialDriveBase(DriveBase):
             thread.join(timeout=2.0)
         with self._lock:
             port, self._port = self._port, None
-            self._ready = False
+            self._hs.down()
         if port is not None:
             try:
                 port.close()
@@ -588,7 +635,8 @@ class SerialDriveBase(DriveBase):
                 refusals=c["refusals"], frames_sent=c["frames_sent"],
                 reconnects=c["reconnects"], link_losses=c["link_losses"],
                 link_down_events=c["link_down_events"], link_down_s=down_s,
-                retransmits=c["retransmits"], rtt_count=len(rtt),
+                retransmits=c["retransmits"], heartbeats_sent=c["heartbeats_sent"],
+                heartbeat_replies=c["heartbeat_replies"], rtt_count=len(rtt),
                 rtt_p50_ms=_percentile(rtt, 50), rtt_p99_ms=_percentile(rtt, 99),
                 rtt_max_ms=rtt[-1] if rtt else math.nan,
                 last_error=getattr(self, "_last_error_text", None),
@@ -601,7 +649,8 @@ class SerialDriveBase(DriveBase):
         ``frames_sent``, ``crc_errors``, ``bad_frames`` (COBS, short, oversized,
         protocol errors), ``seq_gaps``, ``duplicates``, ``reconnects``,
         ``link_losses``, ``link_down_events``, ``link_down_s``, ``retransmits``,
-        ``rtt_p50_ms``, ``rtt_p99_ms``, ``rtt_max_ms``, ``last_error``.
+        ``heartbeats_sent``, ``heartbeat_replies``, ``rtt_p50_ms``, ``rtt_p99_ms``,
+        ``rtt_max_ms``, ``last_error``.
         """
         st = self.stats
 
@@ -618,6 +667,7 @@ class SerialDriveBase(DriveBase):
             "reconnects": st.reconnects, "link_losses": st.link_losses,
             "link_down_events": st.link_down_events, "link_down_s": st.link_down_s,
             "retransmits": st.retransmits,
+            "heartbeats_sent": st.heartbeats_sent, "heartbeat_replies": st.heartbeat_replies,
             "rtt_p50_ms": num(st.rtt_p50_ms), "rtt_p99_ms": num(st.rtt_p99_ms),
             "rtt_max_ms": num(st.rtt_max_ms), "last_error": st.last_error,
         }

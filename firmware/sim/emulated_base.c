@@ -22,12 +22,14 @@
 #include <pty.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_adc.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
@@ -37,6 +39,12 @@
 #include "sim_time.h"
 
 #include "motor_model.h"
+
+/* The firmware's own types, laid out as on the AVR (no padding: every AVR type has
+ * alignment 1), to read its counters from the emulated RAM at exit. */
+#pragma pack(push, 1)
+#include "../src/protocol.h"
+#pragma pack(pop)
 
 #define IO_PERIOD_US 200u
 #define HOST_BUF 4096u
@@ -150,6 +158,27 @@ static void uart_xoff_hook(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq; (void)value; (void)param;
     g_xoff = 1;
+}
+
+/* ---- gyro: an analog yaw-rate sensor on ADC4 (firmware board.h, GYRO_FITTED builds) --------
+ * The body yaw rate of the two modelled wheels, r (w_right - w_left) / L (Kobuki: r =
+ * 35 mm, L = 230 mm; no slip), as the ADXRS620-class output: 2500 mV + 6 mV per deg/s,
+ * clipped to 0..5000 mV, in whole mV. Updated every 1 ms; a firmware without the gyro
+ * never reads it. */
+#define GYRO_WHEEL_RADIUS_M 0.035
+#define GYRO_WHEEL_SEPARATION_M 0.230
+#define GYRO_ADC_CHANNEL 4
+static avr_irq_t *g_gyro_adc;
+
+static avr_cycle_count_t gyro_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    double yaw = GYRO_WHEEL_RADIUS_M * (g_wheels[1].s.w_rad_s - g_wheels[0].s.w_rad_s)
+                 / GYRO_WHEEL_SEPARATION_M;
+    double mv = 2500.0 + yaw * (6.0 * 180.0 / M_PI);
+    mv = mv < 0.0 ? 0.0 : mv > 5000.0 ? 5000.0 : mv;
+    avr_raise_irq(g_gyro_adc, (uint32_t)lround(mv));
+    return when + avr_usec_to_cycles(avr, 1000);
 }
 
 static avr_cycle_count_t io_timer(avr_t *avr, avr_cycle_count_t when, void *param)
@@ -285,6 +314,31 @@ static int open_pty(char *name, size_t cap)
     return 0;
 }
 
+/* Print the firmware's link counters (g_proto.stats in its RAM, located by the ELF's
+ * symbol table) as "proto_stats name=value ..." on stderr. */
+static void report_proto_stats(const elf_firmware_t *fw)
+{
+    for (uint32_t i = 0; i < fw->symbolcount; i++) {
+        const avr_symbol_t *sym = fw->symbol[i];
+        if (strcmp(sym->symbol, "g_proto") != 0)
+            continue;
+        uint32_t at = (sym->addr & 0xFFFFu) + (uint32_t)offsetof(struct proto, stats);
+        if (at + sizeof(struct proto_stats) > g_avr->ramend + 1u)
+            break;
+        struct proto_stats st;
+        memcpy(&st, g_avr->data + at, sizeof st);
+        fprintf(stderr,
+                "emulated-base: proto_stats frames_good=%u crc_errors=%u cobs_errors=%u "
+                "short_frames=%u oversized=%u protocol_errors=%u seq_gaps=%u duplicates=%u "
+                "refusals=%u commands=%u watchdog_trips=%u tx_dropped=%u\n",
+                st.frames_good, st.crc_errors, st.cobs_errors, st.short_frames, st.oversized,
+                st.protocol_errors, st.seq_gaps, st.duplicates, st.refusals, st.commands,
+                st.watchdog_trips, st.tx_dropped);
+        return;
+    }
+    fprintf(stderr, "emulated-base: proto_stats unavailable (no g_proto symbol)\n");
+}
+
 int main(int argc, char **argv)
 {
     const char *elf = NULL, *mcu = "atmega328p";
@@ -358,6 +412,10 @@ int main(int argc, char **argv)
         avr_cycle_timer_register_usec(g_avr, 1000, wheel_timer, &g_wheels[k]);
     }
     avr_cycle_timer_register_usec(g_avr, IO_PERIOD_US, io_timer, NULL);
+    g_avr->vcc = g_avr->avcc = g_avr->aref = 5000;     /* mV: the ADC's AVCC reference */
+    g_gyro_adc = avr_io_getirq(g_avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + GYRO_ADC_CHANNEL);
+    avr_raise_irq(g_gyro_adc, 2500);
+    avr_cycle_timer_register_usec(g_avr, 1000, gyro_timer, NULL);
     g_avr->sleep = sleep_hook;
 
     struct sigaction sa;
@@ -388,6 +446,7 @@ int main(int argc, char **argv)
             (unsigned long long)g_count.bytes_in, (unsigned long long)g_count.bytes_out,
             (unsigned long long)g_count.tx_dropped, (unsigned long long)g_count.encoder_edges,
             (long long)g_wheels[0].s.count, (long long)g_wheels[1].s.count, state);
+    report_proto_stats(&fw);
     close(g_master);
     close(g_slave);
     if (state == cpu_Crashed) {
