@@ -38,11 +38,14 @@ Reference for the schema shape: ir-sim's YAML-first experiments; pydantic's
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 import re
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -66,7 +69,21 @@ from apfnav.config_yaml import (
     parse_override,
 )
 from apfnav.errors import InputError
+from apfnav.nav.anticipation import AnticipationParams
+from apfnav.nav.avoidance import AvoidanceParams
+from apfnav.nav.controller import ControllerParams
+from apfnav.nav.costmap import Costmap
+from apfnav.nav.costmap_planner import CostmapPlannerParams
+from apfnav.nav.recovery import ProgressChecker, RecoveryParams
+from apfnav.nav.safety import RecentPoints, SafetyParams
 from apfnav.robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
+from apfnav.robot.kinect import KinectModel, KinectParams
+from apfnav.robot.lidar import LidarModel, LidarMount
+from apfnav.robot.odometry import Odometry
+from apfnav.tracking.cv import ConstantVelocityPredictor
+from apfnav.tracking.detect import DetectorParams
+from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.tracker import TrackerParams
 
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
@@ -78,6 +95,107 @@ class _Section(BaseModel):
     """Base of every section: unknown keys are errors; values are checked on assignment."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------------- defaults
+# Defaults are stated once, in the library's parameter classes; a section field that
+# mirrors a library parameter reads its default from there (``_WHEEL.radius_m``).
+# MIRRORS lists each pair; tests/test_config.py checks every shared field against it.
+
+def defaults_of(owner: Any) -> SimpleNamespace:
+    """The defaults of a parameter class, as attributes.
+
+    Parameters
+    ----------
+    owner:
+        A dataclass (its fields' defaults; ``default_factory`` is called) or any
+        callable (its parameters that have a default, e.g. a class's ``__init__``).
+
+    Returns
+    -------
+    SimpleNamespace
+        ``name -> default`` for every field or parameter that has one.
+    """
+    if dataclasses.is_dataclass(owner):
+        out = {}
+        for f in dataclasses.fields(owner):
+            if f.default is not dataclasses.MISSING:
+                out[f.name] = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                out[f.name] = f.default_factory()
+        return SimpleNamespace(**out)
+    return SimpleNamespace(**{n: p.default for n, p in inspect.signature(owner).parameters.items()
+                              if p.default is not inspect.Parameter.empty})
+
+
+@dataclasses.dataclass(frozen=True)
+class Mirror:
+    """A config section whose fields take their defaults from a library parameter class.
+
+    ``rename``: config field -> library name where they differ; ``to_config``: config
+    field -> conversion of the library default (e.g. ``math.degrees`` for ``_deg``
+    fields of a ``_rad`` parameter); ``derived``: fields whose ``None`` default means
+    "from another section" (the library's own default serves direct library use);
+    ``unrelated``: fields that share a name with the library but not its meaning."""
+
+    section: str
+    owner: Any
+    rename: dict[str, str] = dataclasses.field(default_factory=dict)
+    to_config: dict[str, Callable[[Any], Any]] = dataclasses.field(default_factory=dict)
+    derived: tuple[str, ...] = ()
+    unrelated: tuple[str, ...] = ()
+
+
+_WHEEL = defaults_of(WheelParams)
+_KINECT = defaults_of(KinectParams)
+_KINECT_MODEL = defaults_of(KinectModel)
+_LIDAR_MODEL = defaults_of(LidarModel)
+_LIDAR_MOUNT = defaults_of(LidarMount)
+_ODOMETRY = defaults_of(Odometry)
+_COSTMAP = defaults_of(Costmap)
+_CONTROLLER = defaults_of(ControllerParams)
+_COSTMAP_PLANNER = defaults_of(CostmapPlannerParams)
+_RECOVERY = defaults_of(RecoveryParams)
+_PROGRESS = defaults_of(ProgressChecker)
+_DETECTOR = defaults_of(DetectorParams)
+_TRACKER = defaults_of(TrackerParams)
+_MARKOV = defaults_of(MarkovPredictor)
+_CV = defaults_of(ConstantVelocityPredictor)
+_AVOIDANCE = defaults_of(AvoidanceParams)
+_SAFETY = defaults_of(SafetyParams)
+_RECENT_POINTS = defaults_of(RecentPoints)
+_ANTICIPATION = defaults_of(AnticipationParams)
+
+MIRRORS: tuple[Mirror, ...] = (
+    Mirror("robot.wheel", WheelParams),
+    Mirror("robot.kinect", KinectParams),
+    Mirror("robot.kinect", KinectModel, rename={"noise": "axial_noise"}),
+    Mirror("robot.lidar", LidarModel),
+    Mirror("robot.lidar", LidarMount),
+    Mirror("robot.odometry", Odometry),
+    Mirror("nav", ControllerParams),
+    Mirror("nav", CostmapPlannerParams, rename={"plan_budget_ms": "budget_ms",
+                                                "plan_budget_clock": "budget_clock"}),
+    Mirror("nav.costmap", Costmap),
+    Mirror("nav.controller", ControllerParams),
+    Mirror("nav.recovery", RecoveryParams, rename={"spin_angle_deg": "spin_angle_rad"},
+           to_config={"spin_angle_deg": math.degrees}),
+    Mirror("nav.recovery", ProgressChecker),
+    Mirror("tracking.detector", DetectorParams),
+    Mirror("tracking.tracker", TrackerParams),
+    Mirror("tracking.prediction", MarkovPredictor),
+    Mirror("tracking.prediction", ConstantVelocityPredictor),
+    Mirror("avoidance", AvoidanceParams, unrelated=("local_replan",)),  # a subsection
+    Mirror("avoidance.local_replan", AvoidanceParams, rename={"enabled": "local_replan"}),
+    Mirror("safety", SafetyParams,
+           derived=("footprint_radius_m", "max_decel_m_s2", "reaction_s")),
+    Mirror("safety.memory", RecentPoints, rename={"bin_deg": "bin_rad"},
+           to_config={"bin_deg": math.degrees}),
+    Mirror("anticipation", AnticipationParams, derived=("decel_m_s2",)),
+    Mirror("anticipation.lane", AnticipationParams,
+           rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
+)
+"""Each config section (dotted path) and the library class its defaults come from."""
 
 
 # --------------------------------------------------------------------------- world
@@ -263,11 +381,11 @@ class WorldSection(_Section):
 class WheelSection(_Section):
     """Wheels and encoders (defaults: Kobuki). Maps onto :class:`apfnav.robot.drive.WheelParams`."""
 
-    radius_m: PosFloat = 0.035
-    separation_m: PosFloat = 0.230
-    ticks_per_rev: PosFloat = 2578.33
-    max_wheel_speed_rad_s: PosFloat = 20.0
-    max_wheel_accel_rad_s2: PosFloat = 40.0
+    radius_m: PosFloat = _WHEEL.radius_m
+    separation_m: PosFloat = _WHEEL.separation_m
+    ticks_per_rev: PosFloat = _WHEEL.ticks_per_rev
+    max_wheel_speed_rad_s: PosFloat = _WHEEL.max_wheel_speed_rad_s
+    max_wheel_accel_rad_s2: PosFloat = _WHEEL.max_wheel_accel_rad_s2
     slip_noise: NonNegFloat = 0.0
     """Relative std of per-tick wheel slip (0 = none)."""
 
@@ -279,14 +397,14 @@ class WheelSection(_Section):
 class KinectSection(_Section):
     """The depth camera (defaults: Kinect v1)."""
 
-    width: Annotated[int, Field(gt=0, le=4096)] = 640
-    height: Annotated[int, Field(gt=0, le=4096)] = 480
-    rate_hz: PosFloat = 30.0
-    hfov_deg: Annotated[float, Field(gt=0, lt=180)] = 57.0
-    vfov_deg: Annotated[float, Field(gt=0, lt=180)] = 43.0
-    range_min_m: PosFloat = 0.8
-    range_max_m: PosFloat = 4.0
-    noise: bool = True
+    width: Annotated[int, Field(gt=0, le=4096)] = _KINECT.width
+    height: Annotated[int, Field(gt=0, le=4096)] = _KINECT.height
+    rate_hz: PosFloat = _KINECT.rate_hz
+    hfov_deg: Annotated[float, Field(gt=0, lt=180)] = _KINECT.hfov_deg
+    vfov_deg: Annotated[float, Field(gt=0, lt=180)] = _KINECT.vfov_deg
+    range_min_m: PosFloat = _KINECT_MODEL.range_min_m
+    range_max_m: PosFloat = _KINECT_MODEL.range_max_m
+    noise: bool = _KINECT_MODEL.axial_noise
     stride: Annotated[int, Field(ge=1, le=64)] | None = None
     """Use every ``stride``-th pixel (in u and v) when back-projecting a frame;
     default: about 160 columns whatever the resolution (4 at 640x480)."""
@@ -318,22 +436,21 @@ class KinectSection(_Section):
 class OdometrySection(_Section):
     """Probabilistic Robotics odometry motion model noise (alpha1..alpha4)."""
 
-    alphas: tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat] = (
-        0.01, 0.01, 0.01, 0.01)
+    alphas: tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat] = _ODOMETRY.alphas
 
 
 class LidarSection(_Section):
     """Optional planar 360-degree lidar (RPLidar A1 class), see :mod:`apfnav.robot.lidar`."""
 
     enabled: bool = False
-    range_min_m: PosFloat = 0.15
-    range_max_m: PosFloat = 12.0
-    angle_step_deg: Annotated[float, Field(gt=0, le=45)] = 1.0
-    rate_hz: Annotated[float, Field(gt=0, le=40)] = 10.0
+    range_min_m: PosFloat = _LIDAR_MODEL.range_min_m
+    range_max_m: PosFloat = _LIDAR_MODEL.range_max_m
+    angle_step_deg: Annotated[float, Field(gt=0, le=45)] = _LIDAR_MODEL.angle_step_deg
+    rate_hz: Annotated[float, Field(gt=0, le=40)] = _LIDAR_MOUNT.rate_hz
     """Scan rate; the A1's motor gives 1-10 Hz (typically 5.5 Hz)."""
-    height_m: PosFloat = 0.2
+    height_m: PosFloat = _LIDAR_MOUNT.height_m
     """Height of the scan plane above the floor."""
-    noise: bool = True
+    noise: bool = _LIDAR_MODEL.noise
     """Range noise and quantisation of :class:`apfnav.robot.lidar.LidarModel`."""
 
     def model(self):
@@ -404,17 +521,17 @@ class ReplanSection(_Section):
 class CostmapSection(_Section):
     """Log-odds occupancy update (Thrun et al., Probabilistic Robotics, 9.2)."""
 
-    hit_log_odds: PosFloat = 0.85
-    miss_log_odds: Annotated[float, Field(lt=0)] = -0.4
-    occupied_log_odds: float = 0.5
-    min_log_odds: float = -2.0
-    max_log_odds: float = 3.5
+    hit_log_odds: PosFloat = _COSTMAP.hit_log_odds
+    miss_log_odds: Annotated[float, Field(lt=0)] = _COSTMAP.miss_log_odds
+    occupied_log_odds: float = _COSTMAP.occupied_log_odds
+    min_log_odds: float = _COSTMAP.min_log_odds
+    max_log_odds: float = _COSTMAP.max_log_odds
     height_min_m: NonNegFloat = 0.05
     height_max_m: PosFloat = 1.5
     decay_half_life_s: NonNegFloat = 0.0
     """Sensed evidence halves every this many seconds (0 = never); see
     :meth:`apfnav.nav.costmap.Costmap.decay`."""
-    prior_k_sigma: NonNegFloat = 2.0
+    prior_k_sigma: NonNegFloat = _COSTMAP.prior_k_sigma
     """End points within ``prior_k_sigma * pose_sigma`` (+ half a cell) of a known cell
     are the known wall seen from a drifted pose and mark nothing (issue 14)."""
     pose_sigma_m: NonNegFloat = 0.0
@@ -438,31 +555,31 @@ class ControllerSection(_Section):
     """``pure_pursuit``: pure pursuit with a corridor-aware, bounded APF correction
     (no weaving in corridors, docs/navigation.md); ``apf``: heading from the APF
     forces (the paper's controller)."""
-    lookahead_m: PosFloat = 0.5
-    k_att: PosFloat = 1.0
-    k_rep: NonNegFloat = 0.02
-    influence_m: PosFloat = 0.3
+    lookahead_m: PosFloat = _CONTROLLER.lookahead_m
+    k_att: PosFloat = _CONTROLLER.k_att
+    k_rep: NonNegFloat = _CONTROLLER.k_rep
+    influence_m: PosFloat = _CONTROLLER.influence_m
     """Repulsion range from the robot's surface (m)."""
-    k_heading: PosFloat = 3.0
-    max_deviation_rad: Annotated[float, Field(gt=0, le=math.pi / 2)] = 0.8
-    turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = 1.0
-    slow_radius_m: PosFloat = 0.5
-    stop_margin_m: NonNegFloat = 0.10
+    k_heading: PosFloat = _CONTROLLER.k_heading
+    max_deviation_rad: Annotated[float, Field(gt=0, le=math.pi / 2)] = _CONTROLLER.max_deviation_rad
+    turn_in_place_rad: Annotated[float, Field(gt=0, le=math.pi)] = _CONTROLLER.turn_in_place_rad
+    slow_radius_m: PosFloat = _CONTROLLER.slow_radius_m
+    stop_margin_m: NonNegFloat = _CONTROLLER.stop_margin_m
     """Brake to stand this far short of an obstacle straight ahead."""
-    across_gain: NonNegFloat = 0.02
+    across_gain: NonNegFloat = _CONTROLLER.across_gain
     """pure_pursuit: share of the across-path repulsion that shifts the target (m per
     unit force); above ~0.05 the correction loop starts to weave."""
-    max_correction_m: NonNegFloat = 0.20
+    max_correction_m: NonNegFloat = _CONTROLLER.max_correction_m
     """pure_pursuit: bound of that sideways shift."""
-    pursuit_lookahead_m: PosFloat = 0.30
+    pursuit_lookahead_m: PosFloat = _CONTROLLER.pursuit_lookahead_m
     """pure_pursuit: lookahead (``lookahead_m`` is the APF controller's)."""
-    along_brake_gain: NonNegFloat = 0.1
+    along_brake_gain: NonNegFloat = _CONTROLLER.along_brake_gain
     """pure_pursuit: how strongly the along-path repulsion (an obstacle ahead) slows."""
-    correction_filter_s: NonNegFloat = 0.3
+    correction_filter_s: NonNegFloat = _CONTROLLER.correction_filter_s
     """pure_pursuit: low-pass time constant of the shift."""
-    heading_damping_s: NonNegFloat = 0.0
+    heading_damping_s: NonNegFloat = _CONTROLLER.heading_damping_s
     """pure_pursuit: optional first-order lag on the yaw rate (0 = none)."""
-    min_turn_radius_m: NonNegFloat = 0.3
+    min_turn_radius_m: NonNegFloat = _CONTROLLER.min_turn_radius_m
     """pure_pursuit: arcs tighter than this radius are driven proportionally slower."""
 
 
@@ -475,24 +592,24 @@ class RecoverySection(_Section):
         default_factory=lambda: ["clear_costmap", "move_to_safe", "spin", "wait"],
         min_length=1)
     """Round-robin order: attempt k runs behaviour (k - 1) mod len."""
-    max_attempts: Annotated[int, Field(ge=0)] = 6
+    max_attempts: Annotated[int, Field(ge=0)] = _RECOVERY.max_attempts
     """Attempts per goal before the session ends with ``end_reason: stuck``."""
-    required_movement_m: PosFloat = 0.5
+    required_movement_m: PosFloat = _PROGRESS.required_movement_m
     """Progress checker: this much progress ..."""
-    time_allowance_s: PosFloat = 10.0
+    time_allowance_s: PosFloat = _PROGRESS.time_allowance_s
     """... within this long, else no progress."""
-    clear_radius_m: PosFloat = 1.5
+    clear_radius_m: PosFloat = _RECOVERY.clear_radius_m
     """clear_costmap: learned cells within this radius are forgotten (prior kept)."""
-    safe_clearance_m: NonNegFloat = 0.35
+    safe_clearance_m: NonNegFloat = _RECOVERY.safe_clearance_m
     """move_to_safe: the target cell's clearance to the nearest obstacle."""
-    safe_search_m: PosFloat = 1.5
-    backup_distance_m: PosFloat = 0.3
+    safe_search_m: PosFloat = _RECOVERY.safe_search_m
+    backup_distance_m: PosFloat = _RECOVERY.backup_distance_m
     """move_to_safe without a safe pose: straight back-up distance."""
-    backup_speed_m_s: PosFloat = 0.15
-    spin_angle_deg: PosFloat = 360.0
-    spin_rate_rad_s: PosFloat = 1.0
-    wait_s: NonNegFloat = 3.0
-    reset_after_s: NonNegFloat = 10.0
+    backup_speed_m_s: PosFloat = _RECOVERY.backup_speed_m_s
+    spin_angle_deg: PosFloat = math.degrees(_RECOVERY.spin_angle_rad)
+    spin_rate_rad_s: PosFloat = _RECOVERY.spin_rate_rad_s
+    wait_s: NonNegFloat = _RECOVERY.wait_s
+    reset_after_s: NonNegFloat = _RECOVERY.reset_after_s
     """Plan and progress fine this long: attempts back to 0."""
 
     def params(self, max_omega_rad_s: float = 1.0):
@@ -521,12 +638,12 @@ class NavSection(_Section):
     """Obstacle inflation; default: robot.radius_m + one cell."""
     replan_rate_hz: NonNegFloat = 1.0
     """Periodic replanning (0 = only on triggers)."""
-    plan_budget_ms: PosFloat = 25.0
+    plan_budget_ms: PosFloat = _COSTMAP_PLANNER.budget_ms
     """Budget of one global plan. The midpoint planner is anytime: past the budget
     the robot takes the latest partial refinement whose first leg is free (the
     first midpoint already gives a direction) and finishes the plan on the next
     tick."""
-    plan_budget_clock: Literal["work", "wall"] = "work"
+    plan_budget_clock: Literal["work", "wall"] = _COSTMAP_PLANNER.budget_clock
     """How the budget is measured: ``work`` counts threshold searches (0.5 ms each,
     deterministic: same seed, same run on any machine load); ``wall`` uses the wall
     clock (real hardware)."""
@@ -534,15 +651,15 @@ class NavSection(_Section):
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)
     recovery: RecoverySection = Field(default_factory=RecoverySection)
-    goal_fallback: Literal["none", "nearest_free"] = "none"
+    goal_fallback: Literal["none", "nearest_free"] = _COSTMAP_PLANNER.goal_fallback
     """A goal inside an obstacle (or its inflation, beyond the nearest-free search):
     ``none`` reports it (reason ``goal in obstacle``); ``nearest_free`` plans to the
     nearest reachable free cell instead (:func:`apfnav.nav.grid.nearest_free_cell`)."""
-    max_speed_m_s: PosFloat = 0.5
-    max_omega_rad_s: PosFloat = 2.0
-    max_accel_m_s2: PosFloat = 1.0
-    max_alpha_rad_s2: PosFloat = 4.0
-    goal_tolerance_m: PosFloat = 0.15
+    max_speed_m_s: PosFloat = _CONTROLLER.max_speed_m_s
+    max_omega_rad_s: PosFloat = _CONTROLLER.max_omega_rad_s
+    max_accel_m_s2: PosFloat = _CONTROLLER.max_accel_m_s2
+    max_alpha_rad_s2: PosFloat = _CONTROLLER.max_alpha_rad_s2
+    goal_tolerance_m: PosFloat = _CONTROLLER.goal_tolerance_m
 
     @property
     def replan_on_map_change(self) -> bool:
@@ -560,17 +677,17 @@ class NavSection(_Section):
 class DetectorSection(_Section):
     """Detection from depth (see :class:`apfnav.tracking.detect.DetectorParams`)."""
 
-    height_min_m: NonNegFloat = 0.05
+    height_min_m: NonNegFloat = _DETECTOR.height_min_m
     """Height band kept (floor and ceiling removed), lower edge."""
-    height_max_m: PosFloat = 1.9
-    static_margin_m: NonNegFloat = 0.15
+    height_max_m: PosFloat = _DETECTOR.height_max_m
+    static_margin_m: NonNegFloat = _DETECTOR.static_margin_m
     """Points this close to an occupied map cell are static, not movers."""
-    cluster_cell_m: PosFloat = 0.1
-    min_points: Annotated[int, Field(ge=1)] = 5
-    max_extent_m: PosFloat = 1.2
-    min_radius_m: NonNegFloat = 0.05
-    centroid_sigma_m: NonNegFloat = 0.02
-    prior_sigma_k: NonNegFloat = 2.0
+    cluster_cell_m: PosFloat = _DETECTOR.cluster_cell_m
+    min_points: Annotated[int, Field(ge=1)] = _DETECTOR.min_points
+    max_extent_m: PosFloat = _DETECTOR.max_extent_m
+    min_radius_m: NonNegFloat = _DETECTOR.min_radius_m
+    centroid_sigma_m: NonNegFloat = _DETECTOR.centroid_sigma_m
+    prior_sigma_k: NonNegFloat = _DETECTOR.prior_sigma_k
     """With a static prior and the pose uncertainty: points within ``static_margin_m +
     prior_sigma_k (pose_sigma_m + range pose_sigma_rad)`` of a prior occupied cell are
     static (see :func:`apfnav.tracking.detect.detect`)."""
@@ -592,29 +709,29 @@ class DetectorSection(_Section):
 class TrackerSection(_Section):
     """Kalman multi-target tracker (see :class:`apfnav.tracking.tracker.TrackerParams`)."""
 
-    process_noise_m_s2: PosFloat = 0.5
+    process_noise_m_s2: PosFloat = _TRACKER.process_noise_m_s2
     """White-acceleration standard deviation of the constant-velocity model."""
-    gate_probability: Annotated[float, Field(gt=0, lt=1)] = 0.99
-    confirm_hits: Annotated[int, Field(ge=1)] = 3
+    gate_probability: Annotated[float, Field(gt=0, lt=1)] = _TRACKER.gate_probability
+    confirm_hits: Annotated[int, Field(ge=1)] = _TRACKER.confirm_hits
     """M: hits before a tentative track is confirmed."""
-    tentative_max_misses: Annotated[int, Field(ge=1)] = 2
-    delete_misses: Annotated[int, Field(ge=1)] = 10
+    tentative_max_misses: Annotated[int, Field(ge=1)] = _TRACKER.tentative_max_misses
+    delete_misses: Annotated[int, Field(ge=1)] = _TRACKER.delete_misses
     """K: consecutive misses that delete a confirmed track."""
-    max_cov_trace_m2: PosFloat = 2.0
+    max_cov_trace_m2: PosFloat = _TRACKER.max_cov_trace_m2
     """Delete a track when the trace of its position covariance exceeds this."""
-    init_speed_sigma_m_s: PosFloat = 1.0
-    reacquire_dist_m: NonNegFloat = 0.5
-    coast_process_noise_m_s2: PosFloat = 0.5
+    init_speed_sigma_m_s: PosFloat = _TRACKER.init_speed_sigma_m_s
+    reacquire_dist_m: NonNegFloat = _TRACKER.reacquire_dist_m
+    coast_process_noise_m_s2: PosFloat = _TRACKER.coast_process_noise_m_s2
     """White-acceleration standard deviation while a confirmed track coasts unseen
     (must be >= process_noise_m_s2): its uncertainty grows instead of a confident line.
     Default: no inflation (1.0 is the physical value; see docs/tracking.md, Coasting)."""
-    motion_window_s: PosFloat = 1.0
+    motion_window_s: PosFloat = _TRACKER.motion_window_s
     """Motion test: window T over which a track must move to count as a mover."""
-    min_displacement_m: NonNegFloat = 0.15
+    min_displacement_m: NonNegFloat = _TRACKER.min_displacement_m
     """Motion test: displacement over T a mover must exceed."""
-    motion_sigma_k: NonNegFloat = 3.0
+    motion_sigma_k: NonNegFloat = _TRACKER.motion_sigma_k
     """Motion test: the displacement must also exceed k standard deviations of the noise."""
-    min_speed_m_s: NonNegFloat = 0.15
+    min_speed_m_s: NonNegFloat = _TRACKER.min_speed_m_s
     """Motion test: a mover's filtered speed must also exceed this."""
 
     @model_validator(mode="after")
@@ -631,24 +748,24 @@ class PredictionSection(_Section):
 
     model: Literal["markov", "cv", "none"] = "markov"
     """``markov`` (learned chains), ``cv`` (constant velocity, Gaussian), ``none``."""
-    cell_m: PosFloat = 0.25
-    step_s: PosFloat = 0.25
+    cell_m: PosFloat = _MARKOV.cell_m
+    step_s: PosFloat = _MARKOV.step_s
     horizon_s: PosFloat = 4.0
     collision_probability: Annotated[float, Field(gt=0, le=1)] = 0.3
     """Collision probability that counts as a predicted collision."""
-    smoothing: NonNegFloat = 0.005
+    smoothing: NonNegFloat = _MARKOV.smoothing
     """Dirichlet pseudo-count per 3x3 stencil neighbour."""
-    prior_strength: NonNegFloat = 3.0
+    prior_strength: NonNegFloat = _MARKOV.prior_strength
     """Pseudo-counts of the Kalman-velocity prior."""
-    global_weight: NonNegFloat = 0.25
+    global_weight: NonNegFloat = _MARKOV.global_weight
     """Weight of the all-movers chain mixed into each track's."""
-    max_speed_m_s: PosFloat = 1.0
+    max_speed_m_s: PosFloat = _MARKOV.max_speed_m_s
     """Fastest mover represented; needs cell_m / step_s >= max_speed_m_s."""
-    window_quantile: Annotated[float, Field(gt=0, le=0.5)] = 0.1
+    window_quantile: Annotated[float, Field(gt=0, le=0.5)] = _MARKOV.window_quantile
     """Conflict window (t_in, t_out): quantile q of first entry and 1 - q of leaving."""
-    window_extra_s: NonNegFloat = 2.0
+    window_extra_s: NonNegFloat = _MARKOV.window_extra_s
     """The conflict window looks this far past horizon_s."""
-    cv_process_noise_m_s2: PosFloat = 0.3
+    cv_process_noise_m_s2: PosFloat = _CV.cv_process_noise_m_s2
     """``model: cv``: white-acceleration standard deviation of the prediction."""
 
     @model_validator(mode="after")
@@ -695,13 +812,13 @@ class TrackingSection(_Section):
 class LocalReplanSection(_Section):
     """Sub-map window around a predicted collision point (see :mod:`apfnav.nav.avoidance`)."""
 
-    enabled: bool = True
-    along_factor: PosFloat = 2.0
+    enabled: bool = _AVOIDANCE.local_replan
+    along_factor: PosFloat = _AVOIDANCE.along_factor
     """Window half-length along the mover's motion, in (mover + robot) diameters."""
-    across_factor: PosFloat = 1.0
+    across_factor: PosFloat = _AVOIDANCE.across_factor
     """Window half-width across the motion, in (mover + robot) diameters."""
-    min_half_m: PosFloat = 0.5
-    max_half_m: PosFloat = 3.0
+    min_half_m: PosFloat = _AVOIDANCE.min_half_m
+    max_half_m: PosFloat = _AVOIDANCE.max_half_m
 
     @model_validator(mode="after")
     def _order(self) -> LocalReplanSection:
@@ -712,10 +829,10 @@ class LocalReplanSection(_Section):
 
 class AvoidanceSection(_Section):
     enabled: bool = True
-    lead_time_s: PosFloat = 3.0
-    speed_scale_min: Annotated[float, Field(ge=0, le=1)] = 0.3
-    speed_scale_max: Annotated[float, Field(ge=1)] = 1.4
-    clearance_m: NonNegFloat = 0.1
+    lead_time_s: PosFloat = _AVOIDANCE.lead_time_s
+    speed_scale_min: Annotated[float, Field(ge=0, le=1)] = _AVOIDANCE.speed_scale_min
+    speed_scale_max: Annotated[float, Field(ge=1)] = _AVOIDANCE.speed_scale_max
+    clearance_m: NonNegFloat = _AVOIDANCE.clearance_m
     """Extra margin added to robot + mover radius for the occupancy window."""
     local_replan: LocalReplanSection = Field(default_factory=LocalReplanSection)
 
@@ -727,17 +844,17 @@ class SafetyMemorySection(_Section):
     :class:`apfnav.nav.safety.RecentPoints`)."""
 
     enabled: bool = True
-    memory_s: NonNegFloat = 3.0
+    memory_s: NonNegFloat = _RECENT_POINTS.memory_s
     """Points are kept this long after they were last seen."""
-    blind_memory_s: NonNegFloat = 10.0
+    blind_memory_s: NonNegFloat = _RECENT_POINTS.blind_memory_s
     """... and this long while in view but closer than the Kinect's range_min (a box
     right in front; a person who left the blind range can hold a stop this long)."""
-    cell_m: PosFloat = 0.05
-    see_through_tol_m: NonNegFloat = 0.1
+    cell_m: PosFloat = _RECENT_POINTS.cell_m
+    see_through_tol_m: NonNegFloat = _RECENT_POINTS.see_through_tol_m
     """A remembered point this far short of a newer frame's return is dropped."""
-    keep_within_m: PosFloat = 2.0
+    keep_within_m: PosFloat = _RECENT_POINTS.keep_within_m
     """Forget points farther than this from the sensor."""
-    bin_deg: Annotated[float, Field(gt=0, le=10)] = 1.0
+    bin_deg: Annotated[float, Field(gt=0, le=10)] = math.degrees(_RECENT_POINTS.bin_rad)
     """Bearing bin of the see-through test."""
 
 
@@ -747,20 +864,20 @@ class SafetySection(_Section):
     enabled: bool = True
     footprint_radius_m: PosFloat | None = None
     """Round footprint; default ``robot.radius_m``."""
-    stop_margin_m: NonNegFloat = 0.03
+    stop_margin_m: NonNegFloat = _SAFETY.stop_margin_m
     """Stop zone: footprint + this, stretched by the braking length ahead."""
-    slowdown_margin_m: NonNegFloat = 0.15
-    slowdown_ratio: Fraction = 0.5
-    min_points: Annotated[int, Field(ge=1)] = 3
-    time_before_collision_s: NonNegFloat = 2.0
+    slowdown_margin_m: NonNegFloat = _SAFETY.slowdown_margin_m
+    slowdown_ratio: Fraction = _SAFETY.slowdown_ratio
+    min_points: Annotated[int, Field(ge=1)] = _SAFETY.min_points
+    time_before_collision_s: NonNegFloat = _SAFETY.time_before_collision_s
     """Approach bound on the time to collision (0 = approach off)."""
-    simulation_step_s: PosFloat = 0.1
+    simulation_step_s: PosFloat = _SAFETY.simulation_step_s
     max_decel_m_s2: PosFloat | None = None
     """Braking deceleration; default ``nav.max_accel_m_s2``."""
     reaction_s: NonNegFloat | None = None
     """Command delay; default one control period ``1 / session.control_rate_hz``."""
-    stop_enabled: bool = True
-    slowdown_enabled: bool = True
+    stop_enabled: bool = _SAFETY.stop_enabled
+    slowdown_enabled: bool = _SAFETY.slowdown_enabled
     memory: SafetyMemorySection = Field(default_factory=SafetyMemorySection)
 
     @model_validator(mode="after")
@@ -780,9 +897,9 @@ class LaneSection(_Section):
     """Learned walker lanes crossing the path unseen (see :mod:`apfnav.nav.anticipation`)."""
 
     enabled: bool = True
-    threshold: Fraction = 0.2
+    threshold: Fraction = _ANTICIPATION.lane_threshold
     """Normalised flow at or above which a cell is a lane cell."""
-    margin_m: NonNegFloat = 0.3
+    margin_m: NonNegFloat = _ANTICIPATION.lane_margin_m
     """Extra margin kept before an unseen lane crossing."""
 
 
@@ -791,13 +908,13 @@ class AnticipationSection(_Section):
     (see :mod:`apfnav.nav.anticipation` and :mod:`apfnav.nav.visibility`)."""
 
     enabled: bool = True
-    walker_speed_m_s: PosFloat = 1.5
+    walker_speed_m_s: PosFloat = _ANTICIPATION.walker_speed_m_s
     """Top human speed at which unseen space spreads."""
-    walker_radius_m: NonNegFloat = 0.25
+    walker_radius_m: NonNegFloat = _ANTICIPATION.walker_radius_m
     decel_m_s2: PosFloat | None = None
     """Braking deceleration; default ``nav.max_accel_m_s2``."""
-    reaction_s: NonNegFloat = 0.1
-    margin_m: NonNegFloat = 0.1
+    reaction_s: NonNegFloat = _ANTICIPATION.reaction_s
+    margin_m: NonNegFloat = _ANTICIPATION.margin_m
     ignore_radius_m: NonNegFloat | None = None
     """Phantoms this close to the robot are ignored; default robot + walker radius + 0.15."""
     lookahead_m: PosFloat = 3.0

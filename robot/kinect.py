@@ -26,6 +26,7 @@ few element-wise float32 passes.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,6 +35,19 @@ def sigma_z(z_m: np.ndarray | float) -> np.ndarray | float:
     """Axial noise standard deviation (m) at depth ``z_m`` (m): 0.0012 + 0.0019 (z - 0.4)^2."""
     return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2 if isinstance(z_m, np.ndarray) \
         else 0.0012 + 0.0019 * (float(z_m) - 0.4) ** 2
+
+
+@dataclass(frozen=True)
+class KinectParams:
+    """Frame size, rate and field of view of a Kinect v1 (px, Hz, degrees): the
+    defaults of :class:`apfnav.robot.sim_kinect.SimKinect` and of the config's
+    ``robot.kinect`` section (Kinect v1: 640x480 @ 30 Hz, 57 x 43 deg)."""
+
+    width: int = 640
+    height: int = 480
+    rate_hz: float = 30.0
+    hfov_deg: float = 57.0
+    vfov_deg: float = 43.0
 
 
 class KinectModel:

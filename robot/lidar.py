@@ -69,6 +69,16 @@ def beam_angles(angle_step_deg: float = 1.0) -> np.ndarray:
     return np.arange(n) * math.radians(angle_step_deg)
 
 
+@dataclass(frozen=True)
+class LidarMount:
+    """Scan rate (Hz) and scan-plane height above the floor (m) of the RPLidar A1
+    class: the defaults of :class:`apfnav.robot.sim_lidar.SimLidar` and of the
+    config's ``robot.lidar`` section (the A1's motor gives 1-10 Hz)."""
+
+    rate_hz: float = 10.0
+    height_m: float = 0.2
+
+
 class LidarModel:
     """Range limits, noise and quantisation of a planar lidar (see the module docstring).
 

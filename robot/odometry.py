@@ -103,7 +103,7 @@ class Odometry:
     """
 
     def __init__(self, wheel: WheelParams | None = None,
-                 alphas: Sequence[float] = (0.01, 0.0005, 0.002, 0.0005),
+                 alphas: Sequence[float] = (0.01, 0.01, 0.01, 0.01),
                  x0: Sequence[float] = (0.0, 0.0, 0.0),
                  key_distance_m: float = 0.2, key_angle_rad: float = math.pi / 6) -> None:
         self.wheel = wheel if wheel is not None else WheelParams()

@@ -45,7 +45,7 @@ from apfnav.robot.camera import (
     pose_matrix,
 )
 from apfnav.robot.drive import check_control_rate
-from apfnav.robot.kinect import KinectModel
+from apfnav.robot.kinect import KinectModel, KinectParams
 from apfnav.robot.render_prisms import render_depth
 from apfnav.robot.sim_world import CAMERA_LINK, SimWorld
 
@@ -113,8 +113,9 @@ class SimKinect(DepthCamera):
     renderer: one of ``auto``, ``prism``, ``egl``, ``tiny``, ``raster`` (see the module docs).
     """
 
-    def __init__(self, world: SimWorld, width: int = 640, height: int = 480,
-                 rate_hz: float = 30, hfov_deg: float = 57.0, vfov_deg: float = 43.0,
+    def __init__(self, world: SimWorld, width: int = KinectParams.width,
+                 height: int = KinectParams.height, rate_hz: float = KinectParams.rate_hz,
+                 hfov_deg: float = KinectParams.hfov_deg, vfov_deg: float = KinectParams.vfov_deg,
                  model: KinectModel | None = None, rng: np.random.Generator | None = None,
                  renderer: str = "auto") -> None:
         for name, v in (("width", width), ("height", height)):

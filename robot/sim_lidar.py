@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
-from apfnav.robot.lidar import LidarModel, LidarScan
+from apfnav.robot.lidar import LidarModel, LidarMount, LidarScan
 from apfnav.robot.sim_world import SimWorld
 
 MAX_RAYS_PER_CALL = 16384
@@ -43,7 +43,8 @@ class SimLidar:
     mount_xy_m: sensor position in the robot frame (m).
     """
 
-    def __init__(self, world: SimWorld, rate_hz: float = 10.0, height_m: float = 0.2,
+    def __init__(self, world: SimWorld, rate_hz: float = LidarMount.rate_hz,
+                 height_m: float = LidarMount.height_m,
                  model: LidarModel | None = None, rng: np.random.Generator | None = None,
                  mount_xy_m: Sequence[float] = (0.0, 0.0)) -> None:
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
