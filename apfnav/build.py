@@ -23,6 +23,7 @@ from apfnav.nav.registry import make_planner
 from apfnav.robot.camera import DepthCamera
 from apfnav.robot.drive import DriveBase
 from apfnav.robot.odometry import Odometry
+from apfnav.robot.sensors import make_sensor
 from apfnav.tracking.predictors import Predictor, make_predictor
 from apfnav.tracking.tracker import MultiTargetTracker
 from apfnav.world_script import WorldScript, add_object, split_removable
@@ -70,10 +71,7 @@ class SessionParts:
 def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
                         gui: bool = False) -> SessionParts:
     """Build the world, drive base, camera and the nav / tracking pipeline."""
-    from apfnav.robot.kinect import KinectModel
     from apfnav.robot.sim_base import SimDriveBase
-    from apfnav.robot.sim_kinect import SimKinect
-    from apfnav.robot.sim_lidar import SimLidar
     from apfnav.robot.sim_world import SimWorld
 
     closers: list[Callable[[], None]] = []
@@ -95,17 +93,9 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         driver_name = "sim"
         if cfg.driver.kind == "serial":
             base, driver_name = _serial_base(cfg, sim_base, closers)
-        camera = None
-        k = cfg.robot.kinect
-        if k.enabled:
-            model = KinectModel(range_min_m=k.range_min_m, range_max_m=k.range_max_m,
-                                lateral_px=0.8 if k.noise else 0.0, axial_noise=k.noise)
-            camera = SimKinect(world, k.width, k.height, k.rate_hz, k.hfov_deg, k.vfov_deg,
-                               model=model, renderer=k.renderer)
-        lidar = None
-        if cfg.robot.lidar.enabled:
-            lc = cfg.robot.lidar
-            lidar = SimLidar(world, rate_hz=lc.rate_hz, height_m=lc.height_m, model=lc.model())
+        sensors = {name: make_sensor(name, world, **settings)
+                   for name, settings in cfg.sensor_settings().items()}
+        camera, lidar = sensors.get("kinect"), sensors.get("lidar")
         start = cfg.session.start
         odom = Odometry(wheel, alphas=cfg.robot.odometry.alphas,
                         x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad))

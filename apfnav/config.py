@@ -43,7 +43,7 @@ import inspect
 import math
 import re
 import typing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Annotated, Any, Literal
@@ -71,18 +71,21 @@ from apfnav.config_yaml import (
 from apfnav.errors import InputError
 from apfnav.nav.anticipation import AnticipationParams
 from apfnav.nav.avoidance import AvoidanceParams
-from apfnav.nav.controller import ControllerParams
+from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
 from apfnav.nav.recovery import ProgressChecker, RecoveryParams
+from apfnav.nav.registry import PLANNERS
 from apfnav.nav.safety import RecentPoints, SafetyParams
 from apfnav.robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
 from apfnav.robot.kinect import KinectModel, KinectParams
 from apfnav.robot.lidar import LidarModel, LidarMount
+from apfnav.robot.movers import WALKERS
 from apfnav.robot.odometry import Odometry
 from apfnav.tracking.cv import ConstantVelocityPredictor
 from apfnav.tracking.detect import DetectorParams
 from apfnav.tracking.markov import MarkovPredictor
+from apfnav.tracking.predictors import PREDICTORS
 from apfnav.tracking.tracker import TrackerParams
 
 PosFloat = Annotated[float, Field(gt=0)]
@@ -95,6 +98,15 @@ class _Section(BaseModel):
     """Base of every section: unknown keys are errors; values are checked on assignment."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+def registered(name: str, registry: Iterable[str], what: str) -> str:
+    """``name`` if it is in ``registry``, else ``ValueError`` listing the registered
+    names (inside a validator this becomes ``FILE:LINE: key: unknown ...``, exit 2)."""
+    names = list(registry)
+    if name not in names:
+        raise ValueError(f"unknown {what} {name!r}; choose one of {', '.join(sorted(names))}")
+    return name
 
 
 # --------------------------------------------------------------------------- defaults
@@ -266,11 +278,17 @@ class MoverSpec(_Section):
     speed_m_s: PosFloat = 0.5
     mode: Literal["loop", "pingpong", "once"] = "loop"
     start_time_s: NonNegFloat = 0.0
-    behaviour: Literal["scripted", "dwell", "reactive"] = "scripted"
+    behaviour: str = "scripted"
+    """A name in :data:`apfnav.robot.movers.WALKERS`."""
     dwell: DwellSpec | None = None
     speed_band_m_s: tuple[PosFloat, PosFloat] | None = None
     start_time_jitter_s: NonNegFloat = 0.0
     offset_jitter_m: tuple[NonNegFloat, NonNegFloat] = (0.0, 0.0)
+
+    @field_validator("behaviour")
+    @classmethod
+    def _registered_behaviour(cls, v: str) -> str:
+        return registered(v, WALKERS, "mover behaviour")
 
     @property
     def top_speed_m_s(self) -> float:
@@ -551,10 +569,10 @@ class CostmapSection(_Section):
 class ControllerSection(_Section):
     """Local controller and its gains (see :mod:`apfnav.nav.controller`)."""
 
-    kind: Literal["apf", "pure_pursuit"] = "pure_pursuit"
-    """``pure_pursuit``: pure pursuit with a corridor-aware, bounded APF correction
-    (no weaving in corridors, docs/navigation.md); ``apf``: heading from the APF
-    forces (the paper's controller)."""
+    kind: str = "pure_pursuit"
+    """A name in :data:`apfnav.nav.controller.CONTROLLERS`. ``pure_pursuit``: pure
+    pursuit with a corridor-aware, bounded APF correction (no weaving in corridors,
+    docs/navigation.md); ``apf``: heading from the APF forces (the paper's controller)."""
     lookahead_m: PosFloat = _CONTROLLER.lookahead_m
     k_att: PosFloat = _CONTROLLER.k_att
     k_rep: NonNegFloat = _CONTROLLER.k_rep
@@ -581,6 +599,11 @@ class ControllerSection(_Section):
     """pure_pursuit: optional first-order lag on the yaw rate (0 = none)."""
     min_turn_radius_m: NonNegFloat = _CONTROLLER.min_turn_radius_m
     """pure_pursuit: arcs tighter than this radius are driven proportionally slower."""
+
+    @field_validator("kind")
+    @classmethod
+    def _registered_kind(cls, v: str) -> str:
+        return registered(v, CONTROLLERS, "controller")
 
 
 class RecoverySection(_Section):
@@ -631,7 +654,8 @@ class RecoverySection(_Section):
 
 
 class NavSection(_Section):
-    planner: Literal["midpoint", "astar", "apf"] = "midpoint"
+    planner: str = "midpoint"
+    """A name in :data:`apfnav.nav.registry.PLANNERS` (``midpoint``, ``astar``, ``apf``)."""
     g: PosFloat = 1.0
     gamma: NonNegFloat = 1.0
     inflation_m: NonNegFloat | None = None
@@ -660,6 +684,11 @@ class NavSection(_Section):
     max_accel_m_s2: PosFloat = _CONTROLLER.max_accel_m_s2
     max_alpha_rad_s2: PosFloat = _CONTROLLER.max_alpha_rad_s2
     goal_tolerance_m: PosFloat = _CONTROLLER.goal_tolerance_m
+
+    @field_validator("planner")
+    @classmethod
+    def _registered_planner(cls, v: str) -> str:
+        return registered(v, PLANNERS, "planner")
 
     @property
     def replan_on_map_change(self) -> bool:
@@ -746,8 +775,9 @@ class PredictionSection(_Section):
     """Motion prediction (see :mod:`apfnav.tracking.predictors`): the Markov chain
     (:class:`apfnav.tracking.markov.MarkovPredictor`), its constant-velocity peer, or none."""
 
-    model: Literal["markov", "cv", "none"] = "markov"
-    """``markov`` (learned chains), ``cv`` (constant velocity, Gaussian), ``none``."""
+    model: str = "markov"
+    """A name in :data:`apfnav.tracking.predictors.PREDICTORS`: ``markov`` (learned
+    chains), ``cv`` (constant velocity, Gaussian), ``none``."""
     cell_m: PosFloat = _MARKOV.cell_m
     step_s: PosFloat = _MARKOV.step_s
     horizon_s: PosFloat = 4.0
@@ -767,6 +797,11 @@ class PredictionSection(_Section):
     """The conflict window looks this far past horizon_s."""
     cv_process_noise_m_s2: PosFloat = _CV.cv_process_noise_m_s2
     """``model: cv``: white-acceleration standard deviation of the prediction."""
+
+    @field_validator("model")
+    @classmethod
+    def _registered_model(cls, v: str) -> str:
+        return registered(v, PREDICTORS, "prediction model")
 
     @model_validator(mode="after")
     def _steps(self) -> PredictionSection:
@@ -1093,10 +1128,23 @@ class ExperimentConfig(_Section):
         from apfnav.config_world import known_grid
         return known_grid(self, rng if rng is not None else self.rng())
 
+    def sensor_settings(self) -> dict[str, dict[str, Any]]:
+        """The enabled sensors: registry name (:data:`apfnav.robot.sensors.SENSORS`) ->
+        the keyword settings of its factory, read from the section ``robot.<name>``
+        (for ``make_sensor(name, world, **settings)``)."""
+        from apfnav.robot.sensors import SENSORS
+        out: dict[str, dict[str, Any]] = {}
+        for name, factory in SENSORS.items():
+            section = getattr(self.robot, name)
+            if section.enabled:
+                accepted = inspect.signature(factory).parameters
+                out[name] = {k: getattr(section, k) for k in type(section).model_fields
+                             if k in accepted}
+        return out
+
     # ---- parameters of the nav pieces (nav/ knows nothing of this config)
     def controller_params(self):
         """:class:`apfnav.nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
-        from apfnav.nav.controller import ControllerParams
         n, c = self.nav, self.nav.controller
         return ControllerParams(
             max_speed_m_s=n.max_speed_m_s, max_omega_rad_s=n.max_omega_rad_s,

@@ -5,8 +5,8 @@ A :class:`Crowd` holds one walker per mover and is stepped by the simulator
 true position and velocity; the simulator then places each walker's kinematic
 body where the crowd says. Nothing here knows PyBullet.
 
-Behaviours (chosen by name, :data:`BEHAVIOURS`)
------------------------------------------------
+Behaviours (chosen by name from :data:`WALKERS`)
+------------------------------------------------
 ``scripted``
     :class:`apfnav.robot.sim_movers.WaypointPath`: constant speed along the
     route, never reacts to the robot (the "invisible robot" case).
@@ -44,15 +44,12 @@ mover order, so the same seed gives the same encounter.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 from apfnav.robot.sim_movers import MODES, WaypointPath
-
-BEHAVIOURS = ("scripted", "dwell", "reactive")
-"""Registered behaviour names (see :func:`make_walker`)."""
 
 
 class MoverState(NamedTuple):
@@ -610,34 +607,60 @@ class SocialForceWalker(Walker):
         self.y_m += vy * dt_s
 
 
+def _scripted(params: MoverParams, where: str, dwell: Dwell | None,
+              social: SocialForceParams | None, reaction: ContactReaction | None) -> Walker:
+    path = WaypointPath(params.waypoints_m, params.speed_m_s, params.mode,
+                        params.start_time_s, name=where)
+    return PathWalker(path, params.radius_m, reaction, "scripted")
+
+
+def _dwell(params: MoverParams, where: str, dwell: Dwell | None,
+           social: SocialForceParams | None, reaction: ContactReaction | None) -> Walker:
+    if dwell is None:
+        raise ValueError(f"{where}: behaviour 'dwell' needs dwell: {{at, duration_s}}")
+    return PathWalker(DwellPath(params.waypoints_m, params.speed_m_s, params.mode,
+                                params.start_time_s, dwell, name=where),
+                      params.radius_m, reaction, "dwell")
+
+
+def _reactive(params: MoverParams, where: str, dwell: Dwell | None,
+              social: SocialForceParams | None, reaction: ContactReaction | None) -> Walker:
+    return SocialForceWalker(params.waypoints_m, params.speed_m_s, params.mode,
+                             params.start_time_s, params.radius_m, social, dwell, reaction,
+                             name=where)
+
+
+WALKERS: dict[str, Callable[..., Walker]] = {
+    "scripted": _scripted,
+    "dwell": _dwell,
+    "reactive": _reactive,
+}
+"""The registry: behaviour name -> factory ``(params, where, dwell, social, reaction)``.
+Adding a behaviour is one entry here (the config's ``movers[i].behaviour`` checks
+its names against this table)."""
+
+BEHAVIOURS = tuple(WALKERS)
+"""Registered behaviour names (see :func:`make_walker`)."""
+
+
 def make_walker(behaviour: str, params: MoverParams, *, dwell: Dwell | None = None,
                 social: SocialForceParams | None = None,
                 reaction: ContactReaction | None = None) -> Walker:
-    """The registry: a walker of behaviour ``behaviour`` on the realised ``params``.
+    """A walker of the behaviour registered as ``behaviour`` (:data:`WALKERS`) on the
+    realised ``params``.
 
     Raises ValueError for an unknown name (listing :data:`BEHAVIOURS`) or a
     ``dwell`` behaviour without ``dwell``.
     """
-    if behaviour not in BEHAVIOURS:
+    try:
+        factory = WALKERS[behaviour]
+    except KeyError:
         raise ValueError(f"movers[{params.index}].behaviour must be one of "
-                         f"{', '.join(BEHAVIOURS)}; got {behaviour!r}")
+                         f"{', '.join(BEHAVIOURS)}; got {behaviour!r}") from None
     if params.mode not in MODES:
         raise ValueError(f"movers[{params.index}].mode must be one of {MODES}, "
                          f"got {params.mode!r}")
-    where = f"movers[{params.index}]"
-    if behaviour == "scripted":
-        path = WaypointPath(params.waypoints_m, params.speed_m_s, params.mode,
-                            params.start_time_s, name=where)
-        return PathWalker(path, params.radius_m, reaction, "scripted")
-    if behaviour == "dwell":
-        if dwell is None:
-            raise ValueError(f"{where}: behaviour 'dwell' needs dwell: {{at, duration_s}}")
-        return PathWalker(DwellPath(params.waypoints_m, params.speed_m_s, params.mode,
-                                    params.start_time_s, dwell, name=where),
-                          params.radius_m, reaction, "dwell")
-    return SocialForceWalker(params.waypoints_m, params.speed_m_s, params.mode,
-                             params.start_time_s, params.radius_m, social, dwell, reaction,
-                             name=where)
+    return factory(params, f"movers[{params.index}]", dwell, social, reaction)
 
 
 class Crowd:

@@ -81,7 +81,7 @@ MOVER = "world:\n  movers:\n    - waypoints_m: [[1, 3], [6, 3]]\n"
 
 @pytest.mark.parametrize("text, line, key, message", [
     (MOVER + "      behaviour: wander\n", 4, "world.movers.0.behaviour",
-     "'scripted', 'dwell' or 'reactive'"),
+     "unknown mover behaviour 'wander'; choose one of dwell, reactive, scripted"),
     (MOVER + "      behaviour: dwell\n", 3, "world.movers.0", "needs dwell"),
     (MOVER + "      speed_band_m_s: [0.5, 1.4]\n", 4, "world.movers.0.speed_band_m_s",
      r"1.4 m/s is faster than the predictor represents: raise "

@@ -11,8 +11,7 @@ import json
 import sys
 
 from apfnav.errors import InputError
-
-PLANNERS = ("midpoint", "apf", "astar")
+from apfnav.nav.registry import PLANNERS, make_planner
 
 
 def _cell(text: str) -> tuple[int, int]:
@@ -33,7 +32,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--map", required=True, help="map file: .map, .yaml (+ PGM/PNG) or .npy")
     p.add_argument("--start", required=True, type=_cell, metavar="X,Y", help="start cell")
     p.add_argument("--goal", required=True, type=_cell, metavar="X,Y", help="goal cell")
-    p.add_argument("--planner", choices=PLANNERS, default="midpoint")
+    p.add_argument("--planner", choices=tuple(PLANNERS), default="midpoint",
+                   help="planner by name (apfnav.nav.registry.PLANNERS)")
     p.add_argument("--robot-radius", type=float, default=0.0, metavar="CELLS",
                    help="robot radius for obstacle inflation (cells, default 0)")
     p.add_argument("--max-cells", type=int, default=None, metavar="N",
@@ -45,20 +45,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="draw map, potential, clusters, path")
     p.set_defaults(func=main)
     return p
-
-
-def make_planner(name: str):
-    if name == "midpoint":
-        from apfnav.nav.midpoint import MidpointPlanner
-
-        return MidpointPlanner()
-    if name == "astar":
-        from apfnav.nav.astar import AStarPlanner
-
-        return AStarPlanner()
-    from apfnav.nav.apf import ClassicAPFPlanner
-
-    return ClassicAPFPlanner()
 
 
 def main(args: argparse.Namespace) -> int:
