@@ -17,7 +17,7 @@ import time
 import numpy as np
 from apfnav.nav.grid import GridMap
 from apfnav.nav.lines import line_free
-from apfnav.nav.planner import PlanResult, make_result, prepare_query
+from apfnav.nav.planner import PlanResult, make_result, open_query
 from apfnav.nav.potential import InflatedMap
 
 
@@ -51,12 +51,10 @@ class ClassicAPFPlanner:
     def plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
              robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
              allowed: np.ndarray | None = None) -> PlanResult:
-        t0 = time.perf_counter()
-        a, b, field, problem = prepare_query(grid, start, goal, robot_radius_cells, field,
-                                             allowed)
-        if problem:
-            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
-                               planner=self.name, reason=problem)
+        t0, a, b, field, failed = open_query(self.name, grid, start, goal, robot_radius_cells,
+                                             field, allowed)
+        if failed is not None:
+            return failed
         rows, cols = field.shape
         d = np.where(field.blocked, 0.0, field.clearance.astype(np.float64))
         d = np.minimum(d, 4 * self.d0)

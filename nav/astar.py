@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 from apfnav.nav.grid import GridMap
-from apfnav.nav.planner import PlanResult, make_result, prepare_query
+from apfnav.nav.planner import PlanResult, make_result, open_query
 from apfnav.nav.potential import InflatedMap
 
 try:
@@ -103,12 +103,10 @@ class AStarPlanner:
              robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
              allowed: np.ndarray | None = None) -> PlanResult:
         """Plan; ``waypoints`` are all the cells of the optimal path, ``length`` its cost."""
-        t0 = time.perf_counter()
-        a, b, field, problem = prepare_query(grid, start, goal, robot_radius_cells, field,
-                                             allowed)
-        if problem:
-            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
-                               planner=self.name, reason=problem)
+        t0, a, b, field, failed = open_query(self.name, grid, start, goal, robot_radius_cells,
+                                             field, allowed)
+        if failed is not None:
+            return failed
         cells, _ = astar_cells(field.blocked_u8, a, b)
         now = time.perf_counter()
         if cells is None:

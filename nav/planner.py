@@ -8,6 +8,7 @@ Coordinates are cells ``(col, row)`` with ``(0, 0)`` the top-left cell, as in
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -177,17 +178,28 @@ def endpoint_problem(field: InflatedMap, start: tuple[int, int], goal: tuple[int
     return ""
 
 
-def prepare_query(grid: GridMap, start, goal, robot_radius_cells: float,
-                  field: InflatedMap | None, allowed: np.ndarray | None
-                  ) -> tuple[tuple[int, int], tuple[int, int], InflatedMap, str]:
-    """The common first steps of a baseline's ``plan``: checked end cells, the
-    (given or computed) inflated field restricted to ``allowed``, and
-    :func:`endpoint_problem`'s reason ('' when the query can be searched)."""
+def open_query(planner: str, grid: GridMap, start, goal, robot_radius_cells: float,
+               field: InflatedMap | None, allowed: np.ndarray | None
+               ) -> tuple[float, tuple[int, int], tuple[int, int], InflatedMap, PlanResult | None]:
+    """The common first steps of a baseline's ``plan``.
+
+    Returns ``(t0, start, goal, field, failed)``: the start time
+    (``time.perf_counter()``, s), the checked end cells ``(col, row)``, the (given or
+    computed) inflated field restricted to ``allowed``, and, when
+    :func:`endpoint_problem` finds a reason the query cannot be searched, the failed
+    :class:`PlanResult` to return (else ``None``).
+    """
+    t0 = time.perf_counter()
     a = check_cell(grid.shape, start, "start")
     b = check_cell(grid.shape, goal, "goal")
     field = field if field is not None else inflate(grid, robot_radius_cells)
     field = field.restrict(allowed)
-    return a, b, field, endpoint_problem(field, a, b)
+    problem = endpoint_problem(field, a, b)
+    failed = None
+    if problem:
+        failed = make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                             planner=planner, reason=problem)
+    return t0, a, b, field, failed
 
 
 def polyline_length(points: np.ndarray) -> float:

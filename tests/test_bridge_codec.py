@@ -38,6 +38,7 @@ from apfnav.bridge.protocol import (
 from apfnav.robot.drive import StatusFlags
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from testkit import cobs_reference, crc_frame, raw_wire
 
 # -- COBS ---------------------------------------------------------------------------------------
 
@@ -63,6 +64,12 @@ COBS_VECTORS = [
 def test_cobs_reference_vectors(raw, enc):
     assert cobs_encode(raw) == enc
     assert cobs_decode(enc) == raw
+    assert cobs_reference(raw) == enc  # the tests' independent framing (tests/testkit.py)
+
+
+@given(st.binary(max_size=1200))
+def test_the_tests_reference_cobs_agrees_with_the_codec(data):
+    assert cobs_reference(data) == cobs_encode(data)
 
 
 @given(st.binary(max_size=1200))
@@ -154,8 +161,7 @@ def test_field_range_checked_on_encode():
 
 
 def test_non_finite_velocity_on_the_wire_is_out_of_range():
-    raw = bytes([0x02, 4, 0]) + struct.pack("<dd", math.inf, 0.0)
-    wire = b"\x00" + cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")) + b"\x00"
+    wire = raw_wire(0x02, 4, struct.pack("<dd", math.inf, 0.0))
     (err,) = FrameDecoder().feed(wire)
     assert isinstance(err, ProtocolError) and err.code == ErrorCode.OUT_OF_RANGE
 
@@ -203,14 +209,9 @@ def test_wrong_version_is_a_protocol_error(version, seq):
         assert err.value.seq == seq
 
 
-def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
-    raw = bytes([msg_type]) + seq.to_bytes(2, "little") + body
-    return b"\x00" + cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")) + b"\x00"
-
-
 def test_unknown_type_and_bad_length_keep_seq_for_refusal():
     dec = FrameDecoder()
-    out = dec.feed(_raw_wire(0x42, 9, b"\x01\x02") + _raw_wire(Stop.TYPE, 10, b"\x00")
+    out = dec.feed(raw_wire(0x42, 9, b"\x01\x02") + raw_wire(Stop.TYPE, 10, b"\x00")
                    + encode(Stop(), 11))
     assert [type(x) for x in out] == [ProtocolError, ProtocolError, tuple]
     assert (out[0].code, out[0].msg_type, out[0].seq) == (ErrorCode.UNKNOWN_TYPE, 0x42, 9)
@@ -229,7 +230,7 @@ def test_oversized_block_skipped_and_buffer_bounded():
     assert dec.stats.oversized == 1
     # a too-long frame with a valid CRC is refused by length too
     raw = bytes([0x02, 1, 0]) + bytes(range(1, 40))
-    frame = raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little")
+    frame = crc_frame(raw)
     with pytest.raises(FrameError) as err:
         parse_frame(frame)
     assert err.value.kind == "oversized"

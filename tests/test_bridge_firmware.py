@@ -7,12 +7,10 @@ logic (the part under test) can be checked against closed-form answers.
 
 from __future__ import annotations
 
-import binascii
 import math
 
 import numpy as np
 import pytest
-from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
     Ack,
@@ -34,6 +32,7 @@ from apfnav.robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParam
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_bridge_codec import ANY_MESSAGE
+from testkit import raw_wire
 
 
 class IntegratingMotor(DriveBase):
@@ -245,9 +244,7 @@ def test_bad_input_counted_never_raises_and_device_keeps_working():
     replies = h.raw(b"\x00" + bytes([0x01] * 100) + b"\x00")   # oversized run
     assert replies == []
     # a burst of valid frames of unknown type gets refusals (seq echoed)
-    raw = bytes([0x7E, 0x10, 0x00])
-    crc = binascii.crc_hqx(raw, 0).to_bytes(2, "little")
-    unknown = b"\x00" + cobs_encode(raw + crc) + b"\x00"
+    unknown = raw_wire(0x7E, 0x10, b"")
     assert h.raw(unknown) == [Refuse(0x10, 0x7E, ErrorCode.UNKNOWN_TYPE)]
     assert h.send(Hello(version=0)) == [Refuse(h.seq - 1, Hello.TYPE, ErrorCode.BAD_VERSION)]
     s = fw.stats

@@ -12,7 +12,6 @@ libsimavr-dev libelf-dev). Without them the module is skipped, except under CI
 
 from __future__ import annotations
 
-import binascii
 import math
 import os
 import re
@@ -27,7 +26,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
-from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
     Ack,
@@ -49,6 +47,7 @@ from apfnav.bridge.protocol import (
 from apfnav.bridge.serial_base import SerialDriveBase
 from apfnav.robot.drive import StatusFlags, WheelParams
 from test_bridge_firmware import IntegratingMotor
+from testkit import raw_wire
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
@@ -348,21 +347,14 @@ def test_duplicate_and_stale_commands_are_dropped(link):
 
 # -- refusals: same answers as the Python reference device ------------------------------------
 
-def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
-    """A frame with a valid CRC around any type and body (the codec refuses to build these)."""
-    frame = struct.pack("<BH", msg_type, seq) + body
-    frame += struct.pack("<H", binascii.crc_hqx(frame, 0))
-    return b"\x00" + cobs_encode(frame) + b"\x00"
-
-
 REFUSAL_CASES = [
     # (name, session first?, wire bytes, expected error)
-    ("unknown type", True, _raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
-    ("bad length", True, _raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
+    ("unknown type", True, raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
+    ("bad length", True, raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
     ("bad version", False, encode(Hello(version=2), 100), ErrorCode.BAD_VERSION),
     ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),
     ("configure range", True, encode(Configure(5, 50), 100), ErrorCode.OUT_OF_RANGE),
-    ("NaN velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
+    ("NaN velocity", True, raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
      ErrorCode.OUT_OF_RANGE),
     ("device-to-host type", True, encode(Feedback(), 100), ErrorCode.WRONG_DIRECTION),
 ]

@@ -213,8 +213,9 @@ def test_no_phantom_no_limit_and_stopping_speed_edges() -> None:
 
 
 def test_config_anticipation_section_defaults_and_bad_values(tmp_path) -> None:
-    from apfnav.config import ExperimentConfig, load_config
-    from apfnav.errors import InputError
+    from testkit import assert_config_error
+
+    from apfnav.config import ExperimentConfig
 
     cfg = ExperimentConfig.model_validate({"nav": {"max_accel_m_s2": 0.7}})
     p = cfg.anticipation_params()
@@ -225,11 +226,7 @@ def test_config_anticipation_section_defaults_and_bad_values(tmp_path) -> None:
         ("anticipation:\n  lane:\n    threshold: 2\n", 3, "anticipation.lane.threshold"),
         ("anticipation:\n  walker_sped_m_s: 1\n", 2, "anticipation.walker_sped_m_s"),
     ]:
-        f = tmp_path / "bad.yaml"
-        f.write_text(text)
-        with pytest.raises(InputError) as exc:
-            load_config(f)
-        assert f"bad.yaml:{line}: {key}" in str(exc.value)
+        assert_config_error(tmp_path, text, line, key)
 
 
 def test_kinect_flanks_do_not_pin_the_limit_in_a_walled_room() -> None:

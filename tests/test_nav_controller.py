@@ -15,18 +15,8 @@ from apfnav.nav.controller import (
     repulsive_force,
     wrap_angle,
 )
-
-DT = 1.0 / 30.0
-
-
-def step(pose: np.ndarray, v: float, w: float, dt: float = DT) -> np.ndarray:
-    """Exact unicycle integration over dt (arc of constant v, w)."""
-    x, y, th = pose
-    if abs(w) < 1e-12:
-        return np.array([x + v * dt * math.cos(th), y + v * dt * math.sin(th), th])
-    r = v / w
-    return np.array([x + r * (math.sin(th + w * dt) - math.sin(th)),
-                     y - r * (math.cos(th + w * dt) - math.cos(th)), th + w * dt])
+from testkit import DT_S as DT
+from testkit import unicycle_step
 
 
 def run(ctrl: APFController, pose, path, obstacles=None, t_max_s=60.0, sense_m=1.5):
@@ -38,7 +28,7 @@ def run(ctrl: APFController, pose, path, obstacles=None, t_max_s=60.0, sense_m=1
             else obstacles
         v, w = ctrl.command(pose, path, near, DT)
         cmds.append((v, w))
-        pose = step(pose, v, w)
+        pose = unicycle_step(pose, v, w)
         traj.append(pose)
         if ctrl.reached(pose, path[-1]) and abs(v) < 1e-9:
             break
@@ -55,7 +45,7 @@ def test_straight_path_reaches_max_speed_after_the_ramp_and_drives_straight():
         v, w = c.command(pose, path, None, DT)
         vs.append(v)
         assert w == 0.0
-        pose = step(pose, v, w)
+        pose = unicycle_step(pose, v, w)
     ramp = int(round(P.max_speed_m_s / (P.max_accel_m_s2 * DT)))  # 15 ticks
     assert vs[:ramp] == pytest.approx([P.max_accel_m_s2 * DT * (k + 1) for k in range(ramp)])
     assert vs[ramp:] == pytest.approx([P.max_speed_m_s] * (60 - ramp))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from apfnav.nav.controller import (
@@ -14,19 +12,10 @@ from apfnav.nav.controller import (
     make_controller,
 )
 from apfnav.nav.metrics import angle_over_length_rad_m, jerk_rms_m_s3
+from testkit import DT_S as DT
+from testkit import unicycle_step
 
-DT = 1.0 / 30.0
 R_ROBOT = ControllerParams().robot_radius_m
-
-
-def step(pose: np.ndarray, v: float, w: float, dt: float = DT) -> np.ndarray:
-    """Exact unicycle integration over dt."""
-    x, y, th = pose
-    if abs(w) < 1e-12:
-        return np.array([x + v * dt * math.cos(th), y + v * dt * math.sin(th), th])
-    r = v / w
-    return np.array([x + r * (math.sin(th + w * dt) - math.sin(th)),
-                     y - r * (math.cos(th + w * dt) - math.cos(th)), th + w * dt])
 
 
 def corridor(width_m: float, length_m: float = 12.0) -> np.ndarray:
@@ -44,7 +33,7 @@ def drive(ctrl, start, path, walls, t_max_s=40.0, sense_m=1.5):
         near = walls[np.hypot(*(walls - pose[:2]).T) < sense_m]
         v, w = ctrl.command(pose, path, near, DT)
         vs.append(v)
-        pose = step(pose, v, w)
+        pose = unicycle_step(pose, v, w)
         traj.append(pose)
         if ctrl.reached(pose, path[-1]) and v < 1e-9:
             break

@@ -13,17 +13,8 @@ from apfnav.nav.recovery import (
     RecoveryParams,
     nearest_safe_pose,
 )
-
-DT = 1.0 / 30.0
-
-
-def unicycle(pose: np.ndarray, v: float, w: float, dt: float = DT) -> np.ndarray:
-    x, y, th = pose
-    if abs(w) < 1e-12:
-        return np.array([x + v * dt * math.cos(th), y + v * dt * math.sin(th), th])
-    r = v / w
-    return np.array([x + r * (math.sin(th + w * dt) - math.sin(th)),
-                     y - r * (math.cos(th + w * dt) - math.cos(th)), th + w * dt])
+from testkit import DT_S as DT
+from testkit import unicycle_step
 
 
 def drive(mgr: RecoveryManager, pose: np.ndarray, t: float, plan_ok: bool,
@@ -40,7 +31,7 @@ def drive(mgr: RecoveryManager, pose: np.ndarray, t: float, plan_ok: bool,
         if cmd.behaviour in ("retry", "stuck"):
             return seen, pose, t + DT
         if cmd.twist is not None:
-            pose = unicycle(pose, *cmd.twist)
+            pose = unicycle_step(pose, *cmd.twist)
         t += DT
     raise AssertionError("recovery did not finish")
 
@@ -124,7 +115,7 @@ def test_spin_turns_exactly_two_pi_at_the_given_rate_on_an_ideal_unicycle(rate):
         v, w = cmd.twist
         assert v == 0.0
         omegas.append(w)
-        pose = unicycle(pose, v, w)
+        pose = unicycle_step(pose, v, w)
         yaw += w * DT
         t += DT
     assert yaw == pytest.approx(2.0 * math.pi, abs=1e-9)
@@ -160,7 +151,7 @@ def test_move_to_safe_backs_up_to_the_safe_pose_behind_the_robot():
             break
         assert cmd.target_xy_m == pytest.approx((2.025, 0.875))
         vs.append(cmd.twist[0])
-        pose = unicycle(pose, *cmd.twist)
+        pose = unicycle_step(pose, *cmd.twist)
         t += DT
     assert max(vs) <= 0.0 and min(vs) < 0.0  # backed up, never drove towards the wall
     assert np.hypot(pose[0] - 2.025, pose[1] - 0.875) <= 0.05

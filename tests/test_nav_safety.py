@@ -227,8 +227,9 @@ def test_to_robot_frame() -> None:
 # --------------------------------------------------------------------------- config
 
 def test_config_safety_section_defaults_and_bad_zones(tmp_path) -> None:
-    from apfnav.config import ExperimentConfig, load_config
-    from apfnav.errors import InputError
+    from testkit import assert_config_error
+
+    from apfnav.config import ExperimentConfig
 
     cfg = ExperimentConfig.model_validate(
         {"session": {"control_rate_hz": 20}, "nav": {"max_accel_m_s2": 0.8}})
@@ -244,11 +245,7 @@ def test_config_safety_section_defaults_and_bad_zones(tmp_path) -> None:
         ("safety:\n  memory:\n    memory_s: -1\n", 3, "safety.memory.memory_s"),
         ("safety:\n  slowdown_ratio: 1.5\n", 2, "safety.slowdown_ratio"),
     ]:
-        f = tmp_path / "bad.yaml"
-        f.write_text(text)
-        with pytest.raises(InputError) as exc:
-            load_config(f)
-        assert f"bad.yaml:{line}: {key}" in str(exc.value)
+        assert_config_error(tmp_path, text, line, key)
 
 
 def test_measured_speed_lengthens_the_stop_zone() -> None:
