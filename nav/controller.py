@@ -375,9 +375,16 @@ class APFController:
                 if math.isfinite(ahead):
                     v_des = min(v_des, math.sqrt(2.0 * P.max_accel_m_s2
                                                  * max(ahead - P.stop_margin_m, 0.0)))
+        return self._limited(v_des, w_des, v_max, dt_s)
+
+    def _limited(self, v_des: float, w_des: float, v_max: float, dt_s: float
+                 ) -> tuple[float, float]:
+        """The command sent: ``v_des`` clipped to ``[0, v_max]`` (m/s), ``w_des`` to
+        ``+-max_omega_rad_s``, each then moved at most ``max_accel_m_s2 dt`` /
+        ``max_alpha_rad_s2 dt`` from the last command (kept as the new last command)."""
+        P = self.params
         v_des = min(max(v_des, 0.0), v_max)
         w_des = max(-P.max_omega_rad_s, min(P.max_omega_rad_s, w_des))
-
         dv = P.max_accel_m_s2 * dt_s
         dw = P.max_alpha_rad_s2 * dt_s
         v = min(max(v_des, self.v_m_s - dv), self.v_m_s + dv)
@@ -478,15 +485,7 @@ class PurePursuitController(APFController):
                 b = 1.0 if P.heading_damping_s == 0 else min(1.0, dt_s / P.heading_damping_s)
                 self._omega_filt += b * (w_pp - self._omega_filt)
                 w_des = self._omega_filt
-        v_des = min(max(v_des, 0.0), v_max)
-        w_des = max(-P.max_omega_rad_s, min(P.max_omega_rad_s, w_des))
-        dv = P.max_accel_m_s2 * dt_s
-        dw = P.max_alpha_rad_s2 * dt_s
-        v = min(max(v_des, self.v_m_s - dv), self.v_m_s + dv)
-        w = min(max(w_des, self.omega_rad_s - dw), self.omega_rad_s + dw)
-        v = max(v, 0.0)
-        self.v_m_s, self.omega_rad_s = v, w
-        return v, w
+        return self._limited(v_des, w_des, v_max, dt_s)
 
 
 CONTROLLERS: dict[str, type[APFController]] = {

@@ -222,18 +222,24 @@ class Costmap:
         """The occupied cells as a :class:`GridMap` (a copy)."""
         return GridMap(self._occupied.copy(), self.resolution_m, self.origin_m)
 
+    def _window(self, p: np.ndarray, radius_m: float) -> tuple[int, int, int, int]:
+        """Half-open cell window ``(c0, c1, r0, r1)`` covering the disc of ``radius_m``
+        around world point ``p`` (one cell of margin), clipped to the grid (may be empty)."""
+        rows, cols = self.shape
+        c = self.world_to_cell(p)
+        n = int(math.ceil(radius_m / self.resolution_m)) + 1
+        return (max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols),
+                max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows))
+
     def obstacle_points_near(self, xy_m: tuple[float, float] | np.ndarray, radius_m: float
                              ) -> np.ndarray:
         """(M, 2) world centres of the occupied cells within ``radius_m`` of ``xy_m``
         (for the local controller's repulsion). Looks only at the bounding window."""
         if not radius_m >= 0:
             raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
-        rows, cols = self.shape
+        rows = self.shape[0]
         p = np.asarray(xy_m, float).reshape(2)
-        c = self.world_to_cell(p)
-        n = int(math.ceil(radius_m / self.resolution_m)) + 1
-        c0, c1 = max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols)
-        r0, r1 = max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows)
+        c0, c1, r0, r1 = self._window(p, radius_m)
         if c0 >= c1 or r0 >= r1:
             return np.zeros((0, 2))
         rr, cc = np.nonzero(self._occupied[r0:r1, c0:c1])
@@ -389,12 +395,9 @@ class Costmap:
         """
         if not (math.isfinite(radius_m) and radius_m >= 0):
             raise ValueError(f"radius_m must be >= 0, got {radius_m!r}")
-        rows, cols = self.shape
+        rows = self.shape[0]
         p = np.asarray(xy_m, float).reshape(2)
-        c = self.world_to_cell(p)
-        n = int(math.ceil(radius_m / self.resolution_m)) + 1
-        c0, c1 = max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols)
-        r0, r1 = max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows)
+        c0, c1, r0, r1 = self._window(p, radius_m)
         if c0 >= c1 or r0 >= r1:
             return self.version
         cc, rr = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))
