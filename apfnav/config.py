@@ -1074,10 +1074,6 @@ class ExperimentConfig(_Section):
             return self.nav.inflation_m
         return self.robot.radius_m + self.world.resolution_m
 
-    @property
-    def physics_steps_per_tick(self) -> int:
-        return check_control_rate(self.session.control_rate_hz)
-
     def rng(self) -> np.random.Generator:
         """A fresh generator from ``session.seed`` (pass it down; never the global RNG)."""
         return np.random.default_rng(self.session.seed)

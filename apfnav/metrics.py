@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 import numpy as np
 
 from apfnav.nav.grid import GridMap
 from apfnav.nav.potential import distance_transform
+from apfnav.robot.movers import MoverState
 
 
 class PhaseTimer:
@@ -83,10 +84,12 @@ class ClearanceProbe:
         d = float(self._dist_m[row, col]) - 0.5 * self.grid.resolution_m
         return d - self.robot_radius_m
 
-    def mover_clearance_m(self, xy_m: np.ndarray, movers: list[tuple]) -> float:
+    def mover_clearance_m(self, xy_m: np.ndarray, movers: Sequence[MoverState]) -> float:
+        """Smallest surface-to-surface distance (m) from the robot at ``xy_m`` to the
+        movers (``inf`` without movers)."""
         best = np.inf
         for m in movers:
-            # (id, x, y, vx, vy, radius)
-            d = float(np.hypot(m[1] - xy_m[0], m[2] - xy_m[1])) - m[5] - self.robot_radius_m
+            d = float(np.hypot(m.x_m - xy_m[0], m.y_m - xy_m[1])) - m.radius_m \
+                - self.robot_radius_m
             best = min(best, d)
         return best

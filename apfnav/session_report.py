@@ -52,7 +52,7 @@ def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int
                                  "track_id": prediction.track_id,
                                  "probability": prediction.probability}),
         "collisions": collisions,
-        "movers_true": [[int(m[0]), m[1], m[2], m[5]] for m in truth.movers],
+        "movers_true": [[int(m.id), m.x_m, m.y_m, m.radius_m] for m in truth.movers],
     }
 
 

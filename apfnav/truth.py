@@ -24,6 +24,7 @@ import numpy as np
 from apfnav.metrics import ClearanceProbe
 from apfnav.nav.grid import GridMap
 from apfnav.plots import SessionTrace
+from apfnav.robot.movers import MoverState
 from apfnav.tracking.tracker import Track
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ class TruthSample:
     """The world's true state at one tick (``pose`` ``None`` without a simulated world)."""
 
     pose: tuple[float, float, float] | None
-    movers: list[tuple]
+    movers: list[MoverState]
     collisions: int
 
 
@@ -87,7 +88,7 @@ class TruthRecorder:
         if sep < DISCOMFORT_M:
             self.discomfort_ticks += 1
         for m in truth.movers:
-            self.trace.mover_truth.setdefault(int(m[0]), []).append((m[1], m[2]))
+            self.trace.mover_truth.setdefault(int(m.id), []).append((m.x_m, m.y_m))
         world_collisions = self.world.collisions if self.world is not None else 0
         if world_collisions > self.collisions:
             self.collisions = world_collisions
@@ -95,8 +96,8 @@ class TruthRecorder:
         for tr in tracks:
             if tr.confirmed and tr.id not in self._confirmed:
                 self._confirmed.add(tr.id)
-                near = any(math.hypot(m[1] - tr.position[0], m[2] - tr.position[1])
-                           <= GHOST_RADIUS_M + m[5] for m in truth.movers)
+                near = any(math.hypot(m.x_m - tr.position[0], m.y_m - tr.position[1])
+                           <= GHOST_RADIUS_M + m.radius_m for m in truth.movers)
                 if not near:
                     self.ghost_ids.append(tr.id)
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from apfnav.nav.grid import GridMap
 from apfnav.nav.planner import polyline_length
+from apfnav.robot.movers import MoverState
 
 from apfnav.metrics import ClearanceProbe, PhaseTimer
 from apfnav.outputs import JsonlLog, to_jsonable
@@ -40,7 +41,7 @@ def test_clearance_to_wall_known_answer():
     probe = ClearanceProbe(GridMap(occ, 0.1, (0.0, 0.0)), robot_radius_m=0.2)
     # Robot centre at x = 2.05 (cell 20 centre): wall edge at 3.0 -> 0.95 m - radius.
     assert probe.static_clearance_m(np.array([2.05, 2.0])) == pytest.approx(0.75, abs=1e-9)
-    movers = [(0, 2.05, 3.0, 0.0, 0.0, 0.25)]
+    movers = [MoverState(id=0, x_m=2.05, y_m=3.0, vx_m_s=0.0, vy_m_s=0.0, radius_m=0.25)]
     assert probe.mover_clearance_m(np.array([2.05, 2.0]), movers) == pytest.approx(0.55)
 
 

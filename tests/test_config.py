@@ -289,7 +289,6 @@ def test_params_for_nav_pieces():
     cm = cfg.make_costmap()
     assert cm.shape == cfg.static_grid().shape
     assert (cm.occupied == cfg.known_grid().occupied).all()
-    assert cfg.physics_steps_per_tick == 8
 
 
 def test_session_loop_shorthands():

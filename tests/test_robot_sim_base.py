@@ -6,13 +6,9 @@ import numpy as np
 import pybullet as p
 import pytest
 from apfnav.robot.drive import StatusFlags, WheelParams
-from apfnav.robot.odometry import Odometry
+from apfnav.robot.odometry import Odometry, wrap_angle
 from apfnav.robot.sim_base import SimDriveBase, make_sim
 from apfnav.robot.sim_world import SimWorld
-
-
-def wrap(a):
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def test_straight_1m_odometry_within_1_percent():
@@ -43,15 +39,15 @@ def test_spin_360_heading_error_within_2_degrees():
         base.set_twist(0.0, 1.0)
         while turned < 2 * math.pi:
             odo.update(base.tick())
-            turned += wrap(odo.pose.theta_rad - last)
+            turned += wrap_angle(odo.pose.theta_rad - last)
             last = odo.pose.theta_rad
         base.stop()
         for _ in range(30):
             odo.update(base.tick())
         true_yaw = world.robot_pose()[2]
-        assert abs(math.degrees(wrap(odo.pose.theta_rad - true_yaw))) < 2.0
+        assert abs(math.degrees(wrap_angle(odo.pose.theta_rad - true_yaw))) < 2.0
         # it really turned about once (the stop adds a few degrees)
-        assert abs(math.degrees(wrap(true_yaw))) < 15.0
+        assert abs(math.degrees(wrap_angle(true_yaw))) < 15.0
         x, y, _ = world.robot_pose()
         assert math.hypot(x, y) < 0.02                     # on the spot
 
