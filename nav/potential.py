@@ -47,6 +47,18 @@ DISTANCE_CAP_CELLS = 16.0  # radius 0: D = min(chamfer, cap), computed by tiles 
 TILE_CELLS = 64  # tile side of the lazy distance (TILE in nav/_native.c)
 
 
+def _kernel_input(occupied: np.ndarray, use_native: bool | None) -> tuple[np.ndarray, bool]:
+    """The (rows, cols) uint8 obstacle grid and whether to use the compiled kernel
+    (``use_native`` None: when built; True without the kernel raises ``ValueError``)."""
+    occ = _as_u8(occupied)
+    if occ.ndim != 2:
+        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
+    native = _native is not None if use_native is None else use_native
+    if native and _native is None:
+        raise ValueError("use_native=True but nav._native is not built")
+    return occ, native
+
+
 def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) -> np.ndarray:
     """Euclidean distance from every cell centre to the nearest occupied cell centre.
 
@@ -61,13 +73,8 @@ def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) 
     (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
     map has no obstacle.
     """
-    occ = _as_u8(occupied)
-    if occ.ndim != 2:
-        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
-    native = _native is not None if use_native is None else use_native
+    occ, native = _kernel_input(occupied, use_native)
     if native:
-        if _native is None:
-            raise ValueError("use_native=True but nav._native is not built")
         out = np.empty(occ.shape, dtype=np.float32)
         _native.edt(occ, occ.shape[0], occ.shape[1], False, out)
         return out
@@ -109,14 +116,9 @@ def chamfer_distance(occupied: np.ndarray, *, use_native: bool | None = None) ->
     (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
     map has no obstacle.
     """
-    occ = _as_u8(occupied)
-    if occ.ndim != 2:
-        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
-    native = _native is not None if use_native is None else use_native
+    occ, native = _kernel_input(occupied, use_native)
     out = np.empty(occ.shape, dtype=np.float32)
     if native:
-        if _native is None:
-            raise ValueError("use_native=True but nav._native is not built")
         _native.chamfer(occ, occ.shape[0], occ.shape[1], out)
         return out
     return _chamfer_numpy(occ, out)
