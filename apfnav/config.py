@@ -474,7 +474,6 @@ class LidarSection(_Section):
     def model(self):
         """The :class:`apfnav.robot.lidar.LidarModel` of these settings (for
         ``SimLidar(world, rate_hz=rate_hz, height_m=height_m, model=...)``)."""
-        from apfnav.robot.lidar import LidarModel
         return LidarModel(range_min_m=self.range_min_m, range_max_m=self.range_max_m,
                           angle_step_deg=self.angle_step_deg, noise=self.noise)
 
@@ -637,7 +636,6 @@ class RecoverySection(_Section):
 
     def params(self, max_omega_rad_s: float = 1.0):
         """:class:`apfnav.nav.recovery.RecoveryParams` from this section."""
-        from apfnav.nav.recovery import RecoveryParams
         return RecoveryParams(
             behaviours=tuple(self.behaviours), max_attempts=self.max_attempts,
             clear_radius_m=self.clear_radius_m, safe_clearance_m=self.safe_clearance_m,
@@ -649,7 +647,6 @@ class RecoverySection(_Section):
 
     def progress_checker(self):
         """A fresh :class:`apfnav.nav.recovery.ProgressChecker` from this section."""
-        from apfnav.nav.recovery import ProgressChecker
         return ProgressChecker(self.required_movement_m, self.time_allowance_s)
 
 
@@ -1164,7 +1161,6 @@ class ExperimentConfig(_Section):
 
     def avoidance_params(self):
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
-        from apfnav.nav.avoidance import AvoidanceParams
         a, w = self.avoidance, self.avoidance.local_replan
         return AvoidanceParams(
             lead_time_s=a.lead_time_s, speed_scale_min=a.speed_scale_min,
@@ -1257,7 +1253,6 @@ class ExperimentConfig(_Section):
     def make_costmap(self, known=None):
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
         log-odds and the Kinect's range; ``known`` defaults to :meth:`known_grid`."""
-        from apfnav.nav.costmap import Costmap
         grid = self.known_grid() if known is None else known
         c = self.nav.costmap
         return Costmap(grid.shape, grid.resolution_m, grid.origin_m, known=grid,
