@@ -122,3 +122,11 @@ def test_make_sensor_builds_the_configured_sensors():
         with pytest.raises(ValueError, match="unknown sensor 'sonar'; choose one of kinect, "
                                              "lidar"):
             make_sensor("sonar", world)
+
+
+def test_a_registered_planner_is_accepted_by_the_config(monkeypatch):
+    """Adding a planner is one registry entry: ``nav.planner`` takes its name at once."""
+    with pytest.raises(InputError, match="unknown planner 'straight'"):
+        validate_data({"nav": {"planner": "straight"}})
+    monkeypatch.setitem(PLANNERS, "straight", PLANNERS["astar"])
+    assert validate_data({"nav": {"planner": "straight"}}).nav.planner == "straight"
