@@ -12,13 +12,11 @@ libsimavr-dev libelf-dev). Without them the module is skipped, except under CI
 
 from __future__ import annotations
 
-import binascii
 import math
 import os
 import re
 import shutil
 import signal
-import struct
 import subprocess
 import time
 from collections.abc import Callable, Iterator
@@ -27,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
-from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -450,13 +447,6 @@ def test_duplicate_and_stale_commands_are_dropped(link):
 # -- refusals ----------------------------------------------------------------------------------
 # The refusal codes, the watchdog, heartbeats and reconnects are checked against this board
 # and the Python reference device alike in tests/test_bridge_conformance.py.
-
-def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
-    """A frame with a valid CRC around any type and body (the codec refuses to build these)."""
-    frame = struct.pack("<BH", msg_type, seq) + body
-    frame += struct.pack("<H", binascii.crc_hqx(frame, 0))
-    return b"\x00" + cobs_encode(frame) + b"\x00"
-
 
 def test_motor_fault_input_refuses_set_wheels(board, link):
     _handshake(link)
