@@ -52,9 +52,9 @@ from test_firmware_sim import (  # noqa: F401 - built: the fixture that runs mak
     CONTROL_RATE_HZ,
     EmulatedBoard,
     RawLink,
-    _raw_wire,
     built,
 )
+from testkit import raw_wire
 
 VIRTUAL_RATE_HZ = 120
 
@@ -149,16 +149,16 @@ def test_every_message_type_round_trips(device, raw):
 
 REFUSAL_CASES = [
     # (name, session first?, wire bytes, expected error)
-    ("unknown type", True, _raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
-    ("bad length", True, _raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
+    ("unknown type", True, raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
+    ("bad length", True, raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
     ("old version", False, encode(Hello(version=1), 100), ErrorCode.BAD_VERSION),
     ("newer version", False, encode(Hello(version=PROTOCOL_VERSION + 1), 100),
      ErrorCode.BAD_VERSION),
     ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),
     ("configure range", True, encode(Configure(5, 50), 100), ErrorCode.OUT_OF_RANGE),
-    ("NaN velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
+    ("NaN velocity", True, raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
      ErrorCode.OUT_OF_RANGE),
-    ("infinite velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", 0.0, math.inf)),
+    ("infinite velocity", True, raw_wire(0x02, 100, struct.pack("<dd", 0.0, math.inf)),
      ErrorCode.OUT_OF_RANGE),
     ("device-to-host type", True, encode(Feedback(), 100), ErrorCode.WRONG_DIRECTION),
 ]
