@@ -1,0 +1,154 @@
+"""The particle filter on a non-symmetric synthetic room (ground truth by ray casting):
+convergence from a 0.5 m / 20 deg error, no drift when stationary, global
+localization, kidnap detection and recovery, movers left out of the update."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from apfnav.localization import Amcl, AmclParams, LikelihoodField
+from apfnav.localization.scan import beams_on_movers
+from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
+
+# Tuned for a Kinect-class scan (57 deg, 4 m; see docs/localization.md): odometry
+# noise matched to the base, a sharper sigma_hit for the Kinect's few-cm range noise.
+KINECT = dict(alpha1=0.02, alpha2=0.02, alpha3=0.02, alpha4=0.02, sigma_hit=0.1)
+START = np.array([1.5, 1.5, 0.3])
+
+
+def make_filter(seed: int, **kw) -> tuple[Amcl, LikelihoodField, np.random.Generator]:
+    occ, res, org = l_room()
+    params = AmclParams(**{**KINECT, **kw})
+    field = LikelihoodField(occ, res, org, sigma_hit=params.sigma_hit,
+                            range_max_m=params.laser_max_range)
+    rng = np.random.default_rng(seed)
+    return Amcl(field, params, rng), field, rng
+
+
+def errors(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    dth = (est[2] - truth[2] + math.pi) % (2 * math.pi) - math.pi
+    return math.hypot(est[0] - truth[0], est[1] - truth[1]), abs(math.degrees(dth))
+
+
+def spin(amcl: Amcl, field: LikelihoodField, rng: np.random.Generator, truth: np.ndarray,
+         odom: np.ndarray, steps: int, *, kidnap_at: int | None = None,
+         kidnap_to: np.ndarray | None = None, rate_rad: float = 0.05):
+    """Turn on the spot (odometry over-reads the turn by 1 %); yields after each update."""
+    for k in range(steps):
+        if kidnap_at is not None and k == kidnap_at:
+            truth = kidnap_to.copy()
+        truth = truth + [0.0, 0.0, rate_rad]
+        odom = odom + [0.0, 0.0, rate_rad * 1.01]
+        scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng)
+        if amcl.update(odom, scan):
+            yield truth, odom
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_converges_from_half_a_metre_and_twenty_degrees(seed):
+    amcl, field, rng = make_filter(seed)
+    wrong = START + [0.4, 0.3, math.radians(20.0)]              # 0.5 m, 20 deg off
+    assert errors(wrong, START) == pytest.approx((0.5, 20.0))
+    amcl.set_initial_pose(wrong, [0.25, 0.25, 0.12])
+    errs = [errors(amcl.pose, truth)
+            for truth, _ in spin(amcl, field, rng, START.copy(), np.zeros(3), 260)]
+    assert len(errs) >= 60
+    late = np.array(errs[40:])                     # bounded: converged by update 40
+    assert late[:, 0].max() < 0.10
+    assert late[:, 1].max() < 3.0
+
+
+def test_a_stationary_robot_does_not_update_or_drift():
+    amcl, field, rng = make_filter(3)
+    truth = np.array([4.2, 1.0, 2.23])          # looking into the corner of the L wall
+    amcl.set_initial_pose(truth, [0.0025, 0.0025, 0.003])
+    odom = np.zeros(3)
+    assert amcl.update(odom, cast_scan(field, truth, kinect_angles(160), noise_m=0.01,
+                                       rng=rng))
+    # standing still: odometry jitter under the gates runs no update, for 500 scans
+    before, est = amcl.particles.copy(), amcl.pose.copy()
+    for _ in range(500):
+        scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng)
+        assert not amcl.update(odom + rng.normal(0.0, 1e-3, 3), scan)
+    np.testing.assert_array_equal(amcl.particles, before)
+    np.testing.assert_array_equal(amcl.pose, est)
+    # rocking on the spot (0.5 rad back and forth): no drift of the estimate
+    poses = []
+    for k in range(600):
+        step = 0.05 if (k // 10) % 2 == 0 else -0.05
+        truth = truth + [0.0, 0.0, step]
+        odom = odom + [0.0, 0.0, step * 1.01]
+        scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng)
+        if amcl.update(odom, scan):
+            poses.append((*amcl.pose, *truth))
+    poses = np.array(poses)
+    assert len(poses) >= 50
+    e = np.array([errors(p[:3], p[3:]) for p in poses])
+    assert e[:, 0].max() < 0.10 and e[:, 1].max() < 3.0
+    drift = np.hypot(*(poses[-20:, :2].mean(axis=0) - poses[:20, :2].mean(axis=0)))
+    assert drift < 0.03
+
+
+def test_global_localization_from_a_uniform_prior():
+    amcl, field, rng = make_filter(4, max_particles=5000)
+    amcl.global_localization()
+    col, row = field.cells(amcl.particles[:, :2])
+    assert len(amcl.particles) == 5000 and not field.occupied[row, col].any()
+    errs = [errors(amcl.pose, truth)
+            for truth, _ in spin(amcl, field, rng, START.copy(), np.zeros(3), 300)]
+    late = np.array(errs[40:])
+    assert late[:, 0].max() < 0.10 and late[:, 1].max() < 3.0
+    assert amcl.converged
+
+
+def test_kidnapping_is_detected_and_recovered_from():
+    amcl, field, rng = make_filter(1, max_particles=5000, lost_beam_fit=0.5,
+                                   recovery_alpha_slow=0.001, recovery_alpha_fast=0.1)
+    amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
+    away = np.array([5.5, 1.0, 2.0])
+    log = []
+    for truth, _ in spin(amcl, field, rng, START.copy(), np.zeros(3), 600, kidnap_at=150,
+                         kidnap_to=away):
+        log.append((amcl.updates, amcl.lost_events, *errors(amcl.pose, truth)))
+    log = np.array(log)
+    kidnap_update = int(150 * 0.05 / 0.2 * 1.01)      # odometry turns 0.2 rad per update
+    before = log[(log[:, 0] > 20) & (log[:, 0] < kidnap_update)]
+    assert before[:, 2].max() < 0.10 and before[:, 1].max() == 0
+    detected = log[log[:, 1] >= 1][0, 0]
+    assert detected - kidnap_update <= 6                 # noticed within a few updates
+    after = log[log[:, 0] >= detected + 60]
+    assert len(after) > 20
+    assert after[:, 2].max() < 0.10 and after[:, 3].max() < 3.0
+
+
+def test_beams_on_a_crowd_are_left_out():
+    amcl, field, rng = make_filter(5)
+    amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
+    truth, odom = START.copy(), np.zeros(3)
+    # three people walking alongside, 0.8-1.2 m ahead, always in view
+    errs = []
+    for k in range(200):
+        truth = truth + [0.0, 0.0, 0.05]
+        odom = odom + [0.0, 0.0, 0.0505]
+        ahead = truth[2] + np.array([-0.3, 0.0, 0.3])
+        dist = np.array([0.8, 1.2, 0.9])
+        crowd = np.column_stack([truth[0] + dist * np.cos(ahead),
+                                 truth[1] + dist * np.sin(ahead), np.full(3, 0.25)])
+        scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng,
+                         extra_discs=crowd)
+        mask = beams_on_movers(scan, amcl.pose, crowd[:, :2], 0.35)
+        if amcl.update(odom, scan, exclude=mask):
+            errs.append(errors(amcl.pose, truth))
+    errs = np.array(errs)
+    assert errs[:, 0].max() < 0.10 and errs[:, 1].max() < 3.0
+
+
+def test_params_are_validated():
+    for bad in (dict(min_particles=0), dict(min_particles=10, max_particles=5),
+                dict(pf_err=0.0), dict(alpha3=-1.0), dict(robot_model_type="ackermann"),
+                dict(resample_interval=0), dict(recovery_alpha_fast=2.0)):
+        with pytest.raises(ValueError):
+            AmclParams(**bad)
