@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-
 from apfnav.localization.cluster import PoseEstimate, best_cluster
 from apfnav.localization.field import LikelihoodField
 from apfnav.localization.motion import MOTION_MODELS, wrap

@@ -13,9 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
-
 from apfnav.localization.resample import pose_bins
+from scipy import ndimage
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,6 @@ field resolves.
 from __future__ import annotations
 
 import numpy as np
-
 from apfnav.localization.field import LikelihoodField
 from apfnav.localization.scan import Scan
 

@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-
 from apfnav.localization import Amcl, AmclParams, LikelihoodField
 from apfnav.localization.scan import beams_on_movers
 from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
@@ -130,7 +129,7 @@ def test_beams_on_a_crowd_are_left_out():
     truth, odom = START.copy(), np.zeros(3)
     # three people walking alongside, 0.8-1.2 m ahead, always in view
     errs = []
-    for k in range(200):
+    for _ in range(200):
         truth = truth + [0.0, 0.0, 0.05]
         odom = odom + [0.0, 0.0, 0.0505]
         ahead = truth[2] + np.array([-0.3, 0.0, 0.3])

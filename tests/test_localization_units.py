@@ -7,14 +7,13 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
-
 from apfnav.localization import LikelihoodField, depth_to_scan
 from apfnav.localization.cluster import best_cluster
 from apfnav.localization.motion import odometry_delta, sample_motion_diff, sample_motion_omni
 from apfnav.localization.resample import kld_count, kld_limit, low_variance_resample
 from apfnav.localization.scan import Scan, beams_on_movers
 from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
+from scipy import stats
 
 
 def test_depth_to_scan_flat_wall_and_nearest_in_band():
