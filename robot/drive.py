@@ -68,6 +68,7 @@ class WheelFeedback:
     ticks_left: int
     ticks_right: int
     flags: StatusFlags = StatusFlags.NONE
+    gyro_z_rad_s: float | None = None
 
     @property
     def device_time_s(self) -> float:

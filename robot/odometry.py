@@ -21,6 +21,12 @@ Covariance: the odometry motion model of Thrun, Burgard and Fox,
 and the pose covariance is propagated with the Jacobians of the motion
 ``g(x, u)`` (sec. 7.4, EKF prediction): ``P <- G P G^T + V M V^T``.
 
+Gyro-fused heading (``heading="gyro"``), as the Kobuki driver does: the wheels give
+the distance ``d``, the gyro the rotation, ``dtheta = (w[k-1] + w[k]) / 2 * dt`` (the
+trapezoid of the feedback's ``gyro_z_rad_s`` over the device-time step); a sample
+without a gyro reading falls back to the wheels. A wheelbase error or turn slip
+then no longer corrupts the heading; the gyro's bias drifts it instead.
+
 The ``delta^2`` terms make the model depend on how the motion is cut into
 pieces, so (like AMCL's ``update_min_d`` / ``update_min_a``) the noise is
 applied per *key segment*: the motion since the last key is accumulated and
@@ -40,6 +46,8 @@ from dataclasses import dataclass
 import numpy as np
 from apfnav.robot.drive import WheelFeedback, WheelParams
 
+HEADING_SOURCES = ("wheels", "gyro")
+"""Where :class:`Odometry` takes its rotation from."""
 _INT32_SPAN = 1 << 32
 _INT32_HALF = 1 << 31
 
@@ -98,6 +106,7 @@ class Odometry:
     x0: initial pose ``(x_m, y_m, theta_rad)``.
     key_distance_m, key_angle_rad: motion after which the accumulated segment is
         committed as one noisy motion (see the module docstring).
+    heading: ``"wheels"`` (default) or ``"gyro"`` (gyro-fused heading, see above).
 
     The first :meth:`update` only records the tick counters (no motion).
     """
@@ -105,8 +114,13 @@ class Odometry:
     def __init__(self, wheel: WheelParams | None = None,
                  alphas: Sequence[float] = (0.01, 0.0005, 0.002, 0.0005),
                  x0: Sequence[float] = (0.0, 0.0, 0.0),
-                 key_distance_m: float = 0.2, key_angle_rad: float = math.pi / 6) -> None:
+                 key_distance_m: float = 0.2, key_angle_rad: float = math.pi / 6,
+                 heading: str = "wheels") -> None:
         self.wheel = wheel if wheel is not None else WheelParams()
+        if heading not in HEADING_SOURCES:
+            raise ValueError(f"heading must be one of {HEADING_SOURCES}, got {heading!r}")
+        self.heading = heading
+        self._last_gyro: tuple[int, float] | None = None   # (device_time_us, rate)
         alphas = tuple(float(a) for a in alphas)
         if len(alphas) != 4 or not all(math.isfinite(a) and a >= 0 for a in alphas):
             raise ValueError(f"alphas must be four finite values >= 0, got {alphas!r}")
@@ -150,6 +164,13 @@ class Odometry:
     def update(self, fb: WheelFeedback) -> Pose2D:
         """Integrate one feedback sample; return the new pose."""
         ticks = (int(fb.ticks_left), int(fb.ticks_right))
+        gyro = None
+        if self.heading == "gyro" and fb.gyro_z_rad_s is not None:
+            now = (int(fb.device_time_us), float(fb.gyro_z_rad_s))
+            if self._last_gyro is not None and self._last is not None:
+                dt_s = (now[0] - self._last_gyro[0]) * 1e-6
+                gyro = 0.5 * (now[1] + self._last_gyro[1]) * dt_s
+            self._last_gyro = now
         if self._last is None:
             self._last = ticks
             return self.pose
@@ -157,13 +178,16 @@ class Odometry:
         dr_ticks = tick_delta(ticks[1], self._last[1])
         self._last = ticks
         k = self.wheel.rad_per_tick * self.wheel.radius_m
-        self.integrate(dl_ticks * k, dr_ticks * k)
+        self.integrate(dl_ticks * k, dr_ticks * k, dtheta_rad=gyro)
         return self.pose
 
-    def integrate(self, d_left_m: float, d_right_m: float) -> None:
-        """Integrate a wheel travel increment (m per wheel) directly."""
+    def integrate(self, d_left_m: float, d_right_m: float,
+                  dtheta_rad: float | None = None) -> None:
+        """Integrate a wheel travel increment (m per wheel) directly; ``dtheta_rad``
+        (e.g. from the gyro) replaces the wheels' rotation when given."""
         d = 0.5 * (d_left_m + d_right_m)
-        dtheta = (d_right_m - d_left_m) / self.wheel.separation_m
+        dtheta = ((d_right_m - d_left_m) / self.wheel.separation_m if dtheta_rad is None
+                  else float(dtheta_rad))
         theta_mid = self._x[2] + 0.5 * dtheta
         self._x[0] += d * math.cos(theta_mid)
         self._x[1] += d * math.sin(theta_mid)

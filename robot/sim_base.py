@@ -15,6 +15,19 @@ Implements :class:`apfnav.robot.drive.DriveBase`.
   scaled by ``1 + N(0, slip_noise_std^2)`` on the encoder side, i.e. the wheel
   turns by a different amount than its contact point rolls -- the error odometry
   cannot see.
+* Systematic odometry errors (``errors=``, :class:`OdometryErrors`; default none):
+  the UMBmark error types of Borenstein & Feng (1996) -- unequal effective wheel
+  diameters ``E_d = D_R / D_L``, an effective wheelbase ``E_b = b_actual /
+  b_nominal`` and a common scale ``E_s`` -- and turn-dependent slip. The
+  simulated wheels keep the nominal geometry; the encoders are scaled so that
+  odometry (which assumes the nominal geometry) errs exactly as on a base with
+  those effective dimensions: left/right wheel angle increments times
+  ``(E_d + 1) / (2 E_s)`` and ``(1 / E_d + 1) / (2 E_s)``, their difference times
+  ``E_b (1 + slip_turn_per_rad_s |omega|)``.
+* Gyro (``gyro=``, :class:`apfnav.robot.gyro.GyroParams`; default none): each
+  feedback sample carries ``gyro_z_rad_s``, the true yaw rate of the base with the
+  gyro's bias, bias random walk and noise, drawn from a child generator
+  (``rng.spawn(1)[0]``) so the slip noise stream is unchanged.
 * Optional command watchdog (``command_timeout_s``): without a command for that
   long (simulated time) the wheels are stopped and ``WATCHDOG_TRIPPED`` is set.
 
@@ -26,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -37,6 +51,7 @@ from apfnav.robot.drive import (
     WheelParams,
     check_control_rate,
 )
+from apfnav.robot.gyro import Gyro, GyroParams
 from apfnav.robot.sim_world import SimWorld
 
 _INT32_SPAN = 1 << 32
@@ -45,6 +60,49 @@ _INT32_HALF = 1 << 31
 
 def _wrap_int32(v: int) -> int:
     return ((v + _INT32_HALF) % _INT32_SPAN) - _INT32_HALF
+
+
+@dataclass(frozen=True)
+class OdometryErrors:
+    """Systematic odometry errors of a real base (see the module docstring).
+
+    Defaults (what enabling them gives): in the range UMBmark measured on
+    uncalibrated small differential-drive bases (Borenstein & Feng, "Measurement and
+    correction of systematic odometry errors in mobile robots", IEEE T-RA 12(6),
+    1996: wheel-diameter ratios of a few 1e-3, wheelbase errors of about 1 %).
+
+    wheel_diameter_ratio : ``E_d = D_R / D_L`` (1.003).
+    wheelbase_ratio : ``E_b = b_actual / b_nominal`` (1.01).
+    scale : ``E_s = mean actual diameter / nominal`` (1.0).
+    slip_turn_per_rad_s : extra wheelbase-like error per rad/s of yaw rate, the
+        lateral scrub of turning (0.0).
+    """
+
+    wheel_diameter_ratio: float = 1.003
+    wheelbase_ratio: float = 1.01
+    scale: float = 1.0
+    slip_turn_per_rad_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("wheel_diameter_ratio", "wheelbase_ratio", "scale"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.5 < v < 2.0):
+                raise ValueError(f"{name} must be in (0.5, 2), got {v!r}")
+        if not (math.isfinite(self.slip_turn_per_rad_s) and self.slip_turn_per_rad_s >= 0):
+            raise ValueError(f"slip_turn_per_rad_s must be >= 0, got "
+                             f"{self.slip_turn_per_rad_s!r}")
+
+    def encoder_increments(self, d_left_rad: float, d_right_rad: float, dt_s: float,
+                           wheel: WheelParams) -> tuple[float, float]:
+        """Wheel angle increments (rad) as the encoders of the erring base report them."""
+        e_d, e_s = self.wheel_diameter_ratio, self.scale
+        left = d_left_rad * (e_d + 1.0) / (2.0 * e_s)
+        right = d_right_rad * (1.0 / e_d + 1.0) / (2.0 * e_s)
+        omega = abs(wheel.radius_m * (d_right_rad - d_left_rad) / wheel.separation_m
+                    / max(dt_s, 1e-9))
+        k = self.wheelbase_ratio * (1.0 + self.slip_turn_per_rad_s * omega)
+        mean, diff = 0.5 * (left + right), (right - left) * k
+        return mean - 0.5 * diff, mean + 0.5 * diff
 
 
 class SimDriveBase(DriveBase):
@@ -60,13 +118,17 @@ class SimDriveBase(DriveBase):
     rng: generator for the slip noise (default: a child of the world's).
     max_wheel_torque_nm: motor torque limit per wheel (N m).
     command_timeout_s: watchdog timeout (s) or ``None`` for none.
+    errors: systematic odometry errors (:class:`OdometryErrors`) or ``None``.
+    gyro: yaw gyro parameters or ``None`` for no gyro (``gyro_z_rad_s`` stays ``None``).
     """
 
     def __init__(self, world: SimWorld, wheel: WheelParams | None = None,
                  control_rate_hz: float = 30, feedback_rate_hz: float = 50,
                  slip_noise_std: float = 0.0, rng: np.random.Generator | None = None,
                  max_wheel_torque_nm: float = 1.5,
-                 command_timeout_s: float | None = None) -> None:
+                 command_timeout_s: float | None = None,
+                 errors: OdometryErrors | None = None,
+                 gyro: GyroParams | None = None) -> None:
         self.world = world
         self.wheel = wheel if wheel is not None else WheelParams()
         self._steps_per_tick = check_control_rate(control_rate_hz)
@@ -87,6 +149,10 @@ class SimDriveBase(DriveBase):
         self.max_wheel_torque_nm = float(max_wheel_torque_nm)
         self.command_timeout_s = command_timeout_s
         self.rng = rng if rng is not None else world.spawn_rng()
+        self.errors = errors
+        # new random draws from a child generator: the slip-noise stream is unchanged
+        self.gyro = (Gyro(gyro, feedback_rate_hz, self.rng.spawn(1)[0])
+                     if gyro is not None else None)
         self._cmd = [0.0, 0.0]           # commanded wheel speeds (rad/s)
         self._target = [0.0, 0.0]        # acceleration-limited targets (rad/s)
         self._last_cmd_time_s = world.time_s
@@ -176,12 +242,23 @@ class SimDriveBase(DriveBase):
         if t + 1e-9 < self._next_sample_s:
             return
         angles = self._joint_angles()
+        inc = [0.0, 0.0]
         for i in (0, 1):
             d = angles[i] - self._enc_last_angle[i]
             if self.slip_noise_std > 0.0:
                 d *= 1.0 + self.slip_noise_std * float(self.rng.standard_normal())
-            self._enc[i] += d
+            inc[i] = d
             self._enc_last_angle[i] = angles[i]
+        if self.errors is not None:
+            inc = list(self.errors.encoder_increments(inc[0], inc[1],
+                                                      1.0 / self.feedback_rate_hz, self.wheel))
+        self._enc[0] += inc[0]
+        self._enc[1] += inc[1]
+        gyro_z = None
+        if self.gyro is not None:
+            _, ang_vel = p.getBaseVelocity(self.world.robot_id,
+                                           physicsClientId=self.world.client)
+            gyro_z = self.gyro.measure(float(ang_vel[2]))
         k = self.wheel.ticks_per_rev / (2.0 * math.pi)
         flags = StatusFlags.NONE
         if self.world.in_contact():
@@ -192,7 +269,7 @@ class SimDriveBase(DriveBase):
             device_time_us=int(round(t * 1e6)),
             ticks_left=_wrap_int32(int(round(self._enc[0] * k))),
             ticks_right=_wrap_int32(int(round(self._enc[1] * k))),
-            flags=flags)
+            flags=flags, gyro_z_rad_s=gyro_z)
         self._latest = fb
         if self.feedback_log is not None:
             self.feedback_log.append(fb)
