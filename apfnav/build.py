@@ -90,7 +90,9 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         wheel = cfg.robot.wheel.params()
         rate = cfg.session.control_rate_hz
         sim_base = SimDriveBase(world, wheel, control_rate_hz=rate,
-                                slip_noise_std=cfg.robot.wheel.slip_noise)
+                                slip_noise_std=cfg.robot.wheel.slip_noise,
+                                errors=cfg.robot.odometry_errors.errors(),
+                                gyro=cfg.robot.gyro.params())
         base: DriveBase = sim_base
         driver_name = "sim"
         if cfg.driver.kind == "serial":
@@ -108,7 +110,8 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
             lidar = SimLidar(world, rate_hz=lc.rate_hz, height_m=lc.height_m, model=lc.model())
         start = cfg.session.start
         odom = Odometry(wheel, alphas=cfg.robot.odometry.alphas,
-                        x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad))
+                        x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad),
+                        heading=cfg.robot.odometry.heading)
         costmap = cfg.make_costmap(cfg.known_grid(rng))
         planner = CostmapPlanner(
             make_planner(cfg.nav.planner, **cfg.planner_kwargs()), costmap,

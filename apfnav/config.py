@@ -320,6 +320,9 @@ class OdometrySection(_Section):
 
     alphas: tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat] = (
         0.01, 0.01, 0.01, 0.01)
+    heading: Literal["wheels", "gyro"] = "wheels"
+    """``gyro``: heading from the yaw gyro, distance from the wheels (needs
+    ``robot.gyro.enabled``)."""
 
 
 class LidarSection(_Section):
@@ -351,6 +354,46 @@ class LidarSection(_Section):
         return self
 
 
+class OdometryErrorsSection(_Section):
+    """Systematic odometry errors of the simulated base (UMBmark types, Borenstein &
+    Feng 1996); see :class:`apfnav.robot.sim_base.OdometryErrors`. Off by default; the
+    values are the uncalibrated small-base defaults used when enabled."""
+
+    enabled: bool = False
+    wheel_diameter_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.003
+    """``E_d = D_R / D_L``."""
+    wheelbase_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.01
+    """``E_b = b_actual / b_nominal``."""
+    scale: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
+    slip_turn_per_rad_s: NonNegFloat = 0.0
+
+    def errors(self):
+        """:class:`apfnav.robot.sim_base.OdometryErrors`, or ``None`` when disabled."""
+        if not self.enabled:
+            return None
+        from apfnav.robot.sim_base import OdometryErrors
+        return OdometryErrors(self.wheel_diameter_ratio, self.wheelbase_ratio, self.scale,
+                              self.slip_turn_per_rad_s)
+
+
+class GyroSection(_Section):
+    """The base's yaw gyro (:mod:`apfnav.robot.gyro`; MEMS datasheet-class defaults)."""
+
+    enabled: bool = False
+    bias_deg_s: float = 0.1
+    noise_density_deg_s_rthz: NonNegFloat = 0.03
+    bias_walk_deg_s_rts: NonNegFloat = 0.005
+
+    def params(self):
+        """:class:`apfnav.robot.gyro.GyroParams`, or ``None`` when disabled."""
+        if not self.enabled:
+            return None
+        from apfnav.robot.gyro import GyroParams
+        return GyroParams(math.radians(self.bias_deg_s),
+                          math.radians(self.noise_density_deg_s_rthz),
+                          math.radians(self.bias_walk_deg_s_rts))
+
+
 class RobotSection(_Section):
     urdf: str | None = None
     """Custom URDF (resolved relative to the config file); default: the bundled base."""
@@ -359,6 +402,8 @@ class RobotSection(_Section):
     kinect: KinectSection = Field(default_factory=KinectSection)
     odometry: OdometrySection = Field(default_factory=OdometrySection)
     lidar: LidarSection = Field(default_factory=LidarSection)
+    odometry_errors: OdometryErrorsSection = Field(default_factory=OdometryErrorsSection)
+    gyro: GyroSection = Field(default_factory=GyroSection)
 
 
 # --------------------------------------------------------------------------- driver
@@ -858,6 +903,90 @@ class OutputSection(_Section):
     progress: bool = True
 
 
+# --------------------------------------------------------------------------- localization
+
+class AmclSection(_Section):
+    """The particle filter (:class:`apfnav.localization.AmclParams`): Nav2 ``amcl``
+    names and defaults, plus the scan-from-depth settings and the initial pose."""
+
+    min_particles: Annotated[int, Field(ge=1, le=100000)] = 500
+    max_particles: Annotated[int, Field(ge=1, le=100000)] = 2000
+    pf_err: Annotated[float, Field(gt=0, lt=1)] = 0.05
+    pf_z: PosFloat = 0.99
+    alpha1: NonNegFloat = 0.2
+    alpha2: NonNegFloat = 0.2
+    alpha3: NonNegFloat = 0.2
+    alpha4: NonNegFloat = 0.2
+    alpha5: NonNegFloat = 0.2
+    robot_model_type: Literal["differential", "omnidirectional"] = "differential"
+    z_hit: Fraction = 0.5
+    z_rand: Fraction = 0.5
+    sigma_hit: PosFloat = 0.2
+    laser_likelihood_max_dist: PosFloat = 2.0
+    max_beams: Annotated[int, Field(ge=2, le=4096)] = 60
+    laser_min_range: float = -1.0
+    laser_max_range: float = 100.0
+    update_min_d: NonNegFloat = 0.25
+    update_min_a: NonNegFloat = 0.2
+    resample_interval: Annotated[int, Field(ge=1)] = 1
+    recovery_alpha_slow: Fraction = 0.0
+    recovery_alpha_fast: Fraction = 0.0
+    lost_beam_fit: Fraction = 0.0
+    """Not in Nav2: restart with global localization when fewer than this share of the
+    beams fit the map for ``lost_updates`` updates (0 = off)."""
+    lost_updates: Annotated[int, Field(ge=1)] = 3
+    fit_distance_m: PosFloat = 0.2
+    scan_height: Annotated[int, Field(ge=1, le=480)] = 10
+    """depthimage_to_laserscan: image rows per column (TurtleBot: 10)."""
+    scan_range_min_m: PosFloat = 0.45
+    """depthimage_to_laserscan ``range_min`` (the Kinect's own 0.8 m limit still holds)."""
+    initial_cov_xx: NonNegFloat = 0.25
+    initial_cov_yy: NonNegFloat = 0.25
+    initial_cov_aa: NonNegFloat = (math.pi / 12.0) ** 2
+    """Initial pose covariance (m^2, m^2, rad^2; ROS amcl defaults)."""
+    initial_error_xy_m: tuple[float, float] = (0.0, 0.0)
+    initial_error_deg: float = 0.0
+    """The filter starts at the true start pose plus this error (a wrong initial pose)."""
+    global_localization: bool = False
+    """Start from a uniform prior over the free space instead of the start pose."""
+    mover_margin_m: NonNegFloat = 0.15
+    """Beams ending within a tracked mover's radius plus this are left out."""
+
+    @model_validator(mode="after")
+    def _particles(self) -> AmclSection:
+        if self.min_particles > self.max_particles:
+            raise ValueError(f"min_particles ({self.min_particles}) must be <= "
+                             f"max_particles ({self.max_particles})")
+        return self
+
+    def params(self):
+        """:class:`apfnav.localization.AmclParams` of these settings."""
+        from dataclasses import fields
+
+        from apfnav.localization import AmclParams
+        return AmclParams(**{f.name: getattr(self, f.name) for f in fields(AmclParams)})
+
+
+class KidnapSection(_Section):
+    """Teleport the robot (in the simulated world) at ``at_s``: odometry does not see it."""
+
+    at_s: PosFloat | None = None
+    xy_m: tuple[float, float] = (1.0, 1.0)
+    yaw_deg: float = 0.0
+
+
+class LocalizationSection(_Section):
+    """Where the robot's pose comes from (docs/localization.md).
+
+    ``odometry``: dead reckoning only (the default for now: it keeps every bundled
+    scenario's results); ``amcl``: the particle filter on the Kinect's scan against
+    the prior map; ``auto``: ``amcl`` where a prior map exists, else ``odometry``."""
+
+    kind: Literal["odometry", "amcl", "auto"] = "odometry"
+    amcl: AmclSection = Field(default_factory=AmclSection)
+    kidnap: KidnapSection = Field(default_factory=KidnapSection)
+
+
 # --------------------------------------------------------------------------- root
 
 class ExperimentConfig(_Section):
@@ -876,6 +1005,7 @@ class ExperimentConfig(_Section):
     anticipation: AnticipationSection = Field(default_factory=AnticipationSection)
     session: SessionSection = Field(default_factory=SessionSection)
     output: OutputSection = Field(default_factory=OutputSection)
+    localization: LocalizationSection = Field(default_factory=LocalizationSection)
 
     _source_path: Path | None = PrivateAttr(default=None)
     _map_cache: Any = PrivateAttr(default=None)

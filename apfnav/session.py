@@ -57,6 +57,7 @@ from apfnav.session_report import log_record, summary
 from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
+from apfnav.stages.localize import Kidnap, LocalizeStage, make_localize_stage
 from apfnav.stages.mapping import MapStage
 from apfnav.stages.plan import PlanStage, ReplanPolicy
 from apfnav.stages.recovery import RecoveryStage
@@ -109,6 +110,8 @@ class Stages:
     control: ControlStage
     recovery: RecoveryStage
     safety: SafetyStage
+    localize: LocalizeStage | None = None
+    kidnap: Kidnap | None = None
 
 
 def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: SessionTrace
@@ -172,6 +175,10 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     )
     lc = cfg.robot.lidar
     stages.track.fov["lidar"] = (2.0 * math.pi, lc.range_min_m, lc.range_max_m)
+    kid = cfg.localization.kidnap
+    stages.localize = make_localize_stage(cfg, parts, stages.sense,
+                                          np.random.default_rng([cfg.session.seed, 9]))
+    stages.kidnap = Kidnap(parts.world, kid.at_s, (*kid.xy_m, math.radians(kid.yaw_deg)))
     return stages
 
 
@@ -264,6 +271,7 @@ class Session:
                          t_s=t, wall_s=time.perf_counter() - wall0, reason=reason,
                          interrupted=interrupted, speeds=self._speeds,
                          ground_truth=ground_truth, link_lost=link_lost)
+        result.update(stages.localize.summary())
         self._write_outputs(result, trace, parts, log, goals, stages)
         return SessionOutcome(summary=result, reached_goal=result["reached_goal"],
                               collisions=result["collisions"], interrupted=interrupted)
@@ -275,6 +283,7 @@ class Session:
         with timer.phase("step"):
             tick = s.step.run(command)
             parts.world_script.apply(tick.t_s)
+            s.kidnap.apply(tick.t_s)
         if tick.link is not LinkState.OK:
             # wheels stopped by the guard; the pipeline pauses until the link is back
             timer.end_tick()
@@ -284,6 +293,8 @@ class Session:
         world_now = truth.sample()
         perception = None
         with timer.phase("sense"):
+            tick = s.localize.run(tick)
+            s.localize.errors.add(world_now.pose, s.localize.odom_pose, s.localize.pose)
             perception = s.sense.run(tick)
             scan = s.lidar.run(tick)
         with timer.phase("track"):
@@ -319,9 +330,9 @@ class Session:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
         self._speeds.append((tick.t_s, command.v_m_s))
-        log.write(log_record(tick, command, world_now, truth.collisions, plan,
-                             s.avoid.speed_scale, tracking, prediction, goal_i,
-                             speed_limit_m_s=limit))
+        log.write({**log_record(tick, command, world_now, truth.collisions, plan,
+                                s.avoid.speed_scale, tracking, prediction, goal_i,
+                                speed_limit_m_s=limit), **s.localize.log_fields()})
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,

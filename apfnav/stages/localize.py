@@ -1,0 +1,265 @@
+"""Localize stage: the pose the rest of the pipeline uses (odometry or AMCL).
+
+``localization.kind``:
+
+* ``odometry``: the tick's pose is the dead-reckoned one (pass-through);
+* ``amcl``: the Kinect's frame (read here, then relayed to the sense stage so it is
+  rendered once) becomes a scan (:func:`apfnav.localization.depth_to_scan`); beams
+  ending on tracked movers are masked; :class:`apfnav.localization.Amcl` updates
+  on its motion gate and gives the ``map -> odom`` correction ``T``; every tick's
+  pose is ``T * odom`` (the localized pose), which the costmap, tracker, planner
+  and controller then use.
+
+The stage never reads ground truth. :class:`LocalizationErrors` (fed by the
+session with the true pose, for the summary only) and :class:`Kidnap` (which
+teleports the simulated robot, the way a test moves a real one) sit beside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from apfnav.errors import InputError
+from apfnav.localization import Amcl, LikelihoodField, depth_to_scan
+from apfnav.localization.amcl import compose
+from apfnav.localization.scan import beams_on_movers
+from apfnav.robot.camera import DepthCamera, DepthFrame
+from apfnav.robot.odometry import Pose2D
+from apfnav.stages.types import Tick
+
+if TYPE_CHECKING:
+    from apfnav.config import ExperimentConfig
+    from apfnav.robot.sim_world import SimWorld
+    from apfnav.tracking.tracker import MultiTargetTracker
+
+
+class FrameRelay(DepthCamera):
+    """A camera that hands on the frame the localize stage read this tick (once)."""
+
+    def __init__(self, camera: DepthCamera) -> None:
+        self.camera = camera
+        self.intrinsics = camera.intrinsics
+        self.rate_hz = camera.rate_hz
+        self.camera_in_base = camera.camera_in_base
+        self._held: DepthFrame | None = None
+
+    def hold(self, frame: DepthFrame | None) -> None:
+        self._held = frame
+
+    def read(self) -> DepthFrame | None:
+        frame, self._held = self._held, None
+        return frame
+
+    def close(self) -> None:
+        self.camera.close()
+
+
+def sensor_in_base(camera_in_base: np.ndarray) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of an optical frame in the base frame (yaw of its z axis)."""
+    T = np.asarray(camera_in_base, dtype=float)
+    return float(T[0, 3]), float(T[1, 3]), math.atan2(T[1, 2], T[0, 2])
+
+
+class LocalizeStage:
+    """``run(tick) -> Tick`` with the localized pose (see the module docstring).
+
+    Parameters
+    ----------
+    camera : the depth camera (read here when ``amcl`` is given).
+    relay : the :class:`FrameRelay` the sense stage reads instead of ``camera``.
+    amcl : the started filter, or ``None`` for odometry only.
+    tracker : the tracker whose confirmed tracks' beams are masked.
+    scan_height, scan_range_min_m, range_max_m : the scan from depth.
+    mover_margin_m : added to a track's radius for the mask (m).
+    """
+
+    def __init__(self, camera: DepthCamera | None, relay: FrameRelay | None,
+                 amcl: Amcl | None, tracker: MultiTargetTracker | None = None, *,
+                 scan_height: int = 10, scan_range_min_m: float = 0.45,
+                 range_max_m: float = 4.0, mover_margin_m: float = 0.15) -> None:
+        self.camera = camera
+        self.relay = relay
+        self.amcl = amcl
+        self.tracker = tracker
+        self.scan_height = int(scan_height)
+        self.scan_range_min_m = float(scan_range_min_m)
+        self.range_max_m = float(range_max_m)
+        self.mover_margin_m = float(mover_margin_m)
+        self.map_to_odom = np.zeros(3)
+        """The current ``map -> odom`` correction ``(x_m, y_m, theta_rad)``."""
+        self.odom_pose = np.zeros(3)
+        """The odometry pose of the latest tick."""
+        self.pose = np.zeros(3)
+        """The localized pose of the latest tick."""
+        self.masked_beams = 0
+        self.errors = LocalizationErrors()
+
+    @property
+    def kind(self) -> str:
+        return "odometry" if self.amcl is None else "amcl"
+
+    def run(self, tick: Tick) -> Tick:
+        odom = np.array(tick.pose3)
+        self.odom_pose = odom
+        if self.amcl is not None and self.camera is not None:
+            frame = self.camera.read()
+            if self.relay is not None:
+                self.relay.hold(frame)
+            if frame is not None:
+                self._update(odom, frame)
+        self.pose = compose(self.map_to_odom, odom)
+        if self.amcl is None:
+            return tick
+        return dataclasses.replace(tick, pose=Pose2D(*(float(v) for v in self.pose)))
+
+    def _update(self, odom: np.ndarray, frame: DepthFrame) -> None:
+        k = frame.intrinsics
+        scan = depth_to_scan(frame.depth_m, k.fx, k.cx, k.cy, scan_height=self.scan_height,
+                             range_min_m=self.scan_range_min_m, range_max_m=self.range_max_m,
+                             sensor_in_base=sensor_in_base(frame.camera_in_base))
+        exclude = None
+        if self.tracker is not None:
+            movers = [t for t in self.tracker.tracks if t.confirmed]
+            if movers:
+                xy = np.array([t.position for t in movers])
+                radii = np.array([t.radius_m + self.mover_margin_m for t in movers])
+                exclude = beams_on_movers(scan, compose(self.map_to_odom, odom), xy, radii)
+                self.masked_beams += int(exclude.sum())
+        if self.amcl.update(odom, scan, exclude):
+            self.map_to_odom = self.amcl.map_to_odom(odom)
+
+    def log_fields(self) -> dict[str, Any]:
+        """Extra ``log.jsonl`` fields: the odometry and the localized pose."""
+        return {"pose_odom": [float(v) for v in self.odom_pose],
+                "pose_loc": [float(v) for v in self.pose]}
+
+    def summary(self) -> dict[str, Any]:
+        """``summary.json`` fields: the error statistics and the filter's counters."""
+        out: dict[str, Any] = {"localization": self.kind, **self.errors.summary()}
+        if self.amcl is not None:
+            out["localization_updates"] = self.amcl.updates
+            out["localization_lost_events"] = self.amcl.lost_events
+            out["localization_particles"] = self.amcl.n_particles
+            out["localization_masked_beams"] = self.masked_beams
+        return out
+
+
+def _stats(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    v = np.asarray(values)
+    return {"mean": float(v.mean()), "p95": float(np.percentile(v, 95)),
+            "max": float(v.max())}
+
+
+class LocalizationErrors:
+    """Per-tick pose errors against ground truth (for the summary; never fed back)."""
+
+    def __init__(self) -> None:
+        self.loc_m: list[float] = []
+        self.loc_deg: list[float] = []
+        self.odom_m: list[float] = []
+        self.odom_deg: list[float] = []
+
+    def add(self, true_pose: tuple[float, float, float] | None, odom: np.ndarray,
+            loc: np.ndarray) -> None:
+        if true_pose is None:
+            return
+        t = np.asarray(true_pose, dtype=float)
+        for pose, dm, dd in ((loc, self.loc_m, self.loc_deg),
+                             (odom, self.odom_m, self.odom_deg)):
+            dm.append(float(math.hypot(pose[0] - t[0], pose[1] - t[1])))
+            dth = (pose[2] - t[2] + math.pi) % (2 * math.pi) - math.pi
+            dd.append(abs(math.degrees(float(dth))))
+
+    def summary(self) -> dict[str, Any]:
+        return {"localization_error_m": _stats(self.loc_m),
+                "localization_error_deg": _stats(self.loc_deg),
+                "odom_error_m": _stats(self.odom_m),
+                "odom_error_deg": _stats(self.odom_deg)}
+
+
+class Kidnap:
+    """Teleport the simulated robot once at ``at_s`` to ``(x, y, yaw)`` (wheels still)."""
+
+    def __init__(self, world: SimWorld | None, at_s: float | None,
+                 pose_xyt: tuple[float, float, float]) -> None:
+        self.world = world
+        self.at_s = at_s
+        self.pose_xyt = pose_xyt
+        self.done = False
+
+    def apply(self, t_s: float) -> bool:
+        """Teleport if due; True on the tick it happened."""
+        if self.done or self.at_s is None or self.world is None or t_s < self.at_s:
+            return False
+        import pybullet as p
+        w = self.world
+        pos, _ = p.getBasePositionAndOrientation(w.robot_id, physicsClientId=w.client)
+        x, y, yaw = self.pose_xyt
+        p.resetBasePositionAndOrientation(
+            w.robot_id, [x, y, pos[2]], p.getQuaternionFromEuler([0.0, 0.0, yaw]),
+            physicsClientId=w.client)
+        p.resetBaseVelocity(w.robot_id, [0, 0, 0], [0, 0, 0], physicsClientId=w.client)
+        self.done = True
+        return True
+
+
+def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
+                        rng: np.random.Generator) -> LocalizeStage:
+    """The stage of ``cfg.localization``; with ``amcl`` the sense stage is given the
+    frame relay. Raises :class:`InputError` when amcl has no prior map or no camera."""
+    lc = cfg.localization
+    kind = lc.kind
+    known = parts.costmap.known
+    if kind == "auto":
+        kind = "amcl" if known.any() and parts.camera is not None else "odometry"
+    if kind == "odometry":
+        return LocalizeStage(parts.camera, None, None)
+    if parts.camera is None:
+        raise InputError("localization.kind: amcl needs the Kinect (robot.kinect.enabled)")
+    if not known.any():
+        raise InputError("localization.kind: amcl needs a prior map (world.knowledge) "
+                         "with walls in it; SLAM is out of scope")
+    a = lc.amcl
+    if known.shape[0] * known.shape[1] < 4 or min(known.shape) * parts.costmap.resolution_m \
+            < cfg.robot.kinect.range_min_m:
+        raise InputError("localization.amcl: the map is too small for the scan")
+    params = a.params()
+    rmax = params.laser_max_range if params.laser_max_range > 0 else cfg.robot.kinect.range_max_m
+    field = LikelihoodField(known, parts.costmap.resolution_m, parts.costmap.origin_m,
+                            z_hit=params.z_hit, z_rand=params.z_rand,
+                            sigma_hit=params.sigma_hit,
+                            laser_likelihood_max_dist=params.laser_likelihood_max_dist,
+                            range_max_m=rmax)
+    amcl = Amcl(field, params, rng)
+    start = cfg.session.start
+    if a.global_localization:
+        amcl.global_localization()
+    else:
+        x0 = np.array([start.xy_m[0] + a.initial_error_xy_m[0],
+                       start.xy_m[1] + a.initial_error_xy_m[1],
+                       start.yaw_rad + math.radians(a.initial_error_deg)])
+        amcl.set_initial_pose(x0, [a.initial_cov_xx, a.initial_cov_yy, a.initial_cov_aa])
+    relay = FrameRelay(parts.camera)
+    sense.camera = relay
+    stage = LocalizeStage(parts.camera, relay, amcl, parts.tracker,
+                          scan_height=a.scan_height, scan_range_min_m=a.scan_range_min_m,
+                          range_max_m=cfg.robot.kinect.range_max_m,
+                          mover_margin_m=a.mover_margin_m)
+    # until the first update the estimate is the initial pose: T = x0 * odom0^-1
+    odom0 = np.array([start.xy_m[0], start.xy_m[1], start.yaw_rad])
+    stage.map_to_odom = _relative(amcl.pose if not a.global_localization else odom0, odom0)
+    return stage
+
+
+def _relative(est: np.ndarray, odom: np.ndarray) -> np.ndarray:
+    """``T`` with ``T * odom = est``."""
+    th = (est[2] - odom[2] + math.pi) % (2 * math.pi) - math.pi
+    c, s = math.cos(th), math.sin(th)
+    return np.array([est[0] - (c * odom[0] - s * odom[1]),
+                     est[1] - (s * odom[0] + c * odom[1]), th])
