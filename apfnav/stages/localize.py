@@ -215,6 +215,16 @@ def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
     frame relay. Raises :class:`InputError` when amcl has no prior map or no camera."""
     lc = cfg.localization
     kind = lc.kind
+    if lc.kidnap.at_s is not None:
+        w, h = cfg.size_m
+        x, y = lc.kidnap.xy_m
+        if not (0.0 < x < w and 0.0 < y < h):
+            raise InputError(f"localization.kidnap.xy_m: {list(lc.kidnap.xy_m)} is outside "
+                             f"the map [0, {w}] x [0, {h}] m")
+        col, row = parts.static_grid.world_to_cell(np.array([x, y]))
+        if parts.static_grid.occupied[int(row), int(col)]:
+            raise InputError(f"localization.kidnap.xy_m: {list(lc.kidnap.xy_m)} is inside "
+                             f"an obstacle")
     known = parts.costmap.known
     if kind == "auto":
         kind = "amcl" if known.any() and parts.camera is not None else "odometry"

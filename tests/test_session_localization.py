@@ -1,0 +1,53 @@
+"""Sessions with the particle filter (issue 9): the localized pose drives the
+pipeline, the summary and the log carry the errors and all three poses, bad
+localization input exits 2."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from apfnav.cli import main
+from apfnav.config import load_config
+from apfnav.session import Session
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+SMALL = ["robot.kinect.width=160", "robot.kinect.height=120"]
+
+
+@pytest.mark.slow
+def test_amcl_holds_the_pose_where_odometry_drifts(tmp_path):
+    # a 5 % wheelbase error: every U-turn costs ~9 deg of odometry heading
+    cfg = load_config(CONFIGS / "long_patrol.yaml", [
+        *SMALL, "session.goals_xy_m=[[6.5, 5.0], [0.8, 5.0]]", "session.timeout_s=90",
+        "robot.odometry_errors.wheelbase_ratio=1.05"])
+    s = Session(cfg, tmp_path, progress=False).run().summary
+    assert s["reached_goal"] and s["collisions"] == 0, s["end_reason"]
+    assert s["localization"] == "amcl" and s["localization_updates"] > 10
+    assert s["odom_error_m"]["max"] > 0.3                   # odometry alone drifts
+    assert s["localization_error_m"]["p95"] < 0.15
+    assert s["localization_error_deg"]["p95"] < 3.0
+    first = json.loads((tmp_path / "log.jsonl").read_text().splitlines()[-1])
+    assert {"pose_true", "pose_odom", "pose_loc"} <= set(first)
+
+
+def test_default_is_odometry_and_amcl_without_a_prior_map_is_refused(tmp_path, capsys):
+    assert load_config(CONFIGS / "demo.yaml").localization.kind == "odometry"
+    rc = main(["run", str(CONFIGS / "unknown_map.yaml"), "--out", str(tmp_path),
+               "--set", "localization.kind=amcl", *sum((["--set", o] for o in SMALL), [])])
+    assert rc == 2
+    assert "localization.kind" in capsys.readouterr().err
+
+
+def test_bad_localization_values_exit_2(tmp_path, capsys):
+    for bad, key in (("localization.amcl.min_particles=5000", "min_particles"),
+                     ("localization.amcl.max_particles=0", "max_particles"),
+                     ("localization.kidnap.at_s=5", None)):
+        over = [bad, "localization.kidnap.xy_m=[40.0, 2.0]"] if key is None else [bad]
+        rc = main(["run", str(CONFIGS / "kidnapped.yaml"), "--out", str(tmp_path),
+                   *sum((["--set", o] for o in over), [])])
+        err = capsys.readouterr().err
+        assert rc == 2, err
+        assert (key or "localization.kidnap.xy_m") in err
