@@ -42,7 +42,7 @@ def test_default_is_odometry_and_amcl_without_a_prior_map_is_refused(tmp_path, c
 
 
 def test_bad_localization_values_exit_2(tmp_path, capsys):
-    for bad, key in (("localization.amcl.min_particles=5000", "min_particles"),
+    for bad, key in (("localization.amcl.min_particles=6000", "min_particles"),
                      ("localization.amcl.max_particles=0", "max_particles"),
                      ("localization.kidnap.at_s=5", None)):
         over = [bad, "localization.kidnap.xy_m=[40.0, 2.0]"] if key is None else [bad]
