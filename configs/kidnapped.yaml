@@ -56,9 +56,12 @@ localization:
     # tuned for a Kinect-class scan (57 deg, 4 m) on this base (docs/localization.md)
     alpha1: 0.02
     alpha2: 0.02
-    alpha3: 0.02
+    alpha3: 0.005     # translation: along a corridor a 57-degree scan cannot correct it
     alpha4: 0.02
     sigma_hit: 0.1
+    initial_cov_xx: 0.0025   # the start pose is known to a few cm
+    initial_cov_yy: 0.0025
+    initial_cov_aa: 0.003
     recovery_alpha_slow: 0.001
     recovery_alpha_fast: 0.1
     lost_beam_fit: 0.5
