@@ -5,7 +5,8 @@ kidnap recovery and the filter's update time.
 
 * ``update_ms_500``, ``update_ms_2000``: one filter update (motion model, 60-beam
   likelihood field, low-variance + KLD resampling, cluster estimate) with 500 and
-  2000 particles (KLD bounds pinned so the count stays), median of 30, in the
+  2000 particles (KLD bounds pinned so the count stays), median (and ``_min``) of 30,
+  in the
   synthetic non-symmetric room of :mod:`apfnav.localization.synthetic`.
 * ``converge_updates``, ``converge_s``: updates (and seconds of turning on the spot
   at 0.5 rad/s) until the estimate stays within 10 cm / 3 deg, from a 0.5 m /
@@ -54,7 +55,7 @@ def _err(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     return math.hypot(est[0] - truth[0], est[1] - truth[1]), abs(math.degrees(d))
 
 
-def update_ms(n: int, repeats: int = 30) -> float:
+def update_ms(n: int, repeats: int = 30) -> tuple[float, float]:
     amcl, field, rng = _filter(0, min_particles=n, max_particles=n)
     amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
     times = []
@@ -68,7 +69,7 @@ def update_ms(n: int, repeats: int = 30) -> float:
         amcl.update(odom, scan)
         _ = amcl.pose
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3)
+    return float(np.median(times) * 1e3), float(np.min(times) * 1e3)
 
 
 def _spin(amcl, field, rng, steps, kidnap_at=None, kidnap_to=None):
@@ -168,8 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     res: dict = {"machine": platform.machine(), "python": platform.python_version(),
                  "quick": args.quick}
-    res["update_ms_500"] = update_ms(500)
-    res["update_ms_2000"] = update_ms(2000)
+    for n in (500, 2000):
+        # the minimum is the better estimate of the cost on a shared machine
+        res[f"update_ms_{n}"], res[f"update_ms_{n}_min"] = update_ms(n)
     res.update(convergence([1, 2] if args.quick else [1, 2, 3, 4, 5]))
     res.update(kidnap())
     if not args.no_patrol:
