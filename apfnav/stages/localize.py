@@ -6,7 +6,8 @@
 * ``amcl``: the Kinect's frame (read here, then relayed to the sense stage so it is
   rendered once) becomes a scan (:func:`apfnav.localization.depth_to_scan`); beams
   ending on tracked movers are masked; :class:`apfnav.localization.Amcl` updates
-  on its motion gate and gives the ``map -> odom`` correction ``T``; every tick's
+  on its motion gate and, once converged, gives the ``map -> odom`` correction
+  ``T`` (kept while the filter is not converged); every tick's
   pose is ``T * odom`` (the localized pose), which the costmap, tracker, planner
   and controller then use.
 
@@ -129,7 +130,10 @@ class LocalizeStage:
                 radii = np.array([t.radius_m + self.mover_margin_m for t in movers])
                 exclude = beams_on_movers(scan, compose(self.map_to_odom, odom), xy, radii)
                 self.masked_beams += int(exclude.sum())
-        if self.amcl.update(odom, scan, exclude):
+        # a filter that is not converged (a global search after a kidnap, a wide initial
+        # cloud) keeps the last correction: its estimate would jump between hypotheses
+        # and write them into the costmap
+        if self.amcl.update(odom, scan, exclude) and self.amcl.converged:
             self.map_to_odom = self.amcl.map_to_odom(odom)
 
     def log_fields(self) -> dict[str, Any]:
