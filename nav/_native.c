@@ -282,6 +282,121 @@ static inline int ukey(float u)
 static const int DX[8] = {1, -1, 0, 0, 1, 1, -1, -1};
 static const int DY[8] = {0, 0, 1, -1, 1, -1, 1, -1};
 
+/* ---------------------------------------------------------------------------
+ * Supercover line (Dedu, "Bresenham-based supercover line algorithm"): every
+ * cell whose closed square meets the segment between the two cell centres, both
+ * side cells where it crosses a corner exactly. The one walk of the module:
+ * sc_walk calls visit(ctx, x, y) for each cell in order and stops (returning 0)
+ * as soon as a visit returns 0; 1 when the walk completed. The visitors below
+ * are static, so the compiler inlines them into their callers' copies. */
+typedef int (*sc_visit)(void *ctx, int x, int y);
+
+static inline int sc_walk(int x0, int y0, int x1, int y1, sc_visit visit, void *ctx)
+{
+#define SCV(cx, cy) do { if (!visit(ctx, (cx), (cy))) return 0; } while (0)
+    int x = x0, y = y0;
+    int dx = x1 - x0, dy = y1 - y0;
+    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
+    dx = abs(dx); dy = abs(dy);
+    long ddx = 2L * dx, ddy = 2L * dy;
+    SCV(x, y);
+    if (ddx >= ddy) {
+        long err = dx, errprev = dx;
+        for (int i = 0; i < dx; i++) {
+            x += xs; err += ddy;
+            if (err > ddx) {
+                y += ys; err -= ddx;
+                if (err + errprev < ddx) SCV(x, y - ys);
+                else if (err + errprev > ddx) SCV(x - xs, y);
+                else { SCV(x, y - ys); SCV(x - xs, y); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    } else {
+        long err = dy, errprev = dy;
+        for (int i = 0; i < dy; i++) {
+            y += ys; err += ddx;
+            if (err > ddy) {
+                x += xs; err -= ddy;
+                if (err + errprev < ddy) SCV(x - xs, y);
+                else if (err + errprev > ddy) SCV(x, y - ys);
+                else { SCV(x - xs, y); SCV(x, y - ys); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    }
+#undef SCV
+    return 1;
+}
+
+/* visitor: stop at a blocked cell or one outside the grid; optionally track the
+ * minimum of a float field over the cells */
+typedef struct { const unsigned char *B; const float *V; int H, W; double m; } ScFree;
+
+static int sc_visit_free(void *ctx, int x, int y)
+{
+    ScFree *c = (ScFree *)ctx;
+    if (x < 0 || y < 0 || x >= c->W || y >= c->H || c->B[(size_t)y * c->W + x]) return 0;
+    if (c->V && c->V[(size_t)y * c->W + x] < c->m) c->m = c->V[(size_t)y * c->W + x];
+    return 1;
+}
+
+/* 1 when the supercover line from (x0, y0) to (x1, y1) meets no blocked cell */
+static int sc_free(const unsigned char *B, int H, int W, int x0, int y0, int x1, int y1)
+{
+    ScFree c = {B, NULL, H, W, 0.0};
+    return sc_walk(x0, y0, x1, y1, sc_visit_free, &c);
+}
+
+/* visitor: append the cell to a buffer of (x, y) pairs */
+typedef struct { int *buf; int n; } ScCells;
+
+static int sc_visit_collect(void *ctx, int x, int y)
+{
+    ScCells *c = (ScCells *)ctx;
+    c->buf[2 * c->n] = x;
+    c->buf[2 * c->n + 1] = y;
+    c->n++;
+    return 1;
+}
+
+/* Supercover cells of a segment into buf (capacity 2 (|dx| + |dy|) + 2); count. */
+static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
+{
+    ScCells c = {buf, 0};
+    sc_walk(x0, y0, x1, y1, sc_visit_collect, &c);
+    return c.n;
+}
+
+/* line_min(blocked u8, vals f32 or None, H, W, x0, y0, x1, y1): -1.0 if the line
+ * meets a blocked cell, else the minimum of vals over its cells (0.0 without vals). */
+static PyObject *py_line_min(PyObject *self, PyObject *args)
+{
+    Py_buffer blk;
+    PyObject *valsobj;
+    int H, W, x0, y0, x1, y1;
+    if (!PyArg_ParseTuple(args, "y*Oiiiiii", &blk, &valsobj, &H, &W, &x0, &y0, &x1, &y1))
+        return NULL;
+    Py_buffer vb;
+    const float *V = NULL;
+    if (valsobj != Py_None) {
+        if (PyObject_GetBuffer(valsobj, &vb, PyBUF_SIMPLE) < 0) {
+            PyBuffer_Release(&blk);
+            return NULL;
+        }
+        V = (const float *)vb.buf;
+    }
+    ScFree c = {(const unsigned char *)blk.buf, V, H, W, INFINITY};
+    int ok = sc_walk(x0, y0, x1, y1, sc_visit_free, &c);
+    if (V) PyBuffer_Release(&vb);
+    PyBuffer_Release(&blk);
+    if (!ok) return PyFloat_FromDouble(-1.0);
+    return PyFloat_FromDouble(V ? c.m : 0.0);
+}
+
+
 /* Per-cell search record, packed so one cache line serves four cells. */
 typedef struct {
     int s;   /* state relative to base = 4*sid (see above) */
@@ -405,81 +520,6 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     free(SCR);
     return Py_BuildValue("iidi", found, mid, tstar, nvis);
-}
-
-/* ---------------------------------------------------------------------------
- * Supercover line (Dedu): every cell whose closed square meets the segment
- * between the two cell centres, both side cells where it crosses a corner. */
-static PyObject *py_line_min(PyObject *self, PyObject *args)
-{
-    Py_buffer blk;
-    PyObject *valsobj;
-    int H, W, x0, y0, x1, y1;
-    if (!PyArg_ParseTuple(args, "y*Oiiiiii", &blk, &valsobj, &H, &W, &x0, &y0, &x1, &y1))
-        return NULL;
-    Py_buffer vb;
-    const float *V = NULL;
-    if (valsobj != Py_None) {
-        if (PyObject_GetBuffer(valsobj, &vb, PyBUF_SIMPLE) < 0) {
-            PyBuffer_Release(&blk);
-            return NULL;
-        }
-        V = (const float *)vb.buf;
-    }
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    double m = INFINITY;
-    int bad = 0;
-#define VISIT(cx, cy)                                                                      \
-    do {                                                                                   \
-        int _x = (cx), _y = (cy);                                                          \
-        if (_x < 0 || _y < 0 || _x >= W || _y >= H || B[_y * W + _x]) { bad = 1; goto done; } \
-        if (V && V[_y * W + _x] < m) m = V[_y * W + _x];                                   \
-    } while (0)
-    {
-        int x = x0, y = y0;
-        int dx = x1 - x0, dy = y1 - y0;
-        int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-        dx = abs(dx); dy = abs(dy);
-        long ddx = 2L * dx, ddy = 2L * dy;
-        VISIT(x, y);
-        if (ddx >= ddy) {
-            long err = dx, errprev = dx;
-            for (int i = 0; i < dx; i++) {
-                x += xs;
-                err += ddy;
-                if (err > ddx) {
-                    y += ys;
-                    err -= ddx;
-                    if (err + errprev < ddx) VISIT(x, y - ys);
-                    else if (err + errprev > ddx) VISIT(x - xs, y);
-                    else { VISIT(x, y - ys); VISIT(x - xs, y); }
-                }
-                VISIT(x, y);
-                errprev = err;
-            }
-        } else {
-            long err = dy, errprev = dy;
-            for (int i = 0; i < dy; i++) {
-                y += ys;
-                err += ddx;
-                if (err > ddy) {
-                    x += xs;
-                    err -= ddy;
-                    if (err + errprev < ddy) VISIT(x - xs, y);
-                    else if (err + errprev > ddy) VISIT(x, y - ys);
-                    else { VISIT(x - xs, y); VISIT(x, y - ys); }
-                }
-                VISIT(x, y);
-                errprev = err;
-            }
-        }
-    }
-done:
-#undef VISIT
-    if (V) PyBuffer_Release(&vb);
-    PyBuffer_Release(&blk);
-    if (bad) return PyFloat_FromDouble(-1.0);
-    return PyFloat_FromDouble(V ? m : 0.0);
 }
 
 /* ---------------------------------------------------------------------------
@@ -732,94 +772,6 @@ static PyObject *py_block_reduce(PyObject *self, PyObject *args)
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&oany); PyBuffer_Release(&oall);
     Py_RETURN_NONE;
-}
-
-/* ---------------------------------------------------------------------------
- * Supercover walk shared by the line tests below (same cells as py_line_min). */
-static int sc_free(const unsigned char *B, int H, int W, int x0, int y0, int x1, int y1)
-{
-#define SCV(cx, cy)                                                                      \
-    do {                                                                                 \
-        int _x = (cx), _y = (cy);                                                        \
-        if (_x < 0 || _y < 0 || _x >= W || _y >= H || B[_y * W + _x]) return 0;          \
-    } while (0)
-    int x = x0, y = y0;
-    int dx = x1 - x0, dy = y1 - y0;
-    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-    dx = abs(dx); dy = abs(dy);
-    long ddx = 2L * dx, ddy = 2L * dy;
-    SCV(x, y);
-    if (ddx >= ddy) {
-        long err = dx, errprev = dx;
-        for (int i = 0; i < dx; i++) {
-            x += xs; err += ddy;
-            if (err > ddx) {
-                y += ys; err -= ddx;
-                if (err + errprev < ddx) SCV(x, y - ys);
-                else if (err + errprev > ddx) SCV(x - xs, y);
-                else { SCV(x, y - ys); SCV(x - xs, y); }
-            }
-            SCV(x, y);
-            errprev = err;
-        }
-    } else {
-        long err = dy, errprev = dy;
-        for (int i = 0; i < dy; i++) {
-            y += ys; err += ddx;
-            if (err > ddy) {
-                x += xs; err -= ddy;
-                if (err + errprev < ddy) SCV(x - xs, y);
-                else if (err + errprev > ddy) SCV(x, y - ys);
-                else { SCV(x - xs, y); SCV(x, y - ys); }
-            }
-            SCV(x, y);
-            errprev = err;
-        }
-    }
-#undef SCV
-    return 1;
-}
-
-/* Supercover cells of a segment into buf (capacity 2 (|dx| + |dy|) + 2); count. */
-static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
-{
-    int n = 0;
-#define SCP(cx, cy) do { buf[2 * n] = (cx); buf[2 * n + 1] = (cy); n++; } while (0)
-    int x = x0, y = y0;
-    int dx = x1 - x0, dy = y1 - y0;
-    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-    dx = abs(dx); dy = abs(dy);
-    long ddx = 2L * dx, ddy = 2L * dy;
-    SCP(x, y);
-    if (ddx >= ddy) {
-        long err = dx, errprev = dx;
-        for (int i = 0; i < dx; i++) {
-            x += xs; err += ddy;
-            if (err > ddx) {
-                y += ys; err -= ddx;
-                if (err + errprev < ddx) SCP(x, y - ys);
-                else if (err + errprev > ddx) SCP(x - xs, y);
-                else { SCP(x, y - ys); SCP(x - xs, y); }
-            }
-            SCP(x, y);
-            errprev = err;
-        }
-    } else {
-        long err = dy, errprev = dy;
-        for (int i = 0; i < dy; i++) {
-            y += ys; err += ddx;
-            if (err > ddy) {
-                x += xs; err -= ddy;
-                if (err + errprev < ddy) SCP(x - xs, y);
-                else if (err + errprev > ddy) SCP(x, y - ys);
-                else { SCP(x - xs, y); SCP(x, y - ys); }
-            }
-            SCP(x, y);
-            errprev = err;
-        }
-    }
-#undef SCP
-    return n;
 }
 
 /* ---------------------------------------------------------------------------
