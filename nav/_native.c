@@ -403,41 +403,43 @@ typedef struct {
     float b; /* min of U on the tree path from the seed (bottleneck) */
     int sad; /* the cell where that minimum is attained */
     int nx;  /* next cell in the same bucket */
+    int par; /* flood-tree parent (-1 at the seeds): the widest path is read off it */
 } Rec;
 
-/* heads must be NB ints, all -1 on entry; they are all -1 again on return. */
-static PyObject *py_flood(PyObject *self, PyObject *args)
+/* Everything one flood reads and writes (see py_flood for the buffers). */
+typedef struct {
+    const unsigned char *B;  /* blocked, H*W */
+    float *D;                /* potential distance (lazy tiles), H*W */
+    int H, W;
+    int *A;                  /* owner ids, H*W */
+    Rec *R;                  /* records, H*W */
+    int *head, *usedb;       /* NB bucket heads (all -1), used-bucket list */
+    int *out;                /* visited cells, H*W */
+    int *CH;                 /* optional: the widest path read off the trees, H*W */
+    const unsigned char *OC; /* occupied (for the lazy tiles) */
+    unsigned char *TS;       /* tile flags, NULL = D complete */
+    int MARG;
+    float CAP;
+    int *SCR;                /* tile scratch */
+} Flood;
+
+typedef struct { int found, mid, nvis, nchain; double tstar; } FloodOut;
+
+/* One bidirectional descending flood from a = (ax, ay) and b = (bx, by) with
+ * search id sid, restricted to owner >= within when within >= 0. heads must be
+ * all -1 on entry; they are all -1 again on return. */
+static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx, int by,
+                           double g, double gamma, double dmin)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
-    int H, W, within, sid, ax, ay, bx, by, MARG;
-    double g, gamma, dmin, capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*id", &blk, &dbuf, &H, &W, &allow,
-                          &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
-                          &gamma, &dmin, &occb, &tilb, &MARG, &capd))
-        return NULL;
-    /* lazy distance tiles: tiles[t] = 0 until tile t of D is computed */
-    const unsigned char *OC = (const unsigned char *)occb.buf;
-    unsigned char *TS = (unsigned char *)tilb.buf;
-    const int TCOLS = (W + TILE - 1) / TILE;
-    const float CAP = (float)capd;
-    int *SCR = tile_scratch(MARG);
-    if (!SCR) {
-        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
-        PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
-        PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
-        return PyErr_NoMemory();
-    }
-    int *usedb = (int *)used.buf; /* buckets that were made non-empty (NB ints) */
-    int nused = 0;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    const float *D = (const float *)dbuf.buf;
-    /* owner[i] = id of the last search whose cluster took cell i; with within >= 0
-     * a search may only use cells whose owner id is >= within (the parent's cluster:
-     * every search since the parent ran inside the parent's subtree). */
-    int *A = (int *)allow.buf;
-    Rec *R = (Rec *)recs.buf;
-    int *head = (int *)heads.buf;
-    int *out = (int *)vis.buf;
+    const unsigned char *B = F->B, *OC = F->OC;
+    float *D = F->D;
+    const int H = F->H, W = F->W, MARG = F->MARG, TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = F->CAP;
+    unsigned char *TS = F->TS;
+    int *SCR = F->SCR, *A = F->A, *head = F->head, *usedb = F->usedb, *out = F->out;
+    int *CH = F->CH;
+    Rec *R = F->R;
+    int nused = 0, nchain = 0;
     const int base = 4 * sid;
     int nvis = 0, found = 0, mid = -1;
     double tstar = INFINITY;
@@ -445,13 +447,12 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     int hi = -1; /* highest bucket ever filled: the scan for the next cell starts there */
     const float fg = (float)g, fgam = (float)gamma, fdmin = (float)dmin;
     const int offs[8] = {1, -1, W, -W, W + 1, -W + 1, W - 1, -W - 1};
-
-    Py_BEGIN_ALLOW_THREADS
     int ia = ay * W + ax, ib = by * W + bx;
     R[ia].s = base + 2;
     R[ib].s = base + 3;
     R[ia].b = R[ib].b = INFINITY;
     R[ia].sad = R[ib].sad = -1;
+    R[ia].par = R[ib].par = -1;
     A[ia] = A[ib] = sid;
     out[nvis++] = ia;
     out[nvis++] = ib;
@@ -502,6 +503,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             if (q > hi) hi = q;
             if (head[q] < 0) usedb[nused++] = q;
             R[j].s = base + side;
+            R[j].par = i;
             R[j].nx = head[q];
             head[q] = j;
         }
@@ -510,16 +512,73 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             if (step < 2) { mid = -1; tstar = INFINITY; }
             else if (bi <= R[hit].b) { tstar = bi; mid = sadi; }
             else { tstar = R[hit].b; mid = R[hit].sad; }
+            if (CH) {
+                /* a's tree from its contact cell back to a (reversed), then b's tree
+                 * from its contact cell to b: every step is a flood move, so the chain
+                 * is an 8-connected path without corner cutting */
+                int ca = side == 0 ? i : hit, cb = side == 0 ? hit : i;
+                for (int c = ca; c >= 0; c = R[c].par) CH[nchain++] = c;
+                for (int l = 0, r = nchain - 1; l < r; l++, r--) {
+                    int t = CH[l]; CH[l] = CH[r]; CH[r] = t;
+                }
+                for (int c = cb; c >= 0; c = R[c].par) CH[nchain++] = c;
+            }
             break;
         }
     }
     for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
+    FloodOut o = {found, mid, nvis, nchain, tstar};
+    return o;
+}
+
+/* heads must be NB ints, all -1 on entry; they are all -1 again on return.
+ * owner[i] = id of the last search whose cluster took cell i; with within >= 0 a
+ * search may only use cells whose owner id is >= within (the parent's cluster:
+ * every search since the parent ran inside the parent's subtree). */
+static PyObject *py_flood(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
+    PyObject *chainobj;
+    int H, W, within, sid, ax, ay, bx, by, MARG;
+    double g, gamma, dmin, capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*idO", &blk, &dbuf, &H, &W, &allow,
+                          &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
+                          &gamma, &dmin, &occb, &tilb, &MARG, &capd, &chainobj))
+        return NULL;
+    /* optional output: the widest path a..b read off the two flood trees */
+    Py_buffer chb;
+    int *CH = NULL;
+    if (chainobj != Py_None) {
+        if (PyObject_GetBuffer(chainobj, &chb, PyBUF_WRITABLE) < 0) {
+            PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+            PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+            PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+            return NULL;
+        }
+        CH = (int *)chb.buf;
+    }
+    int *SCR = tile_scratch(MARG);
+    if (!SCR) {
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+        PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+        PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+        if (CH) PyBuffer_Release(&chb);
+        return PyErr_NoMemory();
+    }
+    Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
+               (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf, CH,
+               (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
+               (float)capd, SCR};
+    FloodOut o;
+    Py_BEGIN_ALLOW_THREADS
+    o = flood_core(&F, within, sid, ax, ay, bx, by, g, gamma, dmin);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
     PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     free(SCR);
-    return Py_BuildValue("iidi", found, mid, tstar, nvis);
+    if (CH) PyBuffer_Release(&chb);
+    return Py_BuildValue("iidii", o.found, o.mid, o.tstar, o.nvis, o.nchain);
 }
 
 /* ---------------------------------------------------------------------------
@@ -990,6 +1049,181 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
 }
 
 /* ---------------------------------------------------------------------------
+ * Midpoint recursion along a widest path (the "tree" refinement of
+ * nav/midpoint.py). chain_refine(blocked u8, D f32, H, W, chain i32[L], L,
+ * g_scale, g_fixed, gamma, dmin, occ u8, tiles u8, margin, cap, out_path i32[L],
+ * out_mid i32[L]) -> (n_path, n_mid).
+ * chain: the cells (flat indices) of an 8-connected path a..b read off the flood
+ * trees of a threshold search. The region of every child search is that path: on
+ * a 1-D region the widest path between chain[i] and chain[j] is the chain itself,
+ * so the threshold search reduces to t* = min of U_ij over the interior cells and
+ * the midpoint to its argmin (first one on ties), with
+ *     U_ij(x) = g/|x - c_i| + g/|x - c_j| - gamma / max(D(x), dmin),
+ *     g = g_fixed if g_fixed > 0 else g_scale |c_i - c_j|   (as in the flood).
+ * Pairs are refined leftmost first until every consecutive pair sees each other
+ * (two consecutive chain cells always do: a flood move has no corner cutting).
+ * out_path: chain indices of the waypoints in path order (0 first, L-1 last);
+ * out_mid: chain indices of the midpoints in the order they were found.
+ * O(L) per recursion level. */
+static PyObject *py_chain_refine(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, chn, occb, tilb, opath, omid;
+    int H, W, L, MARG;
+    double gscale, gfixed, gamma, dmin, capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*", &blk, &dbuf, &H, &W, &chn, &L,
+                          &gscale, &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd,
+                          &opath, &omid))
+        return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf, *OC = (const unsigned char *)occb.buf;
+    float *D = (float *)dbuf.buf;
+    unsigned char *TS = (unsigned char *)tilb.buf;
+    const int TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = (float)capd;
+    const int *C = (const int *)chn.buf;
+    int *OP = (int *)opath.buf, *OM = (int *)omid.buf;
+    int *SCR = tile_scratch(MARG);
+    int *stk = (int *)malloc(sizeof(int) * 2 * (size_t)(L + 2));
+    if (!SCR || !stk || L < 1) {
+        free(SCR); free(stk);
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
+        PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
+        PyBuffer_Release(&omid);
+        if (L < 1) { PyErr_SetString(PyExc_ValueError, "chain_refine: empty chain"); return NULL; }
+        return PyErr_NoMemory();
+    }
+    int np = 0, nm = 0, ns = 0;
+    const float fgam = (float)gamma, fdmin = (float)dmin;
+    Py_BEGIN_ALLOW_THREADS
+    OP[np++] = 0;
+    if (L > 1) { stk[ns++] = 0; stk[ns++] = L - 1; }
+    while (ns > 0) {
+        int j = stk[--ns], i = stk[--ns];
+        int pi = C[i], pj = C[j];
+        int px = pi % W, py = pi / W, qx = pj % W, qy = pj / W;
+        if (j == i + 1 || sc_free(B, H, W, px, py, qx, qy)) { OP[np++] = j; continue; }
+        float fg = gfixed > 0 ? (float)gfixed
+                              : (float)(gscale * hypot((double)(qx - px), (double)(qy - py)));
+        int best = -1;
+        float bu = INFINITY;
+        for (int k = i + 1; k < j; k++) {
+            int c = C[k], y = c / W, x = c - y * W;
+            float dxa = (float)(x - px), dya = (float)(y - py);
+            float dxb = (float)(x - qx), dyb = (float)(y - qy);
+            ENSURE_TILE(x, y);
+            float Dv = D[c] > fdmin ? D[c] : fdmin;
+            float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                      fgam / Dv;
+            if (best < 0 || u < bu) { bu = u; best = k; }
+        }
+        OM[nm++] = best;
+        /* leftmost first: (i, best) is popped before (best, j) */
+        stk[ns++] = best; stk[ns++] = j;
+        stk[ns++] = i; stk[ns++] = best;
+    }
+    Py_END_ALLOW_THREADS
+    free(SCR); free(stk);
+    PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
+    PyBuffer_Release(&omid);
+    return Py_BuildValue("ii", np, nm);
+}
+
+/* ---------------------------------------------------------------------------
+ * theta_star(blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (length, n)
+ * Theta* (Nash, Daniel, Koenig & Felner 2007, "Theta*: any-angle path planning
+ * on grids"), the any-angle length reference of benchmarks/planner.py: A* over
+ * the 8-connected grid (no corner cutting) whose relaxation also tries the
+ * straight line from the parent of the expanded cell (line of sight = the
+ * supercover line, as in the planners), Euclidean heuristic, binary heap.
+ * Returns the polyline length (cells) and its vertices, or (-1, 0). */
+static PyObject *py_theta_star(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, outp;
+    int H, W, sx, sy, gx, gy;
+    if (!PyArg_ParseTuple(args, "y*iiiiiiw*", &blk, &H, &W, &sx, &sy, &gx, &gy, &outp))
+        return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf;
+    int *out = (int *)outp.buf;
+    size_t N = (size_t)H * W;
+    double *gc = (double *)malloc(sizeof(double) * N);
+    int *par = (int *)malloc(sizeof(int) * N);
+    unsigned char *closed = (unsigned char *)calloc(N, 1);
+    size_t cap = 1024;
+    HNode *hp = (HNode *)malloc(sizeof(HNode) * cap);
+    if (!gc || !par || !closed || !hp) {
+        free(gc); free(par); free(closed); free(hp);
+        PyBuffer_Release(&blk); PyBuffer_Release(&outp);
+        return PyErr_NoMemory();
+    }
+    double cost = -1.0;
+    int npath = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
+    int n = 0, is = sy * W + sx, ig = gy * W + gx;
+    gc[is] = 0.0;
+    par[is] = is;
+    {
+        double h = hypot((double)(gx - sx), (double)(gy - sy));
+        HNode e = {h, h, is};
+        heap_push(hp, &n, e);
+    }
+    while (n > 0) {
+        HNode e = heap_pop(hp, &n);
+        int i = e.i;
+        if (closed[i]) continue;
+        closed[i] = 1;
+        if (i == ig) { cost = gc[i]; break; }
+        int x = i % W, y = i / W, pp = par[i], ppx = pp % W, ppy = pp / W;
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (B[j] || closed[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            double ng;
+            int pj;
+            if (pp != i && sc_free(B, H, W, ppx, ppy, nx, ny)) {
+                ng = gc[pp] + hypot((double)(nx - ppx), (double)(ny - ppy));
+                pj = pp;
+            } else {
+                ng = gc[i] + (k >= 4 ? 1.4142135623730951 : 1.0);
+                pj = i;
+            }
+            if (ng < gc[j]) {
+                gc[j] = ng;
+                par[j] = pj;
+                double h = hypot((double)(gx - nx), (double)(gy - ny));
+                if ((size_t)n + 1 > cap) {
+                    cap *= 2;
+                    HNode *nh = (HNode *)realloc(hp, sizeof(HNode) * cap);
+                    if (!nh) { cost = -2.0; n = 0; break; }
+                    hp = nh;
+                }
+                HNode ne = {ng + h, h, j};
+                heap_push(hp, &n, ne);
+            }
+        }
+    }
+    if (cost >= 0.0) {
+        int m = 1;
+        for (int i = ig; i != is; i = par[i]) m++;
+        npath = m;
+        int k = m - 1;
+        for (int i = ig;; i = par[i], k--) {
+            out[2 * k] = i % W;
+            out[2 * k + 1] = i / W;
+            if (i == is) break;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    free(gc); free(par); free(closed); free(hp);
+    PyBuffer_Release(&blk);
+    PyBuffer_Release(&outp);
+    if (cost == -2.0) return PyErr_NoMemory();
+    return Py_BuildValue("di", cost, npath);
+}
+
+/* ---------------------------------------------------------------------------
  * astar57(blocked u8, H, W, sx, sy, gx, gy) -> cost / 5, or -1 if unreachable.
  * A* with integer step costs 5 (axial) and 7 (diagonal, no corner cutting) and
  * the consistent heuristic 5 max + 2 min of |dx|, |dy|; since 7 / 5 < sqrt 2 the
@@ -1081,6 +1315,8 @@ static PyMethodDef methods[] = {
     {"line_min", py_line_min, METH_VARARGS, "Supercover line: -1 if blocked else min of vals."},
     {"astar57", py_astar57, METH_VARARGS, "A* cost with 5/7 integer steps (octile lower bound)."},
     {"astar", py_astar, METH_VARARGS, "8-connected A*, octile heuristic, no corner cutting."},
+    {"chain_refine", py_chain_refine, METH_VARARGS, "Midpoint recursion along a widest path."},
+    {"theta_star", py_theta_star, METH_VARARGS, "Theta* any-angle path (length reference)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -49,10 +49,12 @@ instead, so the planner always terminates with a valid path when one exists.
 
 from __future__ import annotations
 
+import bisect
 import time
 from collections.abc import Iterator
 
 import numpy as np
+from apfnav.nav import threshold as _threshold
 from apfnav.nav.grid import GridMap
 from apfnav.nav.lines import line_free
 from apfnav.nav.planner import (
@@ -76,6 +78,9 @@ try:
     from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
+
+
+REFINE_MODES = ("tree", "cluster")
 
 
 class MidpointPlanner:
@@ -110,7 +115,7 @@ class MidpointPlanner:
                  d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
                  coarse_factor: int | None = None, coarse_target_cells: int = 128,
                  smooth_spacing_cells: float = 2.0, smooth_passes: int = 2,
-                 coarse_tolerance: float = 0.05) -> None:
+                 coarse_tolerance: float = 0.05, refine: str = "tree") -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
         if not g_scale > 0:
@@ -138,6 +143,9 @@ class MidpointPlanner:
         if not coarse_tolerance >= 0:
             raise ValueError(f"coarse_tolerance must be >= 0, got {coarse_tolerance!r}")
         self.coarse_tolerance = float(coarse_tolerance)
+        if refine not in REFINE_MODES:
+            raise ValueError(f"refine must be one of {REFINE_MODES}, got {refine!r}")
+        self.refine = refine
         self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
@@ -305,7 +313,11 @@ class MidpointPlanner:
             ws = self._ws[shape] = SearchWorkspace(shape)
         return ws
 
-    def _search(self, field: InflatedMap, p, q, parent):
+    def _g(self, p, q) -> float:
+        return self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
+                                                                             p[1] - q[1]))
+
+    def _search(self, field: InflatedMap, p, q, parent, want_chain: bool = False):
         """Threshold search for pair (p, q) inside ``parent``'s cluster (None = all)."""
         g = self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
                                                                            p[1] - q[1]))
@@ -317,7 +329,7 @@ class MidpointPlanner:
                 kw["region"] = parent.visited
         return midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
                                workspace=self._workspace(field.shape), return_visited=False,
-                               **kw)
+                               want_chain=want_chain, **kw)
 
     def _refine(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
                 *, scale: int = 1, ends=None):
@@ -326,6 +338,9 @@ class MidpointPlanner:
         Yields partial results; returns "" on success or the reason there is no path.
         ``scale`` > 1: ``field`` is a coarse grid and reported midpoints are scaled.
         """
+        if self.refine == "tree" and _native is not None and _threshold._native is not None:
+            return (yield from self._refine_tree(grid, field, points, stats, t0,
+                                                 scale=scale, ends=ends))
         blocked = field.blocked_u8
         # per segment k (points[k] -> points[k+1]): (region or None = all free cells,
         # depth), or "ok" once the pair sees each other
@@ -364,6 +379,66 @@ class MidpointPlanner:
             yield make_result(grid, None, shown, found=True, t0=t0, now=time.perf_counter(),
                               planner=self.name, midpoints=stats["mid"],
                               n_searches=stats["n"], complete=False)
+        return ""
+
+    def _refine_tree(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
+                     *, scale: int = 1, ends=None):
+        """``refine="tree"``: one threshold search per pair without line of sight, its
+        children recursing along the widest path read off its flood trees.
+
+        The root search of a pair is the full threshold search (all free cells); its
+        midpoint is the saddle of the widest path ``a..b``, which the search returns
+        (:attr:`SearchResult.chain`). Each child pair's threshold search is then
+        restricted to that path instead of the whole parent cluster -- a subset of it,
+        on which the widest path is the path itself, so the child's threshold ``t*``
+        is the minimum of its own potential over the path's cells between the pair
+        and its midpoint the argmin (``_native.chain_refine``, O(path) per recursion
+        level). The corridors are flooded once, not once per level.
+        """
+        blocked = field.blocked_u8
+        cols = field.shape[1]
+        k = 0
+        while k < len(points) - 1:
+            p, q = points[k], points[k + 1]
+            if line_free(blocked, p, q):
+                k += 1
+                continue
+            res = self._search(field, p, q, None, want_chain=True)
+            stats["n"] += 1
+            if not res.found:
+                return "start and goal are not connected"
+            chain = res.chain
+            occ, dist, tiles, margin, cap = field.lazy_buffers()
+            opath = np.empty(len(chain), np.int32)
+            omid = np.empty(len(chain), np.int32)
+            npath, nmid = _native.chain_refine(
+                blocked, dist, field.shape[0], cols, chain, len(chain), self.g_scale,
+                -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles,
+                margin, cap, opath, omid)
+            cells = [(c % cols, c // cols) for c in chain[opath[1:npath - 1]].tolist()]
+            mids = [(c % cols, c // cols) for c in chain[omid[:nmid]].tolist()]
+            stats["n"] += max(nmid - 1, 0)  # the chain searches (the root's is counted)
+            if stats["partial"]:
+                # hand out the refinements in the order the midpoints were found
+                shown_idx: list[int] = [0, len(chain) - 1]
+                for i, c in zip(omid[:nmid], mids, strict=True):
+                    stats["mid"].append(_fine_cell(c, scale))
+                    shown_idx.insert(bisect.bisect(shown_idx, int(i)), int(i))
+                    inner = [(c % cols, c // cols) for c in chain[shown_idx[1:-1]].tolist()]
+                    shown = points[:k + 1] + inner + points[k + 1:]
+                    if ends is not None:
+                        shown = [ends[0], *(_fine_cell(c, scale) for c in shown[1:-1]),
+                                 ends[1]]
+                    yield make_result(grid, None, shown, found=True, t0=t0,
+                                      now=time.perf_counter(), planner=self.name,
+                                      midpoints=stats["mid"], n_searches=stats["n"],
+                                      complete=False)
+            elif scale == 1:
+                stats["mid"].extend(mids)
+            else:
+                stats["mid"].extend(_fine_cell(c, scale) for c in mids)
+            points[k + 1:k + 1] = cells
+            k += len(cells) + 1
         return ""
 
     def _coarse_points(self, grid, field: InflatedMap, a, b, s: int, stats: dict, t0: float):

@@ -42,7 +42,10 @@ parent's id only enters cells whose owner id is at least the parent's -- exactly
 the parent's cluster, because with leftmost-first recursion every search run
 since the parent belongs to its subtree -- so restricting to the parent cluster
 costs nothing, and deeper searches get cheaper. Per-cell search state is packed
-in 16-byte records; only the buckets used are reset after a search.
+in 20-byte records; only the buckets used are reset after a search. Each record
+also keeps its flood-tree parent, so the widest path itself (a's tree path to the
+contact, then b's) can be read off the two trees (``want_chain``): the region the
+midpoint planner's "tree" refinement recurses in.
 
 The pure NumPy fallback (no compiled extension) is the paper's method made
 vectorised: sort the allowed cells by ``U`` once, binary-search the number of
@@ -79,6 +82,9 @@ class SearchResult:
     n_visited : V.
     search_id : id to pass as ``within`` to restrict a child search to this cluster
         (compiled search only; None from the fallback, which uses ``visited``).
+    chain : (L,) int32 flat indices of the widest path a..b read off the flood trees
+        (8-connected, no corner cutting, first a, last b; its minimum of ``U`` is at the
+        midpoint), when asked for with ``want_chain`` and found (compiled search only).
     """
 
     found: bool
@@ -87,6 +93,7 @@ class SearchResult:
     visited: np.ndarray | None
     n_visited: int = 0
     search_id: int | None = None
+    chain: np.ndarray | None = None
 
 
 class SearchWorkspace:
@@ -102,8 +109,9 @@ class SearchWorkspace:
     def __init__(self, shape: tuple[int, int]) -> None:
         n = int(shape[0]) * int(shape[1])
         self.shape = (int(shape[0]), int(shape[1]))
-        # packed per-cell records: (state, bottleneck, saddle, next in bucket)
-        self.records = np.zeros((n, 4), dtype=np.int32)
+        # packed per-cell records: (state, bottleneck, saddle, next in bucket, parent)
+        self.records = np.zeros((n, 5), dtype=np.int32)
+        self.chain = np.empty(n, dtype=np.int32)  # the widest path read off the trees
         self.owner = np.zeros(n, dtype=np.int32)
         self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
         self.used = np.empty(n + 8, dtype=np.int32)  # buckets made non-empty
@@ -129,7 +137,7 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
                     g: float = 1.0, gamma: float = 1.0, d_min: float = D_MIN_CELLS,
                     region: np.ndarray | None = None, within: int | None = None,
                     workspace: SearchWorkspace | None = None, use_native: bool | None = None,
-                    return_visited: bool = True) -> SearchResult:
+                    return_visited: bool = True, want_chain: bool = False) -> SearchResult:
     """Find the widest-path threshold ``t*`` and the midpoint between ``a`` and ``b``.
 
     Parameters
@@ -144,6 +152,8 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
         ``search_id`` (same workspace, see :class:`SearchWorkspace`).
     workspace : scratch arrays for ``field.shape`` (created when None).
     return_visited : copy out the cluster cells (O(V)); the recursion does not need them.
+    want_chain : also read the widest path off the flood trees (``SearchResult.chain``;
+        compiled search only, ignored by the fallback).
 
     Returns
     -------
@@ -165,16 +175,18 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
     within = -1 if within is None else int(within)
     sid = ws.next_sid()
     occ, dist, tiles, margin, cap = field.lazy_buffers()
-    found, mid, tmin, nvis = _native.flood(
+    found, mid, tmin, nvis, nchain = _native.flood(
         field.blocked_u8, dist, rows, cols, ws.owner, within, ws.records, sid,
         ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
-        float(g), float(gamma), float(d_min), occ, tiles, margin, cap)
+        float(g), float(gamma), float(d_min), occ, tiles, margin, cap,
+        ws.chain if want_chain else None)
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
         return SearchResult(False, None, float("nan"), visited, nvis, sid)
     midpoint = None if mid < 0 else (mid % cols, mid // cols)
+    chain = ws.chain[:nchain].copy() if want_chain else None
     return SearchResult(True, midpoint, float(tmin) if mid >= 0 else float("inf"), visited,
-                        nvis, sid)
+                        nvis, sid, chain)
 
 
 def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchResult:
