@@ -997,6 +997,44 @@ static int densify_c(const unsigned char *B, int H, int W, const int *in, int n,
     return m;
 }
 
+/* drop_redundant, then passes x (densify, drop_redundant) of the K points P into
+ * a newly allocated buffer *res (caller frees); returns the count, -1 when out of
+ * memory, -2 on a buffer overflow. */
+static int smooth_core(const unsigned char *B, int H, int W, const int *P, int K, double spacing,
+                       int passes, int **res)
+{
+    /* capacity: densify emits at most floor(len / spacing) + 1 points per segment;
+     * densified points are rounded to cells, so later passes may be a little
+     * longer: generous capacity, and densify_c checks it (-1 = overflow). */
+    double total = 0.0;
+    for (int s = 0; s + 1 < K; s++)
+        total += hypot((double)(P[2 * s + 2] - P[2 * s]), (double)(P[2 * s + 3] - P[2 * s + 1]));
+    size_t cap = 2 * (size_t)(total / spacing) + 4 * (size_t)K + 64;
+    int *a = (int *)malloc(sizeof(int) * 2 * cap), *b = (int *)malloc(sizeof(int) * 2 * cap);
+    *res = NULL;
+    if (!a || !b) { free(a); free(b); return -1; }
+    int n = drop_red(B, H, W, P, K, a);
+    for (int p = 0; p < passes; p++) {
+        int m = densify_c(B, H, W, a, n, spacing, b, cap);
+        if (m < 0) { free(a); free(b); return -2; }
+        n = drop_red(B, H, W, b, m, a);
+    }
+    free(b);
+    *res = a;
+    return n;
+}
+
+static PyObject *pairs_list(const int *a, int n)
+{
+    PyObject *lst = PyList_New(n);
+    for (int k = 0; lst && k < n; k++) {
+        PyObject *t = Py_BuildValue("(ii)", a[2 * k], a[2 * k + 1]);
+        if (!t) { Py_DECREF(lst); return NULL; }
+        PyList_SET_ITEM(lst, k, t);
+    }
+    return lst;
+}
+
 static PyObject *py_smooth(PyObject *self, PyObject *args)
 {
     Py_buffer blk, pts;
@@ -1004,48 +1042,138 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
     double spacing;
     if (!PyArg_ParseTuple(args, "y*iiy*idi", &blk, &H, &W, &pts, &K, &spacing, &passes))
         return NULL;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    const int *P = (const int *)pts.buf;
-    /* capacity: densify emits at most floor(len / spacing) + 1 points per segment */
-    double total = 0.0;
-    for (int s = 0; s + 1 < K; s++)
-        total += hypot((double)(P[2 * s + 2] - P[2 * s]), (double)(P[2 * s + 3] - P[2 * s + 1]));
-    if (!(spacing >= 0.5)) {
+    if (!(spacing >= 0.5) || K < 1) {
         PyBuffer_Release(&blk); PyBuffer_Release(&pts);
-        PyErr_SetString(PyExc_ValueError, "smooth: spacing must be >= 0.5 cells");
+        PyErr_SetString(PyExc_ValueError, K < 1 ? "smooth needs >= 1 point"
+                                                : "smooth: spacing must be >= 0.5 cells");
         return NULL;
     }
-    /* densified points are rounded to cells, so later passes may be a little
-     * longer: generous capacity, and densify_c checks it (-1 = overflow). */
-    size_t cap = 2 * (size_t)(total / spacing) + 4 * (size_t)K + 64;
-    int *a = (int *)malloc(sizeof(int) * 2 * cap), *b = (int *)malloc(sizeof(int) * 2 * cap);
-    if (!a || !b || K < 1) {
-        free(a); free(b);
-        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
-        if (K < 1) { PyErr_SetString(PyExc_ValueError, "smooth needs >= 1 point"); return NULL; }
-        return PyErr_NoMemory();
-    }
-    int n, over = 0;
+    int *a = NULL, n;
     Py_BEGIN_ALLOW_THREADS
-    n = drop_red(B, H, W, P, K, a);
-    for (int p = 0; p < passes; p++) {
-        int m = densify_c(B, H, W, a, n, spacing, b, cap);
-        if (m < 0) { over = 1; break; }
-        n = drop_red(B, H, W, b, m, a);
-    }
+    n = smooth_core((const unsigned char *)blk.buf, H, W, (const int *)pts.buf, K, spacing,
+                    passes, &a);
     Py_END_ALLOW_THREADS
-    if (over) {
-        free(a); free(b);
-        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    if (n == -1) return PyErr_NoMemory();
+    if (n == -2) {
         PyErr_SetString(PyExc_RuntimeError, "smooth: point buffer overflow");
         return NULL;
     }
-    PyObject *lst = PyList_New(n);
-    for (int k = 0; lst && k < n; k++)
-        PyList_SET_ITEM(lst, k, Py_BuildValue("(ii)", a[2 * k], a[2 * k + 1]));
-    free(a); free(b);
-    PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    PyObject *lst = pairs_list(a, n);
+    free(a);
     return lst;
+}
+
+/* ---------------------------------------------------------------------------
+ * plan_tree: the whole fine stage of the midpoint planner's "tree" refinement in
+ * one call (nav/midpoint.py, MidpointPlanner._refine_tree: same operations).
+ * plan_tree(blocked u8, D f32, H, W, owner i32, records, heads, used, visited,
+ *           chain i32[H*W], pts i32[2K], K, sid0, g_scale, g_fixed, gamma, dmin,
+ *           occ u8, tiles u8, margin, cap, spacing, passes)
+ *   -> (status, points bytes (int32 x, y pairs), midpoints [(x, y)], n_searches, n_ids,
+ *       length)
+ * For each consecutive pair of pts without line of sight: one flood (search id
+ * sid0, sid0 + 1, ...) that returns the widest path, then the recursion along it
+ * (chain_refine_core); the pair is replaced by the waypoints found. Then, with
+ * passes >= 0, smooth_core. status 0 = done, 1 = a pair is not connected; length =
+ * the polyline length of the points (cells, summed in order). */
+static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
+                              double gscale, double gfixed, double gamma, double dmin,
+                              const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
+                              int *SCR, int *OP, int *OM, int *stk, int *np_out, int *nm_out);
+typedef struct { int *a; int n, cap; } PVec; /* (x, y) pairs */
+
+static int pvec_push(PVec *v, int x, int y)
+{
+    if (v->n == v->cap) {
+        int nc = v->cap ? 2 * v->cap : 64;
+        int *na = (int *)realloc(v->a, sizeof(int) * 2 * (size_t)nc);
+        if (!na) return -1;
+        v->a = na; v->cap = nc;
+    }
+    v->a[2 * v->n] = x; v->a[2 * v->n + 1] = y; v->n++;
+    return 0;
+}
+
+static PyObject *py_plan_tree(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb;
+    int H, W, K, sid0, MARG, passes;
+    double gscale, gfixed, gamma, dmin, capd, spacing;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddi", &blk, &dbuf, &H, &W,
+                          &allow, &recs, &heads, &used, &vis, &chn, &pts, &K, &sid0, &gscale,
+                          &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &spacing,
+                          &passes))
+        return NULL;
+    size_t N = (size_t)H * W;
+    int *SCR = tile_scratch(MARG);
+    int *OP = (int *)malloc(sizeof(int) * N), *OM = (int *)malloc(sizeof(int) * N);
+    int *stk = (int *)malloc(sizeof(int) * 2 * (N + 2));
+    PVec out = {NULL, 0, 0}, mids = {NULL, 0, 0};
+    int status = 0, nsearch = 0, nids = 0, oom = 0, nsm = 0;
+    int *sm = NULL;
+    if (!SCR || !OP || !OM || !stk || K < 1 || !(spacing >= 0.5)) {
+        oom = 1;
+        goto end;
+    }
+    {
+        Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
+                   (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
+                   (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
+                   MARG, (float)capd, SCR};
+        const int *P = (const int *)pts.buf;
+        const int *C = (const int *)chn.buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (int k = 0; k < K && !oom && !status; k++) {
+            int px = P[2 * k], py = P[2 * k + 1];
+            if (pvec_push(&out, px, py)) { oom = 1; break; }
+            if (k + 1 == K) break;
+            int qx = P[2 * k + 2], qy = P[2 * k + 3];
+            if (sc_free(F.B, H, W, px, py, qx, qy)) continue;
+            double g = gfixed > 0 ? gfixed : gscale * hypot((double)(qx - px), (double)(qy - py));
+            FloodOut o = flood_core(&F, -1, sid0 + nids, px, py, qx, qy, g, gamma, dmin);
+            nids++;
+            nsearch++;
+            if (!o.found) { status = 1; break; }
+            int np, nm;
+            chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
+                              F.TS, MARG, F.CAP, SCR, OP, OM, stk, &np, &nm);
+            nsearch += nm > 1 ? nm - 1 : 0;
+            for (int t = 1; t + 1 < np && !oom; t++)
+                oom = pvec_push(&out, C[OP[t]] % W, C[OP[t]] / W) != 0;
+            for (int t = 0; t < nm && !oom; t++)
+                oom = pvec_push(&mids, C[OM[t]] % W, C[OM[t]] / W) != 0;
+        }
+        if (!oom && !status && passes >= 0) {
+            nsm = smooth_core(F.B, H, W, out.a, out.n, spacing, passes, &sm);
+            if (nsm < 0) oom = 1;
+        }
+        Py_END_ALLOW_THREADS
+    }
+end:
+    free(SCR); free(OP); free(OM); free(stk);
+    PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+    PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&used);
+    PyBuffer_Release(&vis); PyBuffer_Release(&chn); PyBuffer_Release(&pts);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+    if (oom) {
+        free(out.a); free(mids.a); free(sm);
+        if (K < 1 || !(spacing >= 0.5)) {
+            PyErr_SetString(PyExc_ValueError, "plan_tree: needs >= 1 point, spacing >= 0.5");
+            return NULL;
+        }
+        return PyErr_NoMemory();
+    }
+    const int *fa = sm ? sm : out.a;
+    int fn = sm ? nsm : out.n;
+    double length = 0.0;
+    for (int k = 0; k + 1 < fn; k++)
+        length += hypot((double)(fa[2 * k + 2] - fa[2 * k]), (double)(fa[2 * k + 3] - fa[2 * k + 1]));
+    PyObject *lp = PyBytes_FromStringAndSize((const char *)fa, (Py_ssize_t)sizeof(int) * 2 * fn);
+    PyObject *lm = pairs_list(mids.a, mids.n);
+    free(out.a); free(mids.a); free(sm);
+    if (!lp || !lm) { Py_XDECREF(lp); Py_XDECREF(lm); return NULL; }
+    return Py_BuildValue("iNNiid", status, lp, lm, nsearch, nids, length);
 }
 
 /* ---------------------------------------------------------------------------
@@ -1065,35 +1193,15 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
  * out_path: chain indices of the waypoints in path order (0 first, L-1 last);
  * out_mid: chain indices of the midpoints in the order they were found.
  * O(L) per recursion level. */
-static PyObject *py_chain_refine(PyObject *self, PyObject *args)
+/* The recursion along one chain (see above); stk holds 2 (L + 2) ints. */
+static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
+                              double gscale, double gfixed, double gamma, double dmin,
+                              const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
+                              int *SCR, int *OP, int *OM, int *stk, int *np_out, int *nm_out)
 {
-    Py_buffer blk, dbuf, chn, occb, tilb, opath, omid;
-    int H, W, L, MARG;
-    double gscale, gfixed, gamma, dmin, capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*", &blk, &dbuf, &H, &W, &chn, &L,
-                          &gscale, &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd,
-                          &opath, &omid))
-        return NULL;
-    const unsigned char *B = (const unsigned char *)blk.buf, *OC = (const unsigned char *)occb.buf;
-    float *D = (float *)dbuf.buf;
-    unsigned char *TS = (unsigned char *)tilb.buf;
     const int TCOLS = (W + TILE - 1) / TILE;
-    const float CAP = (float)capd;
-    const int *C = (const int *)chn.buf;
-    int *OP = (int *)opath.buf, *OM = (int *)omid.buf;
-    int *SCR = tile_scratch(MARG);
-    int *stk = (int *)malloc(sizeof(int) * 2 * (size_t)(L + 2));
-    if (!SCR || !stk || L < 1) {
-        free(SCR); free(stk);
-        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
-        PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
-        PyBuffer_Release(&omid);
-        if (L < 1) { PyErr_SetString(PyExc_ValueError, "chain_refine: empty chain"); return NULL; }
-        return PyErr_NoMemory();
-    }
     int np = 0, nm = 0, ns = 0;
     const float fgam = (float)gamma, fdmin = (float)dmin;
-    Py_BEGIN_ALLOW_THREADS
     OP[np++] = 0;
     if (L > 1) { stk[ns++] = 0; stk[ns++] = L - 1; }
     while (ns > 0) {
@@ -1120,6 +1228,35 @@ static PyObject *py_chain_refine(PyObject *self, PyObject *args)
         stk[ns++] = best; stk[ns++] = j;
         stk[ns++] = i; stk[ns++] = best;
     }
+    *np_out = np;
+    *nm_out = nm;
+}
+
+static PyObject *py_chain_refine(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, chn, occb, tilb, opath, omid;
+    int H, W, L, MARG;
+    double gscale, gfixed, gamma, dmin, capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*", &blk, &dbuf, &H, &W, &chn, &L,
+                          &gscale, &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd,
+                          &opath, &omid))
+        return NULL;
+    int *SCR = tile_scratch(MARG);
+    int *stk = (int *)malloc(sizeof(int) * 2 * (size_t)(L + 2));
+    if (!SCR || !stk || L < 1) {
+        free(SCR); free(stk);
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
+        PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
+        PyBuffer_Release(&omid);
+        if (L < 1) { PyErr_SetString(PyExc_ValueError, "chain_refine: empty chain"); return NULL; }
+        return PyErr_NoMemory();
+    }
+    int np = 0, nm = 0;
+    Py_BEGIN_ALLOW_THREADS
+    chain_refine_core((const unsigned char *)blk.buf, (float *)dbuf.buf, H, W,
+                      (const int *)chn.buf, L, gscale, gfixed, gamma, dmin,
+                      (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
+                      (float)capd, SCR, (int *)opath.buf, (int *)omid.buf, stk, &np, &nm);
     Py_END_ALLOW_THREADS
     free(SCR); free(stk);
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
@@ -1315,6 +1452,7 @@ static PyMethodDef methods[] = {
     {"line_min", py_line_min, METH_VARARGS, "Supercover line: -1 if blocked else min of vals."},
     {"astar57", py_astar57, METH_VARARGS, "A* cost with 5/7 integer steps (octile lower bound)."},
     {"astar", py_astar, METH_VARARGS, "8-connected A*, octile heuristic, no corner cutting."},
+    {"plan_tree", py_plan_tree, METH_VARARGS, "Tree refinement of a point list, then smoothing."},
     {"chain_refine", py_chain_refine, METH_VARARGS, "Midpoint recursion along a widest path."},
     {"theta_star", py_theta_star, METH_VARARGS, "Theta* any-angle path (length reference)."},
     {NULL, NULL, 0, NULL},

@@ -68,6 +68,7 @@ from apfnav.nav.potential import (
     D_MIN_CELLS,
     InflatedMap,
     _as_u8,
+    _path_min_distance_native,
     chamfer_distance,
     inflate,
     path_min_distance,
@@ -175,9 +176,41 @@ class MidpointPlanner:
         ------
         ValueError : start/goal outside the map or not integer cells.
         """
+        fast = self._plan_fast(grid, start, goal, field, allowed)
+        if fast is not None:
+            return fast
         *_, result = self._iter(grid, start, goal, robot_radius_cells, field, allowed,
                                 partial=False)
         return result
+
+    def _plan_fast(self, grid, start, goal, field, allowed) -> PlanResult | None:
+        """``plan`` without the generator when the whole query is one compiled call (a
+        precomputed field, no coarse stage, compiled tree refinement); None otherwise.
+        The same operations as :meth:`_iter`: the fixed cost per query of small maps."""
+        if field is None or allowed is not None or not self._tree_native() or \
+                (self.smooth and self.smooth_passes < 0):
+            return None
+        t0 = time.perf_counter()
+        shape = field.shape
+        if shape != grid.shape or self._coarse_factor(shape) != 1:
+            return None
+        a = check_cell(shape, start, "start")
+        b = check_cell(shape, goal, "goal")
+        problem = endpoint_problem(field, a, b)
+        if problem:
+            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                               planner=self.name, reason=problem)
+        stats = {"n": 0, "mid": []}
+        if a == b:
+            return _found(grid, field, [a], t0, self.name, stats)
+        status, cells, length = self._plan_tree_cells(
+            field, [a, b], stats, self.smooth_passes if self.smooth else -1)
+        self.last_coarse_factor = 1
+        if status:
+            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                               planner=self.name, midpoints=stats["mid"],
+                               n_searches=stats["n"], reason=status)
+        return _found(grid, field, cells, t0, self.name, stats, length)
 
     def iter_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
                   robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -218,6 +251,20 @@ class MidpointPlanner:
 
         stats = {"n": 0, "mid": [], "partial": partial}
         factor = self._coarse_factor(field.shape)
+        if factor == 1 and not partial and self._tree_native():
+            # the whole fine query in one compiled call (same operations as below)
+            status, points = self._plan_tree(field, [a, b], stats,
+                                             self.smooth_passes if self.smooth else -1)
+            self.last_coarse_factor = 1
+            if status:
+                yield make_result(grid, field, None, found=False, t0=t0,
+                                  now=time.perf_counter(), planner=name,
+                                  midpoints=stats["mid"], n_searches=stats["n"], reason=status)
+                return
+            if self.smooth and self.smooth_passes < 0:  # pragma: no cover - validated
+                points = smooth_path(blocked, points, self.smooth_spacing_cells, 0)
+            yield _found(grid, field, points, t0, name, stats)
+            return
         while True:
             if factor > 1:
                 # coarse-to-fine: plan on the conservative coarse grid, then refine the
@@ -313,6 +360,36 @@ class MidpointPlanner:
             ws = self._ws[shape] = SearchWorkspace(shape)
         return ws
 
+    def _tree_native(self) -> bool:
+        return self.refine == "tree" and _native is not None and _threshold._native is not None
+
+    def _plan_tree(self, field: InflatedMap, points: list, stats: dict, passes: int
+                   ) -> tuple[str, list]:
+        """``_native.plan_tree``: every pair of ``points`` without line of sight refined
+        along its widest path, then (``passes >= 0``) :func:`smooth_path`'s operations.
+        Returns (reason or "", points)."""
+        status, cells, _ = self._plan_tree_cells(field, points, stats, passes)
+        return status, [(x, y) for x, y in cells.tolist()]
+
+    def _plan_tree_cells(self, field: InflatedMap, points: list, stats: dict, passes: int
+                         ) -> tuple[str, np.ndarray, float]:
+        """:meth:`_plan_tree` with the points as a (K, 2) int32 array, and their
+        polyline length (cells)."""
+        ws = self._workspace(field.shape)
+        occ, dist, tiles, margin, cap = field.lazy_buffers()
+        pts = np.array(points, dtype=np.int32)
+        sid0 = ws.reserve(len(points))
+        status, out, mids, n, nids, length = _native.plan_tree(
+            field.blocked_u8, dist, field.shape[0], field.shape[1], ws.owner, ws.records,
+            ws.heads, ws.used, ws.visited, ws.chain, pts, len(points), sid0, self.g_scale,
+            -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles, margin,
+            cap, self.smooth_spacing_cells, passes)
+        ws.mark_used(sid0, nids)
+        stats["n"] += n
+        stats["mid"].extend(mids)
+        cells = np.frombuffer(out, dtype=np.int32).reshape(-1, 2)
+        return ("start and goal are not connected" if status else ""), cells, length
+
     def _g(self, p, q) -> float:
         return self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
                                                                              p[1] - q[1]))
@@ -338,7 +415,14 @@ class MidpointPlanner:
         Yields partial results; returns "" on success or the reason there is no path.
         ``scale`` > 1: ``field`` is a coarse grid and reported midpoints are scaled.
         """
-        if self.refine == "tree" and _native is not None and _threshold._native is not None:
+        if self._tree_native():
+            if not stats["partial"]:
+                n0 = len(stats["mid"])
+                status, out = self._plan_tree(field, points, stats, -1)
+                if scale > 1:
+                    stats["mid"][n0:] = [_fine_cell(c, scale) for c in stats["mid"][n0:]]
+                points[:] = out
+                return status
             return (yield from self._refine_tree(grid, field, points, stats, t0,
                                                  scale=scale, ends=ends))
         blocked = field.blocked_u8
@@ -500,15 +584,32 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     return cf
 
 
-def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict) -> PlanResult:
+def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict,
+           length: float | None = None) -> PlanResult:
     """The final result; its clearance from :func:`apfnav.nav.potential.path_min_distance`:
     exact, without a whole-map EDT when the field has only the chamfer distance (the
-    same value as ``make_result``'s)."""
-    res = make_result(grid, None, points, found=True, t0=t0, now=t0, planner=name,
-                      midpoints=stats["mid"], n_searches=stats["n"])
-    res.min_clearance = path_min_distance(field, res.waypoints.astype(np.int64))
-    res.time_s = time.perf_counter() - t0
-    return res
+    same value as ``make_result``'s). Built directly (not by ``make_result``): on small
+    maps the result's assembly was a good part of the fixed cost of a query.
+    ``points``: a list of cells or a (K, 2) int32 array; ``length`` its polyline
+    length when known."""
+    cells = points if isinstance(points, np.ndarray) else np.array(points, dtype=np.int32)
+    cells = cells.reshape(-1, 2)
+    pts = cells.astype(float)
+    if grid is None:
+        wm = None
+    else:  # GridMap.cell_to_world up to rounding: ox + (c + 0.5) r, oy + (rows - row - 0.5) r
+        res_m, (ox, oy), rows = grid.resolution_m, grid.origin_m, grid.rows
+        wm = pts * (res_m, -res_m)
+        wm += (ox + 0.5 * res_m, oy + (rows - 0.5) * res_m)
+    if length is None:
+        length = polyline_length(pts)
+    if _native is not None:
+        clear = _path_min_distance_native(field, cells)
+    else:
+        clear = path_min_distance(field, cells)
+    return PlanResult(True, pts, wm, length, clear, time.perf_counter() - t0,
+                      list(stats["mid"]), stats["n"], name, True, "",
+                      1.0 if grid is None else grid.resolution_m)
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:

@@ -191,6 +191,7 @@ class InflatedMap:
         self._distance = distance
         self._clearance = clearance
         self.blocked_u8 = _as_u8(blocked)
+        self.shape: tuple[int, int] = blocked.shape  # (rows, cols)
         self.derived: dict[str, dict] = {}
         """Products computed from this map by planners (block reductions, coarse
         grids), keyed by kind then by parameter; they live and die with the map."""
@@ -217,10 +218,6 @@ class InflatedMap:
                 potential_distance = clearance if clearance is not None else distance
             self._pd = np.ascontiguousarray(potential_distance, dtype=np.float32)
             self._tiles = np.ones(tiles, dtype=np.uint8)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.blocked.shape  # type: ignore[return-value]
 
     @property
     def distance(self) -> np.ndarray:
@@ -264,8 +261,13 @@ class InflatedMap:
 
     def lazy_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
         """(occupied u8, D f32, tile flags u8, margin, cap) for the compiled kernels,
-        which compute a tile of ``D`` when they first read it."""
-        return _as_u8(self.occupied), self._pd, self._tiles, self.margin_cells, self.cap_cells
+        which compute a tile of ``D`` when they first read it. The same objects on every
+        call (filled in place), so they are kept after the first (per-query cost)."""
+        lb = self.__dict__.get("_lazy")
+        if lb is None or lb[1] is not self._pd or lb[4] != self.cap_cells:
+            lb = self._lazy = (_as_u8(self.occupied), self._pd, self._tiles, self.margin_cells,
+                               self.cap_cells)
+        return lb
 
     def restrict(self, allowed: np.ndarray | None) -> InflatedMap:
         """Copy that also blocks every cell where ``allowed`` is False (same shape).
@@ -342,6 +344,11 @@ def path_min_distance(field: InflatedMap, points) -> float:
     pts = np.ascontiguousarray(np.asarray(points).reshape(-1, 2), dtype=np.int32)
     if _native is None:
         return path_clearance(field, pts)
+    return _path_min_distance_native(field, pts)
+
+
+def _path_min_distance_native(field: InflatedMap, pts: np.ndarray) -> float:
+    """:func:`path_min_distance` for (K, 2) C-contiguous int32 ``pts`` (compiled)."""
     rows, cols = field.shape
     if field.approximate and not field.has_exact_distance:
         occ, pd, tiles, margin, cap = field.lazy_buffers()

@@ -126,6 +126,19 @@ class SearchWorkspace:
             self.sid = 1
         return self.sid
 
+    def reserve(self, n: int) -> int:
+        """The first of ``n`` consecutive fresh search ids (for a compiled call that runs
+        up to ``n`` searches); the caller reports the ids used with :meth:`mark_used`."""
+        if self.sid + n + 1 >= (2**31 - 8) // 4:
+            self.records[:, 0] = 0
+            self.owner[:] = 0
+            self.sid = 0
+        return self.sid + 1
+
+    def mark_used(self, sid0: int, n: int) -> None:
+        """``n`` ids from ``sid0`` on were used by a compiled call."""
+        self.sid = max(self.sid, sid0 + n - 1)
+
     def stamp(self, cells: np.ndarray) -> int:
         """Mark exactly ``cells`` (flat indices) as a cluster; returns its id for ``within``."""
         sid = self.next_sid()
