@@ -1,6 +1,22 @@
-"""Planner benchmark: midpoint vs A* (ours, C), classic APF and pyastar2d (C++ A*).
+"""Planner benchmark: midpoint vs pyastar2d (time), our octile A* and Theta* (length).
 
     python benchmarks/planner.py [--quick] [--json FILE] [--seed S] [--md FILE]
+        [--sizes 32,64,...] [--radii 0,2,4] [--classes maze_w1,...] [--per-bucket K]
+        [--refine tree|cluster] [--g-scale G] [--gamma C] [--legacy]
+
+Map classes (issue 17; :data:`CLASSES`, seeded generators in the MovingAI benchmark's
+classes): mazes with corridors 1, 2, 4, 8 cells wide, rooms with doors, random
+obstacles at 10 / 20 / 30 %, warehouse shelves, game-like caves; sides 32-1024
+(quick: 32, 128, 512); queries in four straight-line distance buckets
+(:data:`DISTANCE_BUCKETS`); robot radius 0, 2 and 4 cells, every planner on the same
+inflated grid. Per query: the midpoint planner's time and pyastar2d's (each the best
+of 3 alternated runs, so a ratio compares the two under the same load), the length
+over our A*'s octile optimum and over Theta*'s any-angle length, success where a
+path exists and "no path" where none does; per map the fixed cost of a query (a
+plan between two neighbouring cells: no search). Tables per class and radius, per
+size and radius, per radius.
+
+``--legacy`` adds the previous tables:
 
 Maps at 256^2, 512^2, 1024^2 (quick: 256^2, 512^2): random rectangles, mazes,
 rooms with doors, U-traps, narrow gaps, plus the bundled MovingAI-format maps in
@@ -186,6 +202,264 @@ FAMILIES = {
     "gaps": lambda n, rng: (narrow_gaps(n, rng), None),
 }
 BUNDLED = {"caves_256": (caves, 256), "city_512": (city, 512), "warehouse_1024": (warehouse, 1024)}
+
+
+
+# --- Map classes (issue 17): MovingAI-class generators, peers side by side ----------
+#
+# The MovingAI benchmark's own files cannot be downloaded here, so its classes are
+# generated (seeded): mazes of several corridor widths, rooms, random obstacles at
+# several densities, warehouse shelves and game-like caves. At robot radius r the
+# map is built so that its passages stay open on the inflated grid: a free width
+# of w cells after inflation needs w + 2 r raw cells (``inflate`` blocks a cell
+# whose centre is closer than r + 0.5 to an obstacle cell's centre).
+
+def maze_class(n: int, rng: np.random.Generator, free_w: int, r: int) -> np.ndarray:
+    """Recursive-backtracker maze whose corridors are ``free_w`` cells wide after
+    inflation by ``r`` (raw corridors and walls ``free_w + 2 r`` cells)."""
+    return maze(n, rng, corridor=free_w + 2 * r)
+
+
+def rooms_class(n: int, rng: np.random.Generator, r: int) -> np.ndarray:
+    """MovingAI "room" maps: a square lattice of rooms (side n / 8, at least 8 + 2 r)
+    with walls one cell thick; each wall between two rooms has a door of 2 + 2 r cells
+    with probability 0.8 (so some queries have no path)."""
+    side = max(8 + 2 * r, n // 8)
+    occ = np.zeros((n, n), bool)
+    door = 2 + 2 * r
+    for e in range(side, n, side):
+        occ[:, e] = True
+        occ[e, :] = True
+    for e in range(side, n, side):
+        for lo in range(0, n, side):
+            hi = min(n, lo + side)
+            for vertical in (True, False):
+                if rng.random() > 0.8 or hi - lo - door - 2 < 1:
+                    continue
+                d = int(rng.integers(lo + 1, hi - door))
+                if vertical:
+                    occ[d:d + door, e] = False
+                else:
+                    occ[e, d:d + door] = False
+    return occ
+
+
+def _upscale(small: np.ndarray, s: int, n: int) -> np.ndarray:
+    return np.kron(small, np.ones((s, s), bool))[:n, :n] if s > 1 else small[:n, :n]
+
+
+def random_class(n: int, rng: np.random.Generator, density: float, r: int) -> np.ndarray:
+    """MovingAI "random" maps: independent obstacle cells at ``density``; at radius r
+    each obstacle is a block of 2 r + 2 cells (so the gaps between blocks stay
+    passable after inflation)."""
+    s = 2 * r + 2 if r > 0 else 1
+    m = -(-n // s)
+    return _upscale(rng.random((m, m)) < density, s, n)
+
+
+def warehouse_class(n: int, rng: np.random.Generator, r: int) -> np.ndarray:
+    """Warehouse: rows of shelves (2 cells deep, n / 6 long) with aisles of 3 + 2 r
+    cells and cross aisles, a few random pallets."""
+    occ = np.zeros((n, n), bool)
+    aisle, depth = 3 + 2 * r, 2
+    length = max(4, n // 6)
+    margin = aisle
+    y = margin
+    while y + depth <= n - margin:
+        x = margin
+        while x + length <= n - margin:
+            occ[y:y + depth, x:x + length] = True
+            x += length + aisle
+        y += depth + aisle
+    k = max(1, n * n // 4000)
+    for _ in range(k):
+        px, py = rng.integers(0, n - 2, 2)
+        occ[py:py + 2, px:px + 2] = True
+    return occ
+
+
+def game_class(n: int, rng: np.random.Generator, r: int) -> np.ndarray:
+    """Game-like irregular map: cellular-automaton caves (4-5 rule, 45 % seed) grown
+    at a scale of r + 1 cells, so the passages keep their width after inflation."""
+    s = r + 1
+    m = max(8, -(-n // s))
+    return _upscale(caves(m, rng), s, n)
+
+
+CLASSES = {
+    "maze_w1": lambda n, rng, r: maze_class(n, rng, 1, r),
+    "maze_w2": lambda n, rng, r: maze_class(n, rng, 2, r),
+    "maze_w4": lambda n, rng, r: maze_class(n, rng, 4, r),
+    "maze_w8": lambda n, rng, r: maze_class(n, rng, 8, r),
+    "rooms": rooms_class,
+    "random_10": lambda n, rng, r: random_class(n, rng, 0.10, r),
+    "random_20": lambda n, rng, r: random_class(n, rng, 0.20, r),
+    "random_30": lambda n, rng, r: random_class(n, rng, 0.30, r),
+    "warehouse": warehouse_class,
+    "game": game_class,
+}
+"""Map classes of the issue-17 benchmark: name -> f(n, rng, radius_cells) -> occupied."""
+
+DISTANCE_BUCKETS = ((1 / 16, 1 / 8), (1 / 8, 1 / 4), (1 / 4, 1 / 2), (1 / 2, 1.5))
+"""Query buckets by straight-line start-goal distance as a fraction of the map side
+(the MovingAI .scen files bucket by optimal length; this is its cheap stand-in)."""
+
+
+def bucket_queries(blocked: np.ndarray, rng: np.random.Generator, per_bucket: int
+                   ) -> list[tuple[tuple[int, int], tuple[int, int], int]]:
+    """``per_bucket`` (start, goal, bucket) triples of free cells per distance bucket."""
+    n = max(blocked.shape)
+    free = np.argwhere(~blocked)
+    out = []
+    if len(free) < 2:
+        return out
+    for k, (lo, hi) in enumerate(DISTANCE_BUCKETS):
+        got, tries = 0, 0
+        while got < per_bucket and tries < 400:
+            tries += 1
+            r0, c0 = free[rng.integers(len(free))]
+            d = np.hypot(free[:, 0] - r0, free[:, 1] - c0)
+            cand = np.flatnonzero((d >= lo * n) & (d < hi * n))
+            if len(cand) == 0:
+                continue
+            r1, c1 = free[cand[rng.integers(len(cand))]]
+            out.append(((int(c0), int(r0)), (int(c1), int(r1)), k))
+            got += 1
+    return out
+
+
+def _best_of(fn, reps: int) -> tuple[object, float]:
+    best, out = float("inf"), None
+    for _ in range(reps):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return out, best
+
+
+def theta_star(blocked: np.ndarray, s, g) -> float:
+    """Theta* length (cells), ``inf`` if unreachable (``_native.theta_star``)."""
+    b = np.ascontiguousarray(blocked, dtype=np.uint8)
+    out = np.empty(2 * b.size, np.int32)
+    cost, _ = _native.theta_star(b, b.shape[0], b.shape[1], s[0], s[1], g[0], g[1], out)
+    return float("inf") if cost < 0 else float(cost)
+
+
+def class_bench(sizes, radii, per_bucket: int, rng: np.random.Generator, reps: int = 3,
+                midpoint_kw=None, classes=None, log=None) -> list[dict]:
+    """One row per query: midpoint vs pyastar2d (time, paired: each the best of
+    ``reps`` runs, alternated), our octile A* (length reference) and Theta* (any-angle
+    length), on the same inflated grid. Also per map the fixed cost per query: a plan
+    between two neighbouring free cells (no search), midpoint and pyastar2d."""
+    from apfnav.nav.astar import astar_cells
+
+    planner = MidpointPlanner(**(midpoint_kw or {}))
+    rows = []
+    for n in sizes:
+        for name, fn in (classes or CLASSES).items():
+            for r in radii:
+                occ = fn(n, rng, r)
+                if occ.all() or (~occ).sum() < 4:
+                    continue
+                grid = GridMap(occ)
+                field = inflate(grid, float(r))
+                blocked = field.blocked_u8
+                if blocked.all():
+                    continue
+                weights = np.where(field.blocked, np.inf, 1.0).astype(np.float32)
+                queries = bucket_queries(field.blocked, rng, per_bucket)
+                if not queries:
+                    continue
+                # fixed cost: two neighbouring free cells (they see each other)
+                fr = np.argwhere(~field.blocked[:, :-1] & ~field.blocked[:, 1:])
+                fixed_mid = fixed_py = float("nan")
+                if len(fr):
+                    y0, x0 = (int(v) for v in fr[rng.integers(len(fr))])
+                    planner.plan(grid, (x0, y0), (x0 + 1, y0), field=field)
+                    _, fixed_mid = _best_of(lambda: planner.plan(
+                        grid, (x0, y0), (x0 + 1, y0), field=field), 20)
+                    if pyastar2d is not None:
+                        _, fixed_py = _best_of(lambda: pyastar2d.astar_path(
+                            weights, (y0, x0), (y0, x0 + 1), allow_diagonal=True), 20)
+                for s, g, bucket in queries:
+                    cells, opt = astar_cells(blocked, s, g)
+                    exists = cells is not None
+                    theta = theta_star(blocked, s, g) if exists else float("inf")
+                    t_mid = t_py = float("inf")
+                    res = None
+                    for _ in range(reps):  # alternate: both see the same machine load
+                        res, t = _best_of(lambda: planner.plan(grid, s, g, field=field), 1)
+                        t_mid = min(t_mid, t)
+                        if pyastar2d is not None:
+                            py_path, t = _best_of(lambda: pyastar2d.astar_path(
+                                weights, (s[1], s[0]), (g[1], g[0]), allow_diagonal=True), 1)
+                            t_py = min(t_py, t)
+                    rows.append({
+                        "class": name, "n": n, "radius": r, "bucket": bucket,
+                        "start": list(s), "goal": list(g), "exists": exists,
+                        "found": bool(res.found),
+                        "pyastar2d_found": None if pyastar2d is None else py_path is not None,
+                        "length": res.length if res.found else None,
+                        "octile": opt if exists else None, "theta": theta if exists else None,
+                        "time_ms": t_mid * 1e3, "pyastar2d_ms": t_py * 1e3,
+                        "fixed_ms": fixed_mid * 1e3, "pyastar2d_fixed_ms": fixed_py * 1e3,
+                        "n_searches": res.n_threshold_searches,
+                    })
+                if log:
+                    log(f"{name} n={n} r={r}: {len(queries)} queries")
+    return rows
+
+
+def class_summary(rows, keys=("class", "radius")) -> list[dict]:
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in keys), []).append(r)
+    out = []
+    for key, rs in sorted(groups.items()):
+        ex = [r for r in rs if r["exists"]]
+        ok = [r for r in ex if r["found"]]
+        none = [r for r in rs if not r["exists"]]
+        tr = [r["time_ms"] / r["pyastar2d_ms"] for r in rs if r["pyastar2d_ms"] > 0]
+        lo = [r["length"] / r["octile"] for r in ok if r["octile"]]
+        lt = [r["length"] / r["theta"] for r in ok if r["theta"]]
+        fx = [r["fixed_ms"] for r in rs if math.isfinite(r["fixed_ms"])]
+        fp = [r["pyastar2d_fixed_ms"] for r in rs if math.isfinite(r["pyastar2d_fixed_ms"])]
+
+        def med(v):
+            return float(np.median(v)) if v else float("nan")
+
+        out.append({
+            **dict(zip(keys, key, strict=True)), "queries": len(rs), "with_path": len(ex),
+            "success": len(ok) / len(ex) if ex else float("nan"),
+            "no_path_correct": (sum(not r["found"] for r in none) / len(none)) if none
+            else float("nan"), "no_path_queries": len(none),
+            "median_time_ratio": med(tr), "worst_time_ratio": max(tr) if tr else float("nan"),
+            "median_len_octile": med(lo), "worst_len_octile": max(lo) if lo else float("nan"),
+            "median_len_theta": med(lt), "worst_len_theta": max(lt) if lt else float("nan"),
+            "median_time_ms": med([r["time_ms"] for r in rs]),
+            "median_pyastar2d_ms": med([r["pyastar2d_ms"] for r in rs]),
+            "fixed_ms": med(fx), "pyastar2d_fixed_ms": med(fp),
+        })
+    return out
+
+
+def class_table(summary, keys=("class", "radius")) -> str:
+    head = ("| " + " | ".join(keys) + " | queries (no path) | success | no path found | "
+            "time / pyastar2d median (worst) | length / octile median (worst) | "
+            "length / Theta* median (worst) | midpoint ms | pyastar2d ms | "
+            "fixed ms (pyastar2d) |")
+    lines = [head, "|" + "---|" * (len(keys) + 9)]
+    for s in summary:
+        lines.append(
+            "| " + " | ".join(str(s[k]) for k in keys) + f" | {s['queries']} "
+            f"({s['no_path_queries']}) | {fmt(100 * s['success'], '.0f')} % | "
+            f"{fmt(100 * s['no_path_correct'], '.0f')} % | "
+            f"{fmt(s['median_time_ratio'], '.2f')} ({fmt(s['worst_time_ratio'], '.2f')}) | "
+            f"{fmt(s['median_len_octile'])} ({fmt(s['worst_len_octile'])}) | "
+            f"{fmt(s['median_len_theta'])} ({fmt(s['worst_len_theta'])}) | "
+            f"{fmt(s['median_time_ms'], '.2f')} | {fmt(s['median_pyastar2d_ms'], '.2f')} | "
+            f"{fmt(s['fixed_ms'], '.3f')} ({fmt(s['pyastar2d_fixed_ms'], '.3f')}) |")
+    return "\n".join(lines)
 
 
 def make_maps(rng: np.random.Generator, pairs: int = 10) -> None:
@@ -386,33 +660,17 @@ def table(summary) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="256^2 and 512^2, 2 queries per map")
-    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
-    ap.add_argument("--md", metavar="FILE", help="write the markdown tables to FILE")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--make-maps", action="store_true", help="(re)write benchmarks/maps/")
-    ap.add_argument("--g-scale", type=float, default=None, help="MidpointPlanner g_scale")
-    ap.add_argument("--gamma", type=float, default=None, help="MidpointPlanner gamma")
-    args = ap.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
-    if args.make_maps:
-        make_maps(np.random.default_rng(12345))
+def legacy_tables(args, rng, kw) -> tuple[str, dict]:
+    """The tables of the previous revisions (random rectangles, U-traps, gaps, bundled
+    maps; scaling; anytime; session-size costmaps)."""
     sizes = [256, 512] if args.quick else [256, 512, 1024]
     pairs = 2 if args.quick else 5
-    t0 = time.perf_counter()
-    kw = {k: v for k, v in (("g_scale", args.g_scale), ("gamma", args.gamma)) if v is not None}
     rows = bench(sizes, pairs, rng, kw)
     summ = summarise(rows)
     overall = summarise(rows, ("n", "planner"))
     sc_sizes = [128, 256, 512] if args.quick else [128, 256, 512, 1024, 2048]
     sc, fit = scaling(sc_sizes, rng)
     sess = session_sizes(rng)
-    env = {"python": platform.python_version(), "machine": platform.machine(),
-           "compiled_kernels": _native is not None, "pyastar2d": pyastar2d is not None,
-           "seed": args.seed, "quick": args.quick, "midpoint_params": kw,
-           "wall_s": time.perf_counter() - t0}
     text = ["### Per map family (medians over queries)", "", table(summ), "",
             "### All maps per size", "", table([{**o, "family": "all"} for o in overall]), "",
             "### Scaling (random rectangles, cold plan incl. the field; log-log slope in N)", "",
@@ -431,14 +689,64 @@ def main(argv=None) -> int:
     text += [f"| {r['n']}^2 | {r['inflate_ms']:.2f} | {r['plan_ms']:.2f} | "
              f"{r['plan_max_ms']:.2f} | {r['found']}/{r['queries']} | "
              f"{r['astar_agrees']}/{r['queries']} |" for r in sess]
+    return "\n".join(text), {"summary": summ, "overall": overall, "scaling": sc,
+                             "scaling_exponents": fit, "session_sizes": sess, "rows": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="map classes at 32, 128, 512 cells, 2 queries per distance bucket")
+    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    ap.add_argument("--md", metavar="FILE", help="write the markdown tables to FILE")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--make-maps", action="store_true", help="(re)write benchmarks/maps/")
+    ap.add_argument("--g-scale", type=float, default=None, help="MidpointPlanner g_scale")
+    ap.add_argument("--gamma", type=float, default=None, help="MidpointPlanner gamma")
+    ap.add_argument("--refine", choices=["tree", "cluster"], default=None,
+                    help="MidpointPlanner refine (default: the planner's)")
+    ap.add_argument("--sizes", type=str, default=None, help="comma-separated map sides")
+    ap.add_argument("--radii", type=str, default="0,2,4", help="robot radii (cells)")
+    ap.add_argument("--classes", type=str, default=None, help="comma-separated class names")
+    ap.add_argument("--per-bucket", type=int, default=None, help="queries per distance bucket")
+    ap.add_argument("--legacy", action="store_true",
+                    help="also the previous tables (families, scaling, anytime, session sizes)")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    if args.make_maps:
+        make_maps(np.random.default_rng(12345))
+    t0 = time.perf_counter()
+    kw = {k: v for k, v in (("g_scale", args.g_scale), ("gamma", args.gamma),
+                            ("refine", args.refine)) if v is not None}
+    sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else (
+        [32, 128, 512] if args.quick else [32, 64, 128, 256, 512, 1024])
+    radii = [int(v) for v in args.radii.split(",")]
+    per_bucket = args.per_bucket or (2 if args.quick else 3)
+    classes = CLASSES if not args.classes else {k: CLASSES[k] for k in args.classes.split(",")}
+    crow = class_bench(sizes, radii, per_bucket, np.random.default_rng(args.seed), midpoint_kw=kw,
+                       classes=classes, log=lambda m: print(m, file=sys.stderr, flush=True))
+    by_class = class_summary(crow)
+    by_size = class_summary(crow, ("n", "radius"))
+    by_radius = class_summary(crow, ("radius",))
+    text = ["### Map classes (issue 17): per class and robot radius, all sizes "
+            f"{', '.join(map(str, sizes))}", "", class_table(by_class), "",
+            "### Per map size and radius (all classes)", "", class_table(by_size, ("n", "radius")),
+            "", "### Per radius (all classes and sizes)", "", class_table(by_radius, ("radius",))]
+    out_json = {"classes": {"by_class": by_class, "by_size": by_size, "by_radius": by_radius,
+                            "rows": crow}}
+    if args.legacy:
+        ltext, ljson = legacy_tables(args, rng, kw)
+        text += ["", ltext]
+        out_json.update(ljson)
+    env = {"python": platform.python_version(), "machine": platform.machine(),
+           "compiled_kernels": _native is not None, "pyastar2d": pyastar2d is not None,
+           "seed": args.seed, "quick": args.quick, "midpoint_params": kw, "sizes": sizes,
+           "radii": radii, "wall_s": time.perf_counter() - t0}
     out = "\n".join(text)
     print(out)
     print(f"\n(env: {env})")
     if args.json:
-        Path(args.json).write_text(json.dumps({"env": env, "summary": summ, "overall": overall,
-                                               "scaling": sc, "scaling_exponents": fit,
-                                               "session_sizes": sess,
-                                               "rows": rows}, indent=1))
+        Path(args.json).write_text(json.dumps({"env": env, **out_json}, indent=1))
     if args.md:
         Path(args.md).write_text(out + "\n")
     return 0

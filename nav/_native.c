@@ -1105,14 +1105,13 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
                           &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &spacing,
                           &passes))
         return NULL;
-    size_t N = (size_t)H * W;
     int *SCR = tile_scratch(MARG);
-    int *OP = (int *)malloc(sizeof(int) * N), *OM = (int *)malloc(sizeof(int) * N);
-    int *stk = (int *)malloc(sizeof(int) * 2 * (N + 2));
+    /* per-chain scratch (path and midpoint indices, recursion stack), grown as needed */
+    int *OP = NULL, *OM = NULL, *stk = NULL, ccap = 0;
     PVec out = {NULL, 0, 0}, mids = {NULL, 0, 0};
     int status = 0, nsearch = 0, nids = 0, oom = 0, nsm = 0;
     int *sm = NULL;
-    if (!SCR || !OP || !OM || !stk || K < 1 || !(spacing >= 0.5)) {
+    if (!SCR || K < 1 || !(spacing >= 0.5)) {
         oom = 1;
         goto end;
     }
@@ -1135,6 +1134,14 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
             nids++;
             nsearch++;
             if (!o.found) { status = 1; break; }
+            if (o.nchain > ccap) {
+                ccap = 2 * o.nchain;
+                free(OP); free(OM); free(stk);
+                OP = (int *)malloc(sizeof(int) * (size_t)ccap);
+                OM = (int *)malloc(sizeof(int) * (size_t)ccap);
+                stk = (int *)malloc(sizeof(int) * 2 * (size_t)(ccap + 2));
+                if (!OP || !OM || !stk) { oom = 1; break; }
+            }
             int np, nm;
             chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
                               F.TS, MARG, F.CAP, SCR, OP, OM, stk, &np, &nm);
