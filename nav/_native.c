@@ -406,6 +406,68 @@ typedef struct {
     int par; /* flood-tree parent (-1 at the seeds): the widest path is read off it */
 } Rec;
 
+typedef struct { int *a; int n, cap; } IVec;
+
+static int ivec_push(IVec *v, int x)
+{
+    if (v->n == v->cap) {
+        int nc = v->cap ? 2 * v->cap : 256;
+        int *na = (int *)realloc(v->a, sizeof(int) * (size_t)nc);
+        if (!na) return -1;
+        v->a = na; v->cap = nc;
+    }
+    v->a[v->n++] = x;
+    return 0;
+}
+
+/* Shortest route inside a cluster: A* with integer steps 5 (axial) and 7
+ * (diagonal, no corner cutting) over the cells whose owner is sid, from s to t,
+ * and the consistent heuristic 5 max + 2 min of |dx|, |dy|; Dial's bucket queue
+ * (16 circular LIFO buckets, as py_astar57). Rt holds (g, parent, stamp) per cell:
+ * a cell's g is valid only when its stamp is `stamp` (no O(N) initialisation).
+ * Writes the cells s..t into buf and returns their count; -1 if t is not reached
+ * (not expected: both are in the cluster), -2 out of memory. */
+static int cluster_route(const unsigned char *B, int H, int W, const int *A, int sid, int *Rt,
+                         int stamp, int s, int t, int *buf, IVec *bk)
+{
+    const int tx = t % W, ty = t / W;
+#define HR(x, y) (abs(tx - (x)) > abs(ty - (y)) ? 5 * abs(tx - (x)) + 2 * abs(ty - (y)) \
+                                               : 5 * abs(ty - (y)) + 2 * abs(tx - (x)))
+    for (int k = 0; k < 16; k++) bk[k].n = 0;
+    Rt[3 * s] = 0; Rt[3 * s + 1] = -1; Rt[3 * s + 2] = stamp;
+    long f = HR(s % W, s / W);
+    int open = 1, reached = 0;
+    if (ivec_push(&bk[f & 15], s)) return -2;
+    while (open > 0) {
+        IVec *b = &bk[f & 15];
+        if (b->n == 0) { f++; continue; }
+        int i = b->a[--b->n];
+        open--;
+        int x = i % W, y = i / W;
+        if ((long)Rt[3 * i] + HR(x, y) != f) continue; /* stale entry */
+        if (i == t) { reached = 1; break; }
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (A[j] != sid || B[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            int ng = Rt[3 * i] + (k >= 4 ? 7 : 5);
+            if (Rt[3 * j + 2] != stamp || ng < Rt[3 * j]) {
+                Rt[3 * j] = ng; Rt[3 * j + 1] = i; Rt[3 * j + 2] = stamp;
+                if (ivec_push(&bk[(ng + HR(nx, ny)) & 15], j)) return -2;
+                open++;
+            }
+        }
+    }
+#undef HR
+    if (!reached) return -1;
+    int n = 0;
+    for (int c = t; c >= 0; c = Rt[3 * c + 1]) buf[n++] = c;
+    for (int l = 0, r = n - 1; l < r; l++, r--) { int v = buf[l]; buf[l] = buf[r]; buf[r] = v; }
+    return n;
+}
+
 /* Everything one flood reads and writes (see py_flood for the buffers). */
 typedef struct {
     const unsigned char *B;  /* blocked, H*W */
@@ -421,9 +483,12 @@ typedef struct {
     int MARG;
     float CAP;
     int *SCR;                /* tile scratch */
+    int *Rt;                 /* optional: (g, parent, stamp) per cell for cluster_route */
+    double relax;            /* with Rt: route cells down to t* - relax |t*| (0: t*) */
 } Flood;
 
-typedef struct { int found, mid, nvis, nchain; double tstar; } FloodOut;
+/* first: index of the midpoint in the chain (-1: none) */
+typedef struct { int found, mid, nvis, nchain, first; double tstar; } FloodOut;
 
 /* One bidirectional descending flood from a = (ax, ay) and b = (bx, by) with
  * search id sid, restricted to owner >= within when within >= 0. heads must be
@@ -457,7 +522,8 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
     out[nvis++] = ia;
     out[nvis++] = ib;
     int seeds[2] = {ia, ib};
-    int i = -1, side = 0;
+    int i = -1, side = 0, ca = -1, cb = -1; /* ca, cb: the contact cells of a's, b's side */
+    int stopq = 0; /* after the contact (relax > 0): the lowest bucket still flooded */
     for (int step = 0;; step++) {
         if (step < 2) {
             i = seeds[step];
@@ -466,6 +532,7 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             if (cur > hi) cur = hi;
             while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
+            if (found && cur < stopq) break; /* relaxed cluster complete */
             i = head[cur];
             head[cur] = R[i].nx;
             side = R[i].s - base; /* 0 or 1: frontier side */
@@ -507,27 +574,48 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             R[j].nx = head[q];
             head[q] = j;
         }
-        if (hit >= 0) {
+        if (hit >= 0 && !found) {
             found = 1;
             if (step < 2) { mid = -1; tstar = INFINITY; }
             else if (bi <= R[hit].b) { tstar = bi; mid = sadi; }
             else { tstar = R[hit].b; mid = R[hit].sad; }
-            if (CH) {
-                /* a's tree from its contact cell back to a (reversed), then b's tree
-                 * from its contact cell to b: every step is a flood move, so the chain
-                 * is an 8-connected path without corner cutting */
-                int ca = side == 0 ? i : hit, cb = side == 0 ? hit : i;
-                for (int c = ca; c >= 0; c = R[c].par) CH[nchain++] = c;
-                for (int l = 0, r = nchain - 1; l < r; l++, r--) {
-                    int t = CH[l]; CH[l] = CH[r]; CH[r] = t;
-                }
-                for (int c = cb; c >= 0; c = R[c].par) CH[nchain++] = c;
+            ca = side == 0 ? i : hit;
+            cb = side == 0 ? hit : i;
+            if (F->relax > 0 && CH && F->Rt && mid >= 0) {
+                /* go on flooding down to t* - relax |t*|: the route may use those cells */
+                stopq = ukey((float)(tstar - F->relax * fabs(tstar)));
+                continue;
             }
             break;
         }
     }
     for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
-    FloodOut o = {found, mid, nvis, nchain, tstar};
+    int first = -1;
+    if (found && CH && F->Rt && mid >= 0) {
+        /* the route: the shortest 5-7 path a -> b inside the cluster (the cells this
+         * search popped, all with U >= t* up to the bucket resolution): a widest path
+         * too, so its own minimum of U is the threshold t* and its argmin a saddle --
+         * chain_refine_core takes that as the first midpoint (first = -1) */
+        IVec bk[16];
+        memset(bk, 0, sizeof(bk));
+        int n1 = cluster_route(B, H, W, A, sid, F->Rt, 2 * sid, ay * W + ax, by * W + bx, CH, bk);
+        for (int k = 0; k < 16; k++) free(bk[k].a);
+        if (n1 > 0) { nchain = n1; first = 0; }
+    }
+    if (found && CH && first < 0) {
+        /* the tree route: a's tree from its contact cell back to a (reversed), then
+         * b's tree from its contact cell to b: every step is a flood move, so the
+         * chain is an 8-connected path without corner cutting */
+        nchain = 0;
+        for (int c = ca; c >= 0; c = R[c].par) CH[nchain++] = c;
+        for (int l = 0, r = nchain - 1; l < r; l++, r--) {
+            int t = CH[l]; CH[l] = CH[r]; CH[r] = t;
+        }
+        for (int c = cb; c >= 0; c = R[c].par) CH[nchain++] = c;
+        for (int k = 0; k < nchain && mid >= 0; k++) if (CH[k] == mid) { first = k; break; }
+    }
+    if (first == 0) first = -1; /* shortest route: chain_refine_core finds its saddle */
+    FloodOut o = {found, mid, nvis, nchain, first, tstar};
     return o;
 }
 
@@ -538,13 +626,27 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
 static PyObject *py_flood(PyObject *self, PyObject *args)
 {
     Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
-    PyObject *chainobj;
+    PyObject *chainobj, *routeobj = Py_None;
     int H, W, within, sid, ax, ay, bx, by, MARG;
-    double g, gamma, dmin, capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*idO", &blk, &dbuf, &H, &W, &allow,
-                          &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
-                          &gamma, &dmin, &occb, &tilb, &MARG, &capd, &chainobj))
+    double g, gamma, dmin, capd, relax = 0.0;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*idO|Od", &blk, &dbuf, &H, &W,
+                          &allow, &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by,
+                          &g, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &chainobj, &routeobj,
+                          &relax))
         return NULL;
+    /* optional: (g, parent, stamp) per cell: the chain is then the shortest route
+     * through the midpoint inside the cluster (cluster_route), else the tree paths */
+    Py_buffer rtb;
+    int *RT = NULL;
+    if (routeobj != Py_None && chainobj != Py_None) {
+        if (PyObject_GetBuffer(routeobj, &rtb, PyBUF_WRITABLE) < 0) {
+            PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+            PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+            PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+            return NULL;
+        }
+        RT = (int *)rtb.buf;
+    }
     /* optional output: the widest path a..b read off the two flood trees */
     Py_buffer chb;
     int *CH = NULL;
@@ -568,7 +670,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf, CH,
                (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
-               (float)capd, SCR};
+               (float)capd, SCR, RT, relax};
     FloodOut o;
     Py_BEGIN_ALLOW_THREADS
     o = flood_core(&F, within, sid, ax, ay, bx, by, g, gamma, dmin);
@@ -578,7 +680,8 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     free(SCR);
     if (CH) PyBuffer_Release(&chb);
-    return Py_BuildValue("iidii", o.found, o.mid, o.tstar, o.nvis, o.nchain);
+    if (RT) PyBuffer_Release(&rtb);
+    return Py_BuildValue("iidiii", o.found, o.mid, o.tstar, o.nvis, o.nchain, o.first);
 }
 
 /* ---------------------------------------------------------------------------
@@ -1069,18 +1172,21 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
  * one call (nav/midpoint.py, MidpointPlanner._refine_tree: same operations).
  * plan_tree(blocked u8, D f32, H, W, owner i32, records, heads, used, visited,
  *           chain i32[H*W], pts i32[2K], K, sid0, g_scale, g_fixed, gamma, dmin,
- *           occ u8, tiles u8, margin, cap, spacing, passes)
+ *           occ u8, tiles u8, margin, cap, spacing, passes, route i32[3 H W], shortest)
  *   -> (status, points bytes (int32 x, y pairs), midpoints [(x, y)], n_searches, n_ids,
  *       length)
  * For each consecutive pair of pts without line of sight: one flood (search id
- * sid0, sid0 + 1, ...) that returns the widest path, then the recursion along it
+ * sid0, sid0 + 1, ...) that returns a route through its midpoint (shortest: the
+ * shortest route inside its cluster, cluster_route; else the flood-tree paths),
+ * then the recursion along it
  * (chain_refine_core); the pair is replaced by the waypoints found. Then, with
  * passes >= 0, smooth_core. status 0 = done, 1 = a pair is not connected; length =
  * the polyline length of the points (cells, summed in order). */
 static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
                               double gscale, double gfixed, double gamma, double dmin,
                               const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
-                              int *SCR, int *OP, int *OM, int *stk, int *np_out, int *nm_out);
+                              int *SCR, int *OP, int *OM, int *stk, int first, int *np_out,
+                              int *nm_out);
 typedef struct { int *a; int n, cap; } PVec; /* (x, y) pairs */
 
 static int pvec_push(PVec *v, int x, int y)
@@ -1097,13 +1203,13 @@ static int pvec_push(PVec *v, int x, int y)
 
 static PyObject *py_plan_tree(PyObject *self, PyObject *args)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb;
-    int H, W, K, sid0, MARG, passes;
-    double gscale, gfixed, gamma, dmin, capd, spacing;
-    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddi", &blk, &dbuf, &H, &W,
+    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb, rtb;
+    int H, W, K, sid0, MARG, passes, shortest;
+    double gscale, gfixed, gamma, dmin, capd, spacing, relax;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddiw*pd", &blk, &dbuf, &H, &W,
                           &allow, &recs, &heads, &used, &vis, &chn, &pts, &K, &sid0, &gscale,
                           &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &spacing,
-                          &passes))
+                          &passes, &rtb, &shortest, &relax))
         return NULL;
     int *SCR = tile_scratch(MARG);
     /* per-chain scratch (path and midpoint indices, recursion stack), grown as needed */
@@ -1119,7 +1225,7 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
         Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                    (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
                    (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
-                   MARG, (float)capd, SCR};
+                   MARG, (float)capd, SCR, shortest ? (int *)rtb.buf : NULL, relax};
         const int *P = (const int *)pts.buf;
         const int *C = (const int *)chn.buf;
         Py_BEGIN_ALLOW_THREADS
@@ -1144,7 +1250,7 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
             }
             int np, nm;
             chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
-                              F.TS, MARG, F.CAP, SCR, OP, OM, stk, &np, &nm);
+                              F.TS, MARG, F.CAP, SCR, OP, OM, stk, o.first, &np, &nm);
             nsearch += nm > 1 ? nm - 1 : 0;
             for (int t = 1; t + 1 < np && !oom; t++)
                 oom = pvec_push(&out, C[OP[t]] % W, C[OP[t]] / W) != 0;
@@ -1162,7 +1268,7 @@ end:
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&used);
     PyBuffer_Release(&vis); PyBuffer_Release(&chn); PyBuffer_Release(&pts);
-    PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&rtb);
     if (oom) {
         free(out.a); free(mids.a); free(sm);
         if (K < 1 || !(spacing >= 0.5)) {
@@ -1204,7 +1310,8 @@ end:
 static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
                               double gscale, double gfixed, double gamma, double dmin,
                               const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
-                              int *SCR, int *OP, int *OM, int *stk, int *np_out, int *nm_out)
+                              int *SCR, int *OP, int *OM, int *stk, int first, int *np_out,
+                              int *nm_out)
 {
     const int TCOLS = (W + TILE - 1) / TILE;
     int np = 0, nm = 0, ns = 0;
@@ -1220,6 +1327,10 @@ static void chain_refine_core(const unsigned char *B, float *D, int H, int W, co
                               : (float)(gscale * hypot((double)(qx - px), (double)(qy - py)));
         int best = -1;
         float bu = INFINITY;
+        if (i == 0 && j == L - 1 && first > 0 && first < L - 1) {
+            best = first; /* the root search's own midpoint */
+            goto split;
+        }
         for (int k = i + 1; k < j; k++) {
             int c = C[k], y = c / W, x = c - y * W;
             float dxa = (float)(x - px), dya = (float)(y - py);
@@ -1230,6 +1341,7 @@ static void chain_refine_core(const unsigned char *B, float *D, int H, int W, co
                       fgam / Dv;
             if (best < 0 || u < bu) { bu = u; best = k; }
         }
+    split:
         OM[nm++] = best;
         /* leftmost first: (i, best) is popped before (best, j) */
         stk[ns++] = best; stk[ns++] = j;
@@ -1244,9 +1356,10 @@ static PyObject *py_chain_refine(PyObject *self, PyObject *args)
     Py_buffer blk, dbuf, chn, occb, tilb, opath, omid;
     int H, W, L, MARG;
     double gscale, gfixed, gamma, dmin, capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*", &blk, &dbuf, &H, &W, &chn, &L,
+    int first;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*i", &blk, &dbuf, &H, &W, &chn, &L,
                           &gscale, &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd,
-                          &opath, &omid))
+                          &opath, &omid, &first))
         return NULL;
     int *SCR = tile_scratch(MARG);
     int *stk = (int *)malloc(sizeof(int) * 2 * (size_t)(L + 2));
@@ -1263,7 +1376,8 @@ static PyObject *py_chain_refine(PyObject *self, PyObject *args)
     chain_refine_core((const unsigned char *)blk.buf, (float *)dbuf.buf, H, W,
                       (const int *)chn.buf, L, gscale, gfixed, gamma, dmin,
                       (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
-                      (float)capd, SCR, (int *)opath.buf, (int *)omid.buf, stk, &np, &nm);
+                      (float)capd, SCR, (int *)opath.buf, (int *)omid.buf, stk, first, &np,
+                      &nm);
     Py_END_ALLOW_THREADS
     free(SCR); free(stk);
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
@@ -1374,20 +1488,6 @@ static PyObject *py_theta_star(PyObject *self, PyObject *args)
  * result is a lower bound of the octile optimum, within 1.0 % of it. Integer
  * keys allow Dial's bucket queue: f never decreases and a relaxation raises it by
  * at most 14, so 16 circular LIFO buckets hold the open set (O(1) per push/pop). */
-typedef struct { int *a; int n, cap; } IVec;
-
-static int ivec_push(IVec *v, int x)
-{
-    if (v->n == v->cap) {
-        int nc = v->cap ? 2 * v->cap : 256;
-        int *na = (int *)realloc(v->a, sizeof(int) * (size_t)nc);
-        if (!na) return -1;
-        v->a = na; v->cap = nc;
-    }
-    v->a[v->n++] = x;
-    return 0;
-}
-
 static PyObject *py_astar57(PyObject *self, PyObject *args)
 {
     Py_buffer blk;

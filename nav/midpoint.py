@@ -82,6 +82,7 @@ except ImportError:  # pragma: no cover
 
 
 REFINE_MODES = ("tree", "cluster")
+ROUTE_MODES = ("shortest", "tree")
 
 
 class MidpointPlanner:
@@ -116,7 +117,8 @@ class MidpointPlanner:
                  d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
                  coarse_factor: int | None = None, coarse_target_cells: int = 128,
                  smooth_spacing_cells: float = 2.0, smooth_passes: int = 2,
-                 coarse_tolerance: float = 0.05, refine: str = "tree") -> None:
+                 coarse_tolerance: float = 0.05, refine: str = "tree",
+                 route: str = "shortest", relax: float = 0.25) -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
         if not g_scale > 0:
@@ -147,6 +149,12 @@ class MidpointPlanner:
         if refine not in REFINE_MODES:
             raise ValueError(f"refine must be one of {REFINE_MODES}, got {refine!r}")
         self.refine = refine
+        if route not in ROUTE_MODES:
+            raise ValueError(f"route must be one of {ROUTE_MODES}, got {route!r}")
+        self.route = route
+        if not relax >= 0:
+            raise ValueError(f"relax must be >= 0, got {relax!r}")
+        self.relax = float(relax)
         self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
@@ -383,7 +391,8 @@ class MidpointPlanner:
             field.blocked_u8, dist, field.shape[0], field.shape[1], ws.owner, ws.records,
             ws.heads, ws.used, ws.visited, ws.chain, pts, len(points), sid0, self.g_scale,
             -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles, margin,
-            cap, self.smooth_spacing_cells, passes)
+            cap, self.smooth_spacing_cells, passes, ws.route, self.route == "shortest",
+            self.relax)
         ws.mark_used(sid0, nids)
         stats["n"] += n
         stats["mid"].extend(mids)
@@ -406,7 +415,9 @@ class MidpointPlanner:
                 kw["region"] = parent.visited
         return midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
                                workspace=self._workspace(field.shape), return_visited=False,
-                               want_chain=want_chain, **kw)
+                               want_chain=want_chain,
+                               shortest_route=want_chain and self.route == "shortest",
+                               relax=self.relax, **kw)
 
     def _refine(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
                 *, scale: int = 1, ends=None):
@@ -498,7 +509,7 @@ class MidpointPlanner:
             npath, nmid = _native.chain_refine(
                 blocked, dist, field.shape[0], cols, chain, len(chain), self.g_scale,
                 -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles,
-                margin, cap, opath, omid)
+                margin, cap, opath, omid, res.chain_first)
             cells = [(c % cols, c // cols) for c in chain[opath[1:npath - 1]].tolist()]
             mids = [(c % cols, c // cols) for c in chain[omid[:nmid]].tolist()]
             stats["n"] += max(nmid - 1, 0)  # the chain searches (the root's is counted)

@@ -82,9 +82,12 @@ class SearchResult:
     n_visited : V.
     search_id : id to pass as ``within`` to restrict a child search to this cluster
         (compiled search only; None from the fallback, which uses ``visited``).
-    chain : (L,) int32 flat indices of the widest path a..b read off the flood trees
-        (8-connected, no corner cutting, first a, last b; its minimum of ``U`` is at the
-        midpoint), when asked for with ``want_chain`` and found (compiled search only).
+    chain : (L,) int32 flat indices of a route a..b through the midpoint inside the
+        cluster (8-connected, no corner cutting, first a, last b; every cell has
+        ``U >= t*`` up to the bucket resolution), when asked for with ``want_chain``
+        and found (compiled search only): with ``shortest_route`` the shortest such
+        route (integer 5-7 steps, a -> midpoint -> b), else the flood-tree paths.
+    chain_first : index of the midpoint in ``chain`` (-1 when there is none).
     """
 
     found: bool
@@ -94,6 +97,7 @@ class SearchResult:
     n_visited: int = 0
     search_id: int | None = None
     chain: np.ndarray | None = None
+    chain_first: int = -1
 
 
 class SearchWorkspace:
@@ -111,7 +115,8 @@ class SearchWorkspace:
         self.shape = (int(shape[0]), int(shape[1]))
         # packed per-cell records: (state, bottleneck, saddle, next in bucket, parent)
         self.records = np.zeros((n, 5), dtype=np.int32)
-        self.chain = np.empty(n, dtype=np.int32)  # the widest path read off the trees
+        self.chain = np.empty(n, dtype=np.int32)  # the route through the midpoint
+        self.route = np.zeros((n, 3), dtype=np.int32)  # (g, parent, stamp) of cluster routes
         self.owner = np.zeros(n, dtype=np.int32)
         self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
         self.used = np.empty(n + 8, dtype=np.int32)  # buckets made non-empty
@@ -123,6 +128,7 @@ class SearchWorkspace:
         if self.sid >= (2**31 - 8) // 4:
             self.records[:, 0] = 0
             self.owner[:] = 0
+            self.route[:, 2] = 0
             self.sid = 1
         return self.sid
 
@@ -132,6 +138,7 @@ class SearchWorkspace:
         if self.sid + n + 1 >= (2**31 - 8) // 4:
             self.records[:, 0] = 0
             self.owner[:] = 0
+            self.route[:, 2] = 0
             self.sid = 0
         return self.sid + 1
 
@@ -150,7 +157,8 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
                     g: float = 1.0, gamma: float = 1.0, d_min: float = D_MIN_CELLS,
                     region: np.ndarray | None = None, within: int | None = None,
                     workspace: SearchWorkspace | None = None, use_native: bool | None = None,
-                    return_visited: bool = True, want_chain: bool = False) -> SearchResult:
+                    return_visited: bool = True, want_chain: bool = False,
+                    shortest_route: bool = False, relax: float = 0.0) -> SearchResult:
     """Find the widest-path threshold ``t*`` and the midpoint between ``a`` and ``b``.
 
     Parameters
@@ -167,6 +175,11 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
     return_visited : copy out the cluster cells (O(V)); the recursion does not need them.
     want_chain : also read the widest path off the flood trees (``SearchResult.chain``;
         compiled search only, ignored by the fallback).
+    shortest_route : with ``want_chain``: the chain is the shortest route through the
+        midpoint inside the cluster (two A* searches restricted to its cells) instead
+        of the flood-tree paths.
+    relax : with ``shortest_route``: after the contact, go on flooding the cells down to
+        ``t* - relax |t*|`` and let the route use them (0: only the cluster above ``t*``).
 
     Returns
     -------
@@ -188,18 +201,18 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
     within = -1 if within is None else int(within)
     sid = ws.next_sid()
     occ, dist, tiles, margin, cap = field.lazy_buffers()
-    found, mid, tmin, nvis, nchain = _native.flood(
+    found, mid, tmin, nvis, nchain, first = _native.flood(
         field.blocked_u8, dist, rows, cols, ws.owner, within, ws.records, sid,
         ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
         float(g), float(gamma), float(d_min), occ, tiles, margin, cap,
-        ws.chain if want_chain else None)
+        ws.chain if want_chain else None, ws.route if shortest_route else None, float(relax))
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
         return SearchResult(False, None, float("nan"), visited, nvis, sid)
     midpoint = None if mid < 0 else (mid % cols, mid // cols)
     chain = ws.chain[:nchain].copy() if want_chain else None
     return SearchResult(True, midpoint, float(tmin) if mid >= 0 else float("inf"), visited,
-                        nvis, sid, chain)
+                        nvis, sid, chain, int(first))
 
 
 def _search_numpy(field: InflatedMap, a, b, g, gamma, d_min, region) -> SearchResult:
