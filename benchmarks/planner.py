@@ -44,6 +44,7 @@ import platform
 import sys
 import time
 import tracemalloc
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -376,11 +377,12 @@ def class_bench(sizes, radii, per_bucket: int, rng: np.random.Generator, reps: i
                 if len(fr):
                     y0, x0 = (int(v) for v in fr[rng.integers(len(fr))])
                     planner.plan(grid, (x0, y0), (x0 + 1, y0), field=field)
-                    _, fixed_mid = _best_of(lambda: planner.plan(
-                        grid, (x0, y0), (x0 + 1, y0), field=field), 20)
+                    _, fixed_mid = _best_of(partial(
+                        planner.plan, grid, (x0, y0), (x0 + 1, y0), field=field), 20)
                     if pyastar2d is not None:
-                        _, fixed_py = _best_of(lambda: pyastar2d.astar_path(
-                            weights, (y0, x0), (y0, x0 + 1), allow_diagonal=True), 20)
+                        _, fixed_py = _best_of(partial(
+                            pyastar2d.astar_path, weights, (y0, x0), (y0, x0 + 1),
+                            allow_diagonal=True), 20)
                 for s, g, bucket in queries:
                     cells, opt = astar_cells(blocked, s, g)
                     exists = cells is not None
@@ -388,11 +390,12 @@ def class_bench(sizes, radii, per_bucket: int, rng: np.random.Generator, reps: i
                     t_mid = t_py = float("inf")
                     res = None
                     for _ in range(reps):  # alternate: both see the same machine load
-                        res, t = _best_of(lambda: planner.plan(grid, s, g, field=field), 1)
+                        res, t = _best_of(partial(planner.plan, grid, s, g, field=field), 1)
                         t_mid = min(t_mid, t)
                         if pyastar2d is not None:
-                            py_path, t = _best_of(lambda: pyastar2d.astar_path(
-                                weights, (s[1], s[0]), (g[1], g[0]), allow_diagonal=True), 1)
+                            py_path, t = _best_of(partial(
+                                pyastar2d.astar_path, weights, (s[1], s[0]), (g[1], g[0]),
+                                allow_diagonal=True), 1)
                             t_py = min(t_py, t)
                     rows.append({
                         "class": name, "n": n, "radius": r, "bucket": bucket,

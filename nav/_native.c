@@ -1257,7 +1257,9 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
             for (int t = 0; t < nm && !oom; t++)
                 oom = pvec_push(&mids, C[OM[t]] % W, C[OM[t]] / W) != 0;
         }
-        if (!oom && !status && passes >= 0) {
+        /* a start that sees its goal is the straight segment, not smoothed (as
+         * MidpointPlanner._iter: densify + drop could bend it) */
+        if (!oom && !status && passes >= 0 && !(K == 2 && nids == 0)) {
             nsm = smooth_core(F.B, H, W, out.a, out.n, spacing, passes, &sm);
             if (nsm < 0) oom = 1;
         }

@@ -13,10 +13,19 @@ Algorithm
    threshold ``t*`` of ``U = g/|x-a| + g/|x-b| - gamma/D`` and its midpoint ``m``,
    plus the cells of the cluster it grew. No connection = no path (``found=False``).
 4. Recursion: every consecutive pair of points without line of sight gets its own
-   potential (its own end points) and threshold search, restricted to the cells of
+   potential (its own end points) and threshold search, restricted to a region of
    its parent's cluster, and its midpoint is inserted between them. The leftmost
    unresolved pair is refined first, so the robot's first leg settles first.
-   Stop when every consecutive pair sees each other.
+   Stop when every consecutive pair sees each other. The region (``refine``):
+   ``"tree"`` (default) -- the root search returns a *route* a..b inside its
+   cluster (``route="shortest"``: the shortest 8-connected path among the cells
+   above ``t* - relax |t*|``; ``"tree"``: the widest path read off its flood
+   trees), and every child's threshold search is restricted to that route: on a
+   1-D region the widest path is the route itself, so the child's ``t*`` is the
+   minimum of its own potential over the route between the pair and its midpoint
+   the argmin (O(route) per level, compiled). The corridors of a maze are then
+   flooded once per pair, not once per recursion level. ``"cluster"`` -- every
+   child floods its parent's whole cluster (the previous recursion).
 5. Final pass: drop every waypoint whose neighbours see each other (greedy, from
    the start: keep the farthest visible successor), then once more over the path
    resampled every ``smooth_spacing_cells`` (string pulling).
@@ -81,6 +90,14 @@ except ImportError:  # pragma: no cover
     _native = None
 
 
+LENGTH_BOUND = 1.10
+"""Stated bound of the fine planner's path length over the 8-connected (octile)
+optimum, with the defaults; tests/test_nav_planner_classes.py asserts it on every
+map class of benchmarks/planner.py. Coarse-derived paths (maps with a side of at
+least ``2 coarse_target_cells``) are accepted up to ``1 + coarse_tolerance`` times a
+lower bound plus two blocks (see ``_detour_bound``)."""
+COARSE_MIN_SPAN_BLOCKS = 24
+"""Queries spanning fewer coarse blocks than this (Chebyshev) skip the coarse stage."""
 REFINE_MODES = ("tree", "cluster")
 ROUTE_MODES = ("shortest", "tree")
 
@@ -109,6 +126,22 @@ class MidpointPlanner:
         ``2 * coarse_target_cells``.
     coarse_tolerance : a coarse-derived path longer than ``1 + coarse_tolerance`` times
         the optimistic-coarse-grid lower bound is discarded for the next finer grid.
+    refine : ``"tree"`` (default; children recurse along the root search's route) or
+        ``"cluster"`` (children flood the parent's cluster); see the module docstring.
+        ``"tree"`` needs the compiled kernels (else ``"cluster"`` runs).
+    route : with ``refine="tree"``: ``"shortest"`` (default) -- the route is the
+        shortest path inside the (relaxed) threshold cluster; ``"tree"`` -- the
+        widest path read off the flood trees (no second search; longer paths where
+        the flood's order wanders, up to 1.5 x the octile optimum measured).
+    relax : the clearance-vs-length trade-off, >= 0. The widest path keeps as high a
+        potential as possible, i.e. close to the end points and away from obstacles;
+        where that takes a long way round (warehouse aisles: up to 1.49 x the
+        octile optimum with 0), the route may also use the cells down to
+        ``t* - relax |t*|``, flooded after the contact. 0 = the strict widest-path
+        cluster (most clearance); larger = shorter routes, more cells flooded.
+        Default 0.25: in benchmarks/planner.py's map classes the median length is
+        then 1.00 x Theta* and the worst (fine planner) within ``LENGTH_BOUND`` of
+        the octile optimum (0.1 left two warehouse queries at 1.48 and 1.23).
     """
 
     name = "midpoint"
@@ -200,10 +233,12 @@ class MidpointPlanner:
             return None
         t0 = time.perf_counter()
         shape = field.shape
-        if shape != grid.shape or self._coarse_factor(shape) != 1:
+        if shape != grid.shape:
             return None
         a = check_cell(shape, start, "start")
         b = check_cell(shape, goal, "goal")
+        if self._coarse_factor(shape, a, b) != 1:
+            return None
         problem = endpoint_problem(field, a, b)
         if problem:
             return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
@@ -258,7 +293,7 @@ class MidpointPlanner:
             return
 
         stats = {"n": 0, "mid": [], "partial": partial}
-        factor = self._coarse_factor(field.shape)
+        factor = self._coarse_factor(field.shape, a, b)
         if factor == 1 and not partial and self._tree_native():
             # the whole fine query in one compiled call (same operations as below)
             status, points = self._plan_tree(field, [a, b], stats,
@@ -352,12 +387,21 @@ class MidpointPlanner:
         return (1.0 + self.coarse_tolerance) * s * cost + 2.0 * np.sqrt(2.0) * s
 
     # -- internals -----------------------------------------------------------------
-    def _coarse_factor(self, shape: tuple[int, int]) -> int:
+    def _coarse_factor(self, shape: tuple[int, int], a=None, b=None) -> int:
+        """Block size of the coarse stage for this map (and query): 1 = fine only.
+
+        With the end cells given, a query spanning fewer than
+        ``COARSE_MIN_SPAN_BLOCKS`` blocks runs fine only: its fine searches touch few
+        cells, and a short coarse-derived path is accepted with the detour bound's
+        additive slack of two blocks, a large share of a short path."""
         if self.coarse_factor is not None:
             return int(self.coarse_factor)
         s = 1
         while max(shape) / (2 * s) >= self.coarse_target_cells:
             s *= 2
+        if s > 1 and a is not None and \
+                max(abs(a[0] - b[0]), abs(a[1] - b[1])) < COARSE_MIN_SPAN_BLOCKS * s:
+            return 1
         return s
 
     def _workspace(self, shape: tuple[int, int]) -> SearchWorkspace:
