@@ -45,15 +45,19 @@ Anytime: :meth:`MidpointPlanner.iter_plan` yields a partial :class:`PlanResult`
 (``complete=False``) after each midpoint -- the first yield already gives the
 direction ``a -> m1`` -- and the final result last.
 
-Complexity: the first search costs O(V1) for the V1 cells of the two clusters
-above ``t*`` (at most N); each child search is restricted to its parent's cluster
-and only floods the cells above its own (higher) threshold, so the searches of
-one recursion level cost about as much as the level above or less, and there are
-O(log K) levels for K waypoints in typical maps; the coarse stage shrinks N by
-s^2 where it is accepted. Line-of-sight tests cost O(segment length). Memory
-O(N): distance fields (float32), 16-byte search records per cell, 2 MB of bucket
-heads. A guard (degenerate midpoint or depth > ``max_depth``) joins a pair by A*
-instead, so the planner always terminates with a valid path when one exists.
+Complexity: the first search of a pair costs O(V1) for the V1 cells of the two
+clusters above ``t*`` (at most N; with ``relax`` also the cells down to
+``t* - relax |t*|``), its route one A* restricted to those cells, and every
+recursion level along the route O(route length) (``refine="tree"``); with
+``refine="cluster"`` each child search floods its parent's cluster above its own
+(higher) threshold, so a level costs about as much as the level above, for
+O(log K) levels and K waypoints in typical maps -- and far more in mazes, where
+the clusters are the corridors themselves. The coarse stage shrinks N by s^2 where
+it is accepted. Line-of-sight tests cost O(segment length). Memory O(N): distance
+fields (float32), 20-byte search records and a 12-byte route record per cell,
+2 MB of bucket heads. A guard (``refine="cluster"``: degenerate midpoint or depth >
+``max_depth``) joins a pair by A* instead, so the planner always terminates with a
+valid path when one exists.
 """
 
 from __future__ import annotations
