@@ -407,6 +407,7 @@ def class_bench(sizes, radii, per_bucket: int, rng: np.random.Generator, reps: i
                         "time_ms": t_mid * 1e3, "pyastar2d_ms": t_py * 1e3,
                         "fixed_ms": fixed_mid * 1e3, "pyastar2d_fixed_ms": fixed_py * 1e3,
                         "n_searches": res.n_threshold_searches,
+                        "min_clearance": float(res.min_clearance) if res.found else None,
                     })
                 if log:
                     log(f"{name} n={n} r={r}: {len(queries)} queries")
@@ -442,6 +443,9 @@ def class_summary(rows, keys=("class", "radius")) -> list[dict]:
             "median_time_ms": med([r["time_ms"] for r in rs]),
             "median_pyastar2d_ms": med([r["pyastar2d_ms"] for r in rs]),
             "fixed_ms": med(fx), "pyastar2d_fixed_ms": med(fp),
+            "median_min_clearance": med([r["min_clearance"] for r in ok
+                                         if r.get("min_clearance") is not None
+                                         and math.isfinite(r["min_clearance"])]),
         })
     return out
 
@@ -696,6 +700,30 @@ def legacy_tables(args, rng, kw) -> tuple[str, dict]:
                              "scaling_exponents": fit, "session_sizes": sess, "rows": rows}
 
 
+def tradeoff_main(args, sizes, radii, per_bucket, classes, kw) -> int:
+    """The clearance-vs-length trade-off of ``MidpointPlanner(relax=...)``: the same
+    queries (same seed) for each value; one row per value over all classes."""
+    rows, text = [], ["| relax | queries | time / pyastar2d median | length / octile median "
+                      "(worst) | length / Theta* median (worst) | min clearance median (cells) |",
+                      "|---|---|---|---|---|---|"]
+    for relax in (0.0, 0.1, 0.25, 0.5):
+        crow = class_bench(sizes, radii, per_bucket, np.random.default_rng(args.seed),
+                           midpoint_kw={**kw, "relax": relax}, classes=classes)
+        s = class_summary([{**r, "relax": relax} for r in crow], ("relax",))[0]
+        rows.append(s)
+        text.append(f"| {relax} | {s['queries']} | {fmt(s['median_time_ratio'], '.2f')} | "
+                    f"{fmt(s['median_len_octile'])} ({fmt(s['worst_len_octile'])}) | "
+                    f"{fmt(s['median_len_theta'])} ({fmt(s['worst_len_theta'])}) | "
+                    f"{fmt(s['median_min_clearance'], '.2f')} |")
+    out = "\n".join(text)
+    print(out)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"tradeoff": rows}, indent=1))
+    if args.md:
+        Path(args.md).write_text(out + "\n")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true",
@@ -708,6 +736,12 @@ def main(argv=None) -> int:
     ap.add_argument("--gamma", type=float, default=None, help="MidpointPlanner gamma")
     ap.add_argument("--refine", choices=["tree", "cluster"], default=None,
                     help="MidpointPlanner refine (default: the planner's)")
+    ap.add_argument("--route", choices=["shortest", "tree"], default=None,
+                    help="MidpointPlanner route (default: the planner's)")
+    ap.add_argument("--relax", type=float, default=None,
+                    help="MidpointPlanner relax: the clearance-vs-length trade-off")
+    ap.add_argument("--tradeoff", action="store_true",
+                    help="only the relax trade-off table (relax 0, 0.1, 0.25, 0.5)")
     ap.add_argument("--sizes", type=str, default=None, help="comma-separated map sides")
     ap.add_argument("--radii", type=str, default="0,2,4", help="robot radii (cells)")
     ap.add_argument("--classes", type=str, default=None, help="comma-separated class names")
@@ -720,12 +754,15 @@ def main(argv=None) -> int:
         make_maps(np.random.default_rng(12345))
     t0 = time.perf_counter()
     kw = {k: v for k, v in (("g_scale", args.g_scale), ("gamma", args.gamma),
-                            ("refine", args.refine)) if v is not None}
+                            ("refine", args.refine), ("route", args.route),
+                            ("relax", args.relax)) if v is not None}
     sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else (
         [32, 128, 512] if args.quick else [32, 64, 128, 256, 512, 1024])
     radii = [int(v) for v in args.radii.split(",")]
     per_bucket = args.per_bucket or (2 if args.quick else 3)
     classes = CLASSES if not args.classes else {k: CLASSES[k] for k in args.classes.split(",")}
+    if args.tradeoff:
+        return tradeoff_main(args, sizes, radii, per_bucket, classes, kw)
     crow = class_bench(sizes, radii, per_bucket, np.random.default_rng(args.seed), midpoint_kw=kw,
                        classes=classes, log=lambda m: print(m, file=sys.stderr, flush=True))
     by_class = class_summary(crow)

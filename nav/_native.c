@@ -1251,7 +1251,6 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
             int np, nm;
             chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
                               F.TS, MARG, F.CAP, SCR, OP, OM, stk, o.first, &np, &nm);
-            nsearch += nm > 1 ? nm - 1 : 0;
             for (int t = 1; t + 1 < np && !oom; t++)
                 oom = pvec_push(&out, C[OP[t]] % W, C[OP[t]] / W) != 0;
             for (int t = 0; t < nm && !oom; t++)

@@ -560,7 +560,6 @@ class MidpointPlanner:
                 margin, cap, opath, omid, res.chain_first)
             cells = [(c % cols, c // cols) for c in chain[opath[1:npath - 1]].tolist()]
             mids = [(c % cols, c // cols) for c in chain[omid[:nmid]].tolist()]
-            stats["n"] += max(nmid - 1, 0)  # the chain searches (the root's is counted)
             if stats["partial"]:
                 # hand out the refinements in the order the midpoints were found
                 shown_idx: list[int] = [0, len(chain) - 1]

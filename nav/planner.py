@@ -34,7 +34,9 @@ class PlanResult:
         when the map has no obstacle, ``nan`` if not found.
     time_s : wall-clock planning time (s), after the map was loaded.
     midpoints : midpoint cells in the order they were found (midpoint planner).
-    n_threshold_searches : number of threshold searches run.
+    n_threshold_searches : number of threshold searches run that flood the map (the
+        midpoint planner's recursion along a route, O(route) per level, is not
+        counted; the session's "work" budget charges each counted search).
     planner : planner name.
     complete : False for the partial refinements handed out by ``iter_plan``.
     reason : why no path was found ("" when found).

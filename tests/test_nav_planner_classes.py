@@ -95,8 +95,9 @@ def test_one_call_query_equals_the_step_by_step_query_and_the_previous_recursion
 
 @needs_native
 def test_maze_is_flooded_once_per_pair_not_once_per_level(monkeypatch):
-    """On a maze the tree refinement runs one flood for the start-goal pair; the
-    midpoints along the corridor come from the route (counted as searches too)."""
+    """On a maze the tree refinement runs one flood for the start-goal pair (one
+    threshold search counted, as the session's work clock charges them); the
+    midpoints along the corridor come from the recursion along its route."""
     rng = np.random.default_rng(0)
     occ = bench.maze_class(121, rng, 1, 0)
     field = inflate(occ)
@@ -117,7 +118,8 @@ def test_maze_is_flooded_once_per_pair_not_once_per_level(monkeypatch):
     monkeypatch.undo()
     _, opt = astar_cells(field.blocked_u8, s, g)
     assert res.found and last.found and len(ws_calls) == 1
-    assert res.n_threshold_searches > 10  # many corridor turns, each a midpoint
+    assert res.n_threshold_searches == 1 and last.n_threshold_searches == 1
+    assert len(res.midpoints) > 10  # many corridor turns, each a midpoint
     assert res.length <= LENGTH_BOUND * opt
 
 
