@@ -517,6 +517,10 @@ class NavSection(_Section):
     planner: Literal["midpoint", "astar", "apf"] = "midpoint"
     g: PosFloat = 1.0
     gamma: NonNegFloat = 1.0
+    relax: NonNegFloat = 0.0
+    """Midpoint planner's clearance-vs-length trade-off (``MidpointPlanner(relax=...)``):
+    0 keeps the route in the strict widest-path cluster (clearance first, near
+    people); the planner's own default 0.25 gives shorter paths."""
     inflation_m: NonNegFloat | None = None
     """Obstacle inflation; default: robot.radius_m + one cell."""
     replan_rate_hz: NonNegFloat = 1.0
@@ -998,7 +1002,7 @@ class ExperimentConfig(_Section):
         """Keyword parameters of the planner named by ``nav.planner``
         (:func:`apfnav.nav.registry.make_planner`)."""
         if self.nav.planner == "midpoint":
-            return {"g": self.nav.g, "gamma": self.nav.gamma}
+            return {"g": self.nav.g, "gamma": self.nav.gamma, "relax": self.nav.relax}
         return {}
 
     def avoidance_params(self):

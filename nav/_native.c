@@ -421,20 +421,25 @@ static int ivec_push(IVec *v, int x)
 }
 
 /* Shortest route inside a cluster: A* with integer steps 5 (axial) and 7
- * (diagonal, no corner cutting) over the cells whose owner is sid, from s to t,
- * and the consistent heuristic 5 max + 2 min of |dx|, |dy|; Dial's bucket queue
- * (16 circular LIFO buckets, as py_astar57). Rt holds (g, parent, stamp) per cell:
- * a cell's g is valid only when its stamp is `stamp` (no O(N) initialisation).
+ * (diagonal, no corner cutting) over the cells whose owner is sid (the cells the
+ * search popped), from s to t, and the consistent heuristic 5 max + 2 min of |dx|,
+ * |dy|; Dial's bucket queue (16 circular LIFO buckets, as py_astar57). It reuses
+ * the popped cells' search records, whose fields the flood no longer needs: nx
+ * holds the cost g, b (its bits) the route parent, sad the stamp -(sid + 2) that
+ * marks g as valid for this search (no O(N) initialisation, no extra memory).
  * Writes the cells s..t into buf and returns their count; -1 if t is not reached
  * (not expected: both are in the cluster), -2 out of memory. */
-static int cluster_route(const unsigned char *B, int H, int W, const int *A, int sid, int *Rt,
-                         int stamp, int s, int t, int *buf, IVec *bk)
+static inline int rt_par(const Rec *r) { int v; memcpy(&v, &r->b, sizeof v); return v; }
+static inline void rt_set_par(Rec *r, int v) { memcpy(&r->b, &v, sizeof v); }
+
+static int cluster_route(const unsigned char *B, int H, int W, const int *A, int sid, Rec *R,
+                         int s, int t, int *buf, IVec *bk)
 {
-    const int tx = t % W, ty = t / W;
+    const int tx = t % W, ty = t / W, stamp = -(sid + 2);
 #define HR(x, y) (abs(tx - (x)) > abs(ty - (y)) ? 5 * abs(tx - (x)) + 2 * abs(ty - (y)) \
                                                : 5 * abs(ty - (y)) + 2 * abs(tx - (x)))
     for (int k = 0; k < 16; k++) bk[k].n = 0;
-    Rt[3 * s] = 0; Rt[3 * s + 1] = -1; Rt[3 * s + 2] = stamp;
+    R[s].nx = 0; rt_set_par(&R[s], -1); R[s].sad = stamp;
     long f = HR(s % W, s / W);
     int open = 1, reached = 0;
     if (ivec_push(&bk[f & 15], s)) return -2;
@@ -444,7 +449,7 @@ static int cluster_route(const unsigned char *B, int H, int W, const int *A, int
         int i = b->a[--b->n];
         open--;
         int x = i % W, y = i / W;
-        if ((long)Rt[3 * i] + HR(x, y) != f) continue; /* stale entry */
+        if ((long)R[i].nx + HR(x, y) != f) continue; /* stale entry */
         if (i == t) { reached = 1; break; }
         for (int k = 0; k < 8; k++) {
             int nx = x + DX[k], ny = y + DY[k];
@@ -452,9 +457,9 @@ static int cluster_route(const unsigned char *B, int H, int W, const int *A, int
             int j = ny * W + nx;
             if (A[j] != sid || B[j]) continue;
             if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
-            int ng = Rt[3 * i] + (k >= 4 ? 7 : 5);
-            if (Rt[3 * j + 2] != stamp || ng < Rt[3 * j]) {
-                Rt[3 * j] = ng; Rt[3 * j + 1] = i; Rt[3 * j + 2] = stamp;
+            int ng = R[i].nx + (k >= 4 ? 7 : 5);
+            if (R[j].sad != stamp || ng < R[j].nx) {
+                R[j].nx = ng; rt_set_par(&R[j], i); R[j].sad = stamp;
                 if (ivec_push(&bk[(ng + HR(nx, ny)) & 15], j)) return -2;
                 open++;
             }
@@ -463,7 +468,7 @@ static int cluster_route(const unsigned char *B, int H, int W, const int *A, int
 #undef HR
     if (!reached) return -1;
     int n = 0;
-    for (int c = t; c >= 0; c = Rt[3 * c + 1]) buf[n++] = c;
+    for (int c = t; c >= 0; c = rt_par(&R[c])) buf[n++] = c;
     for (int l = 0, r = n - 1; l < r; l++, r--) { int v = buf[l]; buf[l] = buf[r]; buf[r] = v; }
     return n;
 }
@@ -483,8 +488,8 @@ typedef struct {
     int MARG;
     float CAP;
     int *SCR;                /* tile scratch */
-    int *Rt;                 /* optional: (g, parent, stamp) per cell for cluster_route */
-    double relax;            /* with Rt: route cells down to t* - relax |t*| (0: t*) */
+    int shortest;            /* chain = the shortest route inside the cluster (cluster_route) */
+    double relax;            /* with shortest: route cells down to t* - relax |t*| (0: t*) */
 } Flood;
 
 /* first: index of the midpoint in the chain (-1: none) */
@@ -581,7 +586,7 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             else { tstar = R[hit].b; mid = R[hit].sad; }
             ca = side == 0 ? i : hit;
             cb = side == 0 ? hit : i;
-            if (F->relax > 0 && CH && F->Rt && mid >= 0) {
+            if (F->relax > 0 && CH && F->shortest && mid >= 0) {
                 /* go on flooding down to t* - relax |t*|: the route may use those cells */
                 stopq = ukey((float)(tstar - F->relax * fabs(tstar)));
                 continue;
@@ -591,14 +596,14 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
     }
     for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
     int first = -1;
-    if (found && CH && F->Rt && mid >= 0) {
+    if (found && CH && F->shortest && mid >= 0) {
         /* the route: the shortest 5-7 path a -> b inside the cluster (the cells this
          * search popped, all with U >= t* up to the bucket resolution): a widest path
          * too, so its own minimum of U is the threshold t* and its argmin a saddle --
          * chain_refine_core takes that as the first midpoint (first = -1) */
         IVec bk[16];
         memset(bk, 0, sizeof(bk));
-        int n1 = cluster_route(B, H, W, A, sid, F->Rt, 2 * sid, ay * W + ax, by * W + bx, CH, bk);
+        int n1 = cluster_route(B, H, W, A, sid, R, ay * W + ax, by * W + bx, CH, bk);
         for (int k = 0; k < 16; k++) free(bk[k].a);
         if (n1 > 0) { nchain = n1; first = 0; }
     }
@@ -634,20 +639,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
                           &g, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &chainobj, &routeobj,
                           &relax))
         return NULL;
-    /* optional: (g, parent, stamp) per cell: the chain is then the shortest route
-     * through the midpoint inside the cluster (cluster_route), else the tree paths */
-    Py_buffer rtb;
-    int *RT = NULL;
-    if (routeobj != Py_None && chainobj != Py_None) {
-        if (PyObject_GetBuffer(routeobj, &rtb, PyBUF_WRITABLE) < 0) {
-            PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
-            PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
-            PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
-            return NULL;
-        }
-        RT = (int *)rtb.buf;
-    }
-    /* optional output: the widest path a..b read off the two flood trees */
+    /* optional output: a route a..b through the cluster (see flood_core) */
     Py_buffer chb;
     int *CH = NULL;
     if (chainobj != Py_None) {
@@ -659,6 +651,9 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
         }
         CH = (int *)chb.buf;
     }
+    /* optional flag (truthy): the chain is then the shortest route inside the
+     * cluster (cluster_route), else the tree paths */
+    int shortest = routeobj != Py_None && CH && PyObject_IsTrue(routeobj) == 1;
     int *SCR = tile_scratch(MARG);
     if (!SCR) {
         PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
@@ -670,7 +665,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf, CH,
                (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
-               (float)capd, SCR, RT, relax};
+               (float)capd, SCR, shortest, relax};
     FloodOut o;
     Py_BEGIN_ALLOW_THREADS
     o = flood_core(&F, within, sid, ax, ay, bx, by, g, gamma, dmin);
@@ -680,7 +675,6 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     free(SCR);
     if (CH) PyBuffer_Release(&chb);
-    if (RT) PyBuffer_Release(&rtb);
     return Py_BuildValue("iidiii", o.found, o.mid, o.tstar, o.nvis, o.nchain, o.first);
 }
 
@@ -1172,7 +1166,7 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
  * one call (nav/midpoint.py, MidpointPlanner._refine_tree: same operations).
  * plan_tree(blocked u8, D f32, H, W, owner i32, records, heads, used, visited,
  *           chain i32[H*W], pts i32[2K], K, sid0, g_scale, g_fixed, gamma, dmin,
- *           occ u8, tiles u8, margin, cap, spacing, passes, route i32[3 H W], shortest)
+ *           occ u8, tiles u8, margin, cap, spacing, passes, shortest, relax)
  *   -> (status, points bytes (int32 x, y pairs), midpoints [(x, y)], n_searches, n_ids,
  *       length)
  * For each consecutive pair of pts without line of sight: one flood (search id
@@ -1203,13 +1197,13 @@ static int pvec_push(PVec *v, int x, int y)
 
 static PyObject *py_plan_tree(PyObject *self, PyObject *args)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb, rtb;
+    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb;
     int H, W, K, sid0, MARG, passes, shortest;
     double gscale, gfixed, gamma, dmin, capd, spacing, relax;
-    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddiw*pd", &blk, &dbuf, &H, &W,
+    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddipd", &blk, &dbuf, &H, &W,
                           &allow, &recs, &heads, &used, &vis, &chn, &pts, &K, &sid0, &gscale,
                           &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &spacing,
-                          &passes, &rtb, &shortest, &relax))
+                          &passes, &shortest, &relax))
         return NULL;
     int *SCR = tile_scratch(MARG);
     /* per-chain scratch (path and midpoint indices, recursion stack), grown as needed */
@@ -1225,7 +1219,7 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
         Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                    (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
                    (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
-                   MARG, (float)capd, SCR, shortest ? (int *)rtb.buf : NULL, relax};
+                   MARG, (float)capd, SCR, shortest, relax};
         const int *P = (const int *)pts.buf;
         const int *C = (const int *)chn.buf;
         Py_BEGIN_ALLOW_THREADS
@@ -1269,7 +1263,7 @@ end:
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&used);
     PyBuffer_Release(&vis); PyBuffer_Release(&chn); PyBuffer_Release(&pts);
-    PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&rtb);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     if (oom) {
         free(out.a); free(mids.a); free(sm);
         if (K < 1 || !(spacing >= 0.5)) {

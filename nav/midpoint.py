@@ -54,10 +54,10 @@ recursion level along the route O(route length) (``refine="tree"``); with
 O(log K) levels and K waypoints in typical maps -- and far more in mazes, where
 the clusters are the corridors themselves. The coarse stage shrinks N by s^2 where
 it is accepted. Line-of-sight tests cost O(segment length). Memory O(N): distance
-fields (float32), 20-byte search records and a 12-byte route record per cell,
-2 MB of bucket heads. A guard (``refine="cluster"``: degenerate midpoint or depth >
-``max_depth``) joins a pair by A* instead, so the planner always terminates with a
-valid path when one exists.
+fields (float32), 20-byte search records per cell (the route reuses those of the
+cells it crosses), 2 MB of bucket heads. A guard (``refine="cluster"``: degenerate
+midpoint or depth > ``max_depth``) joins a pair by A* instead, so the planner always
+terminates with a valid path when one exists.
 """
 
 from __future__ import annotations
@@ -439,7 +439,7 @@ class MidpointPlanner:
             field.blocked_u8, dist, field.shape[0], field.shape[1], ws.owner, ws.records,
             ws.heads, ws.used, ws.visited, ws.chain, pts, len(points), sid0, self.g_scale,
             -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles, margin,
-            cap, self.smooth_spacing_cells, passes, ws.route, self.route == "shortest",
+            cap, self.smooth_spacing_cells, passes, self.route == "shortest",
             self.relax)
         ws.mark_used(sid0, nids)
         stats["n"] += n

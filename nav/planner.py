@@ -83,14 +83,14 @@ class PlanResult:
         }
 
 
-PLAN_BYTES_PER_CELL: dict[str, int] = {"midpoint": 80, "astar": 16, "apf": 96}
+PLAN_BYTES_PER_CELL: dict[str, int] = {"midpoint": 64, "astar": 16, "apf": 96}
 """Peak memory of one plan per map cell (bytes), measured with ``tracemalloc`` on
-1000^2 and 2000^2 maps with two walls (midpoint 76 / 73 since its search records
-keep flood-tree parents and it holds a route workspace of 12 bytes per cell; A* 13,
-classic APF 81) and rounded up."""
+1000^2 and 2000^2 maps with two walls (midpoint 60 / 57 since its search records
+keep flood-tree parents and it holds a route buffer, before 46-50; A* 13, classic
+APF 81) and rounded up."""
 DEFAULT_PLAN_MEMORY_BYTES = 2 << 30
 """Default memory budget of one plan (2 GiB): the midpoint planner takes maps up to
-about 2.7e7 cells (e.g. 5100 x 5100)."""
+about 3.3e7 cells (e.g. 5800 x 5800)."""
 
 
 class PlanTooLarge(MapError):

@@ -115,8 +115,7 @@ class SearchWorkspace:
         self.shape = (int(shape[0]), int(shape[1]))
         # packed per-cell records: (state, bottleneck, saddle, next in bucket, parent)
         self.records = np.zeros((n, 5), dtype=np.int32)
-        self.chain = np.empty(n, dtype=np.int32)  # the route through the midpoint
-        self.route = np.zeros((n, 3), dtype=np.int32)  # (g, parent, stamp) of cluster routes
+        self.chain = np.empty(n, dtype=np.int32)  # the route through the cluster
         self.owner = np.zeros(n, dtype=np.int32)
         self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
         self.used = np.empty(n + 8, dtype=np.int32)  # buckets made non-empty
@@ -128,7 +127,6 @@ class SearchWorkspace:
         if self.sid >= (2**31 - 8) // 4:
             self.records[:, 0] = 0
             self.owner[:] = 0
-            self.route[:, 2] = 0
             self.sid = 1
         return self.sid
 
@@ -138,7 +136,6 @@ class SearchWorkspace:
         if self.sid + n + 1 >= (2**31 - 8) // 4:
             self.records[:, 0] = 0
             self.owner[:] = 0
-            self.route[:, 2] = 0
             self.sid = 0
         return self.sid + 1
 
@@ -205,7 +202,7 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
         field.blocked_u8, dist, rows, cols, ws.owner, within, ws.records, sid,
         ws.heads, ws.used, ws.visited, int(a[0]), int(a[1]), int(b[0]), int(b[1]),
         float(g), float(gamma), float(d_min), occ, tiles, margin, cap,
-        ws.chain if want_chain else None, ws.route if shortest_route else None, float(relax))
+        ws.chain if want_chain else None, bool(shortest_route), float(relax))
     visited = ws.visited[:nvis].astype(np.int64) if return_visited else None
     if not found:
         return SearchResult(False, None, float("nan"), visited, nvis, sid)
