@@ -146,6 +146,8 @@ class MidpointPlanner:
         Default 0.25: in benchmarks/planner.py's map classes the median length is
         then 1.00 x Theta* and the worst (fine planner) within ``LENGTH_BOUND`` of
         the octile optimum (0.1 left two warehouse queries at 1.48 and 1.23).
+        Sessions pass ``nav.relax`` (default 0: with 0.25 the crossing scenario's
+        robot touched a walker, with 0 it kept 6 cm).
     """
 
     name = "midpoint"
