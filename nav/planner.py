@@ -35,7 +35,9 @@ class PlanResult:
         when the map has no obstacle, ``nan`` if not found.
     time_s : wall-clock planning time (s), after the map was loaded.
     midpoints : midpoint cells in the order they were found (midpoint planner).
-    n_threshold_searches : number of threshold searches run.
+    n_threshold_searches : number of threshold searches run that flood the map (the
+        midpoint planner's recursion along a route, O(route) per level, is not
+        counted; the session's "work" budget charges each counted search).
     planner : planner name.
     complete : False for the partial refinements handed out by ``iter_plan``.
     reason : why no path was found ("" when found).
@@ -84,8 +86,9 @@ class PlanResult:
 
 PLAN_BYTES_PER_CELL: dict[str, int] = {"midpoint": 64, "astar": 16, "apf": 96}
 """Peak memory of one plan per map cell (bytes), measured with ``tracemalloc`` on
-1000^2 and 2000^2 maps with two walls (midpoint 46-50, A* 13, classic APF 81) and
-rounded up."""
+1000^2 and 2000^2 maps with two walls (midpoint 60 / 57 since its search records
+keep flood-tree parents and it holds a route buffer, before 46-50; A* 13, classic
+APF 81) and rounded up."""
 DEFAULT_PLAN_MEMORY_BYTES = 2 << 30
 """Default memory budget of one plan (2 GiB): the midpoint planner takes maps up to
 about 3.3e7 cells (e.g. 5800 x 5800)."""
