@@ -53,7 +53,7 @@ from apfnav.outcome import has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
-from apfnav.session_report import log_record, summary
+from apfnav.session_report import link_down_record, log_record, summary
 from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
@@ -289,8 +289,9 @@ class Session:
             # wheels stopped by the guard; the pipeline pauses until the link is back
             timer.end_tick()
             lost = tick.link is LinkState.LOST
-            return tick.t_s, Command(0.0, 0.0, "link_lost" if lost else "link_down"), \
-                float(np.hypot(*(goal - tick.xy)))
+            command = Command(0.0, 0.0, "link_lost" if lost else "link_down")
+            log.write(link_down_record(tick, command, truth.collisions, goal_i))
+            return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
         try:
             return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
         except Exception:

@@ -57,6 +57,21 @@ def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int
     }
 
 
+def link_down_record(tick: Tick, command: Command, collisions: int,
+                     goal_index: int) -> dict[str, Any]:
+    """The ``log.jsonl`` line of a tick whose link was down (the pipeline paused): the
+    same keys as :func:`log_record`, nothing sensed, the wheels commanded to stop,
+    plus ``link`` (the link state), so the log still has one line per tick."""
+    return {
+        "t": tick.t_s, "pose_true": None,
+        "pose_odom": [tick.pose.x_m, tick.pose.y_m, tick.pose.theta_rad],
+        "cmd": [command.v_m_s, command.omega_rad_s], "cmd_source": command.source,
+        "speed_scale": 1.0, "speed_limit_m_s": None, "waypoint": None,
+        "goal_index": goal_index, "tracks": [], "predicted_collision": None,
+        "collisions": collisions, "movers_true": [], "link": tick.link.value,
+    }
+
+
 def _jerk(speeds: list[tuple[float, float]]) -> float:
     from apfnav.nav.metrics import jerk_rms_m_s3
     if len(speeds) < 3:
