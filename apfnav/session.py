@@ -53,10 +53,11 @@ from apfnav.outcome import has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
-from apfnav.session_report import log_record, summary
+from apfnav.session_report import link_down_record, log_record, summary
 from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
+from apfnav.stages.localize import Kidnap, LocalizeStage, make_localize_stage
 from apfnav.stages.mapping import MapStage
 from apfnav.stages.plan import PlanStage, ReplanPolicy
 from apfnav.stages.recovery import RecoveryStage
@@ -64,7 +65,7 @@ from apfnav.stages.safety import SafetyStage
 from apfnav.stages.sense import LidarSenseStage, SenseStage
 from apfnav.stages.step import StepStage
 from apfnav.stages.track import TrackStage
-from apfnav.stages.types import Command
+from apfnav.stages.types import Command, Tick
 from apfnav.tracking.detect import StaticPrior
 from apfnav.tracking.map_filter import MapFilterParams
 from apfnav.tracking.tracker import is_static
@@ -109,6 +110,8 @@ class Stages:
     control: ControlStage
     recovery: RecoveryStage
     safety: SafetyStage
+    localize: LocalizeStage | None = None
+    kidnap: Kidnap | None = None
 
 
 def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: SessionTrace
@@ -146,7 +149,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
             blind_rays_clear=cfg.anticipation.blind_rays_clear,
             enabled=cfg.anticipation.enabled and parts.camera is not None,
             flow=(FlowOnGrid(parts.predictor, parts.costmap)
-                  if cfg.anticipation.lane.enabled else None)),
+                  if cfg.anticipation.lane.enabled else None),
+            look=cfg.look_params(), behind_rule=cfg.anticipation.behind_m is not None),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,
@@ -172,6 +176,10 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     )
     lc = cfg.robot.lidar
     stages.track.fov["lidar"] = (2.0 * math.pi, lc.range_min_m, lc.range_max_m)
+    kid = cfg.localization.kidnap
+    stages.localize = make_localize_stage(cfg, parts, stages.sense,
+                                          np.random.default_rng([cfg.session.seed, 9]))
+    stages.kidnap = Kidnap(parts.world, kid.at_s, (*kid.xy_m, math.radians(kid.yaw_deg)))
     return stages
 
 
@@ -267,6 +275,7 @@ class Session:
                          t_s=t, wall_s=time.perf_counter() - wall0, reason=reason,
                          interrupted=interrupted, speeds=self._speeds,
                          ground_truth=ground_truth, link_lost=link_lost)
+        result.update(stages.localize.summary())
         self._write_outputs(result, trace, parts, log, goals, stages)
         self._rec.on_summary(result)
         return SessionOutcome(summary=result, reached_goal=result["reached_goal"],
@@ -279,15 +288,33 @@ class Session:
         with timer.phase("step"):
             tick = s.step.run(command)
             parts.world_script.apply(tick.t_s)
+            s.kidnap.apply(tick.t_s)
         if tick.link is not LinkState.OK:
             # wheels stopped by the guard; the pipeline pauses until the link is back
             timer.end_tick()
             lost = tick.link is LinkState.LOST
-            return tick.t_s, Command(0.0, 0.0, "link_lost" if lost else "link_down"), \
-                float(np.hypot(*(goal - tick.xy)))
+            command = Command(0.0, 0.0, "link_lost" if lost else "link_down")
+            log.write(link_down_record(tick, command, truth.collisions, goal_i))
+            return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
+        try:
+            return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
+        except Exception:
+            if parts.world is None or parts.base.link_up:
+                raise
+            # the simulator's physics server died after this tick's step (while sensing):
+            # a link that went down; the next step raises BaseUnreachable in the guard
+            timer.end_tick()
+            return tick.t_s, Command(0.0, 0.0, "link_down"), float(np.hypot(*(goal - tick.xy)))
+
+    def _pipeline(self, s: Stages, parts: build.SessionParts, truth: TruthRecorder,
+                  timer: PhaseTimer, log: JsonlLog, command: Command, goal: np.ndarray,
+                  goal_i: int, tick: Tick) -> tuple[float, Command, float]:
+        """Sense, track, map, predict, plan, control, safety for one tick whose link is ok."""
         world_now = truth.sample()
         perception = None
         with timer.phase("sense"):
+            tick = s.localize.run(tick)
+            s.localize.errors.add(world_now.pose, s.localize.odom_pose, s.localize.pose)
             perception = s.sense.run(tick)
             scan = s.lidar.run(tick)
         with timer.phase("track"):
@@ -314,6 +341,11 @@ class Session:
             limit = s.anticipate.run(tick, plan, cruise)
             scale = min(s.avoid.speed_scale, limit / cruise)
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
+            command = s.anticipate.look(tick, command,
+                                        busy=s.avoid.engaged(tick.t_s)
+                                        or s.anticipate.walker_near(
+                                            tick, [t for t in tracking.tracks
+                                                   if not is_static(t, parts.tracker.params)]))
             command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)
@@ -323,13 +355,16 @@ class Session:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
         self._speeds.append((tick.t_s, command.v_m_s))
-        log.write(log_record(tick, command, world_now, truth.collisions, plan,
-                             s.avoid.speed_scale, tracking, prediction, goal_i,
-                             speed_limit_m_s=limit))
+        log.write({**log_record(tick, command, world_now, truth.collisions, plan,
+                                s.avoid.speed_scale, tracking, prediction, goal_i,
+                                speed_limit_m_s=limit), **s.localize.log_fields()})
+        amcl = s.localize.amcl is not None  # with a localizer, tick.pose is in the map frame
         self._rec.on_tick(tick=tick, command=command, truth_sample=world_now, truth=truth,
                           plan=plan, tracking=tracking, prediction=prediction,
                           perceptions=(perception, scan), speed_scale=s.avoid.speed_scale,
-                          speed_limit_m_s=limit, goal_xy=goal)
+                          speed_limit_m_s=limit, goal_xy=goal,
+                          odom_pose3=tuple(s.localize.odom_pose) if amcl else None,
+                          localized_pose3=tick.pose3 if amcl else None)
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,

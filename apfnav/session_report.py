@@ -10,6 +10,7 @@ goal at the end).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -52,7 +53,22 @@ def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int
                                  "track_id": prediction.track_id,
                                  "probability": prediction.probability}),
         "collisions": collisions,
-        "movers_true": [[int(m[0]), m[1], m[2], m[5]] for m in truth.movers],
+        "movers_true": [[int(m.id), m.x_m, m.y_m, m.radius_m] for m in truth.movers],
+    }
+
+
+def link_down_record(tick: Tick, command: Command, collisions: int,
+                     goal_index: int) -> dict[str, Any]:
+    """The ``log.jsonl`` line of a tick whose link was down (the pipeline paused): the
+    same keys as :func:`log_record`, nothing sensed, the wheels commanded to stop,
+    plus ``link`` (the link state), so the log still has one line per tick."""
+    return {
+        "t": tick.t_s, "pose_true": None,
+        "pose_odom": [tick.pose.x_m, tick.pose.y_m, tick.pose.theta_rad],
+        "cmd": [command.v_m_s, command.omega_rad_s], "cmd_source": command.source,
+        "speed_scale": 1.0, "speed_limit_m_s": None, "waypoint": None,
+        "goal_index": goal_index, "tracks": [], "predicted_collision": None,
+        "collisions": collisions, "movers_true": [], "link": tick.link.value,
     }
 
 
@@ -132,6 +148,9 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "safety_stops": stages.safety.monitor.stats.triggers["stop"],
         "safety": stages.safety.monitor.stats.as_dict(),
         "anticipation_limited_ticks": stages.anticipate.limits,
+        "looks": (dataclasses.asdict(stages.anticipate.looker.stats)
+                  if stages.anticipate.looker is not None
+                  else {"looks": 0, "abandoned": 0, "ticks": 0}),
         "driver": parts.driver_name,
         "ground_truth": ground_truth,
         "link_lost": link_lost,

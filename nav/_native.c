@@ -282,47 +282,234 @@ static inline int ukey(float u)
 static const int DX[8] = {1, -1, 0, 0, 1, 1, -1, -1};
 static const int DY[8] = {0, 0, 1, -1, 1, -1, 1, -1};
 
+/* ---------------------------------------------------------------------------
+ * Supercover line (Dedu, "Bresenham-based supercover line algorithm"): every
+ * cell whose closed square meets the segment between the two cell centres, both
+ * side cells where it crosses a corner exactly. The one walk of the module:
+ * sc_walk calls visit(ctx, x, y) for each cell in order and stops (returning 0)
+ * as soon as a visit returns 0; 1 when the walk completed. The visitors below
+ * are static, so the compiler inlines them into their callers' copies. */
+typedef int (*sc_visit)(void *ctx, int x, int y);
+
+static inline int sc_walk(int x0, int y0, int x1, int y1, sc_visit visit, void *ctx)
+{
+#define SCV(cx, cy) do { if (!visit(ctx, (cx), (cy))) return 0; } while (0)
+    int x = x0, y = y0;
+    int dx = x1 - x0, dy = y1 - y0;
+    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
+    dx = abs(dx); dy = abs(dy);
+    long ddx = 2L * dx, ddy = 2L * dy;
+    SCV(x, y);
+    if (ddx >= ddy) {
+        long err = dx, errprev = dx;
+        for (int i = 0; i < dx; i++) {
+            x += xs; err += ddy;
+            if (err > ddx) {
+                y += ys; err -= ddx;
+                if (err + errprev < ddx) SCV(x, y - ys);
+                else if (err + errprev > ddx) SCV(x - xs, y);
+                else { SCV(x, y - ys); SCV(x - xs, y); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    } else {
+        long err = dy, errprev = dy;
+        for (int i = 0; i < dy; i++) {
+            y += ys; err += ddx;
+            if (err > ddy) {
+                x += xs; err -= ddy;
+                if (err + errprev < ddy) SCV(x - xs, y);
+                else if (err + errprev > ddy) SCV(x, y - ys);
+                else { SCV(x - xs, y); SCV(x, y - ys); }
+            }
+            SCV(x, y);
+            errprev = err;
+        }
+    }
+#undef SCV
+    return 1;
+}
+
+/* visitor: stop at a blocked cell or one outside the grid; optionally track the
+ * minimum of a float field over the cells */
+typedef struct { const unsigned char *B; const float *V; int H, W; double m; } ScFree;
+
+static int sc_visit_free(void *ctx, int x, int y)
+{
+    ScFree *c = (ScFree *)ctx;
+    if (x < 0 || y < 0 || x >= c->W || y >= c->H || c->B[(size_t)y * c->W + x]) return 0;
+    if (c->V && c->V[(size_t)y * c->W + x] < c->m) c->m = c->V[(size_t)y * c->W + x];
+    return 1;
+}
+
+/* 1 when the supercover line from (x0, y0) to (x1, y1) meets no blocked cell */
+static int sc_free(const unsigned char *B, int H, int W, int x0, int y0, int x1, int y1)
+{
+    ScFree c = {B, NULL, H, W, 0.0};
+    return sc_walk(x0, y0, x1, y1, sc_visit_free, &c);
+}
+
+/* visitor: append the cell to a buffer of (x, y) pairs */
+typedef struct { int *buf; int n; } ScCells;
+
+static int sc_visit_collect(void *ctx, int x, int y)
+{
+    ScCells *c = (ScCells *)ctx;
+    c->buf[2 * c->n] = x;
+    c->buf[2 * c->n + 1] = y;
+    c->n++;
+    return 1;
+}
+
+/* Supercover cells of a segment into buf (capacity 2 (|dx| + |dy|) + 2); count. */
+static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
+{
+    ScCells c = {buf, 0};
+    sc_walk(x0, y0, x1, y1, sc_visit_collect, &c);
+    return c.n;
+}
+
+/* line_min(blocked u8, vals f32 or None, H, W, x0, y0, x1, y1): -1.0 if the line
+ * meets a blocked cell, else the minimum of vals over its cells (0.0 without vals). */
+static PyObject *py_line_min(PyObject *self, PyObject *args)
+{
+    Py_buffer blk;
+    PyObject *valsobj;
+    int H, W, x0, y0, x1, y1;
+    if (!PyArg_ParseTuple(args, "y*Oiiiiii", &blk, &valsobj, &H, &W, &x0, &y0, &x1, &y1))
+        return NULL;
+    Py_buffer vb;
+    const float *V = NULL;
+    if (valsobj != Py_None) {
+        if (PyObject_GetBuffer(valsobj, &vb, PyBUF_SIMPLE) < 0) {
+            PyBuffer_Release(&blk);
+            return NULL;
+        }
+        V = (const float *)vb.buf;
+    }
+    ScFree c = {(const unsigned char *)blk.buf, V, H, W, INFINITY};
+    int ok = sc_walk(x0, y0, x1, y1, sc_visit_free, &c);
+    if (V) PyBuffer_Release(&vb);
+    PyBuffer_Release(&blk);
+    if (!ok) return PyFloat_FromDouble(-1.0);
+    return PyFloat_FromDouble(V ? c.m : 0.0);
+}
+
+
 /* Per-cell search record, packed so one cache line serves four cells. */
 typedef struct {
     int s;   /* state relative to base = 4*sid (see above) */
     float b; /* min of U on the tree path from the seed (bottleneck) */
     int sad; /* the cell where that minimum is attained */
     int nx;  /* next cell in the same bucket */
+    int par; /* flood-tree parent (-1 at the seeds): the widest path is read off it */
 } Rec;
 
-/* heads must be NB ints, all -1 on entry; they are all -1 again on return. */
-static PyObject *py_flood(PyObject *self, PyObject *args)
+typedef struct { int *a; int n, cap; } IVec;
+
+static int ivec_push(IVec *v, int x)
 {
-    Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
-    int H, W, within, sid, ax, ay, bx, by, MARG;
-    double g, gamma, dmin, capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*id", &blk, &dbuf, &H, &W, &allow,
-                          &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by, &g,
-                          &gamma, &dmin, &occb, &tilb, &MARG, &capd))
-        return NULL;
-    /* lazy distance tiles: tiles[t] = 0 until tile t of D is computed */
-    const unsigned char *OC = (const unsigned char *)occb.buf;
-    unsigned char *TS = (unsigned char *)tilb.buf;
-    const int TCOLS = (W + TILE - 1) / TILE;
-    const float CAP = (float)capd;
-    int *SCR = tile_scratch(MARG);
-    if (!SCR) {
-        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
-        PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
-        PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
-        return PyErr_NoMemory();
+    if (v->n == v->cap) {
+        int nc = v->cap ? 2 * v->cap : 256;
+        int *na = (int *)realloc(v->a, sizeof(int) * (size_t)nc);
+        if (!na) return -1;
+        v->a = na; v->cap = nc;
     }
-    int *usedb = (int *)used.buf; /* buckets that were made non-empty (NB ints) */
-    int nused = 0;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    const float *D = (const float *)dbuf.buf;
-    /* owner[i] = id of the last search whose cluster took cell i; with within >= 0
-     * a search may only use cells whose owner id is >= within (the parent's cluster:
-     * every search since the parent ran inside the parent's subtree). */
-    int *A = (int *)allow.buf;
-    Rec *R = (Rec *)recs.buf;
-    int *head = (int *)heads.buf;
-    int *out = (int *)vis.buf;
+    v->a[v->n++] = x;
+    return 0;
+}
+
+/* Shortest route inside a cluster: A* with integer steps 5 (axial) and 7
+ * (diagonal, no corner cutting) over the cells whose owner is sid (the cells the
+ * search popped), from s to t, and the consistent heuristic 5 max + 2 min of |dx|,
+ * |dy|; Dial's bucket queue (16 circular LIFO buckets, as py_astar57). It reuses
+ * the popped cells' search records, whose fields the flood no longer needs: nx
+ * holds the cost g, b (its bits) the route parent, sad the stamp -(sid + 2) that
+ * marks g as valid for this search (no O(N) initialisation, no extra memory).
+ * Writes the cells s..t into buf and returns their count; -1 if t is not reached
+ * (not expected: both are in the cluster), -2 out of memory. */
+static inline int rt_par(const Rec *r) { int v; memcpy(&v, &r->b, sizeof v); return v; }
+static inline void rt_set_par(Rec *r, int v) { memcpy(&r->b, &v, sizeof v); }
+
+static int cluster_route(const unsigned char *B, int H, int W, const int *A, int sid, Rec *R,
+                         int s, int t, int *buf, IVec *bk)
+{
+    const int tx = t % W, ty = t / W, stamp = -(sid + 2);
+#define HR(x, y) (abs(tx - (x)) > abs(ty - (y)) ? 5 * abs(tx - (x)) + 2 * abs(ty - (y)) \
+                                               : 5 * abs(ty - (y)) + 2 * abs(tx - (x)))
+    for (int k = 0; k < 16; k++) bk[k].n = 0;
+    R[s].nx = 0; rt_set_par(&R[s], -1); R[s].sad = stamp;
+    long f = HR(s % W, s / W);
+    int open = 1, reached = 0;
+    if (ivec_push(&bk[f & 15], s)) return -2;
+    while (open > 0) {
+        IVec *b = &bk[f & 15];
+        if (b->n == 0) { f++; continue; }
+        int i = b->a[--b->n];
+        open--;
+        int x = i % W, y = i / W;
+        if ((long)R[i].nx + HR(x, y) != f) continue; /* stale entry */
+        if (i == t) { reached = 1; break; }
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (A[j] != sid || B[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            int ng = R[i].nx + (k >= 4 ? 7 : 5);
+            if (R[j].sad != stamp || ng < R[j].nx) {
+                R[j].nx = ng; rt_set_par(&R[j], i); R[j].sad = stamp;
+                if (ivec_push(&bk[(ng + HR(nx, ny)) & 15], j)) return -2;
+                open++;
+            }
+        }
+    }
+#undef HR
+    if (!reached) return -1;
+    int n = 0;
+    for (int c = t; c >= 0; c = rt_par(&R[c])) buf[n++] = c;
+    for (int l = 0, r = n - 1; l < r; l++, r--) { int v = buf[l]; buf[l] = buf[r]; buf[r] = v; }
+    return n;
+}
+
+/* Everything one flood reads and writes (see py_flood for the buffers). */
+typedef struct {
+    const unsigned char *B;  /* blocked, H*W */
+    float *D;                /* potential distance (lazy tiles), H*W */
+    int H, W;
+    int *A;                  /* owner ids, H*W */
+    Rec *R;                  /* records, H*W */
+    int *head, *usedb;       /* NB bucket heads (all -1), used-bucket list */
+    int *out;                /* visited cells, H*W */
+    int *CH;                 /* optional: the widest path read off the trees, H*W */
+    const unsigned char *OC; /* occupied (for the lazy tiles) */
+    unsigned char *TS;       /* tile flags, NULL = D complete */
+    int MARG;
+    float CAP;
+    int *SCR;                /* tile scratch */
+    int shortest;            /* chain = the shortest route inside the cluster (cluster_route) */
+    double relax;            /* with shortest: route cells down to t* - relax |t*| (0: t*) */
+} Flood;
+
+/* first: index of the midpoint in the chain (-1: none) */
+typedef struct { int found, mid, nvis, nchain, first; double tstar; } FloodOut;
+
+/* One bidirectional descending flood from a = (ax, ay) and b = (bx, by) with
+ * search id sid, restricted to owner >= within when within >= 0. heads must be
+ * all -1 on entry; they are all -1 again on return. */
+static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx, int by,
+                           double g, double gamma, double dmin)
+{
+    const unsigned char *B = F->B, *OC = F->OC;
+    float *D = F->D;
+    const int H = F->H, W = F->W, MARG = F->MARG, TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = F->CAP;
+    unsigned char *TS = F->TS;
+    int *SCR = F->SCR, *A = F->A, *head = F->head, *usedb = F->usedb, *out = F->out;
+    int *CH = F->CH;
+    Rec *R = F->R;
+    int nused = 0, nchain = 0;
     const int base = 4 * sid;
     int nvis = 0, found = 0, mid = -1;
     double tstar = INFINITY;
@@ -330,18 +517,18 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     int hi = -1; /* highest bucket ever filled: the scan for the next cell starts there */
     const float fg = (float)g, fgam = (float)gamma, fdmin = (float)dmin;
     const int offs[8] = {1, -1, W, -W, W + 1, -W + 1, W - 1, -W - 1};
-
-    Py_BEGIN_ALLOW_THREADS
     int ia = ay * W + ax, ib = by * W + bx;
     R[ia].s = base + 2;
     R[ib].s = base + 3;
     R[ia].b = R[ib].b = INFINITY;
     R[ia].sad = R[ib].sad = -1;
+    R[ia].par = R[ib].par = -1;
     A[ia] = A[ib] = sid;
     out[nvis++] = ia;
     out[nvis++] = ib;
     int seeds[2] = {ia, ib};
-    int i = -1, side = 0;
+    int i = -1, side = 0, ca = -1, cb = -1; /* ca, cb: the contact cells of a's, b's side */
+    int stopq = 0; /* after the contact (relax > 0): the lowest bucket still flooded */
     for (int step = 0;; step++) {
         if (step < 2) {
             i = seeds[step];
@@ -350,6 +537,7 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             if (cur > hi) cur = hi;
             while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
+            if (found && cur < stopq) break; /* relaxed cluster complete */
             i = head[cur];
             head[cur] = R[i].nx;
             side = R[i].s - base; /* 0 or 1: frontier side */
@@ -387,99 +575,107 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
             if (q > hi) hi = q;
             if (head[q] < 0) usedb[nused++] = q;
             R[j].s = base + side;
+            R[j].par = i;
             R[j].nx = head[q];
             head[q] = j;
         }
-        if (hit >= 0) {
+        if (hit >= 0 && !found) {
             found = 1;
             if (step < 2) { mid = -1; tstar = INFINITY; }
             else if (bi <= R[hit].b) { tstar = bi; mid = sadi; }
             else { tstar = R[hit].b; mid = R[hit].sad; }
+            ca = side == 0 ? i : hit;
+            cb = side == 0 ? hit : i;
+            if (F->relax > 0 && CH && F->shortest && mid >= 0) {
+                /* go on flooding down to t* - relax |t*|: the route may use those cells */
+                stopq = ukey((float)(tstar - F->relax * fabs(tstar)));
+                continue;
+            }
             break;
         }
     }
     for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
+    int first = -1;
+    if (found && CH && F->shortest && mid >= 0) {
+        /* the route: the shortest 5-7 path a -> b inside the cluster (the cells this
+         * search popped, all with U >= t* up to the bucket resolution): a widest path
+         * too, so its own minimum of U is the threshold t* and its argmin a saddle --
+         * chain_refine_core takes that as the first midpoint (first = -1) */
+        IVec bk[16];
+        memset(bk, 0, sizeof(bk));
+        int n1 = cluster_route(B, H, W, A, sid, R, ay * W + ax, by * W + bx, CH, bk);
+        for (int k = 0; k < 16; k++) free(bk[k].a);
+        if (n1 > 0) { nchain = n1; first = 0; }
+    }
+    if (found && CH && first < 0) {
+        /* the tree route: a's tree from its contact cell back to a (reversed), then
+         * b's tree from its contact cell to b: every step is a flood move, so the
+         * chain is an 8-connected path without corner cutting */
+        nchain = 0;
+        for (int c = ca; c >= 0; c = R[c].par) CH[nchain++] = c;
+        for (int l = 0, r = nchain - 1; l < r; l++, r--) {
+            int t = CH[l]; CH[l] = CH[r]; CH[r] = t;
+        }
+        for (int c = cb; c >= 0; c = R[c].par) CH[nchain++] = c;
+        for (int k = 0; k < nchain && mid >= 0; k++) if (CH[k] == mid) { first = k; break; }
+    }
+    if (first == 0) first = -1; /* shortest route: chain_refine_core finds its saddle */
+    FloodOut o = {found, mid, nvis, nchain, first, tstar};
+    return o;
+}
+
+/* heads must be NB ints, all -1 on entry; they are all -1 again on return.
+ * owner[i] = id of the last search whose cluster took cell i; with within >= 0 a
+ * search may only use cells whose owner id is >= within (the parent's cluster:
+ * every search since the parent ran inside the parent's subtree). */
+static PyObject *py_flood(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, allow, recs, heads, vis, used, occb, tilb;
+    PyObject *chainobj, *routeobj = Py_None;
+    int H, W, within, sid, ax, ay, bx, by, MARG;
+    double g, gamma, dmin, capd, relax = 0.0;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*iw*iw*w*w*iiiidddy*w*idO|Od", &blk, &dbuf, &H, &W,
+                          &allow, &within, &recs, &sid, &heads, &used, &vis, &ax, &ay, &bx, &by,
+                          &g, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &chainobj, &routeobj,
+                          &relax))
+        return NULL;
+    /* optional output: a route a..b through the cluster (see flood_core) */
+    Py_buffer chb;
+    int *CH = NULL;
+    if (chainobj != Py_None) {
+        if (PyObject_GetBuffer(chainobj, &chb, PyBUF_WRITABLE) < 0) {
+            PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+            PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+            PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+            return NULL;
+        }
+        CH = (int *)chb.buf;
+    }
+    /* optional flag (truthy): the chain is then the shortest route inside the
+     * cluster (cluster_route), else the tree paths */
+    int shortest = routeobj != Py_None && CH && PyObject_IsTrue(routeobj) == 1;
+    int *SCR = tile_scratch(MARG);
+    if (!SCR) {
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+        PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
+        PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+        if (CH) PyBuffer_Release(&chb);
+        return PyErr_NoMemory();
+    }
+    Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
+               (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf, CH,
+               (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
+               (float)capd, SCR, shortest, relax};
+    FloodOut o;
+    Py_BEGIN_ALLOW_THREADS
+    o = flood_core(&F, within, sid, ax, ay, bx, by, g, gamma, dmin);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&vis);
     PyBuffer_Release(&used); PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
     free(SCR);
-    return Py_BuildValue("iidi", found, mid, tstar, nvis);
-}
-
-/* ---------------------------------------------------------------------------
- * Supercover line (Dedu): every cell whose closed square meets the segment
- * between the two cell centres, both side cells where it crosses a corner. */
-static PyObject *py_line_min(PyObject *self, PyObject *args)
-{
-    Py_buffer blk;
-    PyObject *valsobj;
-    int H, W, x0, y0, x1, y1;
-    if (!PyArg_ParseTuple(args, "y*Oiiiiii", &blk, &valsobj, &H, &W, &x0, &y0, &x1, &y1))
-        return NULL;
-    Py_buffer vb;
-    const float *V = NULL;
-    if (valsobj != Py_None) {
-        if (PyObject_GetBuffer(valsobj, &vb, PyBUF_SIMPLE) < 0) {
-            PyBuffer_Release(&blk);
-            return NULL;
-        }
-        V = (const float *)vb.buf;
-    }
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    double m = INFINITY;
-    int bad = 0;
-#define VISIT(cx, cy)                                                                      \
-    do {                                                                                   \
-        int _x = (cx), _y = (cy);                                                          \
-        if (_x < 0 || _y < 0 || _x >= W || _y >= H || B[_y * W + _x]) { bad = 1; goto done; } \
-        if (V && V[_y * W + _x] < m) m = V[_y * W + _x];                                   \
-    } while (0)
-    {
-        int x = x0, y = y0;
-        int dx = x1 - x0, dy = y1 - y0;
-        int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-        dx = abs(dx); dy = abs(dy);
-        long ddx = 2L * dx, ddy = 2L * dy;
-        VISIT(x, y);
-        if (ddx >= ddy) {
-            long err = dx, errprev = dx;
-            for (int i = 0; i < dx; i++) {
-                x += xs;
-                err += ddy;
-                if (err > ddx) {
-                    y += ys;
-                    err -= ddx;
-                    if (err + errprev < ddx) VISIT(x, y - ys);
-                    else if (err + errprev > ddx) VISIT(x - xs, y);
-                    else { VISIT(x, y - ys); VISIT(x - xs, y); }
-                }
-                VISIT(x, y);
-                errprev = err;
-            }
-        } else {
-            long err = dy, errprev = dy;
-            for (int i = 0; i < dy; i++) {
-                y += ys;
-                err += ddx;
-                if (err > ddy) {
-                    x += xs;
-                    err -= ddy;
-                    if (err + errprev < ddy) VISIT(x - xs, y);
-                    else if (err + errprev > ddy) VISIT(x, y - ys);
-                    else { VISIT(x - xs, y); VISIT(x, y - ys); }
-                }
-                VISIT(x, y);
-                errprev = err;
-            }
-        }
-    }
-done:
-#undef VISIT
-    if (V) PyBuffer_Release(&vb);
-    PyBuffer_Release(&blk);
-    if (bad) return PyFloat_FromDouble(-1.0);
-    return PyFloat_FromDouble(V ? m : 0.0);
+    if (CH) PyBuffer_Release(&chb);
+    return Py_BuildValue("iidiii", o.found, o.mid, o.tstar, o.nvis, o.nchain, o.first);
 }
 
 /* ---------------------------------------------------------------------------
@@ -735,94 +931,6 @@ static PyObject *py_block_reduce(PyObject *self, PyObject *args)
 }
 
 /* ---------------------------------------------------------------------------
- * Supercover walk shared by the line tests below (same cells as py_line_min). */
-static int sc_free(const unsigned char *B, int H, int W, int x0, int y0, int x1, int y1)
-{
-#define SCV(cx, cy)                                                                      \
-    do {                                                                                 \
-        int _x = (cx), _y = (cy);                                                        \
-        if (_x < 0 || _y < 0 || _x >= W || _y >= H || B[_y * W + _x]) return 0;          \
-    } while (0)
-    int x = x0, y = y0;
-    int dx = x1 - x0, dy = y1 - y0;
-    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-    dx = abs(dx); dy = abs(dy);
-    long ddx = 2L * dx, ddy = 2L * dy;
-    SCV(x, y);
-    if (ddx >= ddy) {
-        long err = dx, errprev = dx;
-        for (int i = 0; i < dx; i++) {
-            x += xs; err += ddy;
-            if (err > ddx) {
-                y += ys; err -= ddx;
-                if (err + errprev < ddx) SCV(x, y - ys);
-                else if (err + errprev > ddx) SCV(x - xs, y);
-                else { SCV(x, y - ys); SCV(x - xs, y); }
-            }
-            SCV(x, y);
-            errprev = err;
-        }
-    } else {
-        long err = dy, errprev = dy;
-        for (int i = 0; i < dy; i++) {
-            y += ys; err += ddx;
-            if (err > ddy) {
-                x += xs; err -= ddy;
-                if (err + errprev < ddy) SCV(x - xs, y);
-                else if (err + errprev > ddy) SCV(x, y - ys);
-                else { SCV(x - xs, y); SCV(x, y - ys); }
-            }
-            SCV(x, y);
-            errprev = err;
-        }
-    }
-#undef SCV
-    return 1;
-}
-
-/* Supercover cells of a segment into buf (capacity 2 (|dx| + |dy|) + 2); count. */
-static int sc_cells(int x0, int y0, int x1, int y1, int *buf)
-{
-    int n = 0;
-#define SCP(cx, cy) do { buf[2 * n] = (cx); buf[2 * n + 1] = (cy); n++; } while (0)
-    int x = x0, y = y0;
-    int dx = x1 - x0, dy = y1 - y0;
-    int xs = dx < 0 ? -1 : 1, ys = dy < 0 ? -1 : 1;
-    dx = abs(dx); dy = abs(dy);
-    long ddx = 2L * dx, ddy = 2L * dy;
-    SCP(x, y);
-    if (ddx >= ddy) {
-        long err = dx, errprev = dx;
-        for (int i = 0; i < dx; i++) {
-            x += xs; err += ddy;
-            if (err > ddx) {
-                y += ys; err -= ddx;
-                if (err + errprev < ddx) SCP(x, y - ys);
-                else if (err + errprev > ddx) SCP(x - xs, y);
-                else { SCP(x, y - ys); SCP(x - xs, y); }
-            }
-            SCP(x, y);
-            errprev = err;
-        }
-    } else {
-        long err = dy, errprev = dy;
-        for (int i = 0; i < dy; i++) {
-            y += ys; err += ddx;
-            if (err > ddy) {
-                x += xs; err -= ddy;
-                if (err + errprev < ddy) SCP(x - xs, y);
-                else if (err + errprev > ddy) SCP(x, y - ys);
-                else { SCP(x - xs, y); SCP(x, y - ys); }
-            }
-            SCP(x, y);
-            errprev = err;
-        }
-    }
-#undef SCP
-    return n;
-}
-
-/* ---------------------------------------------------------------------------
  * Exact minimum clearance of a polyline without a full EDT:
  * path_clearance(occ u8, approx f32, H, W, pts i32[2K], K) -> float
  * = min over the supercover cells of every segment of the Euclidean distance
@@ -986,6 +1094,44 @@ static int densify_c(const unsigned char *B, int H, int W, const int *in, int n,
     return m;
 }
 
+/* drop_redundant, then passes x (densify, drop_redundant) of the K points P into
+ * a newly allocated buffer *res (caller frees); returns the count, -1 when out of
+ * memory, -2 on a buffer overflow. */
+static int smooth_core(const unsigned char *B, int H, int W, const int *P, int K, double spacing,
+                       int passes, int **res)
+{
+    /* capacity: densify emits at most floor(len / spacing) + 1 points per segment;
+     * densified points are rounded to cells, so later passes may be a little
+     * longer: generous capacity, and densify_c checks it (-1 = overflow). */
+    double total = 0.0;
+    for (int s = 0; s + 1 < K; s++)
+        total += hypot((double)(P[2 * s + 2] - P[2 * s]), (double)(P[2 * s + 3] - P[2 * s + 1]));
+    size_t cap = 2 * (size_t)(total / spacing) + 4 * (size_t)K + 64;
+    int *a = (int *)malloc(sizeof(int) * 2 * cap), *b = (int *)malloc(sizeof(int) * 2 * cap);
+    *res = NULL;
+    if (!a || !b) { free(a); free(b); return -1; }
+    int n = drop_red(B, H, W, P, K, a);
+    for (int p = 0; p < passes; p++) {
+        int m = densify_c(B, H, W, a, n, spacing, b, cap);
+        if (m < 0) { free(a); free(b); return -2; }
+        n = drop_red(B, H, W, b, m, a);
+    }
+    free(b);
+    *res = a;
+    return n;
+}
+
+static PyObject *pairs_list(const int *a, int n)
+{
+    PyObject *lst = PyList_New(n);
+    for (int k = 0; lst && k < n; k++) {
+        PyObject *t = Py_BuildValue("(ii)", a[2 * k], a[2 * k + 1]);
+        if (!t) { Py_DECREF(lst); return NULL; }
+        PyList_SET_ITEM(lst, k, t);
+    }
+    return lst;
+}
+
 static PyObject *py_smooth(PyObject *self, PyObject *args)
 {
     Py_buffer blk, pts;
@@ -993,48 +1139,341 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
     double spacing;
     if (!PyArg_ParseTuple(args, "y*iiy*idi", &blk, &H, &W, &pts, &K, &spacing, &passes))
         return NULL;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    const int *P = (const int *)pts.buf;
-    /* capacity: densify emits at most floor(len / spacing) + 1 points per segment */
-    double total = 0.0;
-    for (int s = 0; s + 1 < K; s++)
-        total += hypot((double)(P[2 * s + 2] - P[2 * s]), (double)(P[2 * s + 3] - P[2 * s + 1]));
-    if (!(spacing >= 0.5)) {
+    if (!(spacing >= 0.5) || K < 1) {
         PyBuffer_Release(&blk); PyBuffer_Release(&pts);
-        PyErr_SetString(PyExc_ValueError, "smooth: spacing must be >= 0.5 cells");
+        PyErr_SetString(PyExc_ValueError, K < 1 ? "smooth needs >= 1 point"
+                                                : "smooth: spacing must be >= 0.5 cells");
         return NULL;
     }
-    /* densified points are rounded to cells, so later passes may be a little
-     * longer: generous capacity, and densify_c checks it (-1 = overflow). */
-    size_t cap = 2 * (size_t)(total / spacing) + 4 * (size_t)K + 64;
-    int *a = (int *)malloc(sizeof(int) * 2 * cap), *b = (int *)malloc(sizeof(int) * 2 * cap);
-    if (!a || !b || K < 1) {
-        free(a); free(b);
-        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
-        if (K < 1) { PyErr_SetString(PyExc_ValueError, "smooth needs >= 1 point"); return NULL; }
-        return PyErr_NoMemory();
-    }
-    int n, over = 0;
+    int *a = NULL, n;
     Py_BEGIN_ALLOW_THREADS
-    n = drop_red(B, H, W, P, K, a);
-    for (int p = 0; p < passes; p++) {
-        int m = densify_c(B, H, W, a, n, spacing, b, cap);
-        if (m < 0) { over = 1; break; }
-        n = drop_red(B, H, W, b, m, a);
-    }
+    n = smooth_core((const unsigned char *)blk.buf, H, W, (const int *)pts.buf, K, spacing,
+                    passes, &a);
     Py_END_ALLOW_THREADS
-    if (over) {
-        free(a); free(b);
-        PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    if (n == -1) return PyErr_NoMemory();
+    if (n == -2) {
         PyErr_SetString(PyExc_RuntimeError, "smooth: point buffer overflow");
         return NULL;
     }
-    PyObject *lst = PyList_New(n);
-    for (int k = 0; lst && k < n; k++)
-        PyList_SET_ITEM(lst, k, Py_BuildValue("(ii)", a[2 * k], a[2 * k + 1]));
-    free(a); free(b);
-    PyBuffer_Release(&blk); PyBuffer_Release(&pts);
+    PyObject *lst = pairs_list(a, n);
+    free(a);
     return lst;
+}
+
+/* ---------------------------------------------------------------------------
+ * plan_tree: the whole fine stage of the midpoint planner's "tree" refinement in
+ * one call (nav/midpoint.py, MidpointPlanner._refine_tree: same operations).
+ * plan_tree(blocked u8, D f32, H, W, owner i32, records, heads, used, visited,
+ *           chain i32[H*W], pts i32[2K], K, sid0, g_scale, g_fixed, gamma, dmin,
+ *           occ u8, tiles u8, margin, cap, spacing, passes, shortest, relax)
+ *   -> (status, points bytes (int32 x, y pairs), midpoints [(x, y)], n_searches, n_ids,
+ *       length)
+ * For each consecutive pair of pts without line of sight: one flood (search id
+ * sid0, sid0 + 1, ...) that returns a route through its midpoint (shortest: the
+ * shortest route inside its cluster, cluster_route; else the flood-tree paths),
+ * then the recursion along it
+ * (chain_refine_core); the pair is replaced by the waypoints found. Then, with
+ * passes >= 0, smooth_core. status 0 = done, 1 = a pair is not connected; length =
+ * the polyline length of the points (cells, summed in order). */
+static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
+                              double gscale, double gfixed, double gamma, double dmin,
+                              const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
+                              int *SCR, int *OP, int *OM, int *stk, int first, int *np_out,
+                              int *nm_out);
+typedef struct { int *a; int n, cap; } PVec; /* (x, y) pairs */
+
+static int pvec_push(PVec *v, int x, int y)
+{
+    if (v->n == v->cap) {
+        int nc = v->cap ? 2 * v->cap : 64;
+        int *na = (int *)realloc(v->a, sizeof(int) * 2 * (size_t)nc);
+        if (!na) return -1;
+        v->a = na; v->cap = nc;
+    }
+    v->a[2 * v->n] = x; v->a[2 * v->n + 1] = y; v->n++;
+    return 0;
+}
+
+static PyObject *py_plan_tree(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb;
+    int H, W, K, sid0, MARG, passes, shortest;
+    double gscale, gfixed, gamma, dmin, capd, spacing, relax;
+    if (!PyArg_ParseTuple(args, "y*w*iiw*w*w*w*w*w*y*iiddddy*w*iddipd", &blk, &dbuf, &H, &W,
+                          &allow, &recs, &heads, &used, &vis, &chn, &pts, &K, &sid0, &gscale,
+                          &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd, &spacing,
+                          &passes, &shortest, &relax))
+        return NULL;
+    int *SCR = tile_scratch(MARG);
+    /* per-chain scratch (path and midpoint indices, recursion stack), grown as needed */
+    int *OP = NULL, *OM = NULL, *stk = NULL, ccap = 0;
+    PVec out = {NULL, 0, 0}, mids = {NULL, 0, 0};
+    int status = 0, nsearch = 0, nids = 0, oom = 0, nsm = 0;
+    int *sm = NULL;
+    if (!SCR || K < 1 || !(spacing >= 0.5)) {
+        oom = 1;
+        goto end;
+    }
+    {
+        Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
+                   (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
+                   (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
+                   MARG, (float)capd, SCR, shortest, relax};
+        const int *P = (const int *)pts.buf;
+        const int *C = (const int *)chn.buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (int k = 0; k < K && !oom && !status; k++) {
+            int px = P[2 * k], py = P[2 * k + 1];
+            if (pvec_push(&out, px, py)) { oom = 1; break; }
+            if (k + 1 == K) break;
+            int qx = P[2 * k + 2], qy = P[2 * k + 3];
+            if (sc_free(F.B, H, W, px, py, qx, qy)) continue;
+            double g = gfixed > 0 ? gfixed : gscale * hypot((double)(qx - px), (double)(qy - py));
+            FloodOut o = flood_core(&F, -1, sid0 + nids, px, py, qx, qy, g, gamma, dmin);
+            nids++;
+            nsearch++;
+            if (!o.found) { status = 1; break; }
+            if (o.nchain > ccap) {
+                ccap = 2 * o.nchain;
+                free(OP); free(OM); free(stk);
+                OP = (int *)malloc(sizeof(int) * (size_t)ccap);
+                OM = (int *)malloc(sizeof(int) * (size_t)ccap);
+                stk = (int *)malloc(sizeof(int) * 2 * (size_t)(ccap + 2));
+                if (!OP || !OM || !stk) { oom = 1; break; }
+            }
+            int np, nm;
+            chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
+                              F.TS, MARG, F.CAP, SCR, OP, OM, stk, o.first, &np, &nm);
+            for (int t = 1; t + 1 < np && !oom; t++)
+                oom = pvec_push(&out, C[OP[t]] % W, C[OP[t]] / W) != 0;
+            for (int t = 0; t < nm && !oom; t++)
+                oom = pvec_push(&mids, C[OM[t]] % W, C[OM[t]] / W) != 0;
+        }
+        /* a start that sees its goal is the straight segment, not smoothed (as
+         * MidpointPlanner._iter: densify + drop could bend it) */
+        if (!oom && !status && passes >= 0 && !(K == 2 && nids == 0)) {
+            nsm = smooth_core(F.B, H, W, out.a, out.n, spacing, passes, &sm);
+            if (nsm < 0) oom = 1;
+        }
+        Py_END_ALLOW_THREADS
+    }
+end:
+    free(SCR); free(OP); free(OM); free(stk);
+    PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
+    PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&used);
+    PyBuffer_Release(&vis); PyBuffer_Release(&chn); PyBuffer_Release(&pts);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb);
+    if (oom) {
+        free(out.a); free(mids.a); free(sm);
+        if (K < 1 || !(spacing >= 0.5)) {
+            PyErr_SetString(PyExc_ValueError, "plan_tree: needs >= 1 point, spacing >= 0.5");
+            return NULL;
+        }
+        return PyErr_NoMemory();
+    }
+    const int *fa = sm ? sm : out.a;
+    int fn = sm ? nsm : out.n;
+    double length = 0.0;
+    for (int k = 0; k + 1 < fn; k++)
+        length += hypot((double)(fa[2 * k + 2] - fa[2 * k]), (double)(fa[2 * k + 3] - fa[2 * k + 1]));
+    PyObject *lp = PyBytes_FromStringAndSize((const char *)fa, (Py_ssize_t)sizeof(int) * 2 * fn);
+    PyObject *lm = pairs_list(mids.a, mids.n);
+    free(out.a); free(mids.a); free(sm);
+    if (!lp || !lm) { Py_XDECREF(lp); Py_XDECREF(lm); return NULL; }
+    return Py_BuildValue("iNNiid", status, lp, lm, nsearch, nids, length);
+}
+
+/* ---------------------------------------------------------------------------
+ * Midpoint recursion along a widest path (the "tree" refinement of
+ * nav/midpoint.py). chain_refine(blocked u8, D f32, H, W, chain i32[L], L,
+ * g_scale, g_fixed, gamma, dmin, occ u8, tiles u8, margin, cap, out_path i32[L],
+ * out_mid i32[L]) -> (n_path, n_mid).
+ * chain: the cells (flat indices) of an 8-connected path a..b read off the flood
+ * trees of a threshold search. The region of every child search is that path: on
+ * a 1-D region the widest path between chain[i] and chain[j] is the chain itself,
+ * so the threshold search reduces to t* = min of U_ij over the interior cells and
+ * the midpoint to its argmin (first one on ties), with
+ *     U_ij(x) = g/|x - c_i| + g/|x - c_j| - gamma / max(D(x), dmin),
+ *     g = g_fixed if g_fixed > 0 else g_scale |c_i - c_j|   (as in the flood).
+ * Pairs are refined leftmost first until every consecutive pair sees each other
+ * (two consecutive chain cells always do: a flood move has no corner cutting).
+ * out_path: chain indices of the waypoints in path order (0 first, L-1 last);
+ * out_mid: chain indices of the midpoints in the order they were found.
+ * O(L) per recursion level. */
+/* The recursion along one chain (see above); stk holds 2 (L + 2) ints. */
+static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
+                              double gscale, double gfixed, double gamma, double dmin,
+                              const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
+                              int *SCR, int *OP, int *OM, int *stk, int first, int *np_out,
+                              int *nm_out)
+{
+    const int TCOLS = (W + TILE - 1) / TILE;
+    int np = 0, nm = 0, ns = 0;
+    const float fgam = (float)gamma, fdmin = (float)dmin;
+    OP[np++] = 0;
+    if (L > 1) { stk[ns++] = 0; stk[ns++] = L - 1; }
+    while (ns > 0) {
+        int j = stk[--ns], i = stk[--ns];
+        int pi = C[i], pj = C[j];
+        int px = pi % W, py = pi / W, qx = pj % W, qy = pj / W;
+        if (j == i + 1 || sc_free(B, H, W, px, py, qx, qy)) { OP[np++] = j; continue; }
+        float fg = gfixed > 0 ? (float)gfixed
+                              : (float)(gscale * hypot((double)(qx - px), (double)(qy - py)));
+        int best = -1;
+        float bu = INFINITY;
+        if (i == 0 && j == L - 1 && first > 0 && first < L - 1) {
+            best = first; /* the root search's own midpoint */
+            goto split;
+        }
+        for (int k = i + 1; k < j; k++) {
+            int c = C[k], y = c / W, x = c - y * W;
+            float dxa = (float)(x - px), dya = (float)(y - py);
+            float dxb = (float)(x - qx), dyb = (float)(y - qy);
+            ENSURE_TILE(x, y);
+            float Dv = D[c] > fdmin ? D[c] : fdmin;
+            float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                      fgam / Dv;
+            if (best < 0 || u < bu) { bu = u; best = k; }
+        }
+    split:
+        OM[nm++] = best;
+        /* leftmost first: (i, best) is popped before (best, j) */
+        stk[ns++] = best; stk[ns++] = j;
+        stk[ns++] = i; stk[ns++] = best;
+    }
+    *np_out = np;
+    *nm_out = nm;
+}
+
+static PyObject *py_chain_refine(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, dbuf, chn, occb, tilb, opath, omid;
+    int H, W, L, MARG;
+    double gscale, gfixed, gamma, dmin, capd;
+    int first;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iddddy*w*idw*w*i", &blk, &dbuf, &H, &W, &chn, &L,
+                          &gscale, &gfixed, &gamma, &dmin, &occb, &tilb, &MARG, &capd,
+                          &opath, &omid, &first))
+        return NULL;
+    int *SCR = tile_scratch(MARG);
+    int *stk = (int *)malloc(sizeof(int) * 2 * (size_t)(L + 2));
+    if (!SCR || !stk || L < 1) {
+        free(SCR); free(stk);
+        PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
+        PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
+        PyBuffer_Release(&omid);
+        if (L < 1) { PyErr_SetString(PyExc_ValueError, "chain_refine: empty chain"); return NULL; }
+        return PyErr_NoMemory();
+    }
+    int np = 0, nm = 0;
+    Py_BEGIN_ALLOW_THREADS
+    chain_refine_core((const unsigned char *)blk.buf, (float *)dbuf.buf, H, W,
+                      (const int *)chn.buf, L, gscale, gfixed, gamma, dmin,
+                      (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
+                      (float)capd, SCR, (int *)opath.buf, (int *)omid.buf, stk, first, &np,
+                      &nm);
+    Py_END_ALLOW_THREADS
+    free(SCR); free(stk);
+    PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&chn);
+    PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
+    PyBuffer_Release(&omid);
+    return Py_BuildValue("ii", np, nm);
+}
+
+/* ---------------------------------------------------------------------------
+ * theta_star(blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (length, n)
+ * Theta* (Nash, Daniel, Koenig & Felner 2007, "Theta*: any-angle path planning
+ * on grids"), the any-angle length reference of benchmarks/planner.py: A* over
+ * the 8-connected grid (no corner cutting) whose relaxation also tries the
+ * straight line from the parent of the expanded cell (line of sight = the
+ * supercover line, as in the planners), Euclidean heuristic, binary heap.
+ * Returns the polyline length (cells) and its vertices, or (-1, 0). */
+static PyObject *py_theta_star(PyObject *self, PyObject *args)
+{
+    Py_buffer blk, outp;
+    int H, W, sx, sy, gx, gy;
+    if (!PyArg_ParseTuple(args, "y*iiiiiiw*", &blk, &H, &W, &sx, &sy, &gx, &gy, &outp))
+        return NULL;
+    const unsigned char *B = (const unsigned char *)blk.buf;
+    int *out = (int *)outp.buf;
+    size_t N = (size_t)H * W;
+    double *gc = (double *)malloc(sizeof(double) * N);
+    int *par = (int *)malloc(sizeof(int) * N);
+    unsigned char *closed = (unsigned char *)calloc(N, 1);
+    size_t cap = 1024;
+    HNode *hp = (HNode *)malloc(sizeof(HNode) * cap);
+    if (!gc || !par || !closed || !hp) {
+        free(gc); free(par); free(closed); free(hp);
+        PyBuffer_Release(&blk); PyBuffer_Release(&outp);
+        return PyErr_NoMemory();
+    }
+    double cost = -1.0;
+    int npath = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
+    int n = 0, is = sy * W + sx, ig = gy * W + gx;
+    gc[is] = 0.0;
+    par[is] = is;
+    {
+        double h = hypot((double)(gx - sx), (double)(gy - sy));
+        HNode e = {h, h, is};
+        heap_push(hp, &n, e);
+    }
+    while (n > 0) {
+        HNode e = heap_pop(hp, &n);
+        int i = e.i;
+        if (closed[i]) continue;
+        closed[i] = 1;
+        if (i == ig) { cost = gc[i]; break; }
+        int x = i % W, y = i / W, pp = par[i], ppx = pp % W, ppy = pp / W;
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (B[j] || closed[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            double ng;
+            int pj;
+            if (pp != i && sc_free(B, H, W, ppx, ppy, nx, ny)) {
+                ng = gc[pp] + hypot((double)(nx - ppx), (double)(ny - ppy));
+                pj = pp;
+            } else {
+                ng = gc[i] + (k >= 4 ? 1.4142135623730951 : 1.0);
+                pj = i;
+            }
+            if (ng < gc[j]) {
+                gc[j] = ng;
+                par[j] = pj;
+                double h = hypot((double)(gx - nx), (double)(gy - ny));
+                if ((size_t)n + 1 > cap) {
+                    cap *= 2;
+                    HNode *nh = (HNode *)realloc(hp, sizeof(HNode) * cap);
+                    if (!nh) { cost = -2.0; n = 0; break; }
+                    hp = nh;
+                }
+                HNode ne = {ng + h, h, j};
+                heap_push(hp, &n, ne);
+            }
+        }
+    }
+    if (cost >= 0.0) {
+        int m = 1;
+        for (int i = ig; i != is; i = par[i]) m++;
+        npath = m;
+        int k = m - 1;
+        for (int i = ig;; i = par[i], k--) {
+            out[2 * k] = i % W;
+            out[2 * k + 1] = i / W;
+            if (i == is) break;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    free(gc); free(par); free(closed); free(hp);
+    PyBuffer_Release(&blk);
+    PyBuffer_Release(&outp);
+    if (cost == -2.0) return PyErr_NoMemory();
+    return Py_BuildValue("di", cost, npath);
 }
 
 /* ---------------------------------------------------------------------------
@@ -1044,20 +1483,6 @@ static PyObject *py_smooth(PyObject *self, PyObject *args)
  * result is a lower bound of the octile optimum, within 1.0 % of it. Integer
  * keys allow Dial's bucket queue: f never decreases and a relaxation raises it by
  * at most 14, so 16 circular LIFO buckets hold the open set (O(1) per push/pop). */
-typedef struct { int *a; int n, cap; } IVec;
-
-static int ivec_push(IVec *v, int x)
-{
-    if (v->n == v->cap) {
-        int nc = v->cap ? 2 * v->cap : 256;
-        int *na = (int *)realloc(v->a, sizeof(int) * (size_t)nc);
-        if (!na) return -1;
-        v->a = na; v->cap = nc;
-    }
-    v->a[v->n++] = x;
-    return 0;
-}
-
 static PyObject *py_astar57(PyObject *self, PyObject *args)
 {
     Py_buffer blk;
@@ -1129,6 +1554,9 @@ static PyMethodDef methods[] = {
     {"line_min", py_line_min, METH_VARARGS, "Supercover line: -1 if blocked else min of vals."},
     {"astar57", py_astar57, METH_VARARGS, "A* cost with 5/7 integer steps (octile lower bound)."},
     {"astar", py_astar, METH_VARARGS, "8-connected A*, octile heuristic, no corner cutting."},
+    {"plan_tree", py_plan_tree, METH_VARARGS, "Tree refinement of a point list, then smoothing."},
+    {"chain_refine", py_chain_refine, METH_VARARGS, "Midpoint recursion along a widest path."},
+    {"theta_star", py_theta_star, METH_VARARGS, "Theta* any-angle path (length reference)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -13,10 +13,19 @@ Algorithm
    threshold ``t*`` of ``U = g/|x-a| + g/|x-b| - gamma/D`` and its midpoint ``m``,
    plus the cells of the cluster it grew. No connection = no path (``found=False``).
 4. Recursion: every consecutive pair of points without line of sight gets its own
-   potential (its own end points) and threshold search, restricted to the cells of
+   potential (its own end points) and threshold search, restricted to a region of
    its parent's cluster, and its midpoint is inserted between them. The leftmost
    unresolved pair is refined first, so the robot's first leg settles first.
-   Stop when every consecutive pair sees each other.
+   Stop when every consecutive pair sees each other. The region (``refine``):
+   ``"tree"`` (default) -- the root search returns a *route* a..b inside its
+   cluster (``route="shortest"``: the shortest 8-connected path among the cells
+   above ``t* - relax |t*|``; ``"tree"``: the widest path read off its flood
+   trees), and every child's threshold search is restricted to that route: on a
+   1-D region the widest path is the route itself, so the child's ``t*`` is the
+   minimum of its own potential over the route between the pair and its midpoint
+   the argmin (O(route) per level, compiled). The corridors of a maze are then
+   flooded once per pair, not once per recursion level. ``"cluster"`` -- every
+   child floods its parent's whole cluster (the previous recursion).
 5. Final pass: drop every waypoint whose neighbours see each other (greedy, from
    the start: keep the farthest visible successor), then once more over the path
    resampled every ``smooth_spacing_cells`` (string pulling).
@@ -36,23 +45,29 @@ Anytime: :meth:`MidpointPlanner.iter_plan` yields a partial :class:`PlanResult`
 (``complete=False``) after each midpoint -- the first yield already gives the
 direction ``a -> m1`` -- and the final result last.
 
-Complexity: the first search costs O(V1) for the V1 cells of the two clusters
-above ``t*`` (at most N); each child search is restricted to its parent's cluster
-and only floods the cells above its own (higher) threshold, so the searches of
-one recursion level cost about as much as the level above or less, and there are
-O(log K) levels for K waypoints in typical maps; the coarse stage shrinks N by
-s^2 where it is accepted. Line-of-sight tests cost O(segment length). Memory
-O(N): distance fields (float32), 16-byte search records per cell, 2 MB of bucket
-heads. A guard (degenerate midpoint or depth > ``max_depth``) joins a pair by A*
-instead, so the planner always terminates with a valid path when one exists.
+Complexity: the first search of a pair costs O(V1) for the V1 cells of the two
+clusters above ``t*`` (at most N; with ``relax`` also the cells down to
+``t* - relax |t*|``), its route one A* restricted to those cells, and every
+recursion level along the route O(route length) (``refine="tree"``); with
+``refine="cluster"`` each child search floods its parent's cluster above its own
+(higher) threshold, so a level costs about as much as the level above, for
+O(log K) levels and K waypoints in typical maps -- and far more in mazes, where
+the clusters are the corridors themselves. The coarse stage shrinks N by s^2 where
+it is accepted. Line-of-sight tests cost O(segment length). Memory O(N): distance
+fields (float32), 20-byte search records per cell (the route reuses those of the
+cells it crosses), 2 MB of bucket heads. A guard (``refine="cluster"``: degenerate
+midpoint or depth > ``max_depth``) joins a pair by A* instead, so the planner always
+terminates with a valid path when one exists.
 """
 
 from __future__ import annotations
 
+import bisect
 import time
 from collections.abc import Iterator
 
 import numpy as np
+from apfnav.nav import threshold as _threshold
 from apfnav.nav.grid import GridMap
 from apfnav.nav.lines import line_free
 from apfnav.nav.planner import (
@@ -66,6 +81,7 @@ from apfnav.nav.potential import (
     D_MIN_CELLS,
     InflatedMap,
     _as_u8,
+    _path_min_distance_native,
     chamfer_distance,
     inflate,
     path_min_distance,
@@ -76,6 +92,18 @@ try:
     from apfnav.nav import _native
 except ImportError:  # pragma: no cover
     _native = None
+
+
+LENGTH_BOUND = 1.10
+"""Stated bound of the fine planner's path length over the 8-connected (octile)
+optimum, with the defaults; tests/test_nav_planner_classes.py asserts it on every
+map class of benchmarks/planner.py. Coarse-derived paths (maps with a side of at
+least ``2 coarse_target_cells``) are accepted up to ``1 + coarse_tolerance`` times a
+lower bound plus two blocks (see ``_detour_bound``)."""
+COARSE_MIN_SPAN_BLOCKS = 24
+"""Queries spanning fewer coarse blocks than this (Chebyshev) skip the coarse stage."""
+REFINE_MODES = ("tree", "cluster")
+ROUTE_MODES = ("shortest", "tree")
 
 
 class MidpointPlanner:
@@ -102,6 +130,24 @@ class MidpointPlanner:
         ``2 * coarse_target_cells``.
     coarse_tolerance : a coarse-derived path longer than ``1 + coarse_tolerance`` times
         the optimistic-coarse-grid lower bound is discarded for the next finer grid.
+    refine : ``"tree"`` (default; children recurse along the root search's route) or
+        ``"cluster"`` (children flood the parent's cluster); see the module docstring.
+        ``"tree"`` needs the compiled kernels (else ``"cluster"`` runs).
+    route : with ``refine="tree"``: ``"shortest"`` (default) -- the route is the
+        shortest path inside the (relaxed) threshold cluster; ``"tree"`` -- the
+        widest path read off the flood trees (no second search; longer paths where
+        the flood's order wanders, up to 1.5 x the octile optimum measured).
+    relax : the clearance-vs-length trade-off, >= 0. The widest path keeps as high a
+        potential as possible, i.e. close to the end points and away from obstacles;
+        where that takes a long way round (warehouse aisles: up to 1.49 x the
+        octile optimum with 0), the route may also use the cells down to
+        ``t* - relax |t*|``, flooded after the contact. 0 = the strict widest-path
+        cluster (most clearance); larger = shorter routes, more cells flooded.
+        Default 0.25: in benchmarks/planner.py's map classes the median length is
+        then 1.00 x Theta* and the worst (fine planner) within ``LENGTH_BOUND`` of
+        the octile optimum (0.1 left two warehouse queries at 1.48 and 1.23).
+        Sessions pass ``nav.relax`` (default 0: with 0.25 the crossing scenario's
+        robot touched a walker, with 0 it kept 6 cm).
     """
 
     name = "midpoint"
@@ -110,7 +156,8 @@ class MidpointPlanner:
                  d_min: float = D_MIN_CELLS, max_depth: int = 48, smooth: bool = True,
                  coarse_factor: int | None = None, coarse_target_cells: int = 128,
                  smooth_spacing_cells: float = 2.0, smooth_passes: int = 2,
-                 coarse_tolerance: float = 0.05) -> None:
+                 coarse_tolerance: float = 0.05, refine: str = "tree",
+                 route: str = "shortest", relax: float = 0.25) -> None:
         if g is not None and not g > 0:
             raise ValueError(f"g must be > 0 or None, got {g!r}")
         if not g_scale > 0:
@@ -138,6 +185,15 @@ class MidpointPlanner:
         if not coarse_tolerance >= 0:
             raise ValueError(f"coarse_tolerance must be >= 0, got {coarse_tolerance!r}")
         self.coarse_tolerance = float(coarse_tolerance)
+        if refine not in REFINE_MODES:
+            raise ValueError(f"refine must be one of {REFINE_MODES}, got {refine!r}")
+        self.refine = refine
+        if route not in ROUTE_MODES:
+            raise ValueError(f"route must be one of {ROUTE_MODES}, got {route!r}")
+        self.route = route
+        if not relax >= 0:
+            raise ValueError(f"relax must be >= 0, got {relax!r}")
+        self.relax = float(relax)
         self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
@@ -167,9 +223,43 @@ class MidpointPlanner:
         ------
         ValueError : start/goal outside the map or not integer cells.
         """
+        fast = self._plan_fast(grid, start, goal, field, allowed)
+        if fast is not None:
+            return fast
         *_, result = self._iter(grid, start, goal, robot_radius_cells, field, allowed,
                                 partial=False)
         return result
+
+    def _plan_fast(self, grid, start, goal, field, allowed) -> PlanResult | None:
+        """``plan`` without the generator when the whole query is one compiled call (a
+        precomputed field, no coarse stage, compiled tree refinement); None otherwise.
+        The same operations as :meth:`_iter`: the fixed cost per query of small maps."""
+        if field is None or allowed is not None or not self._tree_native() or \
+                (self.smooth and self.smooth_passes < 0):
+            return None
+        t0 = time.perf_counter()
+        shape = field.shape
+        if shape != grid.shape:
+            return None
+        a = check_cell(shape, start, "start")
+        b = check_cell(shape, goal, "goal")
+        if self._coarse_factor(shape, a, b) != 1:
+            return None
+        problem = endpoint_problem(field, a, b)
+        if problem:
+            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                               planner=self.name, reason=problem)
+        stats = {"n": 0, "mid": []}
+        if a == b:
+            return _found(grid, field, [a], t0, self.name, stats)
+        status, cells, length = self._plan_tree_cells(
+            field, [a, b], stats, self.smooth_passes if self.smooth else -1)
+        self.last_coarse_factor = 1
+        if status:
+            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                               planner=self.name, midpoints=stats["mid"],
+                               n_searches=stats["n"], reason=status)
+        return _found(grid, field, cells, t0, self.name, stats, length)
 
     def iter_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
                   robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -209,7 +299,21 @@ class MidpointPlanner:
             return
 
         stats = {"n": 0, "mid": [], "partial": partial}
-        factor = self._coarse_factor(field.shape)
+        factor = self._coarse_factor(field.shape, a, b)
+        if factor == 1 and not partial and self._tree_native():
+            # the whole fine query in one compiled call (same operations as below)
+            status, points = self._plan_tree(field, [a, b], stats,
+                                             self.smooth_passes if self.smooth else -1)
+            self.last_coarse_factor = 1
+            if status:
+                yield make_result(grid, field, None, found=False, t0=t0,
+                                  now=time.perf_counter(), planner=name,
+                                  midpoints=stats["mid"], n_searches=stats["n"], reason=status)
+                return
+            if self.smooth and self.smooth_passes < 0:  # pragma: no cover - validated
+                points = smooth_path(blocked, points, self.smooth_spacing_cells, 0)
+            yield _found(grid, field, points, t0, name, stats)
+            return
         while True:
             if factor > 1:
                 # coarse-to-fine: plan on the conservative coarse grid, then refine the
@@ -289,12 +393,21 @@ class MidpointPlanner:
         return (1.0 + self.coarse_tolerance) * s * cost + 2.0 * np.sqrt(2.0) * s
 
     # -- internals -----------------------------------------------------------------
-    def _coarse_factor(self, shape: tuple[int, int]) -> int:
+    def _coarse_factor(self, shape: tuple[int, int], a=None, b=None) -> int:
+        """Block size of the coarse stage for this map (and query): 1 = fine only.
+
+        With the end cells given, a query spanning fewer than
+        ``COARSE_MIN_SPAN_BLOCKS`` blocks runs fine only: its fine searches touch few
+        cells, and a short coarse-derived path is accepted with the detour bound's
+        additive slack of two blocks, a large share of a short path."""
         if self.coarse_factor is not None:
             return int(self.coarse_factor)
         s = 1
         while max(shape) / (2 * s) >= self.coarse_target_cells:
             s *= 2
+        if s > 1 and a is not None and \
+                max(abs(a[0] - b[0]), abs(a[1] - b[1])) < COARSE_MIN_SPAN_BLOCKS * s:
+            return 1
         return s
 
     def _workspace(self, shape: tuple[int, int]) -> SearchWorkspace:
@@ -305,7 +418,42 @@ class MidpointPlanner:
             ws = self._ws[shape] = SearchWorkspace(shape)
         return ws
 
-    def _search(self, field: InflatedMap, p, q, parent):
+    def _tree_native(self) -> bool:
+        return self.refine == "tree" and _native is not None and _threshold._native is not None
+
+    def _plan_tree(self, field: InflatedMap, points: list, stats: dict, passes: int
+                   ) -> tuple[str, list]:
+        """``_native.plan_tree``: every pair of ``points`` without line of sight refined
+        along its widest path, then (``passes >= 0``) :func:`smooth_path`'s operations.
+        Returns (reason or "", points)."""
+        status, cells, _ = self._plan_tree_cells(field, points, stats, passes)
+        return status, [(x, y) for x, y in cells.tolist()]
+
+    def _plan_tree_cells(self, field: InflatedMap, points: list, stats: dict, passes: int
+                         ) -> tuple[str, np.ndarray, float]:
+        """:meth:`_plan_tree` with the points as a (K, 2) int32 array, and their
+        polyline length (cells)."""
+        ws = self._workspace(field.shape)
+        occ, dist, tiles, margin, cap = field.lazy_buffers()
+        pts = np.array(points, dtype=np.int32)
+        sid0 = ws.reserve(len(points))
+        status, out, mids, n, nids, length = _native.plan_tree(
+            field.blocked_u8, dist, field.shape[0], field.shape[1], ws.owner, ws.records,
+            ws.heads, ws.used, ws.visited, ws.chain, pts, len(points), sid0, self.g_scale,
+            -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles, margin,
+            cap, self.smooth_spacing_cells, passes, self.route == "shortest",
+            self.relax)
+        ws.mark_used(sid0, nids)
+        stats["n"] += n
+        stats["mid"].extend(mids)
+        cells = np.frombuffer(out, dtype=np.int32).reshape(-1, 2)
+        return ("start and goal are not connected" if status else ""), cells, length
+
+    def _g(self, p, q) -> float:
+        return self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
+                                                                             p[1] - q[1]))
+
+    def _search(self, field: InflatedMap, p, q, parent, want_chain: bool = False):
         """Threshold search for pair (p, q) inside ``parent``'s cluster (None = all)."""
         g = self.g if self.g is not None else self.g_scale * float(np.hypot(p[0] - q[0],
                                                                            p[1] - q[1]))
@@ -317,7 +465,9 @@ class MidpointPlanner:
                 kw["region"] = parent.visited
         return midpoint_search(field, p, q, g=g, gamma=self.gamma, d_min=self.d_min,
                                workspace=self._workspace(field.shape), return_visited=False,
-                               **kw)
+                               want_chain=want_chain,
+                               shortest_route=want_chain and self.route == "shortest",
+                               relax=self.relax, **kw)
 
     def _refine(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
                 *, scale: int = 1, ends=None):
@@ -326,6 +476,16 @@ class MidpointPlanner:
         Yields partial results; returns "" on success or the reason there is no path.
         ``scale`` > 1: ``field`` is a coarse grid and reported midpoints are scaled.
         """
+        if self._tree_native():
+            if not stats["partial"]:
+                n0 = len(stats["mid"])
+                status, out = self._plan_tree(field, points, stats, -1)
+                if scale > 1:
+                    stats["mid"][n0:] = [_fine_cell(c, scale) for c in stats["mid"][n0:]]
+                points[:] = out
+                return status
+            return (yield from self._refine_tree(grid, field, points, stats, t0,
+                                                 scale=scale, ends=ends))
         blocked = field.blocked_u8
         # per segment k (points[k] -> points[k+1]): (region or None = all free cells,
         # depth), or "ok" once the pair sees each other
@@ -364,6 +524,65 @@ class MidpointPlanner:
             yield make_result(grid, None, shown, found=True, t0=t0, now=time.perf_counter(),
                               planner=self.name, midpoints=stats["mid"],
                               n_searches=stats["n"], complete=False)
+        return ""
+
+    def _refine_tree(self, grid, field: InflatedMap, points: list, stats: dict, t0: float,
+                     *, scale: int = 1, ends=None):
+        """``refine="tree"``: one threshold search per pair without line of sight, its
+        children recursing along the widest path read off its flood trees.
+
+        The root search of a pair is the full threshold search (all free cells); its
+        midpoint is the saddle of the widest path ``a..b``, which the search returns
+        (:attr:`SearchResult.chain`). Each child pair's threshold search is then
+        restricted to that path instead of the whole parent cluster -- a subset of it,
+        on which the widest path is the path itself, so the child's threshold ``t*``
+        is the minimum of its own potential over the path's cells between the pair
+        and its midpoint the argmin (``_native.chain_refine``, O(path) per recursion
+        level). The corridors are flooded once, not once per level.
+        """
+        blocked = field.blocked_u8
+        cols = field.shape[1]
+        k = 0
+        while k < len(points) - 1:
+            p, q = points[k], points[k + 1]
+            if line_free(blocked, p, q):
+                k += 1
+                continue
+            res = self._search(field, p, q, None, want_chain=True)
+            stats["n"] += 1
+            if not res.found:
+                return "start and goal are not connected"
+            chain = res.chain
+            occ, dist, tiles, margin, cap = field.lazy_buffers()
+            opath = np.empty(len(chain), np.int32)
+            omid = np.empty(len(chain), np.int32)
+            npath, nmid = _native.chain_refine(
+                blocked, dist, field.shape[0], cols, chain, len(chain), self.g_scale,
+                -1.0 if self.g is None else self.g, self.gamma, self.d_min, occ, tiles,
+                margin, cap, opath, omid, res.chain_first)
+            cells = [(c % cols, c // cols) for c in chain[opath[1:npath - 1]].tolist()]
+            mids = [(c % cols, c // cols) for c in chain[omid[:nmid]].tolist()]
+            if stats["partial"]:
+                # hand out the refinements in the order the midpoints were found
+                shown_idx: list[int] = [0, len(chain) - 1]
+                for i, c in zip(omid[:nmid], mids, strict=True):
+                    stats["mid"].append(_fine_cell(c, scale))
+                    shown_idx.insert(bisect.bisect(shown_idx, int(i)), int(i))
+                    inner = [(c % cols, c // cols) for c in chain[shown_idx[1:-1]].tolist()]
+                    shown = points[:k + 1] + inner + points[k + 1:]
+                    if ends is not None:
+                        shown = [ends[0], *(_fine_cell(c, scale) for c in shown[1:-1]),
+                                 ends[1]]
+                    yield make_result(grid, None, shown, found=True, t0=t0,
+                                      now=time.perf_counter(), planner=self.name,
+                                      midpoints=stats["mid"], n_searches=stats["n"],
+                                      complete=False)
+            elif scale == 1:
+                stats["mid"].extend(mids)
+            else:
+                stats["mid"].extend(_fine_cell(c, scale) for c in mids)
+            points[k + 1:k + 1] = cells
+            k += len(cells) + 1
         return ""
 
     def _coarse_points(self, grid, field: InflatedMap, a, b, s: int, stats: dict, t0: float):
@@ -425,15 +644,32 @@ def coarse_field(field: InflatedMap, s: int) -> InflatedMap:
     return cf
 
 
-def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict) -> PlanResult:
+def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict,
+           length: float | None = None) -> PlanResult:
     """The final result; its clearance from :func:`apfnav.nav.potential.path_min_distance`:
     exact, without a whole-map EDT when the field has only the chamfer distance (the
-    same value as ``make_result``'s)."""
-    res = make_result(grid, None, points, found=True, t0=t0, now=t0, planner=name,
-                      midpoints=stats["mid"], n_searches=stats["n"])
-    res.min_clearance = path_min_distance(field, res.waypoints.astype(np.int64))
-    res.time_s = time.perf_counter() - t0
-    return res
+    same value as ``make_result``'s). Built directly (not by ``make_result``): on small
+    maps the result's assembly was a good part of the fixed cost of a query.
+    ``points``: a list of cells or a (K, 2) int32 array; ``length`` its polyline
+    length when known."""
+    cells = points if isinstance(points, np.ndarray) else np.array(points, dtype=np.int32)
+    cells = cells.reshape(-1, 2)
+    pts = cells.astype(float)
+    if grid is None:
+        wm = None
+    else:  # GridMap.cell_to_world up to rounding: ox + (c + 0.5) r, oy + (rows - row - 0.5) r
+        res_m, (ox, oy), rows = grid.resolution_m, grid.origin_m, grid.rows
+        wm = pts * (res_m, -res_m)
+        wm += (ox + 0.5 * res_m, oy + (rows - 0.5) * res_m)
+    if length is None:
+        length = polyline_length(pts)
+    if _native is not None:
+        clear = _path_min_distance_native(field, cells)
+    else:
+        clear = path_min_distance(field, cells)
+    return PlanResult(True, pts, wm, length, clear, time.perf_counter() - t0,
+                      list(stats["mid"]), stats["n"], name, True, "",
+                      1.0 if grid is None else grid.resolution_m)
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:

@@ -8,6 +8,7 @@ Coordinates are cells ``(col, row)`` with ``(0, 0)`` the top-left cell, as in
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -34,7 +35,9 @@ class PlanResult:
         when the map has no obstacle, ``nan`` if not found.
     time_s : wall-clock planning time (s), after the map was loaded.
     midpoints : midpoint cells in the order they were found (midpoint planner).
-    n_threshold_searches : number of threshold searches run.
+    n_threshold_searches : number of threshold searches run that flood the map (the
+        midpoint planner's recursion along a route, O(route) per level, is not
+        counted; the session's "work" budget charges each counted search).
     planner : planner name.
     complete : False for the partial refinements handed out by ``iter_plan``.
     reason : why no path was found ("" when found).
@@ -83,8 +86,9 @@ class PlanResult:
 
 PLAN_BYTES_PER_CELL: dict[str, int] = {"midpoint": 64, "astar": 16, "apf": 96}
 """Peak memory of one plan per map cell (bytes), measured with ``tracemalloc`` on
-1000^2 and 2000^2 maps with two walls (midpoint 46-50, A* 13, classic APF 81) and
-rounded up."""
+1000^2 and 2000^2 maps with two walls (midpoint 60 / 57 since its search records
+keep flood-tree parents and it holds a route buffer, before 46-50; A* 13, classic
+APF 81) and rounded up."""
 DEFAULT_PLAN_MEMORY_BYTES = 2 << 30
 """Default memory budget of one plan (2 GiB): the midpoint planner takes maps up to
 about 3.3e7 cells (e.g. 5800 x 5800)."""
@@ -177,17 +181,28 @@ def endpoint_problem(field: InflatedMap, start: tuple[int, int], goal: tuple[int
     return ""
 
 
-def prepare_query(grid: GridMap, start, goal, robot_radius_cells: float,
-                  field: InflatedMap | None, allowed: np.ndarray | None
-                  ) -> tuple[tuple[int, int], tuple[int, int], InflatedMap, str]:
-    """The common first steps of a baseline's ``plan``: checked end cells, the
-    (given or computed) inflated field restricted to ``allowed``, and
-    :func:`endpoint_problem`'s reason ('' when the query can be searched)."""
+def open_query(planner: str, grid: GridMap, start, goal, robot_radius_cells: float,
+               field: InflatedMap | None, allowed: np.ndarray | None
+               ) -> tuple[float, tuple[int, int], tuple[int, int], InflatedMap, PlanResult | None]:
+    """The common first steps of a baseline's ``plan``.
+
+    Returns ``(t0, start, goal, field, failed)``: the start time
+    (``time.perf_counter()``, s), the checked end cells ``(col, row)``, the (given or
+    computed) inflated field restricted to ``allowed``, and, when
+    :func:`endpoint_problem` finds a reason the query cannot be searched, the failed
+    :class:`PlanResult` to return (else ``None``).
+    """
+    t0 = time.perf_counter()
     a = check_cell(grid.shape, start, "start")
     b = check_cell(grid.shape, goal, "goal")
     field = field if field is not None else inflate(grid, robot_radius_cells)
     field = field.restrict(allowed)
-    return a, b, field, endpoint_problem(field, a, b)
+    problem = endpoint_problem(field, a, b)
+    failed = None
+    if problem:
+        failed = make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                             planner=planner, reason=problem)
+    return t0, a, b, field, failed
 
 
 def polyline_length(points: np.ndarray) -> float:

@@ -47,6 +47,18 @@ DISTANCE_CAP_CELLS = 16.0  # radius 0: D = min(chamfer, cap), computed by tiles 
 TILE_CELLS = 64  # tile side of the lazy distance (TILE in nav/_native.c)
 
 
+def _kernel_input(occupied: np.ndarray, use_native: bool | None) -> tuple[np.ndarray, bool]:
+    """The (rows, cols) uint8 obstacle grid and whether to use the compiled kernel
+    (``use_native`` None: when built; True without the kernel raises ``ValueError``)."""
+    occ = _as_u8(occupied)
+    if occ.ndim != 2:
+        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
+    native = _native is not None if use_native is None else use_native
+    if native and _native is None:
+        raise ValueError("use_native=True but nav._native is not built")
+    return occ, native
+
+
 def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) -> np.ndarray:
     """Euclidean distance from every cell centre to the nearest occupied cell centre.
 
@@ -61,13 +73,8 @@ def distance_transform(occupied: np.ndarray, *, use_native: bool | None = None) 
     (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
     map has no obstacle.
     """
-    occ = _as_u8(occupied)
-    if occ.ndim != 2:
-        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
-    native = _native is not None if use_native is None else use_native
+    occ, native = _kernel_input(occupied, use_native)
     if native:
-        if _native is None:
-            raise ValueError("use_native=True but nav._native is not built")
         out = np.empty(occ.shape, dtype=np.float32)
         _native.edt(occ, occ.shape[0], occ.shape[1], False, out)
         return out
@@ -109,14 +116,9 @@ def chamfer_distance(occupied: np.ndarray, *, use_native: bool | None = None) ->
     (rows, cols) float32 array in cells; 0 on obstacles, ``inf`` everywhere when the
     map has no obstacle.
     """
-    occ = _as_u8(occupied)
-    if occ.ndim != 2:
-        raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
-    native = _native is not None if use_native is None else use_native
+    occ, native = _kernel_input(occupied, use_native)
     out = np.empty(occ.shape, dtype=np.float32)
     if native:
-        if _native is None:
-            raise ValueError("use_native=True but nav._native is not built")
         _native.chamfer(occ, occ.shape[0], occ.shape[1], out)
         return out
     return _chamfer_numpy(occ, out)
@@ -191,6 +193,7 @@ class InflatedMap:
         self._distance = distance
         self._clearance = clearance
         self.blocked_u8 = _as_u8(blocked)
+        self.shape: tuple[int, int] = blocked.shape  # (rows, cols)
         self.derived: dict[str, dict] = {}
         """Products computed from this map by planners (block reductions, coarse
         grids), keyed by kind then by parameter; they live and die with the map."""
@@ -217,10 +220,6 @@ class InflatedMap:
                 potential_distance = clearance if clearance is not None else distance
             self._pd = np.ascontiguousarray(potential_distance, dtype=np.float32)
             self._tiles = np.ones(tiles, dtype=np.uint8)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.blocked.shape  # type: ignore[return-value]
 
     @property
     def distance(self) -> np.ndarray:
@@ -264,8 +263,13 @@ class InflatedMap:
 
     def lazy_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
         """(occupied u8, D f32, tile flags u8, margin, cap) for the compiled kernels,
-        which compute a tile of ``D`` when they first read it."""
-        return _as_u8(self.occupied), self._pd, self._tiles, self.margin_cells, self.cap_cells
+        which compute a tile of ``D`` when they first read it. The same objects on every
+        call (filled in place), so they are kept after the first (per-query cost)."""
+        lb = self.__dict__.get("_lazy")
+        if lb is None or lb[1] is not self._pd or lb[4] != self.cap_cells:
+            lb = self._lazy = (_as_u8(self.occupied), self._pd, self._tiles, self.margin_cells,
+                               self.cap_cells)
+        return lb
 
     def restrict(self, allowed: np.ndarray | None) -> InflatedMap:
         """Copy that also blocks every cell where ``allowed`` is False (same shape).
@@ -342,6 +346,11 @@ def path_min_distance(field: InflatedMap, points) -> float:
     pts = np.ascontiguousarray(np.asarray(points).reshape(-1, 2), dtype=np.int32)
     if _native is None:
         return path_clearance(field, pts)
+    return _path_min_distance_native(field, pts)
+
+
+def _path_min_distance_native(field: InflatedMap, pts: np.ndarray) -> float:
+    """:func:`path_min_distance` for (K, 2) C-contiguous int32 ``pts`` (compiled)."""
     rows, cols = field.shape
     if field.approximate and not field.has_exact_distance:
         occ, pd, tiles, margin, cap = field.lazy_buffers()

@@ -7,12 +7,10 @@ logic (the part under test) can be checked against closed-form answers.
 
 from __future__ import annotations
 
-import binascii
 import math
 
 import numpy as np
 import pytest
-from apfnav.bridge.cobs import cobs_encode
 from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
     Ack,
@@ -34,6 +32,7 @@ from apfnav.robot.drive import DriveBase, StatusFlags, WheelFeedback, WheelParam
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_bridge_codec import ANY_MESSAGE
+from testkit import raw_wire
 
 
 class IntegratingMotor(DriveBase):
@@ -41,11 +40,14 @@ class IntegratingMotor(DriveBase):
     ``max_wheel_speed_rad_s``, no acceleration limit).
 
     Records ``(device_time_us, kind)`` of every command so tests can read when the
-    device stopped the wheels.
+    device stopped the wheels. With ``gyro=True`` the feedback carries the body yaw rate
+    of the commanded wheel speeds, ``r (w_r - w_l) / L`` (rad/s), as a gyro would read it.
     """
 
-    def __init__(self, control_rate_hz: float = 60, wheel: WheelParams | None = None) -> None:
+    def __init__(self, control_rate_hz: float = 60, wheel: WheelParams | None = None,
+                 gyro: bool = False) -> None:
         self.wheel = wheel or WheelParams()
+        self.gyro = gyro
         self.control_rate_hz = control_rate_hz
         self.n_ticks = 0
         self.angle = [0.0, 0.0]
@@ -75,8 +77,9 @@ class IntegratingMotor(DriveBase):
         self.angle = [self.angle[0] + self.cmd[0] * dt, self.angle[1] + self.cmd[1] * dt]
         self.n_ticks += 1
         k = 1.0 / self.wheel.rad_per_tick
+        yaw_rate = self.wheel.wheels_to_twist(*self.cmd)[1] if self.gyro else None
         self._fb = WheelFeedback(self.time_us, round(self.angle[0] * k),
-                                 round(self.angle[1] * k), self.flags)
+                                 round(self.angle[1] * k), self.flags, yaw_rate)
         return self._fb
 
     def close(self) -> None:
@@ -115,7 +118,7 @@ def test_commands_refused_before_hello_heartbeat_answered():
 def test_hello_reply_reports_mode_and_rates():
     fw = VirtualFirmware(IntegratingMotor(60), lockstep=True, watchdog_timeout_s=0.6,
                          feedback_rate_hz=25)
-    assert Host(fw).send(Hello()) == [HelloReply(1, Mode.LOCKSTEP, 600, 25, 60)]
+    assert Host(fw).send(Hello()) == [HelloReply(2, Mode.LOCKSTEP, 600, 25, 60)]
     assert fw.session_open
 
 
@@ -245,9 +248,7 @@ def test_bad_input_counted_never_raises_and_device_keeps_working():
     replies = h.raw(b"\x00" + bytes([0x01] * 100) + b"\x00")   # oversized run
     assert replies == []
     # a burst of valid frames of unknown type gets refusals (seq echoed)
-    raw = bytes([0x7E, 0x10, 0x00])
-    crc = binascii.crc_hqx(raw, 0).to_bytes(2, "little")
-    unknown = b"\x00" + cobs_encode(raw + crc) + b"\x00"
+    unknown = raw_wire(0x7E, 0x10, b"")
     assert h.raw(unknown) == [Refuse(0x10, 0x7E, ErrorCode.UNKNOWN_TYPE)]
     assert h.send(Hello(version=0)) == [Refuse(h.seq - 1, Hello.TYPE, ErrorCode.BAD_VERSION)]
     s = fw.stats

@@ -12,13 +12,11 @@ libsimavr-dev libelf-dev). Without them the module is skipped, except under CI
 
 from __future__ import annotations
 
-import binascii
 import math
 import os
 import re
 import shutil
 import signal
-import struct
 import subprocess
 import time
 from collections.abc import Callable, Iterator
@@ -27,9 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
-from apfnav.bridge.cobs import cobs_encode
-from apfnav.bridge.firmware import VirtualFirmware
 from apfnav.bridge.protocol import (
+    PROTOCOL_VERSION,
     Ack,
     Configure,
     ErrorCode,
@@ -48,7 +45,6 @@ from apfnav.bridge.protocol import (
 )
 from apfnav.bridge.serial_base import SerialDriveBase
 from apfnav.robot.drive import StatusFlags, WheelParams
-from test_bridge_firmware import IntegratingMotor
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
@@ -204,18 +200,106 @@ def test_size_target_fails_over_budget(built):
     assert "over budget" in done.stdout
 
 
+def _intel_hex_image(text: str) -> bytes:
+    """The bytes of an Intel HEX file (data records at their addresses, checksums checked)."""
+    image = bytearray()
+    base = 0
+    for line in text.split():
+        rec = bytes.fromhex(line[1:])
+        assert line[0] == ":" and sum(rec) & 0xFF == 0, line
+        n, addr, kind, data = rec[0], int.from_bytes(rec[1:3], "big"), rec[3], rec[4:-1]
+        assert len(data) == n
+        if kind == 0:
+            at = base + addr
+            image.extend(b"\xff" * max(0, at + n - len(image)))
+            image[at:at + n] = data
+        elif kind in (2, 4):
+            base = int.from_bytes(data, "big") << (4 if kind == 2 else 16)
+    return bytes(image)
+
+
+def test_make_flash_runs_avrdude_with_the_built_image(built, tmp_path):
+    """``make flash PORT=...`` (dry run: ``make -n``; no board here) calls avrdude for the
+    ATmega328P through the Arduino bootloader on that port, writing build/apfnav_base.hex,
+    and that file holds exactly the ELF's flash image (.text + .data)."""
+    done = subprocess.run(["make", "-s", "-n", "-C", str(FIRMWARE), "flash",
+                           "PORT=/dev/ttyUSB7"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    cmd = done.stdout.strip().splitlines()[-1].split()
+    assert cmd[0] == "avrdude"
+    opts = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    assert opts["-p"] == "atmega328p" and opts["-c"] == "arduino"
+    assert opts["-P"] == "/dev/ttyUSB7" and opts["-b"] == "115200"
+    # -D: no chip erase, which would take the Arduino bootloader with it
+    assert "flash:w:build/apfnav_base.hex:i" in cmd and "-D" in cmd
+    binary = tmp_path / "flash.bin"
+    subprocess.run(["avr-objcopy", "-O", "binary", "-R", ".eeprom", str(ELF), str(binary)],
+                   check=True, timeout=60)
+    hex_image = _intel_hex_image((FIRMWARE / "build" / "apfnav_base.hex").read_text())
+    assert hex_image == binary.read_bytes() and len(hex_image) > 1000
+
+
 # -- session --------------------------------------------------------------------------------------
 
 def test_handshake_reports_version_mode_and_rates(link):
     reply = _handshake(link)
-    assert reply == HelloReply(version=1, mode=Mode.REALTIME, watchdog_timeout_ms=500,
-                               feedback_rate_hz=50, control_rate_hz=CONTROL_RATE_HZ)
+    assert reply == HelloReply(version=PROTOCOL_VERSION, mode=Mode.REALTIME,
+                               watchdog_timeout_ms=500, feedback_rate_hz=50,
+                               control_rate_hz=CONTROL_RATE_HZ)
     seq = link.send(Configure(300, 20))
     ack = link.wait(lambda m: not isinstance(m, Feedback))
     assert (ack.acked_seq, ack.acked_type) == (seq, Configure.TYPE)
     link.send(Heartbeat(0xDEADBEEF))
     hb = link.wait(lambda m: isinstance(m, HeartbeatReply))
     assert hb.token == 0xDEADBEEF
+
+
+def test_feedback_reports_no_gyro(board):
+    """Protocol v2: the reference board has no gyro fitted (board.h GYRO_FITTED 0), so
+    every FEEDBACK carries gyro_z_rad_s as absent (NaN on the wire), which the host reads
+    as None, also while the wheels turn."""
+    with SerialDriveBase(board.path, control_rate_hz=30) as base:
+        base.set_wheel_velocities(3.0, -3.0)
+        fbs = [base.tick() for _ in range(10)]
+        base.stop()
+    assert fbs[-1].ticks_left > 0 and fbs[-1].ticks_right < 0  # it was turning
+    assert all(fb.gyro_z_rad_s is None for fb in fbs)
+
+
+GYRO_COUNT_RAD_S = 5000 / 1024 / (6 * 180 / math.pi)
+"""One ADC count of the emulated analog gyro (4.9 mV at 6 mV per deg/s), rad/s."""
+
+
+def test_a_gyro_build_reports_the_motor_models_yaw_rate(built):
+    """A build with GYRO_FITTED=1 samples the analog gyro the emulated board models on A4
+    (ADXRS620 class) and sends its rate in FEEDBACK: about 0 at rest, and while turning on
+    the spot the body yaw rate r (w_r - w_l) / L of the wheel speeds the encoders measured,
+    clockwise negative, to within two ADC counts (the 10-bit quantisation, and simavr's
+    1023-count scale against the datasheet's 1024)."""
+    gyro_dir = FIRMWARE / "build" / "gyro"
+    done = subprocess.run(["make", "-B", "-s", "-C", str(FIRMWARE), "BUILD=build/gyro",
+                           "AVR_EXTRA=-DGYRO_FITTED=1", "build/gyro/apfnav_base.elf"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    b = EmulatedBoard(gyro_dir / "apfnav_base.elf")
+    wheel = WheelParams()
+    try:
+        with SerialDriveBase(b.path, control_rate_hz=30) as base:
+            rest = [base.tick().gyro_z_rad_s for _ in range(5)]
+            base.set_wheel_velocities(3.0, -3.0)
+            turning = [base.tick() for _ in range(60)]  # 2 s: settled after 1 s
+            base.stop()
+    finally:
+        assert b.close() == 0, b.report
+    assert all(abs(g) <= GYRO_COUNT_RAD_S for g in rest), rest
+    a, z = turning[30], turning[-1]
+    dt_s = (z.device_time_us - a.device_time_us) * 1e-6
+    w_l = (z.ticks_left - a.ticks_left) / TICKS_PER_RAD / dt_s
+    w_r = (z.ticks_right - a.ticks_right) / TICKS_PER_RAD / dt_s
+    yaw = wheel.wheels_to_twist(w_l, w_r)[1]
+    assert yaw < -0.8  # turning clockwise at about r * 6 / L = 0.91 rad/s
+    for fb in turning[30:]:
+        assert fb.gyro_z_rad_s == pytest.approx(yaw, abs=2 * GYRO_COUNT_RAD_S)
 
 
 def test_heartbeats_do_not_feed_the_watchdog_and_feedback_is_periodic(link):
@@ -255,6 +339,48 @@ def test_serial_drive_base_drives_the_wheels_at_the_commanded_speed(board):
         assert right == pytest.approx(right_cmd, rel=0.03)
         assert fb.flags == StatusFlags.NONE
         base.stop()
+
+
+STEP_SETTLE_S = 1.0
+"""Stated settling time of a wheel-velocity step from rest (device time, s): from then on
+every 100-ms speed estimate is within STEP_BAND of the set-point."""
+STEP_BAND = 0.02
+STEP_OVERSHOOT = 0.10
+"""Largest overshoot of a 100-ms speed estimate above the set-point (fraction). The ramp
+(40 rad/s^2) winds the PI integrator up a little: about 7 % at 5 rad/s."""
+
+
+@pytest.mark.parametrize("left_cmd, right_cmd", [(5.0, -2.5), (-8.0, 3.0)])
+def test_a_wheel_velocity_step_settles_within_the_stated_time_and_error(board, left_cmd,
+                                                                         right_cmd):
+    """SerialDriveBase drives the emulated board (real time, feedback at 100 Hz): after a
+    step from rest, the wheel speeds measured from the encoder ticks over 100 ms windows of
+    device time stay within STEP_BAND of the set-points from STEP_SETTLE_S on, never
+    exceed them by more than STEP_OVERSHOOT, and turn the commanded way from the start."""
+    with SerialDriveBase(board.path, control_rate_hz=30, feedback_rate_hz=100) as base:
+        base.set_wheel_velocities(left_cmd, right_cmd)
+        samples = [base.tick()]
+        t0 = samples[0].device_time_us
+        while samples[-1].device_time_us - t0 < (STEP_SETTLE_S + 0.6) * 1e6:
+            samples.append(base.tick())
+        base.stop()
+    t = np.array([fb.device_time_us - t0 for fb in samples]) * 1e-6
+    ticks = np.array([[fb.ticks_left, fb.ticks_right] for fb in samples], dtype=float)
+    for wheel, cmd in ((0, left_cmd), (1, right_cmd)):
+        ends, speeds = [], []
+        for i in range(len(t)):
+            j = int(np.searchsorted(t, t[i] + 0.1))
+            if j < len(t):
+                speeds.append((ticks[j, wheel] - ticks[i, wheel]) / TICKS_PER_RAD
+                              / (t[j] - t[i]))
+                ends.append(t[j])
+        ends, speeds = np.array(ends), np.array(speeds)
+        rel = speeds / cmd
+        assert np.all(rel[ends > 0.15] > 0)  # the commanded direction
+        assert rel.max() <= 1 + STEP_OVERSHOOT, rel.max()
+        settled = rel[ends - 0.1 >= STEP_SETTLE_S]  # windows that start after the stated time
+        assert len(settled) >= 5
+        assert np.all(np.abs(settled - 1) <= STEP_BAND), settled
 
 
 def test_decoded_ticks_equal_the_motor_models_edges(board, link):
@@ -302,34 +428,6 @@ def test_ticks_wrap_like_int32(built):
     assert (rest.ticks_right - start) % 2**32 == int(m.group(2))
 
 
-def test_watchdog_stops_the_wheels_after_its_timeout(link):
-    """The reply to the last SET_WHEELS is stamped t0 (just after the command was applied):
-    the first feedback flagged WATCHDOG_TRIPPED is stamped no earlier than t0 + timeout
-    (less 1 ms for the reply's own stamping) and no later than one control period plus
-    one feedback period after it; then the wheels come to rest (the counts stop)."""
-    _handshake(link)
-    link.send(Configure(300, 50))
-    link.wait(lambda m: not isinstance(m, Feedback))
-    seq = link.send(SetWheels(8.0, 8.0))
-    t0 = link.wait(lambda m: isinstance(m, Feedback) and m.ack_seq == seq).device_time_us
-    trip = link.wait(lambda m: isinstance(m, Feedback)
-                     and bool(m.flags & StatusFlags.WATCHDOG_TRIPPED))
-    assert trip.ticks_left > 0 and trip.ticks_right > 0
-    late_us = trip.device_time_us - t0 - 300_000
-    assert -1_000 <= late_us <= 1_000_000 // CONTROL_RATE_HZ + 20_000
-    # decelerate at 40 rad/s^2 (0.2 s from 8 rad/s) plus the motor's lag, then rest
-    rest = link.wait(lambda m: isinstance(m, Feedback)
-                     and m.device_time_us - trip.device_time_us >= 800_000)
-    later = link.wait(lambda m: isinstance(m, Feedback)
-                      and m.device_time_us - rest.device_time_us >= 300_000)
-    assert (later.ticks_left, later.ticks_right) == (rest.ticks_left, rest.ticks_right)
-    assert later.flags & StatusFlags.WATCHDOG_TRIPPED
-    seq = link.send(Stop())  # a wheel command clears the flag
-    link.wait(lambda m: getattr(m, "acked_seq", None) == seq)
-    fb = link.wait(lambda m: isinstance(m, Feedback))
-    assert not fb.flags & StatusFlags.WATCHDOG_TRIPPED
-
-
 def test_duplicate_and_stale_commands_are_dropped(link):
     """Sequence tracking (protocol.md section 4): a repeated or older `seq` gets no answer;
     the next new one does. STOP is answered by ACK (never sent periodically), and replies
@@ -346,49 +444,9 @@ def test_duplicate_and_stale_commands_are_dropped(link):
     assert link.wait(lambda m: not isinstance(m, Feedback)) == Ack(12, Stop.TYPE)
 
 
-# -- refusals: same answers as the Python reference device ------------------------------------
-
-def _raw_wire(msg_type: int, seq: int, body: bytes) -> bytes:
-    """A frame with a valid CRC around any type and body (the codec refuses to build these)."""
-    frame = struct.pack("<BH", msg_type, seq) + body
-    frame += struct.pack("<H", binascii.crc_hqx(frame, 0))
-    return b"\x00" + cobs_encode(frame) + b"\x00"
-
-
-REFUSAL_CASES = [
-    # (name, session first?, wire bytes, expected error)
-    ("unknown type", True, _raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
-    ("bad length", True, _raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
-    ("bad version", False, encode(Hello(version=2), 100), ErrorCode.BAD_VERSION),
-    ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),
-    ("configure range", True, encode(Configure(5, 50), 100), ErrorCode.OUT_OF_RANGE),
-    ("NaN velocity", True, _raw_wire(0x02, 100, struct.pack("<dd", math.nan, 0.0)),
-     ErrorCode.OUT_OF_RANGE),
-    ("device-to-host type", True, encode(Feedback(), 100), ErrorCode.WRONG_DIRECTION),
-]
-
-
-def _virtual_answer(session: bool, wire: bytes) -> list[Message]:
-    fw = VirtualFirmware(IntegratingMotor(control_rate_hz=60))
-    dec = FrameDecoder()
-    if session:
-        fw.receive(encode(Hello(), 99), 0.0)
-    return [m for _, m in dec.feed(fw.receive(wire, 0.0))]
-
-
-@pytest.mark.parametrize("name,session,wire,error", REFUSAL_CASES,
-                         ids=[c[0] for c in REFUSAL_CASES])
-def test_refusals_match_the_python_reference(link, name, session, wire, error):
-    expected = _virtual_answer(session, wire)
-    assert len(expected) == 1 and isinstance(expected[0], Refuse)
-    assert expected[0].error == error
-    if session:
-        link.send(Hello(), seq=99)
-        link.wait(lambda m: isinstance(m, HelloReply))
-    link.write(wire)
-    got = link.wait(lambda m: isinstance(m, Refuse))
-    assert got == expected[0]
-
+# -- refusals ----------------------------------------------------------------------------------
+# The refusal codes, the watchdog, heartbeats and reconnects are checked against this board
+# and the Python reference device alike in tests/test_bridge_conformance.py.
 
 def test_motor_fault_input_refuses_set_wheels(board, link):
     _handshake(link)
@@ -430,13 +488,3 @@ def test_garbage_and_damaged_frames_are_ignored_and_the_session_survives(link):
     got = link.wait(lambda m: isinstance(m, Refuse)
                     or (isinstance(m, Feedback) and m.ack_seq == seq))
     assert isinstance(got, Feedback)
-
-
-def test_serial_drive_base_reconnects_after_the_port_is_reopened(board):
-    with SerialDriveBase(board.path, control_rate_hz=30) as base:
-        assert base.link_up
-    with SerialDriveBase(board.path, control_rate_hz=30) as base:
-        assert base.link_up
-        base.set_wheel_velocities(1.0, 1.0)
-        fb = base.tick()
-        assert fb is not None and not fb.flags & StatusFlags.LINK_DOWN

@@ -62,6 +62,8 @@ TOPICS = ("/map", "/costmap", "/tf", "/pose/true", "/pose/odom", "/camera/points
           "/midpoints", "/tracks", "/predictions", "/movers/true", "/log", "/cmd", "/summary")
 """The channels every simulated session's recording has (see the module docstring)."""
 BELIEF_FRAME = "odom"
+"""Frame of the robot's belief without a localizer (with one: ``map``)."""
+ODOM_FRAME = "odom"
 TRUTH_FRAME = "map"
 POINT_TOPICS = {"kinect": "/camera/points", "lidar": "/lidar/points"}
 
@@ -159,6 +161,7 @@ class SessionRecorder:
         self._last_t = 0.0
         self._predicting = False
         self._collisions = 0
+        self.belief_frame = BELIEF_FRAME
         self.kept: bool | None = None
         """After :meth:`on_summary`: whether the file was kept (``keep: failed``)."""
 
@@ -169,12 +172,19 @@ class SessionRecorder:
                 perceptions: tuple[Perception | None, ...] = (),
                 speed_scale: float = 1.0, speed_limit_m_s: float = math.inf,
                 goal_xy: np.ndarray | None = None,
+                odom_pose3: tuple[float, float, float] | None = None,
                 localized_pose3: tuple[float, float, float] | None = None) -> None:
-        """Write one tick's messages (see the module docstring for what and when)."""
+        """Write one tick's messages (see the module docstring for what and when).
+
+        With a localizer, ``tick.pose`` is the localized pose: pass the odometry pose as
+        ``odom_pose3`` and the localized one as ``localized_pose3``; the robot's belief
+        (costmap, plan, tracks, points) is then drawn in the ``map`` frame.
+        """
         if self.out.closed:
             return
         t = tick.t_s
-        odom3 = tick.pose3
+        odom3 = tuple(odom_pose3) if odom_pose3 is not None else tick.pose3
+        self.belief_frame = TRUTH_FRAME if localized_pose3 is not None else BELIEF_FRAME
         with signals_deferred():
             self._write_tick(t, odom3, command, truth_sample, truth, plan, tracking, prediction,
                              [p for p in perceptions if p is not None], speed_scale,
@@ -199,7 +209,7 @@ class SessionRecorder:
                                           camera_in_base=self.camera_in_base), t)
         if truth_sample.pose is not None:
             out.write_proto("/pose/true", fm.pose_in_frame(truth_sample.pose, TRUTH_FRAME, t), t)
-        out.write_proto("/pose/odom", fm.pose_in_frame(odom3, BELIEF_FRAME, t), t)
+        out.write_proto("/pose/odom", fm.pose_in_frame(odom3, ODOM_FRAME, t), t)
         if truth_sample.movers:
             out.write_proto("/movers/true", fm.movers_scene(
                 [(m[0], m[1], m[2], m[5]) for m in truth_sample.movers], TRUTH_FRAME, t), t)
@@ -215,12 +225,12 @@ class SessionRecorder:
         if perceptions:
             self.frames += 1
             moving = {tr.id for tr in tracking.moving}
-            out.write_proto("/tracks", fm.tracks_scene(rows, BELIEF_FRAME, t, moving), t)
+            out.write_proto("/tracks", fm.tracks_scene(rows, self.belief_frame, t, moving), t)
             futures = fm.constant_velocity_futures([r for r in rows if r[0] in moving],
                                                    opt.prediction_step_s,
                                                    opt.prediction_horizon_s)
             out.write_proto("/predictions",
-                            fm.predictions_scene(futures, collision, BELIEF_FRAME, t), t)
+                            fm.predictions_scene(futures, collision, self.belief_frame, t), t)
         out.write_json("/cmd", {"t_s": t, "v_m_s": command.v_m_s,
                                 "omega_rad_s": command.omega_rad_s, "source": command.source,
                                 "speed_scale": speed_scale,
@@ -277,7 +287,7 @@ class SessionRecorder:
             return
         inflated = self.planner.field().blocked if self.planner is not None else None
         self.out.write_proto("/costmap", fm.grid_message(
-            costmap_values(cm, inflated), cm.resolution_m, cm.origin_m, BELIEF_FRAME, t,
+            costmap_values(cm, inflated), cm.resolution_m, cm.origin_m, self.belief_frame, t,
             fm.COSTMAP_PALETTE), t)
         self._costmap_t, self._costmap_version = t, cm.version
 
@@ -288,14 +298,14 @@ class SessionRecorder:
             return
         pts = fm.decimate(np.asarray(p.obstacle_points_m).reshape(-1, 3),
                           self.options.points_max)
-        self.out.write_proto(topic, fm.point_cloud(pts, BELIEF_FRAME, t), t)
+        self.out.write_proto(topic, fm.point_cloud(pts, self.belief_frame, t), t)
         self._points_t[topic] = t
 
     def _plan(self, plan: PlanState, truth: TruthRecorder, t: float) -> None:
         wp = plan.waypoints_m if plan.found else np.zeros((0, 2))
         key = (plan.found, plan.index, wp.shape, wp.tobytes())
         if key != self._plan_key:
-            self.out.write_proto("/plan", fm.plan_scene(wp, plan.index, BELIEF_FRAME, t), t)
+            self.out.write_proto("/plan", fm.plan_scene(wp, plan.index, self.belief_frame, t), t)
             if self._plan_key is None or key[2:] != self._plan_key[2:]:
                 self.out.write_proto("/log", fm.log_message(
                     t, "INFO", f"plan {plan.plans}: {len(wp)} waypoints" if plan.found
@@ -304,7 +314,7 @@ class SessionRecorder:
         trace = truth.trace
         if len(trace.plans) != self._plans_seen or self.ticks == 0:
             mids = np.asarray(trace.midpoints[self._midpoints_seen:], dtype=float)
-            self.out.write_proto("/midpoints", fm.midpoints_scene(mids, BELIEF_FRAME, t), t)
+            self.out.write_proto("/midpoints", fm.midpoints_scene(mids, self.belief_frame, t), t)
             self._plans_seen, self._midpoints_seen = len(trace.plans), len(trace.midpoints)
 
     # ------------------------------------------------------------------ the end
