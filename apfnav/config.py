@@ -487,7 +487,10 @@ class RecoverySection(_Section):
     """move_to_safe: the target cell's clearance to the nearest obstacle."""
     safe_search_m: PosFloat = 1.5
     backup_distance_m: PosFloat = 0.3
-    """move_to_safe without a safe pose: straight back-up distance."""
+    """move_to_safe without a safe pose: straight back-up distance (at least)."""
+    look_back_range_m: NonNegFloat = 0.8
+    """move_to_safe's straight back-up brings the unobserved cells ahead this far away
+    (the depth sensor's minimum range, Kinect v1 0.8 m) so they can be seen; 0 = off."""
     backup_speed_m_s: PosFloat = 0.15
     spin_angle_deg: PosFloat = 360.0
     spin_rate_rad_s: PosFloat = 1.0
@@ -502,6 +505,7 @@ class RecoverySection(_Section):
             behaviours=tuple(self.behaviours), max_attempts=self.max_attempts,
             clear_radius_m=self.clear_radius_m, safe_clearance_m=self.safe_clearance_m,
             safe_search_m=self.safe_search_m, backup_distance_m=self.backup_distance_m,
+            look_back_range_m=self.look_back_range_m,
             backup_speed_m_s=self.backup_speed_m_s, max_omega_rad_s=max_omega_rad_s,
             spin_angle_rad=math.radians(self.spin_angle_deg),
             spin_rate_rad_s=self.spin_rate_rad_s, wait_s=self.wait_s,

@@ -113,6 +113,7 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "discomfort_fraction": m["discomfort_fraction"],
         "ghost_tracks": m["ghost_tracks"],
         "angle_over_length_rad_m": truth.smoothness(),
+        "plan_angle_over_length_rad_m": plan.planned_angle_over_length(),
         "jerk_rms_m_s3": _jerk(speeds or []),
         "recoveries": stages.recovery.manager.summary(),
         "stuck_goal_xy_m": (list(stages.recovery.manager.stuck_goal_xy_m)

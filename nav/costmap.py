@@ -405,6 +405,45 @@ class Costmap:
         self.observed[rr[inside], cc[inside]] = False
         return self._refresh()
 
+    def mark_unobserved_ahead(self, pose: tuple[float, float, float] | np.ndarray,
+                              fov_rad: float, range_m: float, start_m: float = 0.0,
+                              log_odds: float | None = None) -> int:
+        """Mark the never-observed cells of a sector ahead as occupied (learned).
+
+        For a depth sensor with minimum range ``range_m`` (a Kinect's 0.8 m), cells in
+        the sector ``|bearing - theta| <= fov_rad / 2``, ``start_m <= r <= range_m``
+        that no ray has crossed cannot be verified from here: a wall can stand there
+        unseen. They are set to ``log_odds`` (default ``occupied_log_odds +
+        hit_log_odds``, one hit's worth: the first look through them from farther
+        away clears them again); each ray of the sector stops at its first observed
+        occupied cell; observed and known cells are left alone. Returns the new
+        version. Used by the recovery's back-up (:mod:`apfnav.nav.recovery`).
+        """
+        if not (math.isfinite(range_m) and range_m > 0):
+            raise ValueError(f"range_m must be > 0, got {range_m!r}")
+        value = np.float32(self.occupied_log_odds + self.hit_log_odds
+                           if log_odds is None else log_odds)
+        rows, cols = self.shape
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        n_rays = max(int(math.ceil(fov_rad * range_m / (0.5 * self.resolution_m))), 2)
+        radii = np.arange(max(start_m, 0.0), range_m + 1e-9, 0.5 * self.resolution_m)
+        for b in th + np.linspace(-0.5 * fov_rad, 0.5 * fov_rad, n_rays):
+            px = x + radii * math.cos(b)
+            py = y + radii * math.sin(b)
+            col = np.floor((px - self.origin_m[0]) / self.resolution_m).astype(np.int64)
+            row = rows - 1 - np.floor((py - self.origin_m[1]) / self.resolution_m
+                                      ).astype(np.int64)
+            ok = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+            col, row = col[ok], row[ok]
+            stop = self._occupied[row, col] & (self.observed[row, col] | self.known[row, col])
+            if stop.any():
+                k = int(np.argmax(stop))
+                col, row = col[:k], row[:k]
+            blind = ~self.observed[row, col] & ~self.known[row, col]
+            self.log_odds[row[blind], col[blind]] = np.maximum(
+                self.log_odds[row[blind], col[blind]], value)
+        return self._refresh()
+
     def learned(self) -> np.ndarray:
         """(rows, cols) bool: occupied cells that are not in the known map."""
         return self._occupied & ~self.known

@@ -20,8 +20,12 @@ The behaviours (names used in configs, logs and ``counts_by_kind``):
 ``move_to_safe``
     drive to the nearest pose with clearance (:func:`nearest_safe_pose`): back up
     (``v < 0``, rear towards the target) when it lies behind, else turn and drive
-    forward, at ``backup_speed_m_s``; without a safe pose, back up straight by
-    ``backup_distance_m`` (Nav2 ``BackUp``).
+    forward, at ``backup_speed_m_s``; without a safe pose (or when the robot already
+    stands on one), back up straight by ``backup_distance_m`` (Nav2 ``BackUp``) -- or
+    farther, by ``backup_distance_fn(pose)`` when given: far enough that what lies
+    unobserved ahead comes beyond the depth sensor's minimum range
+    (:func:`look_back_distance`; a Kinect cannot see a wall closer than 0.8 m, so a
+    robot that turned to face one stands before it with no way to observe it).
 ``spin``
     turn in place by ``spin_angle_rad`` (default 2 pi) at ``spin_rate_rad_s``, the
     yaw integrated from the poses so the last tick commands just the remainder
@@ -157,6 +161,73 @@ def nearest_safe_pose(clearance_m: np.ndarray, xy_m: Sequence[float], min_cleara
     return np.array([x[k], y[k]])
 
 
+def look_back_distance(observed: np.ndarray, occupied: np.ndarray, pose: Sequence[float],
+                       resolution_m: float, origin_m: tuple[float, float] = (0.0, 0.0), *,
+                       range_min_m: float, margin_m: float = 0.1,
+                       robot_radius_m: float = 0.18, min_distance_m: float = 0.0,
+                       max_distance_m: float = 1.0) -> float:
+    """How far to back up straight so the unobserved cells ahead can be seen (m).
+
+    Along the heading from the robot centre, ``d`` is the distance to the first cell
+    that is not ``observed`` (no ray ever crossed it) or is ``occupied``, searched up to
+    ``range_min_m + margin_m``. A depth sensor sees nothing nearer than
+    ``range_min_m``, so that cell becomes observable after backing up by
+    ``range_min_m + margin_m - d``. The back-up is capped by the free distance behind
+    the robot -- through cells seen free only, on the centre line and both flanks of
+    the footprint (``robot_radius_m``), less ``margin_m`` -- and by
+    ``max_distance_m``, and is at least ``min_distance_m`` (the plain blind back-up);
+    with nothing unobserved ahead it is ``min_distance_m``.
+
+    Parameters
+    ----------
+    observed, occupied: (rows, cols) bool (a :class:`apfnav.nav.costmap.Costmap`'s
+        ``observed`` and ``occupied``).
+    pose: (x_m, y_m, theta_rad).
+    resolution_m, origin_m: grid placement as in :mod:`apfnav.nav.grid`.
+    """
+    obs = np.asarray(observed, bool)
+    occ = np.asarray(occupied, bool)
+    rows, cols = occ.shape
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    c, s = math.cos(th), math.sin(th)
+    step = 0.5 * resolution_m
+    reach = range_min_m + margin_m
+
+    def cells(dist: np.ndarray, sign: float) -> tuple[np.ndarray, np.ndarray]:
+        px, py = x + sign * dist * c, y + sign * dist * s
+        col = np.floor((px - origin_m[0]) / resolution_m).astype(np.int64)
+        row = rows - 1 - np.floor((py - origin_m[1]) / resolution_m).astype(np.int64)
+        return col, row
+
+    ahead = np.arange(0.0, reach + 1e-9, step)
+    col, row = cells(ahead, 1.0)
+    inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+    blind = np.zeros(len(ahead), bool)
+    blind[inside] = ~obs[row[inside], col[inside]] | occ[row[inside], col[inside]]
+    if not blind.any():
+        return float(min_distance_m)
+    d = float(ahead[int(np.argmax(blind))])
+    need = reach - d
+    # free distance behind: only through cells seen free (no sensor looks backwards),
+    # on the centre line and both flanks of the robot's footprint
+    behind = np.arange(0.0, max_distance_m + robot_radius_m + margin_m + 1e-9, step)
+    free_back = max_distance_m
+    for lat in (-robot_radius_m, 0.0, robot_radius_m):
+        px = x - behind * c - lat * s
+        py = y - behind * s + lat * c
+        col = np.floor((px - origin_m[0]) / resolution_m).astype(np.int64)
+        row = rows - 1 - np.floor((py - origin_m[1]) / resolution_m).astype(np.int64)
+        ok = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        bad = ~ok
+        bad[ok] = ~obs[row[ok], col[ok]] | occ[row[ok], col[ok]]
+        # the robot's own footprint may be unobserved: look from its rear edge on
+        bad &= behind >= robot_radius_m
+        if bad.any():
+            free_back = min(free_back, float(behind[int(np.argmax(bad))]) - robot_radius_m
+                            - margin_m)
+    return float(max(min_distance_m, min(need, free_back, max_distance_m)))
+
+
 # --------------------------------------------------------------------------- manager
 
 @dataclass(frozen=True)
@@ -171,6 +242,12 @@ class RecoveryParams:
     safe_clearance_m: clearance a ``move_to_safe`` target must have.
     safe_search_m: search radius for the safe pose.
     backup_distance_m: straight back-up when no safe pose is known.
+    look_back_range_m: the depth sensor's minimum range (m): with a
+        ``backup_distance_fn`` the straight back-up brings the unobserved cells ahead
+        this far (+ a margin) from the robot (:func:`look_back_distance`); 0 = off.
+    look_back_fov_rad: the sensor's horizontal field of view: before that back-up the
+        never-observed cells of this sector within ``look_back_range_m`` are marked as
+        obstacles until seen (:meth:`apfnav.nav.costmap.Costmap.mark_unobserved_ahead`).
     backup_speed_m_s: speed of ``move_to_safe`` (both directions).
     k_heading: yaw-rate gain of ``move_to_safe`` (1/s).
     max_omega_rad_s: yaw-rate limit of ``move_to_safe``.
@@ -187,6 +264,8 @@ class RecoveryParams:
     safe_clearance_m: float = 0.35
     safe_search_m: float = 1.5
     backup_distance_m: float = 0.3
+    look_back_range_m: float = 0.8
+    look_back_fov_rad: float = math.radians(57.0)
     backup_speed_m_s: float = 0.15
     k_heading: float = 2.0
     max_omega_rad_s: float = 1.0
@@ -206,12 +285,14 @@ class RecoveryParams:
         if int(self.max_attempts) != self.max_attempts or self.max_attempts < 0:
             raise ValueError(f"max_attempts must be an integer >= 0, got {self.max_attempts!r}")
         for name in ("clear_radius_m", "safe_search_m", "backup_distance_m", "backup_speed_m_s",
+                     "look_back_fov_rad",
                      "k_heading", "max_omega_rad_s", "spin_angle_rad", "spin_rate_rad_s",
                      "goal_tolerance_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
-        for name in ("safe_clearance_m", "wait_s", "reset_after_s", "progress_grace_s"):
+        for name in ("safe_clearance_m", "look_back_range_m", "wait_s", "reset_after_s",
+                     "progress_grace_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
@@ -277,7 +358,11 @@ class RecoveryEvent:
         return d
 
 
+MAX_EVENTS = 500
+"""Recovery events kept in the summary (a whole tour stays far below)."""
+
 SafePoseFn = Callable[[np.ndarray], "np.ndarray | None"]
+BackupDistanceFn = Callable[[tuple[float, float, float]], float]
 
 
 class RecoveryManager:
@@ -289,6 +374,9 @@ class RecoveryManager:
     safe_pose_fn: ``f(xy_m (2,)) -> (2,) | None``: the nearest safe position, e.g. a
         closure over the costmap calling :func:`nearest_safe_pose`; ``None`` makes
         ``move_to_safe`` a straight back-up.
+    backup_distance_fn: ``f(pose (x, y, theta)) -> m``: the straight back-up distance
+        when no safe pose is needed (e.g. :func:`look_back_distance` on the costmap);
+        ``None``: ``params.backup_distance_m``.
 
     Attributes
     ----------
@@ -300,9 +388,11 @@ class RecoveryManager:
     """
 
     def __init__(self, params: RecoveryParams | None = None,
-                 safe_pose_fn: SafePoseFn | None = None) -> None:
+                 safe_pose_fn: SafePoseFn | None = None,
+                 backup_distance_fn: BackupDistanceFn | None = None) -> None:
         self.params = params or RecoveryParams()
         self.safe_pose_fn = safe_pose_fn
+        self.backup_distance_fn = backup_distance_fn
         self.counts_by_kind: dict[str, int] = {b: 0 for b in self.params.behaviours}
         self.events: list[RecoveryEvent] = []
         self.goal_xy_m: tuple[float, float] | None = None
@@ -402,7 +492,10 @@ class RecoveryManager:
             target = None if self.safe_pose_fn is None else self.safe_pose_fn(xy)
             if target is None or float(np.hypot(*(np.asarray(target) - xy))) < P.goal_tolerance_m:
                 back = np.array([math.cos(pose[2]), math.sin(pose[2])])
-                target = xy - P.backup_distance_m * back
+                dist = P.backup_distance_m
+                if self.backup_distance_fn is not None:
+                    dist = max(float(self.backup_distance_fn(pose)), P.goal_tolerance_m * 2)
+                target = xy - dist * back
             run.target = np.asarray(target, float).reshape(2)
             run.start_xy = xy
             bearing = math.atan2(*(run.target - xy)[::-1])
@@ -465,9 +558,12 @@ class RecoveryManager:
                                          self.goal_xy_m, dict(extra or {})))
 
     def summary(self) -> dict[str, Any]:
-        """``{"attempts": total, "by_kind": {...}, "stuck": bool, "stuck_goal_xy_m": ...}``
-        for summary.json's ``recoveries``."""
+        """``{"attempts": total, "by_kind": {...}, "stuck": bool, "stuck_goal_xy_m": ...,
+        "events": [...]}`` for summary.json's ``recoveries``; ``events`` holds every
+        attempt's start, end, reset and the final ``stuck``
+        (:meth:`RecoveryEvent.as_dict`, the first ``MAX_EVENTS``)."""
         return {"attempts": self.total_attempts, "by_kind": dict(self.counts_by_kind),
                 "stuck": self.stuck,
                 "stuck_goal_xy_m": None if self.stuck_goal_xy_m is None
-                else list(self.stuck_goal_xy_m)}
+                else list(self.stuck_goal_xy_m),
+                "events": [e.as_dict() for e in self.events[:MAX_EVENTS]]}

@@ -186,3 +186,53 @@ def test_progress_checker_displacement_and_along_path():
 def test_bad_params_name_the_known_behaviours():
     with pytest.raises(ValueError, match="clear_costmap"):
         RecoveryParams(behaviours=("dance",))
+
+
+def _blind_wall_map(res: float = 0.05):
+    """4 m x 2 m; everything observed free except a band x >= 2.4 m (a wall the
+    sensor never saw: it stood inside the 0.8 m blind range)."""
+    rows, cols = int(2.0 / res), int(4.0 / res)
+    observed = np.ones((rows, cols), bool)
+    observed[:, round(2.4 / res):] = False
+    return observed, np.zeros((rows, cols), bool)
+
+
+def test_look_back_distance_brings_the_unobserved_cells_beyond_the_minimum_range():
+    from apfnav.nav.recovery import look_back_distance
+    observed, occupied = _blind_wall_map()
+    # robot at x = 2.0 facing +x: the first unobserved cell ahead starts at 2.4 (d = 0.4
+    # on the half-cell sampling); back up 0.8 + 0.1 - 0.4 = 0.5 m
+    d = look_back_distance(observed, occupied, (2.0, 1.0, 0.0), 0.05, range_min_m=0.8,
+                           margin_m=0.1, min_distance_m=0.3, max_distance_m=1.0)
+    assert d == pytest.approx(0.5, abs=0.026)
+    # nothing unobserved ahead (facing -x): the plain back-up
+    assert look_back_distance(observed, occupied, (2.0, 1.0, math.pi), 0.05, range_min_m=0.8,
+                              min_distance_m=0.3) == pytest.approx(0.3)
+    # a wall 0.45 m behind the robot centre caps it: 0.45 - 0.18 - 0.1 = 0.17 < 0.3 ->
+    # the minimum (blind) back-up
+    occupied[:, round(1.55 / 0.05)] = True
+    d = look_back_distance(observed, occupied, (2.0, 1.0, 0.0), 0.05, range_min_m=0.8,
+                           margin_m=0.1, robot_radius_m=0.18, min_distance_m=0.1)
+    assert d == pytest.approx(0.45 - 0.18 - 0.1, abs=0.03)
+
+
+def test_mark_unobserved_ahead_marks_only_the_blind_sector():
+    from apfnav.nav.costmap import Costmap
+    observed, _ = _blind_wall_map()
+    cm = Costmap(observed.shape, 0.05)
+    cm.observed[:] = observed
+    cm.mark_unobserved_ahead((2.0, 1.0, 0.0), math.radians(57), 0.8, start_m=0.2)
+    learned = cm.learned()
+    rr, cc = np.nonzero(learned)
+    x = (cc + 0.5) * 0.05
+    y = (cm.shape[0] - rr - 0.5) * 0.05
+    assert learned.sum() > 0
+    assert (x >= 2.4).all() and (np.hypot(x - 2.0, y - 1.0) <= 0.8 + 0.05).all()
+    assert (np.abs(np.arctan2(y - 1.0, x - 2.0)) <= math.radians(28.5) + 0.1).all()
+    # one look through clears them: the marks are one hit's worth
+    assert float(cm.log_odds[learned].max()) == pytest.approx(0.5 + 0.85)
+    # facing away from the blind band marks nothing
+    cm2 = Costmap(observed.shape, 0.05)
+    cm2.observed[:] = observed
+    cm2.mark_unobserved_ahead((2.0, 1.0, math.pi), math.radians(57), 0.8)
+    assert not cm2.learned().any()

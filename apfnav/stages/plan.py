@@ -15,6 +15,11 @@ Map triggers are checked at most every ``MIN_REPLAN_S``. While avoidance holds a
 locally replanned path, only ``on_blocked`` may replace it. A plan made for another
 goal is no plan. Anytime partial plans (the midpoint planner
 past its budget) are followed and finished on the next tick.
+
+The first complete plan made for each goal is appended to ``PlanState.tour_m``: the
+planned tour, whose angle over length (:meth:`PlanState.planned_angle_over_length`)
+is the reference the driven path's smoothness is judged against (issue 14: at most
+1.5 times it).
 """
 
 from __future__ import annotations
@@ -59,6 +64,18 @@ class PlanState:
     """The goal the current plan was made for."""
     triggers: dict[str, int] = field(default_factory=dict)
     """Replans by trigger: initial, retry, blocked, map_change, periodic, provisional."""
+    tour_m: list[np.ndarray] = field(default_factory=list)
+    """The first complete plan for each goal, in order ((K, 2) m each)."""
+    _tour_goal: np.ndarray | None = None
+
+    def planned_angle_over_length(self) -> float | None:
+        """Angle over length (rad/m) of the planned tour: the first complete plan of
+        every goal joined end to end (turns at the joins count), segment headings
+        (:func:`apfnav.nav.metrics.angle_over_length_rad_m`); ``None`` before any plan."""
+        from apfnav.nav.metrics import angle_over_length_rad_m
+        if not self.tour_m:
+            return None
+        return angle_over_length_rad_m(np.vstack(self.tour_m))
 
     def invalidate(self) -> None:
         """Forget the plan (new goal, bumper contact): plan again on the next tick."""
@@ -145,6 +162,10 @@ class PlanStage:
             current = polyline_length(remaining_path(xy, plan.waypoints_m, plan.index))
             if polyline_length(new) > HYSTERESIS * current:
                 return
+        if result.complete and (plan._tour_goal is None
+                                or not np.allclose(plan._tour_goal, goal_xy)):
+            plan._tour_goal = np.asarray(goal_xy, dtype=float).copy()
+            plan.tour_m.append(new.copy())
         plan.found = True
         plan.goal_xy_m = np.asarray(goal_xy, dtype=float).copy()
         plan.waypoints_m = new

@@ -6,11 +6,21 @@ closer than its minimum range) coasts without counting misses
 (predicted, not mapped) are the confirmed ones that showed motion beyond their
 noise (:func:`apfnav.tracking.tracker.is_moving`). A detection on the prior
 map's static structure, within the pose uncertainty, is no mover candidate.
+
+Without a prior map (``world.knowledge: unknown``) a point on a cell never seen
+free (log-odds >= 0: no ray has crossed it yet) is new static structure -- a wall
+coming into view -- and no mover candidate: it goes to the map stage unfiltered.
+A mover shows itself by occupying space the robot has seen free (the classic
+moving-object test of SLAM with DATMO, Wang et al. 2007). Otherwise every wall
+piece first seen at the edge of the view became a track whose centroid slid
+along the wall as more of it came into view: a ghost "mover" the robot yielded to.
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from apfnav.nav.costmap import Costmap
 from apfnav.robot.camera import in_view_predicate
@@ -48,12 +58,26 @@ class TrackStage:
         """A confirmed track that has shown motion (:func:`apfnav.tracking.tracker.is_moving`)."""
         return track.confirmed and is_moving(track, self.tracker.params)
 
+    def _seen_free(self, xy: np.ndarray) -> np.ndarray:
+        """(N,) bool: the point's cell has been seen free (log-odds < 0)."""
+        c = self.costmap
+        cells = c.world_to_cell(xy)
+        rows, cols = c.shape
+        inside = ((cells[:, 0] >= 0) & (cells[:, 0] < cols) & (cells[:, 1] >= 0)
+                  & (cells[:, 1] < rows))
+        out = np.zeros(len(xy), dtype=bool)
+        out[inside] = c.log_odds[cells[inside, 1], cells[inside, 0]] < 0.0
+        return out
+
     def run(self, tick: Tick, perception: Perception | None) -> TrackingOut:
         if perception is None:
             self.last = TrackingOut(detections=[], tracks=self.last.tracks,
                                     moving=self.last.moving)
             return self.last
-        detections = detect(perception.obstacle_points_m, self.costmap.as_grid(),
+        points = perception.obstacle_points_m
+        if self.static_prior is None and len(points):
+            points = points[self._seen_free(points[:, :2])]
+        detections = detect(points, self.costmap.as_grid(),
                             perception.sensor_xy_m, self.detector,
                             static_prior=self.static_prior, pose_sigma_m=self.pose_sigma_m,
                             pose_sigma_rad=self.pose_sigma_rad)
