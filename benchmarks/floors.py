@@ -2,22 +2,34 @@
 planner against A* as the global planner (same controller), through `apfnav sweep`.
 
     python benchmarks/floors.py [--quick] [--seeds N] [--workers 2] [--out DIR] [--json FILE]
+                                [--holdout]
 
-Prints a table per floor and variant, and writes JSON with ``runs``, and per
-variant ``tour_completion`` (goals reached over goals in all runs),
-``stuck_runs``, ``collisions`` (runs with any), ``angle_over_length_rad_m``
-(median over runs) and ``ghost_tracks`` (total), plus the wall time.
+Prints the sweep's progress, then a table per floor and variant (with each run's
+end reason), the wall time, and writes JSON with per variant ``tour_completion``
+(goals reached over goals in all runs), ``stuck_runs``, ``collisions`` (runs with
+any), ``angle_over_length_rad_m`` (median over runs), ``plan_angle_over_length_rad_m``
+(median of the planned tours'), ``aol_ratio`` (median of driven / planned per
+run), ``ghost_tracks`` (total), and ``per_floor`` with the same figures and every
+run's ``end_reason``, ``goals_reached``/``goals_total`` and failing goal.
 Targets (issue 14): tour_completion 1.0 with a prior map and >= 0.95 without,
-0 collisions, 0 stuck runs, 0 ghost tracks.
+0 collisions, 0 stuck runs, 0 ghost tracks, driven angle over length <= 1.5x the
+planned path's.
 
-``--quick``: one seed, the first two goals' worth of time (``session.timeout_s``
-120), Kinect 160x120 -- a check that the chain runs, not a measurement.
+``--quick``: one seed, Kinect 160x120, and each tour cut to its first goals whose
+straight-line legs add up to at most ``QUICK_TOUR_M`` (at least one goal), with a
+timeout of ``60 s + 4 s/m`` of those legs: every floor and variant, in about a
+quarter of an hour on two idle cores -- a check, not the measurement (the full
+tours are 5-8 minutes each).
+
+``--holdout``: also run the floors in ``configs/floors/holdout/`` (floors the
+navigation was never tuned on).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -35,6 +47,81 @@ VARIANTS = {
     "astar_known": {"nav.planner": "astar"},
     "astar_unknown": {"nav.planner": "astar", "world.knowledge": "unknown"},
 }
+QUICK_TOUR_M = 15.0
+"""--quick: straight-line length of the tour prefix each floor keeps (m)."""
+
+
+def quick_base(src: Path, dst_dir: Path) -> Path:
+    """A copy of the floor config ``src`` with its tour cut for --quick (module doc);
+    relative map paths are made absolute so the copy loads from ``dst_dir``."""
+    import yaml
+
+    d = yaml.safe_load(src.read_text(encoding="utf-8"))
+    s = d["session"]
+    here = list(s["start"]["xy_m"])
+    goals, legs = [], 0.0
+    for g in s.get("goals_xy_m") or [s["goal_xy_m"]]:
+        leg = math.hypot(g[0] - here[0], g[1] - here[1])
+        if goals and legs + leg > QUICK_TOUR_M:
+            break
+        goals.append(g)
+        legs += leg
+        here = g
+    s.pop("goal_xy_m", None)
+    s["goals_xy_m"] = goals
+    s["timeout_s"] = round(60.0 + 4.0 * legs)
+    m = (d.get("world") or {}).get("map")
+    if isinstance(m, dict) and "file" in m and not Path(m["file"]).is_absolute():
+        m["file"] = str((src.parent / m["file"]).resolve())
+    dst_dir.mkdir(parents=True, exist_ok=True)
+    dst = dst_dir / src.name
+    dst.write_text(yaml.safe_dump(d, sort_keys=False), encoding="utf-8")
+    return dst
+
+
+def _num(r: dict, key: str) -> float | None:
+    v = r.get(key)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def figures(rs: list[dict]) -> dict:
+    """The benchmark's figures over result rows (module docstring)."""
+    ok = [r for r in rs if r.get("status") == "ok"]
+    reached = sum(int(_num(r, "goals_reached") or 0) for r in ok)
+    total = sum(int(_num(r, "goals_total") or 0) for r in ok)
+    aol = [v for r in ok if (v := _num(r, "angle_over_length_rad_m")) is not None]
+    paol = [v for r in ok if (v := _num(r, "plan_angle_over_length_rad_m")) is not None]
+    ratio = [a / p for r in ok
+             if (a := _num(r, "angle_over_length_rad_m")) is not None
+             and (p := _num(r, "plan_angle_over_length_rad_m"))]
+    return {"runs": len(ok), "failed_runs": len(rs) - len(ok),
+            "goals_reached": reached, "goals_total": total,
+            "tour_completion": reached / total if total else None,
+            "stuck_runs": sum(r.get("end_reason") == "stuck" for r in ok),
+            "collisions": sum((_num(r, "collisions") or 0) > 0 for r in ok),
+            "angle_over_length_rad_m": statistics.median(aol) if aol else None,
+            "plan_angle_over_length_rad_m": statistics.median(paol) if paol else None,
+            "aol_ratio": statistics.median(ratio) if ratio else None,
+            "ghost_tracks": sum(int(_num(r, "ghost_tracks") or 0) for r in ok),
+            "recoveries": sum(int(_num(r, "recoveries.attempts") or 0) for r in ok),
+            "plan_failures": sum(int(_num(r, "plan_failures") or 0) for r in ok)}
+
+
+def _summary(out: Path, row: dict) -> dict:
+    """The run's own summary.json (lists such as ``stuck_goal_xy_m`` are not in the CSV)."""
+    p = out / "runs" / str(row.get("run_id")) / "summary.json"
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def _fmt(v, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--holdout", action="store_true")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "bench_floors")
@@ -52,16 +140,21 @@ def main(argv: list[str] | None = None) -> int:
 
     overrides: dict = {"output.plot": False}
     seeds = args.seeds
-    if args.quick:
-        overrides.update({"robot.kinect.width": 160, "robot.kinect.height": 120,
-                          "session.timeout_s": 120})
-        seeds = 1
-    bases = sorted(str(p) for p in (ROOT / "configs" / "floors").glob("*.yaml"))
-    exp = {"name": "floors", "bases": bases, "variants": VARIANTS, "set": overrides,
-           "seeds": seeds}
+    floors = sorted((ROOT / "configs" / "floors").glob("*.yaml"))
+    if args.holdout:
+        floors += sorted((ROOT / "configs" / "floors" / "holdout").glob("*.yaml"))
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.quick:
+        overrides.update({"robot.kinect.width": 160, "robot.kinect.height": 120})
+        seeds = 1
+        floors = [quick_base(f, args.out / "quick_bases") for f in floors]
+    exp = {"name": "floors", "bases": [str(f) for f in floors], "variants": VARIANTS,
+           "set": overrides, "seeds": seeds}
     path = args.out / "experiment.yaml"
     path.write_text(yaml.safe_dump(exp, sort_keys=False), encoding="utf-8")
+    n_runs = len(floors) * len(VARIANTS) * seeds
+    print(f"floors benchmark: {len(floors)} floors x {len(VARIANTS)} variants x {seeds} "
+          f"seed(s) = {n_runs} runs, {args.workers} workers, out {args.out}", flush=True)
     wall0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "apfnav", "sweep", str(path), "--out",
                     str(args.out), "--workers", str(args.workers)], check=False, cwd=ROOT)
@@ -69,34 +162,35 @@ def main(argv: list[str] | None = None) -> int:
     csv = args.out / "results.csv"
     rows = read_results(csv) if csv.exists() else []
 
-    def figures(rs: list[dict]) -> dict:
-        ok = [r for r in rs if r.get("status") == "ok"]
-        reached = sum(int(r.get("goals_reached") or 0) for r in ok)
-        total = sum(int(r.get("goals_total") or 0) for r in ok)
-        aol = [float(r["angle_over_length_rad_m"]) for r in ok
-               if isinstance(r.get("angle_over_length_rad_m"), (int, float))]
-        return {"runs": len(ok), "tour_completion": reached / total if total else None,
-                "stuck_runs": sum(r.get("end_reason") == "stuck" for r in ok),
-                "collisions": sum((r.get("collisions") or 0) > 0 for r in ok),
-                "angle_over_length_rad_m": statistics.median(aol) if aol else None,
-                "ghost_tracks": sum(int(r.get("ghost_tracks") or 0) for r in ok)}
-
     print(f"\nfloors benchmark: {len(rows)} runs, wall {wall_s:.0f} s")
-    print(f"{'floor':12s} {'variant':18s} {'runs':>4s} {'tour':>6s} {'stuck':>5s} "
-          f"{'coll':>4s} {'ang/len':>8s} {'ghosts':>6s}")
+    print(f"{'floor':12s} {'variant':17s} {'goals':>6s} {'stuck':>5s} {'coll':>4s} "
+          f"{'ang/len':>7s} {'plan':>6s} {'ghosts':>6s} {'recov':>5s}  end reasons")
     groups: dict = {}
     for r in rows:
         groups.setdefault((r.get("scenario"), r.get("variant")), []).append(r)
+    per_floor: dict = {}
     for (floor, var), rs in groups.items():
         f = figures(rs)
-        tour = "-" if f["tour_completion"] is None else f"{f['tour_completion']:.2f}"
-        aol = "-" if f["angle_over_length_rad_m"] is None else \
-            f"{f['angle_over_length_rad_m']:.3f}"
-        print(f"{str(floor):12s} {str(var):18s} {f['runs']:4d} {tour:>6s} "
-              f"{f['stuck_runs']:5d} {f['collisions']:4d} {aol:>8s} {f['ghost_tracks']:6d}")
-    result = {"runs": len(rows), "wall_s": wall_s, "quick": args.quick,
+        f["end_reasons"] = [r.get("end_reason") or r.get("status") for r in rs]
+        f["stuck_goals"] = [g for r in rs if (g := _summary(args.out, r).get("stuck_goal_xy_m"))]
+        per_floor.setdefault(str(floor), {})[str(var)] = f
+        print(f"{str(floor):12s} {str(var):17s} {f['goals_reached']:>3d}/{f['goals_total']:<2d} "
+              f"{f['stuck_runs']:5d} {f['collisions']:4d} "
+              f"{_fmt(f['angle_over_length_rad_m'], '7.3f')} "
+              f"{_fmt(f['plan_angle_over_length_rad_m'], '6.3f')} {f['ghost_tracks']:6d} "
+              f"{f['recoveries']:5d}  {','.join(map(str, f['end_reasons']))}")
+    result = {"runs": len(rows), "wall_s": wall_s, "quick": args.quick, "seeds": seeds,
+              "floors": [f.stem for f in floors],
               "variants": {v: figures([r for r in rows if r.get("variant") == v])
-                           for v in VARIANTS}}
+                           for v in VARIANTS},
+              "per_floor": per_floor}
+    print("\nby variant (A* is the peer: same controller, same tours)")
+    for v, f in result["variants"].items():
+        print(f"  {v:17s} tour_completion {_fmt(f['tour_completion'], '.2f')}  stuck "
+              f"{f['stuck_runs']}  collisions {f['collisions']}  ang/len "
+              f"{_fmt(f['angle_over_length_rad_m'], '.3f')} (x{_fmt(f['aol_ratio'], '.2f')} "
+              f"of planned)  ghosts {f['ghost_tracks']}")
+    print(f"wall time {wall_s:.0f} s")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
     return 0

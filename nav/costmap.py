@@ -444,6 +444,30 @@ class Costmap:
                 self.log_odds[row[blind], col[blind]], value)
         return self._refresh()
 
+    def blind_unobserved(self, xy_m: tuple[float, float] | np.ndarray, range_m: float,
+                         keep_radius_m: float) -> np.ndarray:
+        """(rows, cols) bool: never-observed, not known cells with centres within
+        ``range_m`` of ``xy_m`` but farther than ``keep_radius_m`` (the robot's own
+        footprint). For a depth sensor with minimum range ``range_m`` these cannot be
+        observed from here: a wall may stand there unseen."""
+        rows, cols = self.shape
+        out = np.zeros((rows, cols), bool)
+        p = np.asarray(xy_m, float).reshape(2)
+        c = self.world_to_cell(p)
+        n = int(math.ceil(range_m / self.resolution_m)) + 1
+        c0, c1 = max(int(c[0]) - n, 0), min(int(c[0]) + n + 1, cols)
+        r0, r1 = max(int(c[1]) - n, 0), min(int(c[1]) + n + 1, rows)
+        if c0 >= c1 or r0 >= r1:
+            return out
+        cc, rr = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))
+        x = self.origin_m[0] + (cc + 0.5) * self.resolution_m
+        y = self.origin_m[1] + (rows - rr - 0.5) * self.resolution_m
+        d = np.hypot(x - p[0], y - p[1])
+        win = (d <= range_m) & (d > keep_radius_m)
+        win &= ~self.observed[r0:r1, c0:c1] & ~self.known[r0:r1, c0:c1]
+        out[r0:r1, c0:c1] = win
+        return out
+
     def learned(self) -> np.ndarray:
         """(rows, cols) bool: occupied cells that are not in the known map."""
         return self._occupied & ~self.known

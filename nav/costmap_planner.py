@@ -124,14 +124,17 @@ class CostmapPlanner:
     def _cell(self, xy: np.ndarray) -> tuple[int, int]:
         return tuple(self.costmap.world_to_cell(np.asarray(xy, dtype=float)))
 
-    def plan(self, xy: np.ndarray, goal_xy: np.ndarray) -> PlanResult:
+    def plan(self, xy: np.ndarray, goal_xy: np.ndarray,
+             extra_blocked: np.ndarray | None = None) -> PlanResult:
         """Global plan from the robot at ``xy`` (m) to ``goal_xy`` (m).
 
         When the robot (or the goal) stands in an inflated cell -- within the
         inflation margin of a wall -- the plan starts (ends) at the nearest free cell;
         the waypoints (m) then begin at the robot's own position and end at the goal.
+        ``extra_blocked`` (rows, cols) bool: cells blocked for this plan only (see
+        :meth:`field`).
         """
-        f = self.field()
+        f = self.field(extra_blocked)
         grid = self.costmap.as_grid()
         n = self.params.nearest_free_cells
         start = nearest_free_cell(f.blocked, self._cell(xy), n)

@@ -73,3 +73,18 @@ def test_warehouse_is_a_ros_map_with_its_own_resolution_and_origin():
     assert cfg.size_m == pytest.approx((24.0, 16.0))
     # an aisle between two racks: 1.6 m clear at x = 6 between y = 3.0 and 4.6
     assert clear_width_m(grid, 6.0, 2.9, 4.7) == pytest.approx(1.6, abs=0.051)
+
+
+HOLDOUT = sorted((FLOORS / "holdout").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", HOLDOUT, ids=lambda p: p.stem)
+def test_holdout_floor_validates_and_every_goal_is_reachable(path):
+    """The hold-out floors (never tuned on) are as sound as the library's."""
+    cfg = load_config(path)
+    grid = cfg.static_grid()
+    blocked = inflate(grid, cfg.inflation_m / grid.resolution_m).blocked
+    labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3), bool))
+    cells = [grid.world_to_cell(np.asarray(p)) for p in [cfg.session.start.xy_m, *cfg.goals]]
+    regions = {int(labels[c[1], c[0]]) for c in cells}
+    assert 0 not in regions and len(regions) == 1

@@ -87,7 +87,7 @@ def _phantom_parts(monkeypatch, x_m: float):
         parts = real(cfg, rng, **kw)
         lo, hi = CORRIDOR_Y
         ys = np.arange(lo + 0.05, hi - 0.04, 0.025)
-        pts = np.array([(x, y) for x in (x_m, x_m + 0.05) for y in ys])
+        pts = np.array([(x, y) for x in (x_m + 0.025, x_m + 0.075) for y in ys])
         for _ in range(5):  # 5 hits: the log-odds clamp (3.5)
             parts.costmap.update(pts, (x_m, lo + 0.05))
         assert parts.costmap.learned().sum() >= 40

@@ -2,7 +2,11 @@
 
 Bumper reflex, as on a Kobuki (its bumpers are at the front): a new contact
 while driving forwards backs the robot off at ``backoff_speed_m_s`` for
-``backoff_s`` and invalidates the plan. Otherwise the local controller follows
+``backoff_s`` and invalidates the plan; the contact is marked in the costmap
+(an arc of end points just beyond the footprint, +-45 degrees ahead, two hits), as
+ROS's Kobuki bumper point cloud does: whatever the Kinect could not see (nearer
+than its 0.8 m minimum range) is then planned round instead of hit again.
+Otherwise the local controller follows
 the waypoints with the avoidance speed scale and the costmap's obstacle points
 within its reach as repulsors; with no plan the robot stands still.
 """
@@ -34,6 +38,15 @@ class ControlStage:
         self._was_bumped = False
         self.bumps = 0
 
+    def _mark_contact(self, tick: Tick) -> None:
+        """Mark the bumper contact: end points on an arc ahead, just beyond the robot."""
+        x, y, th = tick.pose3
+        r = self.controller.params.robot_radius_m + 0.5 * self.costmap.resolution_m
+        b = th + np.radians(np.linspace(-45.0, 45.0, 7))
+        pts = np.column_stack([x + r * np.cos(b), y + r * np.sin(b)])
+        for _ in range(2):
+            self.costmap.update(pts, tick.xy)
+
     def run(self, tick: Tick, plan: PlanState, speed_scale: float, last: Command,
             override_path: np.ndarray | None = None) -> Command:
         """``override_path`` (K, 2) m: follow it instead of the plan (avoidance's
@@ -44,6 +57,7 @@ class ControlStage:
             self._backoff_until_t = tick.t_s + self.backoff_s
             self.bumps += 1
             plan.last_plan_t = -math.inf
+            self._mark_contact(tick)
         self._was_bumped = bumped
         if tick.t_s < self._backoff_until_t:
             v, w = -self.backoff_speed_m_s, 0.0

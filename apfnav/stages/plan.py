@@ -16,6 +16,15 @@ locally replanned path, only ``on_blocked`` may replace it. A plan made for anot
 goal is no plan. Anytime partial plans (the midpoint planner
 past its budget) are followed and finished on the next tick.
 
+Without a prior map (nothing known), the never-observed cells within
+``blind_range_m`` of the robot (beyond twice the inflation radius, so the robot's
+own cell stays free) (the Kinect's 0.8 m minimum range) are blocked for
+each plan (:meth:`apfnav.nav.costmap.Costmap.blind_unobserved`): the sensor cannot
+see them from here, so "unknown = free" would send the robot into a wall beside it
+that it will never see (a corridor 1.2 m wide is mostly within 0.8 m of the robot).
+Cells ahead are observed as soon as rays cross them to farther returns; what stays
+unobserved nearby is what something blocks from view.
+
 The first complete plan made for each goal is appended to ``PlanState.tour_m``: the
 planned tour, whose angle over length (:meth:`PlanState.planned_angle_over_length`)
 is the reference the driven path's smoothness is judged against (issue 14: at most
@@ -38,6 +47,8 @@ from apfnav.trajectory import remaining_path
 
 MIN_REPLAN_S = 0.2
 """Shortest interval between two global plans triggered by the map or a failure (s)."""
+BLIND_RANGE_M = 0.8
+"""Default ``blind_range_m``: Kinect v1's minimum range (m)."""
 HYSTERESIS = 0.9
 """A non-forced replan must be this much shorter than the rest of the current path."""
 
@@ -96,7 +107,10 @@ class PlanStage:
     """``run(t_s, xy, goal_xy, holding_local_plan) -> PlanState``."""
 
     def __init__(self, planner: CostmapPlanner, costmap: Costmap, policy: ReplanPolicy,
-                 trace: SessionTrace | None = None) -> None:
+                 trace: SessionTrace | None = None, *,
+                 blind_range_m: float = BLIND_RANGE_M) -> None:
+        self.blind_range_m = float(blind_range_m)
+        """Without a prior map, never-observed cells this near are blocked (0 = off)."""
         self.planner = planner
         self.costmap = costmap
         self.policy = policy
@@ -142,7 +156,12 @@ class PlanStage:
         shorter by ``HYSTERESIS`` (no flip-flopping between equal homotopies)."""
         plan = self.state
         t0 = time.perf_counter()
-        result = self.planner.plan(xy, goal_xy)
+        extra = None
+        if self.blind_range_m > 0 and not self.costmap.known.any():
+            # the ring beyond twice the inflation: the robot's own cell stays free
+            keep = 2.0 * max(self.planner.params.inflation_m, self.costmap.resolution_m)
+            extra = self.costmap.blind_unobserved(xy, self.blind_range_m, keep)
+        result = self.planner.plan(xy, goal_xy, extra_blocked=extra)
         plan.plan_ms.append((time.perf_counter() - t0) * 1e3)
         plan.plans += 1
         plan.last_plan_t = t_s
