@@ -21,6 +21,10 @@ timeout of ``60 s + 4 s/m`` of those legs: every floor and variant, in about a
 quarter of an hour on two idle cores -- a check, not the measurement (the full
 tours are 5-8 minutes each).
 
+``--floors office,home`` and ``--variants midpoint_known,astar_known`` run a subset
+(a loaded machine). The sweep is resumable: rerunning with the same ``--out`` only
+runs what is missing, and tabulates everything finished.
+
 ``--holdout``: also run the floors in ``configs/floors/holdout/`` (floors the
 navigation was never tuned on).
 """
@@ -130,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--holdout", action="store_true")
+    ap.add_argument("--floors", help="comma-separated floor names (default: all)")
+    ap.add_argument("--variants", help=f"comma-separated, of {','.join(VARIANTS)}")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "bench_floors")
@@ -143,17 +149,23 @@ def main(argv: list[str] | None = None) -> int:
     floors = sorted((ROOT / "configs" / "floors").glob("*.yaml"))
     if args.holdout:
         floors += sorted((ROOT / "configs" / "floors" / "holdout").glob("*.yaml"))
+    if args.floors:
+        keep = set(args.floors.split(","))
+        floors = [f for f in floors if f.stem in keep]
+    variants = VARIANTS
+    if args.variants:
+        variants = {k: v for k, v in VARIANTS.items() if k in args.variants.split(",")}
     args.out.mkdir(parents=True, exist_ok=True)
     if args.quick:
         overrides.update({"robot.kinect.width": 160, "robot.kinect.height": 120})
         seeds = 1
         floors = [quick_base(f, args.out / "quick_bases") for f in floors]
-    exp = {"name": "floors", "bases": [str(f) for f in floors], "variants": VARIANTS,
+    exp = {"name": "floors", "bases": [str(f) for f in floors], "variants": variants,
            "set": overrides, "seeds": seeds}
     path = args.out / "experiment.yaml"
     path.write_text(yaml.safe_dump(exp, sort_keys=False), encoding="utf-8")
-    n_runs = len(floors) * len(VARIANTS) * seeds
-    print(f"floors benchmark: {len(floors)} floors x {len(VARIANTS)} variants x {seeds} "
+    n_runs = len(floors) * len(variants) * seeds
+    print(f"floors benchmark: {len(floors)} floors x {len(variants)} variants x {seeds} "
           f"seed(s) = {n_runs} runs, {args.workers} workers, out {args.out}", flush=True)
     wall0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "apfnav", "sweep", str(path), "--out",
@@ -182,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {"runs": len(rows), "wall_s": wall_s, "quick": args.quick, "seeds": seeds,
               "floors": [f.stem for f in floors],
               "variants": {v: figures([r for r in rows if r.get("variant") == v])
-                           for v in VARIANTS},
+                           for v in variants},
               "per_floor": per_floor}
     print("\nby variant (A* is the peer: same controller, same tours)")
     for v, f in result["variants"].items():

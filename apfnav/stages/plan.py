@@ -23,7 +23,10 @@ each plan (:meth:`apfnav.nav.costmap.Costmap.blind_unobserved`): the sensor cann
 see them from here, so "unknown = free" would send the robot into a wall beside it
 that it will never see (a corridor 1.2 m wide is mostly within 0.8 m of the robot).
 Cells ahead are observed as soon as rays cross them to farther returns; what stays
-unobserved nearby is what something blocks from view.
+unobserved nearby is what something blocks from view. When no path avoids them
+(before the first frame, say) the plan ignores them. A plan that honoured the ring
+is replaced (trigger ``blind``, forced) once the rest of it crosses the ring as the
+robot moves or turns.
 
 The first complete plan made for each goal is appended to ``PlanState.tour_m``: the
 planned tour, whose angle over length (:meth:`PlanState.planned_angle_over_length`)
@@ -103,6 +106,20 @@ class ReplanPolicy:
     rate_hz: float = 1.0
 
 
+def _leaves_through(blocked: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """The first leg from the robot's cell ``a`` to ``b``: blocked cells after the
+    robot has left the blocked patch it may stand in count."""
+    from apfnav.nav.lines import supercover
+    cells = supercover(a, b)
+    inside = True
+    for c, r in cells:
+        if not blocked[r, c]:
+            inside = False
+        elif not inside:
+            return True
+    return False
+
+
 class PlanStage:
     """``run(t_s, xy, goal_xy, holding_local_plan) -> PlanState``."""
 
@@ -111,6 +128,9 @@ class PlanStage:
                  blind_range_m: float = BLIND_RANGE_M) -> None:
         self.blind_range_m = float(blind_range_m)
         """Without a prior map, never-observed cells this near are blocked (0 = off)."""
+        self._blind_check = False
+        """The current plan honoured the blind ring: replan (trigger ``blind``) when the
+        rest of it crosses the ring as the robot moves."""
         self.planner = planner
         self.costmap = costmap
         self.policy = policy
@@ -135,10 +155,39 @@ class PlanStage:
                 return "map_change"
         if holding_local_plan:
             return None
+        if (self._blind_check and t_s - plan.last_plan_t >= MIN_REPLAN_S
+                and self._crosses_blind(xy)):
+            plan.force = True
+            return "blind"
         if plan.force:
             return "provisional"
         period = 1.0 / pol.rate_hz if pol.rate_hz > 0 else math.inf
         return "periodic" if t_s - plan.last_plan_t >= period else None
+
+    def _blind(self, xy: np.ndarray) -> np.ndarray | None:
+        """The blind ring around ``xy`` (module docstring), or ``None`` when off."""
+        if self.blind_range_m <= 0 or self.costmap.known.any():
+            return None
+        keep = 2.0 * max(self.planner.params.inflation_m, self.costmap.resolution_m)
+        return self.costmap.blind_unobserved(xy, self.blind_range_m, keep)
+
+    def _crosses_blind(self, xy: np.ndarray) -> bool:
+        """Does the rest of the current path cross the inflated blind ring?"""
+        from apfnav.nav.lines import line_free
+        plan = self.state
+        extra = self._blind(xy)
+        if extra is None or not extra.any():
+            return False
+        blocked = self.planner.field(extra).blocked
+        cells = self.costmap.world_to_cell(np.vstack([xy, plan.waypoints_m[max(plan.index, 1):]]))
+        rows, cols = self.costmap.shape
+        cells[:, 0] = np.clip(cells[:, 0], 0, cols - 1)
+        cells[:, 1] = np.clip(cells[:, 1], 0, rows - 1)
+        chain = [tuple(int(v) for v in c) for c in cells]
+        # the robot's own cell may lie in the ring's inflation: test from the next cell on
+        return any(not line_free(blocked, a, b) for a, b in zip(chain[1:-1], chain[2:],
+                                                                 strict=False)) or \
+            (len(chain) >= 2 and _leaves_through(blocked, chain[0], chain[1]))
 
     def run(self, t_s: float, xy: np.ndarray, goal_xy: np.ndarray,
             holding_local_plan: bool = False) -> PlanState:
@@ -156,12 +205,12 @@ class PlanStage:
         shorter by ``HYSTERESIS`` (no flip-flopping between equal homotopies)."""
         plan = self.state
         t0 = time.perf_counter()
-        extra = None
-        if self.blind_range_m > 0 and not self.costmap.known.any():
-            # the ring beyond twice the inflation: the robot's own cell stays free
-            keep = 2.0 * max(self.planner.params.inflation_m, self.costmap.resolution_m)
-            extra = self.costmap.blind_unobserved(xy, self.blind_range_m, keep)
+        extra = self._blind(xy)
         result = self.planner.plan(xy, goal_xy, extra_blocked=extra)
+        self._blind_check = extra is not None and extra.any()
+        if self._blind_check and not result.found:
+            result = self.planner.plan(xy, goal_xy)  # no verifiable way: plan optimistically
+            self._blind_check = False
         plan.plan_ms.append((time.perf_counter() - t0) * 1e3)
         plan.plans += 1
         plan.last_plan_t = t_s
