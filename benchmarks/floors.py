@@ -141,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "bench_floors")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
+    args.out = args.out.resolve()   # the experiment file names its bases absolutely
 
     from apfnav.sweep_results import read_results
 
