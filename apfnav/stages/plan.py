@@ -77,7 +77,8 @@ class PlanState:
     goal_xy_m: np.ndarray | None = None
     """The goal the current plan was made for."""
     triggers: dict[str, int] = field(default_factory=dict)
-    """Replans by trigger: initial, retry, blocked, map_change, periodic, provisional."""
+    """Replans by trigger: initial, retry, blocked, map_change, blind, periodic,
+    provisional."""
     tour_m: list[np.ndarray] = field(default_factory=list)
     """The first complete plan for each goal, in order ((K, 2) m each)."""
     _tour_goal: np.ndarray | None = None
