@@ -138,7 +138,10 @@ corridor axis once the robot is in it (1 m after the start to 1 m before the goa
 
 @pytest.mark.slow
 def test_corridor_following_in_a_1p1_m_corridor_stays_in_the_heading_band(tmp_path):
-    cfg = config(corridor_world(9.0), (0.7, 1.6, 0.0), (8.3, 1.6), timeout_s=40)
+    # the band is the controller's: a look before crossing turns the robot on the spot
+    # on purpose (towards unseen space beside the corridor), and back; that is not weaving
+    cfg = config(corridor_world(9.0), (0.7, 1.6, 0.0), (8.3, 1.6), timeout_s=40,
+                 anticipation={"look": {"enabled": False}})
     s = run(cfg, tmp_path)
     assert s["reached_goal"] and s["collisions"] == 0
     rows = [r for r in log_rows(tmp_path) if 1.7 <= r["pose_true"][0] <= 7.3]
