@@ -74,6 +74,7 @@ from apfnav.nav.avoidance import AvoidanceParams
 from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
+from apfnav.nav.looking import LookParams
 from apfnav.nav.recovery import ProgressChecker, RecoveryParams
 from apfnav.nav.registry import PLANNERS
 from apfnav.nav.safety import RecentPoints, SafetyParams
@@ -177,6 +178,7 @@ _AVOIDANCE = defaults_of(AvoidanceParams)
 _SAFETY = defaults_of(SafetyParams)
 _RECENT_POINTS = defaults_of(RecentPoints)
 _ANTICIPATION = defaults_of(AnticipationParams)
+_LOOK = defaults_of(LookParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
@@ -206,6 +208,7 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("anticipation", AnticipationParams, derived=("decel_m_s2",)),
     Mirror("anticipation.lane", AnticipationParams,
            rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
+    Mirror("anticipation.look", LookParams),
 )
 """Each config section (dotted path) and the library class its defaults come from."""
 
@@ -993,20 +996,20 @@ class LookSection(_Section):
     (see :mod:`apfnav.nav.looking`)."""
 
     enabled: bool = True
-    reach_m: PosFloat = 1.2
+    reach_m: PosFloat = _LOOK.reach_m
     """Unseen space this close to the path's swept disc is a hazard."""
-    ahead_m: PosFloat = 1.5
+    ahead_m: PosFloat = _LOOK.ahead_m
     """How far along the path hazards are looked for."""
-    omega_rad_s: PosFloat = 1.2
+    omega_rad_s: PosFloat = _LOOK.omega_rad_s
     """Turn rate of a look."""
-    hold_s: NonNegFloat = 0.35
+    hold_s: NonNegFloat = _LOOK.hold_s
     """Hold still once aligned, so a depth frame sees the target."""
-    max_look_s: PosFloat = 4.0
-    fresh_s: NonNegFloat = 6.0
+    max_look_s: PosFloat = _LOOK.max_look_s
+    fresh_s: NonNegFloat = _LOOK.fresh_s
     """A looked-at point counts as seen this long ..."""
-    fresh_radius_m: NonNegFloat = 1.0
+    fresh_radius_m: NonNegFloat = _LOOK.fresh_radius_m
     """... for hazards within this radius of it."""
-    min_interval_s: NonNegFloat = 1.0
+    min_interval_s: NonNegFloat = _LOOK.min_interval_s
 
 
 class AnticipationSection(_Section):
@@ -1028,7 +1031,7 @@ class AnticipationSection(_Section):
     blind_rays_clear: bool = True
     """A depth column with a return also clears its blind range (the ray crossed it)."""
     lane: LaneSection = Field(default_factory=LaneSection)
-    behind_m: NonNegFloat | None = 0.3
+    behind_m: NonNegFloat | None = _ANTICIPATION.behind_m
     """Unseen space this far behind the robot (along its path) does not spread:
     walkers from behind overtake a robot they see. ``null``: it spreads everywhere."""
     look: LookSection = Field(default_factory=LookSection)

@@ -265,24 +265,61 @@ class SpeedLimit:
                 "source": self.source}
 
 
-def _first_touch(samples: np.ndarray, mask: np.ndarray, grid: GridMap,
-                 radius_m: float, ignore_xy: np.ndarray, ignore_m: float) -> int | None:
-    """Index of the first sample whose ``radius_m`` disc touches a ``mask`` cell."""
+def polyline_samples(path_m: np.ndarray, step_m: float, length_m: float = math.inf, *,
+                     include_end: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Points every ``step_m`` of arc length along a (K, 2) polyline, up to ``length_m``.
+
+    Returns ``(arc_m, xy_m)``: (N,) arc lengths from the first vertex and (N, 2)
+    points. With ``include_end`` the end (of the path or of ``length_m``) is added
+    when the steps stop short of it; the first vertex is always a sample.
+    """
+    path = np.asarray(path_m, float).reshape(-1, 2)
+    seg = np.diff(path, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    end = min(float(cum[-1]), float(length_m))
+    arc = np.arange(0.0, end + 1e-12, step_m)
+    if include_end and (len(arc) == 0 or arc[-1] < end):
+        arc = np.append(arc, end)
+    elif len(arc) == 0:
+        arc = np.array([0.0])
+    xy = np.stack([np.interp(arc, cum, path[:, 0]), np.interp(arc, cum, path[:, 1])], axis=1)
+    return arc, xy
+
+
+def samples_window(samples: np.ndarray, grid: GridMap, pad_m: float
+                   ) -> tuple[int, int, int, int] | None:
+    """``(r0, r1, c0, c1)``: the cells of the bounding box of (K, 2) world ``samples``
+    grown by ``pad_m`` (m), clipped to the grid; ``None`` when that is empty. Every
+    cell centre within ``pad_m - res`` of a sample lies inside."""
     res = grid.resolution_m
-    pad = radius_m + res
-    lo = samples.min(axis=0) - pad
-    hi = samples.max(axis=0) + pad
+    lo = samples.min(axis=0) - pad_m
+    hi = samples.max(axis=0) + pad_m
     cl = world_to_cell(np.array([[lo[0], hi[1]], [hi[0], lo[1]]]), grid.rows, res,
                        grid.origin_m)
     c0, r0 = max(int(cl[0, 0]), 0), max(int(cl[0, 1]), 0)
     c1, r1 = min(int(cl[1, 0]) + 1, grid.cols), min(int(cl[1, 1]) + 1, grid.rows)
     if c0 >= c1 or r0 >= r1:
         return None
-    rr, cc = np.nonzero(mask[r0:r1, c0:c1])
-    if len(rr) == 0:
+    return r0, r1, c0, c1
+
+
+def window_cells_xy(mask_window: np.ndarray, grid: GridMap, r0: int, c0: int) -> np.ndarray:
+    """(N, 2) world centres of the True cells of ``mask_window``, the window of the
+    grid whose top-left cell is ``(r0, c0)``."""
+    rr, cc = np.nonzero(mask_window)
+    return grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=1))
+
+
+def _first_touch(samples: np.ndarray, mask: np.ndarray, grid: GridMap,
+                 radius_m: float, ignore_xy: np.ndarray, ignore_m: float) -> int | None:
+    """Index of the first sample whose ``radius_m`` disc touches a ``mask`` cell."""
+    win = samples_window(samples, grid, radius_m + grid.resolution_m)
+    if win is None:
         return None
-    cells = np.stack([cc + c0, rr + r0], axis=1)
-    xy = grid.cell_to_world(cells)
+    r0, r1, c0, c1 = win
+    xy = window_cells_xy(mask[r0:r1, c0:c1], grid, r0, c0)
+    if len(xy) == 0:
+        return None
     if ignore_m > 0:
         xy = xy[np.hypot(xy[:, 0] - ignore_xy[0], xy[:, 1] - ignore_xy[1]) > ignore_m]
         if len(xy) == 0:
@@ -324,15 +361,7 @@ def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMa
     R = float(robot_radius_m) + float(walker_radius_m)
     ignore = p.ignore_radius_m if p.ignore_radius_m is not None else R + 0.15
     # samples every half cell along the polyline, with their arc length
-    step = grid.resolution_m / 2.0
-    seg = np.diff(path, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-    arc = np.arange(0.0, cum[-1] + 1e-12, step)
-    if len(arc) == 0 or arc[-1] < cum[-1]:
-        arc = np.append(arc, cum[-1])
-    samples = np.stack([np.interp(arc, cum, path[:, 0]), np.interp(arc, cum, path[:, 1])],
-                       axis=1)
+    arc, samples = polyline_samples(path, grid.resolution_m / 2.0, include_end=True)
     best = SpeedLimit(math.inf)
     i = _first_touch(samples, Pm, grid, R, path[0], ignore)
     if i is not None:

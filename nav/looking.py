@@ -14,7 +14,7 @@ first. :class:`LookBehaviour` does that:
    nearest such cell to that sample. Cells in view that are still in ``P``
    (shadows behind obstacles) are left to the occlusion speed limit: turning
    does not show them. Only cells within ``edge_m`` of a mapped obstacle count
-   (``candidates``: the door jambs, corners and furniture edges walkers step out
+   (``obstacles``: the door jambs, corners and furniture edges walkers step out
    from; open floor at the flanks would call for a look every metre), and none
    more than ``behind_m`` behind the robot along its direction of travel.
 2. **Look**: stop (``v = 0``) and turn on the spot towards the target at
@@ -43,7 +43,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from apfnav.nav.grid import GridMap, world_to_cell
+from apfnav.nav.anticipation import polyline_samples, samples_window, window_cells_xy
+from apfnav.nav.costmap import dilate
+from apfnav.nav.grid import GridMap
 from apfnav.robot.odometry import wrap_angle
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
@@ -91,21 +93,10 @@ class LookTarget:
     """World bearing from the robot to ``point_m``."""
 
 
-def _samples(path: np.ndarray, step_m: float, length_m: float) -> tuple[np.ndarray, np.ndarray]:
-    seg = np.diff(path, axis=0)
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
-    end = min(float(cum[-1]), float(length_m))
-    arc = np.arange(0.0, end + 1e-12, step_m)
-    if len(arc) == 0:
-        arc = np.array([0.0])
-    xy = np.stack([np.interp(arc, cum, path[:, 0]), np.interp(arc, cum, path[:, 1])], axis=1)
-    return arc, xy
-
-
 def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
                      robot_xy: np.ndarray, yaw_rad: float, hfov_rad: float, R_m: float,
                      params: LookParams | None = None, *,
-                     candidates: np.ndarray | None = None,
+                     obstacles: np.ndarray | None = None,
                      travel_dir: np.ndarray | None = None) -> LookTarget | None:
     """The first hazard along the path ahead (module docstring, rule 1), or ``None``.
 
@@ -118,9 +109,9 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
         along the heading.
     hfov_rad: the camera's horizontal field of view.
     R_m: robot radius + walker radius (m).
-    candidates: optional (rows, cols) bool: only ``P`` cells here can be targets (the
-        session passes the cells within ``edge_m`` of a mapped obstacle: door jambs,
-        corners, furniture -- the edges unseen walkers step out from).
+    obstacles: optional (rows, cols) bool occupancy (the session passes the costmap's
+        occupied cells): only ``P`` cells within ``edge_m`` of one can be targets -- door
+        jambs, corners, furniture, the edges unseen walkers step out from.
     travel_dir: optional (2,) direction of travel: cells more than ``behind_m``
         behind the robot along it are not targets.
     """
@@ -130,25 +121,34 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
     if len(path) < 2 or not Pm.any():
         return None
     res = grid.resolution_m
+    arc, samples = polyline_samples(path, res, p.ahead_m)
+    reach = R_m + p.reach_m
+    win = samples_window(samples, grid, reach + res)
+    if win is None:
+        return None
+    r0, r1, c0, c1 = win
+    # the deep and edge rules look this much beyond the window: computed on the grown
+    # window they give, inside it, what they give on the whole grid
+    k = int(math.ceil(max(p.deep_m, p.edge_m) / res)) + 1
+    R0, R1 = max(r0 - k, 0), min(r1 + k, grid.rows)
+    C0, C1 = max(c0 - k, 0), min(c1 + k, grid.cols)
+    inner = (slice(r0 - R0, r1 - R0), slice(c0 - C0, c1 - C0))
+    hazard = Pm[R0:R1, C0:C1]
     if p.deep_m > 0:
         # only unseen space wide enough to hide a walker: at least deep_m inside P
-        Pm = distance_transform_edt(Pm) * res >= p.deep_m
-    if candidates is not None:
-        Pm = Pm & np.asarray(candidates, bool)
-    arc, samples = _samples(path, res, p.ahead_m)
-    reach = R_m + p.reach_m
-    lo = samples.min(axis=0) - reach - res
-    hi = samples.max(axis=0) + reach + res
-    cl = world_to_cell(np.array([[lo[0], hi[1]], [hi[0], lo[1]]]), grid.rows, res,
-                       grid.origin_m)
-    c0, r0 = max(int(cl[0, 0]), 0), max(int(cl[0, 1]), 0)
-    c1, r1 = min(int(cl[1, 0]) + 1, grid.cols), min(int(cl[1, 1]) + 1, grid.rows)
-    if c0 >= c1 or r0 >= r1:
+        if (~hazard).any():
+            deep = distance_transform_edt(hazard) * res >= p.deep_m
+        elif (~Pm).any():  # the nearest cell outside P is beyond the grown window
+            deep = np.ones_like(hazard)
+        else:  # no cell outside P at all: what the whole-grid transform answers
+            deep = (distance_transform_edt(Pm) * res >= p.deep_m)[R0:R1, C0:C1]
+        hazard = hazard & deep
+    if obstacles is not None:
+        occ = np.asarray(obstacles, bool)[R0:R1, C0:C1]
+        hazard = hazard & dilate(occ, p.edge_m / res)
+    xy = window_cells_xy(hazard[inner], grid, r0, c0)
+    if len(xy) == 0:
         return None
-    rr, cc = np.nonzero(Pm[r0:r1, c0:c1])
-    if len(rr) == 0:
-        return None
-    xy = grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=1))
     d = xy - np.asarray(robot_xy, float)
     dist = np.hypot(d[:, 0], d[:, 1])
     bearing = np.arctan2(d[:, 1], d[:, 0])

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers, occlusion_speed_limit
-from apfnav.nav.costmap import Costmap, dilate
+from apfnav.nav.costmap import Costmap
 from apfnav.nav.looking import LookBehaviour, LookParams, LookTarget, find_look_target
 from apfnav.nav.visibility import column_ranges, visible_free_mask
 from apfnav.stages.plan import PlanState
@@ -102,8 +102,6 @@ class AnticipateStage:
         self.behind_rule = behind_rule
         self.looker = LookBehaviour(look) if look is not None else None
         self.target: LookTarget | None = None
-        self._edge_mask: np.ndarray | None = None
-        self._edge_key: int | None = None
         self._travel: np.ndarray | None = None
         self.limits = 0
         """Ticks on which the occlusion limit was below the cruise speed."""
@@ -144,7 +142,8 @@ class AnticipateStage:
             self.target = find_look_target(path, self.phantoms.P, self.costmap.as_grid(),
                                            tick.xy, tick.pose.theta_rad, self.hfov_rad, R,
                                            self.looker.params,
-                                           candidates=self._edges(), travel_dir=self._travel)
+                                           obstacles=self.costmap.occupied,
+                                           travel_dir=self._travel)
         flow = self.flow() if self.flow is not None else None
         lim = occlusion_speed_limit(path, self.phantoms.P, self.costmap.as_grid(),
                                     self.robot_radius_m, self.params.walker_radius_m,
@@ -153,15 +152,6 @@ class AnticipateStage:
         if lim.v_max_m_s < cruise_m_s:
             self.limits += 1
         return float(lim.v_max_m_s)
-
-    def _edges(self) -> np.ndarray:
-        """Cells within ``edge_m`` of a mapped obstacle (recomputed when the map changes)."""
-        occ = self.costmap.occupied
-        if self._edge_key != self.costmap.version or self._edge_mask is None:
-            cells = self.looker.params.edge_m / self.costmap.resolution_m
-            self._edge_mask = dilate(occ, cells) if occ.any() else np.zeros(occ.shape, bool)
-            self._edge_key = self.costmap.version
-        return self._edge_mask
 
     @staticmethod
     def _direction(path: np.ndarray) -> np.ndarray | None:
