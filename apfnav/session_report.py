@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from apfnav.metrics import PhaseTimer
+from apfnav.nav.looking import LookStats
 from apfnav.nav.planner import polyline_length
 from apfnav.outcome import goal_reached, session_success
 from apfnav.stages.plan import PlanState
@@ -149,9 +150,8 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "safety_stops": stages.safety.monitor.stats.triggers["stop"],
         "safety": stages.safety.monitor.stats.as_dict(),
         "anticipation_limited_ticks": stages.anticipate.limits,
-        "looks": (dataclasses.asdict(stages.anticipate.looker.stats)
-                  if stages.anticipate.looker is not None
-                  else {"looks": 0, "abandoned": 0, "ticks": 0}),
+        "looks": dataclasses.asdict(stages.anticipate.looker.stats
+                                    if stages.anticipate.looker is not None else LookStats()),
         "driver": parts.driver_name,
         "ground_truth": ground_truth,
         "link_lost": link_lost,
