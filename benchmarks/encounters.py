@@ -17,7 +17,11 @@ mode, and writes JSON with ``runs`` and, per mode, ``success_rate``,
 ``min_separation_m``, plus the wall time.
 
     python benchmarks/encounters.py [--quick] [--seeds N] [--peer-seeds N]
-        [--reactive] [--workers 2] [--out DIR] [--json FILE]
+        [--reactive] [--holdout] [--workers 2] [--out DIR] [--json FILE]
+
+``--holdout`` runs ``configs/encounters/holdout/`` instead: encounters written
+before the tuning and never looked at while tuning, so their rates say how
+the rules carry over.
 
 ``--quick``: 2 seeds per mode, full and off only, Kinect 160x120 -- a check that
 the whole chain runs, not a measurement. Targets (issue 13, default Kinect,
@@ -48,10 +52,11 @@ MODES = {
 }
 
 
-def _experiment(out: Path, modes: list[str], seeds: int, overrides: dict, tag: str) -> Path:
+def _experiment(out: Path, modes: list[str], seeds: int, overrides: dict, tag: str,
+                library: Path) -> Path:
     import yaml
 
-    bases = sorted(str(p) for p in (ROOT / "configs" / "encounters").glob("*.yaml"))
+    bases = sorted(str(p) for p in library.glob("*.yaml"))
     exp = {"name": f"encounters-{tag}", "bases": bases,
            "variants": {m: MODES[m] for m in modes},
            "set": {"output.plot": False, **overrides}, "seeds": seeds}
@@ -75,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peer-seeds", type=int, default=10, help="seeds of cv / none / off")
     ap.add_argument("--reactive", action="store_true",
                     help="social-force walkers that see the robot (world.mover_behaviour)")
+    ap.add_argument("--holdout", action="store_true",
+                    help="run the held-out encounters (configs/encounters/holdout/), which "
+                         "are never tuned on, instead of the library")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--modes", default=None,
                     help="comma-separated subset of full,cv,none,off (default: all)")
@@ -93,6 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.reactive:
         overrides["world.mover_behaviour"] = "reactive"
     walkers = "reactive" if args.reactive else "scripted"
+    library = ROOT / "configs" / "encounters"
+    if args.holdout:
+        library, walkers = library / "holdout", walkers + "-holdout"
     wall0 = time.perf_counter()
     out = args.out / walkers
     if args.quick:
@@ -110,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         plans = [p for p in plans if p[0]]
     rows = []
     for modes, seeds, tag in plans:
-        exp = _experiment(out, modes, seeds, overrides, tag)
+        exp = _experiment(out, modes, seeds, overrides, tag, library)
         _sweep(exp, out / tag, args.workers)
         csv = out / tag / "results.csv"
         if csv.exists():

@@ -10,8 +10,9 @@ from apfnav.cli import main
 from apfnav.config import load_config
 from apfnav.errors import InputError
 
-ENCOUNTERS = sorted((Path(__file__).resolve().parents[1] / "configs" / "encounters")
-                    .glob("*.yaml"))
+_LIBRARY = Path(__file__).resolve().parents[1] / "configs" / "encounters"
+ENCOUNTERS = sorted(_LIBRARY.glob("*.yaml"))
+HOLDOUT = sorted((_LIBRARY / "holdout").glob("*.yaml"))
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -28,7 +29,11 @@ def test_the_encounter_library_covers_the_kinds():
         assert any(kind in n for n in names), kind
 
 
-@pytest.mark.parametrize("path", ENCOUNTERS, ids=lambda p: p.stem)
+def test_the_holdout_encounters_exist():
+    assert len(HOLDOUT) >= 3
+
+
+@pytest.mark.parametrize("path", ENCOUNTERS + HOLDOUT, ids=lambda p: p.stem)
 def test_encounter_validates_and_varies_per_seed(path: Path):
     text = path.read_text()
     assert text.startswith(f"# {path.name} -- "), "each encounter opens with what it tests"
