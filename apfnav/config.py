@@ -74,6 +74,7 @@ from apfnav.nav.avoidance import AvoidanceParams
 from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
+from apfnav.nav.flank import FlankParams
 from apfnav.nav.looking import LookParams
 from apfnav.nav.recovery import ProgressChecker, RecoveryParams
 from apfnav.nav.registry import PLANNERS
@@ -179,6 +180,7 @@ _SAFETY = defaults_of(SafetyParams)
 _RECENT_POINTS = defaults_of(RecentPoints)
 _ANTICIPATION = defaults_of(AnticipationParams)
 _LOOK = defaults_of(LookParams)
+_FLANK = defaults_of(FlankParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
@@ -209,6 +211,7 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("anticipation.lane", AnticipationParams,
            rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
     Mirror("anticipation.look", LookParams),
+    Mirror("anticipation.flank", FlankParams),
 )
 """Each config section (dotted path) and the library class its defaults come from."""
 
@@ -991,6 +994,30 @@ class LaneSection(_Section):
     """Extra margin kept before an unseen lane crossing."""
 
 
+class FlankSection(_Section):
+    """Flank looks: turn the camera to open unseen floor from which a walker could
+    reach the path ahead (see :mod:`apfnav.nav.flank`)."""
+
+    enabled: bool = True
+    reach_m: PosFloat = _FLANK.reach_m
+    """Unseen floor within this geodesic distance of the path's swept disc is a hazard."""
+    ahead_m: PosFloat = _FLANK.ahead_m
+    """How far along the path the disc is swept."""
+    deep_m: NonNegFloat = _FLANK.deep_m
+    """Only unseen space at least this deep (room for a walker)."""
+    open_m: NonNegFloat = _FLANK.open_m
+    """Only open floor at least this far from mapped obstacles (nearer is the door looks')."""
+    fresh_s: NonNegFloat = _FLANK.fresh_s
+    """A looked-at point counts as seen this long ..."""
+    fresh_radius_m: NonNegFloat = _FLANK.fresh_radius_m
+    """... for hazards within this radius of it."""
+    min_interval_s: NonNegFloat = _FLANK.min_interval_s
+    min_travel_m: NonNegFloat = _FLANK.min_travel_m
+    """Travel between two flank looks."""
+    drive_m_s: NonNegFloat = _FLANK.drive_m_s
+    """Speed kept along the heading during a flank look (0: stop and turn)."""
+
+
 class LookSection(_Section):
     """Look before crossing: turn the camera to unseen space near the path ahead
     (see :mod:`apfnav.nav.looking`)."""
@@ -1034,7 +1061,13 @@ class AnticipationSection(_Section):
     behind_m: NonNegFloat | None = _ANTICIPATION.behind_m
     """Unseen space this far behind the robot (along its path) does not spread:
     walkers from behind overtake a robot they see. ``null``: it spreads everywhere."""
+    look_unseen_s: NonNegFloat = _ANTICIPATION.look_unseen_s
+    """Looks only go to unseen space not observed for at least this long."""
+    walker_fit: bool = _ANTICIPATION.walker_fit
+    """Unseen walkers are centres at least a walker radius from static obstacles: unseen
+    space neither hugs walls nor leaks through gaps narrower than a walker."""
     look: LookSection = Field(default_factory=LookSection)
+    flank: FlankSection = Field(default_factory=FlankSection)
 
 
 # --------------------------------------------------------------------------- session
@@ -1382,7 +1415,8 @@ class ExperimentConfig(_Section):
             decel_m_s2=a.decel_m_s2 if a.decel_m_s2 is not None else self.nav.max_accel_m_s2,
             reaction_s=a.reaction_s, margin_m=a.margin_m, ignore_radius_m=a.ignore_radius_m,
             lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m,
-            behind_m=a.behind_m if a.behind_m is not None else 0.0)
+            behind_m=a.behind_m if a.behind_m is not None else 0.0,
+            walker_fit=a.walker_fit, look_unseen_s=a.look_unseen_s)
 
     def look_params(self):
         """:class:`apfnav.nav.looking.LookParams` from ``anticipation.look`` (``None`` when
@@ -1397,6 +1431,18 @@ class ExperimentConfig(_Section):
                           fresh_radius_m=lk.fresh_radius_m, min_interval_s=lk.min_interval_s,
                           ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
                           + 0.15)
+
+    def flank_params(self):
+        """:class:`apfnav.nav.flank.FlankParams` from ``anticipation.flank`` (``None`` when
+        off, or when looks are off)."""
+        fl = self.anticipation.flank
+        if self.look_params() is None or not fl.enabled:
+            return None
+        return FlankParams(reach_m=fl.reach_m, ahead_m=fl.ahead_m, deep_m=fl.deep_m,
+                           open_m=fl.open_m,
+                           fresh_s=fl.fresh_s, fresh_radius_m=fl.fresh_radius_m,
+                           min_interval_s=fl.min_interval_s, min_travel_m=fl.min_travel_m,
+                           drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s))
 
     def detector_params(self):
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the

@@ -150,7 +150,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
             enabled=cfg.anticipation.enabled and parts.camera is not None,
             flow=(FlowOnGrid(parts.predictor, parts.costmap)
                   if cfg.anticipation.lane.enabled else None),
-            look=cfg.look_params(), behind_rule=cfg.anticipation.behind_m is not None),
+            look=cfg.look_params(), behind_rule=cfg.anticipation.behind_m is not None,
+            flank=cfg.flank_params()),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,
@@ -341,11 +342,11 @@ class Session:
             limit = s.anticipate.run(tick, plan, cruise)
             scale = min(s.avoid.speed_scale, limit / cruise)
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
-            command = s.anticipate.look(tick, command,
-                                        busy=s.avoid.engaged(tick.t_s)
-                                        or s.anticipate.walker_near(
-                                            tick, [t for t in tracking.tracks
-                                                   if not is_static(t, parts.tracker.params)]))
+            moving = [t for t in tracking.tracks if not is_static(t, parts.tracker.params)]
+            engaged = s.avoid.engaged(tick.t_s)
+            command = s.anticipate.look(
+                tick, command, busy=engaged or s.anticipate.walker_near(tick, moving),
+                busy_flank=engaged or s.anticipate.walker_in_view(tick, moving))
             command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)

@@ -24,6 +24,12 @@ has not seen could be. It starts as every cell not statically occupied
    its direction of travel stay in ``P`` but do not spread: walkers from behind
    overtake a robot they can see.
 
+With ``walker_fit`` (default) the free cells above are the cells a walker's
+*centre* can occupy: farther than ``walker_radius_m - res / 2`` from every
+static obstacle cell. ``P`` then does not creep along a wall through the sliver
+between the camera's view and the wall, nor through gaps narrower than a
+walker; a 0.8 m doorway still lets it through.
+
 This one rule covers occlusion edges (shadows behind obstacles), the blind
 flanks of the 57 degree view and the 0.8 m blind range.
 
@@ -98,6 +104,12 @@ class AnticipationParams:
     lane_margin_m: extra margin before an unseen lane crossing.
     behind_m: with ``update(..., behind=...)``, phantoms this far behind the robot
         do not spread.
+    walker_fit: ``P`` holds walker centres only: cells farther than
+        ``walker_radius_m - res / 2`` from every static obstacle cell, so it neither
+        hugs walls nor leaks through gaps narrower than a walker.
+    look_unseen_s: looks (:mod:`apfnav.nav.looking`, :mod:`apfnav.nav.flank`) only
+        go to ``P`` cells not observed for at least this long
+        (:meth:`PhantomWalkers.stale`).
     """
 
     walker_speed_m_s: float = 1.5
@@ -109,13 +121,15 @@ class AnticipationParams:
     lane_threshold: float = 0.2
     lane_margin_m: float = 0.3
     behind_m: float = 0.3
+    walker_fit: bool = True
+    look_unseen_s: float = 4.0
 
     def __post_init__(self) -> None:
         for name in ("walker_speed_m_s", "decel_m_s2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("walker_radius_m", "reaction_s", "margin_m", "lane_margin_m",
-                     "behind_m"):
+                     "behind_m", "look_unseen_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.ignore_radius_m is not None and self.ignore_radius_m < 0:
@@ -167,6 +181,30 @@ class PhantomWalkers:
                           origin_m[1] + (rows - np.arange(rows) - 0.5) * res)
         r_body = self.params.walker_radius_m - 0.5 * self.resolution_m
         self._body_cells = r_body / self.resolution_m if r_body > 0 else 0.0
+        self._fit: tuple[np.ndarray, np.ndarray] | None = None
+        """(static_occupied, centre cells) of the last update: recomputed on change."""
+        self.last_seen_s = np.full(self.shape, -np.inf)
+        """(rows, cols) time each cell was last observed free (s; ``-inf``: never)."""
+
+    def stale(self, t_s: float, min_unseen_s: float) -> np.ndarray:
+        """(rows, cols) bool: ``P`` cells not observed free for at least ``min_unseen_s``.
+
+        Space that grew back into ``P`` while the camera looked elsewhere for a
+        moment is in ``P`` (a walker could be there) but is no reason for the next
+        look: without the cut each look lets unseen space flow back along a
+        corridor beside the robot, which called for the next look.
+        """
+        if self.P is None:
+            return np.zeros(self.shape, bool)
+        return self.P & (float(t_s) - self.last_seen_s >= min_unseen_s)
+
+    def _centres(self, occ: np.ndarray) -> np.ndarray:
+        """(rows, cols) bool: the cells a walker's centre can occupy (``walker_fit``)."""
+        if not (self.params.walker_fit and self._body_cells >= 1.0):
+            return ~occ
+        if self._fit is None or not np.array_equal(self._fit[0], occ):
+            self._fit = (occ.copy(), ~dilate(occ, self._body_cells))
+        return self._fit[1]
 
     def update(self, t_s: float, visible_free: np.ndarray,
                static_occupied: np.ndarray,
@@ -196,7 +234,7 @@ class PhantomWalkers:
         if vis.shape != self.shape or occ.shape != self.shape:
             raise ValueError(f"masks must have shape {self.shape}, got {vis.shape}, "
                              f"{occ.shape}")
-        free = ~occ
+        free = self._centres(occ)
         if self.P is None:
             self.P = free.copy()
         else:
@@ -214,6 +252,7 @@ class PhantomWalkers:
             self._debt_cells -= max(n, 0)
             self.P &= free
         self._t_s = float(t_s)
+        self.last_seen_s[vis] = float(t_s)
         if self._body_cells >= 1.0 and vis.any():
             # dilate only the window around the seen cells (the field-of-view sector)
             rows = np.flatnonzero(vis.any(axis=1))

@@ -121,6 +121,49 @@ def test_phantoms_do_not_cross_walls_and_respect_the_walker_body() -> None:
     assert np.flatnonzero(ph2.P[0])[0] == 50 + 4  # 0.225 m = 4.5 cells
 
 
+def test_walker_fit_phantoms_keep_off_walls_and_pass_only_gaps_a_walker_fits() -> None:
+    # a wall across a 3 m room at x = 2 m with one gap; unseen space east of it
+    shape = (60, 80)  # 4 m x 3 m
+    ys = (shape[0] - np.arange(shape[0]) - 0.5) * RES
+    for gap_m, leaks in ((0.40, False), (0.80, True)):
+        occ = np.zeros(shape, bool)
+        occ[:, 40] = True
+        occ[np.abs(ys - 1.5) < gap_m / 2, 40] = False
+        seen = np.zeros(shape, bool)
+        seen[:, :40] = True
+        ph = PhantomWalkers(shape, RES, AnticipationParams(walker_radius_m=0.25))
+        ph.update(0.0, seen, occ)
+        ph.update(10.0, np.zeros(shape, bool), occ)  # 15 m of growth
+        assert bool(ph.P[:, :40].any()) == leaks, gap_m
+        # away from the gap, centres stay 0.225 m (4.5 cells) clear of the wall
+        away = np.abs(ys - 1.5) > gap_m / 2 + 0.3
+        assert not ph.P[away, 41:45].any() and ph.P[away, 45:].all()
+    # walker_fit off: the literal free cells, through any gap
+    occ = np.zeros(shape, bool)
+    occ[:, 40] = True
+    occ[np.abs(ys - 1.5) < 0.2, 40] = False
+    ph = PhantomWalkers(shape, RES, AnticipationParams(walker_radius_m=0.25,
+                                                       walker_fit=False))
+    ph.update(0.0, np.zeros(shape, bool) | (np.arange(80) < 40)[None, :], occ)
+    ph.update(10.0, np.zeros(shape, bool), occ)
+    assert ph.P[:, :40].any() and ph.P[:, 41].any()
+
+
+def test_space_that_grew_back_a_moment_ago_is_in_p_but_not_stale() -> None:
+    shape = (1, 100)
+    occ = np.zeros(shape, bool)
+    seen = np.zeros(shape, bool)
+    seen[0, :60] = True
+    ph = PhantomWalkers(shape, RES, AnticipationParams(walker_speed_m_s=1.5,
+                                                       walker_radius_m=0.0))
+    ph.update(0.0, seen, occ)
+    ph.update(0.5, np.zeros(shape, bool), occ)  # 0.75 m grows back: cells 45-59
+    assert ph.P[0, 45:].all() and not ph.P[0, :45].any()
+    st = ph.stale(0.5, 4.0)
+    assert st[0, 60:].all() and not st[0, :60].any()  # never seen: stale at once
+    assert ph.stale(4.0, 4.0)[0, 45:].all()  # 4 s after they were seen
+
+
 # --------------------------------------------------------------------------- speed limit
 
 # Corner case: the robot at (1, 1) looks along +x, the path runs along y = 1.

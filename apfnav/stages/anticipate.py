@@ -15,7 +15,10 @@ its parameters.
 Look before crossing (:mod:`apfnav.nav.looking`): where unseen space outside the
 camera's view comes near the path ahead (a doorway, a corner, an open flank),
 :meth:`AnticipateStage.look` stops the robot and turns the camera to it before
-going on, unless avoidance is busy with a walker it sees.
+going on, unless avoidance is busy with a walker it sees. Flank looks
+(:mod:`apfnav.nav.flank`) do the same for open unseen floor from which a walker
+could reach the path, the blind flanks of the narrow view, unless a walker that
+is not judged static is in view.
 """
 
 from __future__ import annotations
@@ -26,11 +29,18 @@ import numpy as np
 
 from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers, occlusion_speed_limit
 from apfnav.nav.costmap import Costmap
+from apfnav.nav.flank import FlankParams, find_flank_target
 from apfnav.nav.looking import LookBehaviour, LookParams, LookTarget, find_look_target
 from apfnav.nav.visibility import column_ranges, visible_free_mask
 from apfnav.stages.plan import PlanState
 from apfnav.stages.types import Command, Perception, Tick
 from apfnav.trajectory import remaining_path
+
+_FLANK_PERIOD_S = 0.2
+"""Period of the flank hazard search (s)."""
+_BLOCKED_M_S = 0.05
+"""An occlusion limit at or below this (m/s) holds the robot: the flank looks then turn
+the camera to its touching point when it is out of view."""
 
 
 def clip_path(path_m: np.ndarray, length_m: float) -> np.ndarray:
@@ -84,7 +94,7 @@ class AnticipateStage:
                  range_min_m: float, range_max_m: float, n_columns: int, lookahead_m: float,
                  robot_radius_m: float, blind_rays_clear: bool = True,
                  enabled: bool = True, flow=None, look: LookParams | None = None,
-                 behind_rule: bool = True) -> None:
+                 behind_rule: bool = True, flank: FlankParams | None = None) -> None:
         self.costmap = costmap
         self.params = params
         self.hfov_rad = math.radians(hfov_deg)
@@ -101,7 +111,13 @@ class AnticipateStage:
                                        origin_m=tuple(costmap.origin_m))
         self.behind_rule = behind_rule
         self.looker = LookBehaviour(look) if look is not None else None
+        self.flank = flank if look is not None else None
+        self.flank_looker = (LookBehaviour(flank.look_params(look), self.looker.stats)
+                             if self.flank is not None else None)
+        """The flank looks: their own gates, the door looks' turn and counters."""
         self.target: LookTarget | None = None
+        self.flank_target: LookTarget | None = None
+        self._flank_t_s = -math.inf
         self._travel: np.ndarray | None = None
         self.limits = 0
         """Ticks on which the occlusion limit was below the cruise speed."""
@@ -138,17 +154,33 @@ class AnticipateStage:
         self._travel = self._direction(path)
         R = self.robot_radius_m + self.params.walker_radius_m
         self.target = None
+        unseen = (self.phantoms.stale(tick.t_s, self.params.look_unseen_s)
+                  if self.looker is not None else None)
         if self.looker is not None:
-            self.target = find_look_target(path, self.phantoms.P, self.costmap.as_grid(),
+            self.target = find_look_target(path, unseen, self.costmap.as_grid(),
                                            tick.xy, tick.pose.theta_rad, self.hfov_rad, R,
                                            self.looker.params,
                                            obstacles=self.costmap.occupied,
                                            travel_dir=self._travel)
+        if self.flank is not None and tick.t_s - self._flank_t_s >= _FLANK_PERIOD_S:
+            # at a few hertz: P changes on depth frames only
+            self._flank_t_s = tick.t_s
+            self.flank_target = find_flank_target(
+                path, unseen, self.costmap.as_grid(), tick.xy, tick.pose.theta_rad,
+                self.hfov_rad, R, self.looker.params.ignore_m, self.flank,
+                obstacles=self.costmap.occupied, travel_dir=self._travel)
         flow = self.flow() if self.flow is not None else None
         lim = occlusion_speed_limit(path, self.phantoms.P, self.costmap.as_grid(),
                                     self.robot_radius_m, self.params.walker_radius_m,
                                     self.params, flow=flow)
         self.last = lim
+        if (self.flank is not None and lim.v_max_m_s <= _BLOCKED_M_S
+                and lim.point_m is not None):
+            # held by unseen space on the path: look at it if the camera does not
+            d = np.asarray(lim.point_m) - tick.xy
+            b = math.atan2(d[1], d[0])
+            if abs(math.remainder(b - tick.pose.theta_rad, math.tau)) > self.hfov_rad / 2.0:
+                self.flank_target = LookTarget(tuple(lim.point_m), lim.distance_m, b)
         if lim.v_max_m_s < cruise_m_s:
             self.limits += 1
         return float(lim.v_max_m_s)
@@ -172,12 +204,39 @@ class AnticipateStage:
         r = self.looker.params.busy_track_m
         return any(float(np.hypot(*(np.asarray(t.position) - tick.xy))) <= r for t in tracks)
 
-    def look(self, tick: Tick, command: Command, busy: bool) -> Command:
-        """The look-before-crossing override of ``command`` (unchanged when no look runs)."""
+    def walker_in_view(self, tick: Tick, tracks) -> bool:
+        """One of ``tracks`` within ``look.busy_track_m`` and inside the camera's view:
+        looking away would lose it."""
+        if self.looker is None:
+            return False
+        r = self.looker.params.busy_track_m
+        for t in tracks:
+            d = np.asarray(t.position, float) - tick.xy
+            if float(np.hypot(*d)) > r:
+                continue
+            rel = math.atan2(d[1], d[0]) - tick.pose.theta_rad
+            if abs(math.remainder(rel, math.tau)) <= self.hfov_rad / 2.0:
+                return True
+        return False
+
+    def look(self, tick: Tick, command: Command, busy: bool,
+             busy_flank: bool | None = None) -> Command:
+        """The look override of ``command`` (unchanged when no look runs): the door looks
+        first, then the flank looks. ``busy`` holds the door looks, ``busy_flank``
+        (default ``busy``) the flank looks."""
         if not self.enabled or self.looker is None:
             return command
-        twist = self.looker.update(tick.t_s, tick.xy, tick.pose.theta_rad, self.target,
-                                   busy=busy)
+        t, xy, yaw = tick.t_s, tick.xy, tick.pose.theta_rad
+        fl = self.flank_looker
+        twist = None
+        if fl is None or not fl.active:
+            twist = self.looker.update(t, xy, yaw, self.target, busy=busy)
+        if twist is None and fl is not None and not self.looker.active:
+            twist = fl.update(t, xy, yaw, self.flank_target,
+                              busy=busy if busy_flank is None else busy_flank)
+            if twist is not None and self.flank.drive_m_s > 0 and self._travel is not None:
+                along = math.cos(yaw) * self._travel[0] + math.sin(yaw) * self._travel[1]
+                twist = (self.flank.drive_m_s * max(along, 0.0), twist[1])
         if twist is None:
             return command
         return Command(twist[0], twist[1], "look")
