@@ -151,6 +151,7 @@ def _serial_base(cfg: ExperimentConfig, sim_base: DriveBase, closers: list
     base = SerialDriveBase(url, wheel=cfg.robot.wheel.params(),
                            control_rate_hz=cfg.session.control_rate_hz, baud=s.baud,
                            lockstep=s.lockstep, link_timeout_s=s.link_timeout_s,
+                           reply_timeout_s=s.lockstep_reply_timeout_s,
                            watchdog_timeout_s=s.command_timeout_s,
                            read_timeout_s=s.read_timeout_s)
     closers.append(base.close)

@@ -565,6 +565,10 @@ class SerialDriverSection(_Section):
     """After the link went down, wait this long (s) for it to come back (wheels stopped)
     before ending the session with ``end_reason: link_lost``."""
     lockstep: bool = True
+    lockstep_reply_timeout_s: PosFloat = 5.0
+    """Lockstep: the wall-clock budget of one exchange (s; retransmitting every 50 ms).
+    In lockstep the link timeout is one exchange left unanswered this long, not
+    ``link_timeout_s``: the device does not move until it answers (docs/protocol.md)."""
     virtual_base: bool = False
 
 

@@ -15,6 +15,16 @@ device clock moved) and the base's own link state, and acts on its answer:
 
 Fresh feedback (and the link up again) during ``reconnecting`` returns to ``ok``.
 
+**Lockstep** (``lockstep=True``): the device's clock advances only when the host steps
+it, so a device that has not answered has not moved, and a slow answer (a loaded
+machine) is no danger. The link timeout is then counted in exchanges, not wall time:
+the link is down when one exchange brings no fresh feedback (the serial base gave up
+after retransmitting for its wall-clock budget, ``driver.serial.lockstep_reply_timeout_s``)
+or when the base reports its link down (the port failed). ``link_timeout_s`` is not
+applied, so an exchange longer than it does not pause the pipeline and the run still
+reproduces the direct one. The reconnect window stays wall-clock (docs/protocol.md
+section 8).
+
 :class:`SessionClock` gives session time from the device clock, starting at the
 session's start whatever the device's uptime: ``t = device_time - t0`` with
 ``t0 = first device time - one control period`` (the first feedback answers the
@@ -52,15 +62,20 @@ class LinkWatch:
     reconnect_s:
         After the link went down, keep the wheels stopped and wait this long (s) for
         it to come back before giving up.
+    lockstep:
+        Count the timeout in exchanges: down after one tick without fresh feedback
+        (``link_timeout_s`` unused); see the module docstring.
 
     Attributes
     ----------
     outages: times the link went down; recoveries: times it came back.
+    missed_exchanges: lockstep ticks that brought no fresh feedback.
     down_s: total wall time spent down (s), the current outage included.
     last_outage_s: length of the current or last outage (s).
     """
 
-    def __init__(self, link_timeout_s: float, reconnect_s: float) -> None:
+    def __init__(self, link_timeout_s: float, reconnect_s: float, *,
+                 lockstep: bool = False) -> None:
         for name, v in (("link_timeout_s", link_timeout_s), ("reconnect_s", reconnect_s)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
@@ -68,6 +83,8 @@ class LinkWatch:
             raise ValueError(f"link_timeout_s must be > 0, got {link_timeout_s!r}")
         self.link_timeout_s = float(link_timeout_s)
         self.reconnect_s = float(reconnect_s)
+        self.lockstep = bool(lockstep)
+        self.missed_exchanges = 0
         self.state = LinkState.OK
         self.outages = 0
         self.recoveries = 0
@@ -100,7 +117,11 @@ class LinkWatch:
             self._last_fresh_s = now_s
         if fresh and link_up:
             self._last_fresh_s = now_s
-        down = not link_up or now_s - self._last_fresh_s > self.link_timeout_s
+        if self.lockstep:
+            self.missed_exchanges += not fresh
+            down = not (fresh and link_up)
+        else:
+            down = not link_up or now_s - self._last_fresh_s > self.link_timeout_s
         if not down:
             if self._down_since_s is not None:
                 self.last_outage_s = now_s - self._down_since_s
@@ -119,10 +140,12 @@ class LinkWatch:
                       else LinkState.RECONNECTING)
         return self.state
 
-    def summary(self) -> dict[str, float | int | str]:
-        """``{state, outages, recoveries, down_s}`` for ``summary.json``."""
+    def summary(self) -> dict[str, float | int | str | bool]:
+        """``{state, outages, recoveries, down_s, lockstep, missed_exchanges}`` for
+        ``summary.json``."""
         return {"state": self.state.value, "outages": self.outages,
-                "recoveries": self.recoveries, "down_s": self.down_s}
+                "recoveries": self.recoveries, "down_s": self.down_s,
+                "lockstep": self.lockstep, "missed_exchanges": self.missed_exchanges}
 
 
 class SessionClock:
@@ -233,6 +256,7 @@ class BaseGuard:
         """The message for ``end_reason: link_lost``, naming the port."""
         w = self.watch
         why = f"; {self.last_error}" if self.last_error else ""
+        timeout = ("one unanswered lockstep exchange" if w.lockstep
+                   else f"link timeout {w.link_timeout_s:g} s")
         return (f"link to the drive base on {port} lost: no feedback for {w.silent_s:.2f} s "
-                f"(link timeout {w.link_timeout_s:g} s + reconnect window {w.reconnect_s:g} s)"
-                f"{why}")
+                f"({timeout} + reconnect window {w.reconnect_s:g} s){why}")

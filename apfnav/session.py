@@ -122,7 +122,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     stages = Stages(
         step=StepStage(parts.base, parts.odometry, cfg.session.control_rate_hz,
                        link_timeout_s=cfg.driver.serial.link_timeout_s,
-                       reconnect_s=cfg.driver.serial.reconnect_s),
+                       reconnect_s=cfg.driver.serial.reconnect_s,
+                       lockstep=cfg.driver.kind == "serial" and cfg.driver.serial.lockstep),
         sense=SenseStage(parts.camera, stride=k.effective_stride,
                          height_min_m=det.height_min_m, height_max_m=det.height_max_m),
         lidar=LidarSenseStage(parts.lidar),

@@ -11,7 +11,9 @@ the link state:
   that lets the error for an older device name both versions);
 * heartbeats every ``heartbeat_interval_s``, echoed by the device;
 * link loss: no valid frame for ``link_timeout_s`` => :attr:`SerialDriveBase.link_up`
-  is False and :meth:`~SerialDriveBase.latest_feedback` carries ``StatusFlags.LINK_DOWN``;
+  is False and :meth:`~SerialDriveBase.latest_feedback` carries ``StatusFlags.LINK_DOWN``
+  (not while a lockstep exchange waits for its reply: that wait is bounded by
+  ``reply_timeout_s``);
 * device vanished (USB unplug: OSError errno 5 from ``in_waiting``; socket closed):
   the port is closed and reopened every ``reconnect_interval_s`` on the same URL until
   it returns (then the handshake runs again) or :meth:`~SerialDriveBase.close` is called.
@@ -136,7 +138,9 @@ class SerialDriveBase(DriveBase):
     connect_timeout_s:
         The constructor waits this long for the handshake before raising PortError.
     reply_timeout_s:
-        Lockstep: longest wait for the feedback answering a command (s).
+        Lockstep: longest wait for the feedback answering a command (s, wall clock). In
+        lockstep this, not ``link_timeout_s``, bounds an exchange: the device is silent
+        while it steps, and it does not move until it answers.
     retransmit_interval_s:
         Lockstep: resend the same command (same sequence number) after this long (s).
     read_timeout_s:
@@ -216,6 +220,8 @@ class SerialDriveBase(DriveBase):
         self._counts = collections.Counter()
         self._next_tick_s: float | None = None
         self._tick_saw_up = True  # the link state the last real-time tick returned with
+        self._in_exchange = False  # a lockstep tick is waiting for its reply
+        self._last_error_text: str | None = None
         # A link judged silent at the start of a wait may only mean that this process kept
         # the reader thread from running (a long call holding the GIL): a tick waits this
         # long (two blocking reads of the reader) before it believes the silence.
@@ -482,8 +488,9 @@ class SerialDriveBase(DriveBase):
             return self._link_up_locked(time.monotonic())
 
     def _link_up_locked(self, now: float) -> bool:
+        # during a lockstep exchange the device is busy stepping: its silence is expected
         return (self._port is not None and self._hs.ready
-                and now - self._last_rx_s <= self.link_timeout_s)
+                and (now - self._last_rx_s <= self.link_timeout_s or self._in_exchange))
 
     def set_wheel_velocities(self, left_rad_s: float, right_rad_s: float) -> None:
         """Command wheel velocities (rad/s; float64 on the wire, limits applied by the device).
@@ -563,9 +570,11 @@ class SerialDriveBase(DriveBase):
         return self.latest_feedback()
 
     def _tick_lockstep(self) -> WheelFeedback | None:
-        # A device that is merely slow is still waited for, up to reply_timeout_s: skipping
-        # an exchange would silently lose a step. One that answers nothing at all (not
-        # even heartbeats) for link_timeout_s is down: return at once, LINK_DOWN set.
+        # A lockstep device only moves when it answers a command, so one that is merely
+        # slow (a loaded machine; busy with its step, it answers no heartbeat either) is
+        # waited for up to reply_timeout_s whatever link_timeout_s says: skipping an
+        # exchange would silently lose a step and the run would no longer reproduce the
+        # direct one. A port that fails ends the wait at once (docs/protocol.md section 8).
         with self._lock:
             session = self._port is not None and self._hs.ready
         if not session:
@@ -575,15 +584,14 @@ class SerialDriveBase(DriveBase):
         start = time.monotonic()
         last_tx = start
         with self._cond:
+            self._in_exchange = True
             while True:
                 if self._reply_seq == seq or self._refused_seq == seq:
                     break
                 now = time.monotonic()
-                silent = (now - self._last_rx_s > self.link_timeout_s
-                          and now - start >= self._grace_s)
                 if (now - start >= self.reply_timeout_s or self._port is None
-                        or not self._hs.ready or silent):
-                    break  # no answer in time, or the device fell silent (link down)
+                        or not self._hs.ready):
+                    break  # no answer within the budget, or the port failed
                 if now - last_tx >= self.retransmit_interval_s:
                     last_tx = now
                     self._counts["retransmits"] += 1
@@ -593,11 +601,9 @@ class SerialDriveBase(DriveBase):
                     finally:
                         self._cond.acquire()
                     continue
-                wait_s = min(self.retransmit_interval_s - (now - last_tx),
-                             self.reply_timeout_s - (now - start))
-                if now - start < self._grace_s:  # re-check the silence after the grace
-                    wait_s = min(wait_s, self._grace_s - (now - start))
-                self._cond.wait(wait_s)
+                self._cond.wait(min(self.retransmit_interval_s - (now - last_tx),
+                                    self.reply_timeout_s - (now - start)))
+            self._in_exchange = False
         return self.latest_feedback()
 
     def close(self) -> None:
@@ -639,7 +645,7 @@ class SerialDriveBase(DriveBase):
                 heartbeat_replies=c["heartbeat_replies"], rtt_count=len(rtt),
                 rtt_p50_ms=_percentile(rtt, 50), rtt_p99_ms=_percentile(rtt, 99),
                 rtt_max_ms=rtt[-1] if rtt else math.nan,
-                last_error=getattr(self, "_last_error_text", None),
+                last_error=self._last_error_text,
             )
 
     def link_stats(self) -> dict[str, float | int | bool | str | None]:

@@ -70,6 +70,89 @@ def test_lockstep_over_pty_reproduces_direct_sim_exactly():
     assert stats.seq_gaps == 0 and stats.crc_errors == 0
 
 
+class SlowDevice(RecordingDriveBase):
+    """The simulated motors behind a device that takes ``delay_s`` of wall time per step,
+    as on a heavily loaded machine (the virtual base's one thread answers nothing then,
+    not even heartbeats)."""
+
+    def __init__(self, base: DriveBase, delay_s: float) -> None:
+        super().__init__(base, lambda: 0.0)
+        self.delay_s = delay_s
+
+    def tick(self):
+        time.sleep(self.delay_s)
+        return super().tick()
+
+
+def drive_guarded(guard, n: int) -> tuple[list, list]:
+    states, feedback = [], []
+    for _ in range(n):
+        step = guard.tick(0.3, 0.4)
+        states.append(step.state)
+        feedback.append(step.feedback)
+    return states, feedback
+
+
+def test_slow_lockstep_device_is_waited_for_not_lost():
+    """Every exchange takes longer than the host's link timeout (0.25 s against 0.05 s):
+    in lockstep the link is judged by exchanges, so no tick is judged down, no STOP is
+    sent, and the run is the direct run, step for step (before: each slow exchange was
+    abandoned after the link timeout and the session paused and stopped the wheels)."""
+    from apfnav.link_watch import BaseGuard, LinkState, LinkWatch
+
+    world, sim = make_sim(spec=SPEC, seed=3)
+    try:
+        direct = []
+        for _ in range(6):
+            sim.set_twist(0.3, 0.4)
+            direct.append(sim.tick())
+    finally:
+        world.close()
+    world, sim = make_sim(spec=SPEC, seed=3)
+    try:
+        with VirtualBase(SlowDevice(sim, 0.25), PtyLink(), lockstep=True) as vb:
+            vb.start()
+            with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=30,
+                                 link_timeout_s=0.05, reply_timeout_s=5.0) as base:
+                guard = BaseGuard(base, LinkWatch(0.05, 1.0, lockstep=True))
+                states, served = drive_guarded(guard, 6)
+                stats = base.stats
+    finally:
+        world.close()
+    assert states == [LinkState.OK] * 6 and guard.stops == 0
+    assert guard.watch.missed_exchanges == 0 and stats.link_down_events == 0
+    assert served == direct
+
+
+def test_lockstep_device_silent_past_the_reply_budget_is_down():
+    """A lockstep device that answers nothing within the exchange budget (here 0.2 s for a
+    1.5 s step) is judged down on that one exchange (STOP sent once); when it answers
+    again, the link is back."""
+    from apfnav.link_watch import BaseGuard, LinkState, LinkWatch
+
+    world, sim = make_sim(spec=SPEC, seed=3)
+    try:
+        slow = SlowDevice(sim, 0.0)
+        with VirtualBase(slow, PtyLink(), lockstep=True) as vb:
+            vb.start()
+            with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=30,
+                                 link_timeout_s=0.05, reply_timeout_s=0.2) as base:
+                guard = BaseGuard(base, LinkWatch(0.05, 10.0, lockstep=True))
+                assert drive_guarded(guard, 2)[0] == [LinkState.OK] * 2
+                slow.delay_s = 1.5
+                step = guard.tick(0.3, 0.4)
+                assert step.state is LinkState.STOPPING and guard.stops == 1
+                assert guard.watch.missed_exchanges == 1
+                slow.delay_s = 0.0  # the device answers again: the link comes back
+                for _ in range(60):  # a bound, not a threshold
+                    if guard.tick(0.0, 0.0).state is LinkState.OK:
+                        break
+                assert guard.watch.state is LinkState.OK and guard.watch.recoveries == 1
+                assert "stop" in [kind for _, kind in slow.log]  # the STOP reached it
+    finally:
+        world.close()
+
+
 @pytest.mark.slow
 def test_watchdog_stops_simulated_wheels_real_time():
     world, sim = make_sim(seed=0)

@@ -51,6 +51,20 @@ def test_link_watch_never_answering_base_is_lost():
     assert states[3] is LinkState.STOPPING and states[-1] is LinkState.LOST
 
 
+def test_lockstep_link_watch_counts_exchanges_not_wall_time():
+    w = LinkWatch(link_timeout_s=0.1, reconnect_s=1.0, lockstep=True)
+    # fresh exchanges 2 s apart (a loaded machine): far past the wall-clock timeout, ok
+    states = run_watch(w, [(0.0, True, True), (2.0, True, True), (4.0, True, True),
+                           # one unanswered exchange: down at once; then the window
+                           (4.1, False, True), (4.6, False, True), (5.2, False, True)])
+    assert states == [LinkState.OK] * 3 + [LinkState.STOPPING, LinkState.RECONNECTING,
+                                           LinkState.LOST]
+    assert w.missed_exchanges == 3 and w.summary()["lockstep"] is True
+    w = LinkWatch(link_timeout_s=0.1, reconnect_s=1.0, lockstep=True)
+    states = run_watch(w, [(0.0, True, True), (0.1, True, False), (0.2, True, True)])
+    assert states == [LinkState.OK, LinkState.STOPPING, LinkState.OK]  # port failed, back
+
+
 def test_link_watch_rejects_bad_parameters():
     with pytest.raises(ValueError, match="link_timeout_s"):
         LinkWatch(0.0, 1.0)

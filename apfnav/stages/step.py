@@ -4,8 +4,10 @@ The base is driven through :class:`apfnav.link_watch.BaseGuard`: no fresh feedba
 within ``link_timeout_s`` (or the base reporting its link down, or a base that
 cannot step) commands stop and the session pauses; the link then has
 ``reconnect_s`` to come back before the session ends with ``end_reason:
-link_lost``. The session clock (:class:`apfnav.link_watch.SessionClock`) starts
-at the session's start, whatever the device's uptime.
+link_lost``. Over a lockstep serial link the timeout is one unanswered exchange
+instead (:class:`apfnav.link_watch.LinkWatch`). The session clock
+(:class:`apfnav.link_watch.SessionClock`) starts at the session's start, whatever the
+device's uptime.
 """
 
 from __future__ import annotations
@@ -20,10 +22,11 @@ class StepStage:
     """``run(command) -> Tick``; :attr:`Tick.link` says whether the link is ok."""
 
     def __init__(self, base: DriveBase, odometry: Odometry, control_rate_hz: float, *,
-                 link_timeout_s: float = 1.0, reconnect_s: float = 5.0) -> None:
+                 link_timeout_s: float = 1.0, reconnect_s: float = 5.0,
+                 lockstep: bool = False) -> None:
         self.odometry = odometry
         self.dt_s = 1.0 / control_rate_hz
-        self.guard = BaseGuard(base, LinkWatch(link_timeout_s, reconnect_s),
+        self.guard = BaseGuard(base, LinkWatch(link_timeout_s, reconnect_s, lockstep=lockstep),
                                SessionClock(self.dt_s))
 
     @property
