@@ -53,7 +53,7 @@ from apfnav.outcome import has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
-from apfnav.session_report import link_down_record, log_record, summary
+from apfnav.session_report import log_record, summary
 from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
@@ -295,7 +295,7 @@ class Session:
             timer.end_tick()
             lost = tick.link is LinkState.LOST
             command = Command(0.0, 0.0, "link_lost" if lost else "link_down")
-            log.write(link_down_record(tick, command, truth.collisions, goal_i))
+            self._log(log, s, tick, command, truth.collisions, goal_i)
             return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
         try:
             return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
@@ -356,9 +356,9 @@ class Session:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
         self._speeds.append((tick.t_s, command.v_m_s))
-        log.write({**log_record(tick, command, world_now, truth.collisions, plan,
-                                s.avoid.speed_scale, tracking, prediction, goal_i,
-                                speed_limit_m_s=limit), **s.localize.log_fields()})
+        self._log(log, s, tick, command, truth.collisions, goal_i, truth=world_now, plan=plan,
+                  speed_scale=s.avoid.speed_scale, tracking=tracking, prediction=prediction,
+                  speed_limit_m_s=limit)
         amcl = s.localize.amcl is not None  # with a localizer, tick.pose is in the map frame
         self._rec.on_tick(tick=tick, command=command, truth_sample=world_now, truth=truth,
                           plan=plan, tracking=tracking, prediction=prediction,
@@ -367,6 +367,15 @@ class Session:
                           odom_pose3=tuple(s.localize.odom_pose) if amcl else None,
                           localized_pose3=tick.pose3 if amcl else None)
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
+
+    @staticmethod
+    def _log(log: JsonlLog, s: Stages, tick: Tick, command: Command, collisions: int,
+             goal_i: int, **pipeline: Any) -> None:
+        """Write the tick's ``log.jsonl`` line: :func:`apfnav.session_report.log_record`
+        (``pipeline``: its keyword inputs, absent on a paused tick) and the poses of the
+        localize stage, so that every line has the same keys."""
+        log.write({**log_record(tick, command, collisions, goal_i, **pipeline),
+                   **s.localize.log_fields()})
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,
                        parts: build.SessionParts, log: JsonlLog, goals: list[np.ndarray],

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from apfnav.link_watch import LinkState
 from apfnav.metrics import PhaseTimer
 from apfnav.nav.looking import LookStats
 from apfnav.nav.planner import polyline_length
@@ -30,47 +31,45 @@ if TYPE_CHECKING:
     from apfnav.session import Stages
 
 
-def log_record(tick: Tick, command: Command, truth: TruthSample, collisions: int,
-               plan: PlanState, speed_scale: float, tracking: TrackingOut,
-               prediction: CollisionPrediction | None, goal_index: int, *,
+def log_record(tick: Tick, command: Command, collisions: int, goal_index: int, *,
+               truth: TruthSample | None = None, plan: PlanState | None = None,
+               speed_scale: float = 1.0, tracking: TrackingOut | None = None,
+               prediction: CollisionPrediction | None = None,
                speed_limit_m_s: float = float("inf")) -> dict[str, Any]:
-    """One ``log.jsonl`` line (session time, poses, command, plan, tracks, truth)."""
-    return {
+    """One ``log.jsonl`` line (session time, poses, command, plan, tracks, truth).
+
+    Every tick has one, with the same keys. A tick whose link was down (the pipeline
+    paused) passes only ``tick``, ``command``, ``collisions`` and ``goal_index``: nothing
+    sensed, planned or tracked (``None`` / empty), and the extra key ``link`` (the link
+    state, :class:`apfnav.link_watch.LinkState`).
+    """
+    found = plan is not None and plan.found
+    record = {
         "t": tick.t_s,
-        "pose_true": list(truth.pose) if truth.pose is not None else None,
+        "pose_true": list(truth.pose) if truth is not None and truth.pose is not None
+        else None,
         "pose_odom": [tick.pose.x_m, tick.pose.y_m, tick.pose.theta_rad],
         "cmd": [command.v_m_s, command.omega_rad_s],
         "cmd_source": command.source,
         "speed_scale": speed_scale,
         "speed_limit_m_s": speed_limit_m_s if speed_limit_m_s < 1e9 else None,
         "waypoint": (plan.waypoints_m[min(plan.index, len(plan.waypoints_m) - 1)]
-                     if plan.found else None),
+                     if found else None),
         "goal_index": goal_index,
-        "tracks": [[tr.id, *tr.position, *tr.velocity] for tr in tracking.tracks
-                   if tr.confirmed],
+        "tracks": [[tr.id, *tr.position, *tr.velocity]
+                   for tr in (tracking.tracks if tracking is not None else []) if tr.confirmed],
         "predicted_collision": (None if prediction is None else
                                 {"time_s": prediction.time_s,
                                  "point_m": prediction.point_m,
                                  "track_id": prediction.track_id,
                                  "probability": prediction.probability}),
         "collisions": collisions,
-        "movers_true": [[int(m.id), m.x_m, m.y_m, m.radius_m] for m in truth.movers],
+        "movers_true": [[int(m.id), m.x_m, m.y_m, m.radius_m]
+                        for m in (truth.movers if truth is not None else [])],
     }
-
-
-def link_down_record(tick: Tick, command: Command, collisions: int,
-                     goal_index: int) -> dict[str, Any]:
-    """The ``log.jsonl`` line of a tick whose link was down (the pipeline paused): the
-    same keys as :func:`log_record`, nothing sensed, the wheels commanded to stop,
-    plus ``link`` (the link state), so the log still has one line per tick."""
-    return {
-        "t": tick.t_s, "pose_true": None,
-        "pose_odom": [tick.pose.x_m, tick.pose.y_m, tick.pose.theta_rad],
-        "cmd": [command.v_m_s, command.omega_rad_s], "cmd_source": command.source,
-        "speed_scale": 1.0, "speed_limit_m_s": None, "waypoint": None,
-        "goal_index": goal_index, "tracks": [], "predicted_collision": None,
-        "collisions": collisions, "movers_true": [], "link": tick.link.value,
-    }
+    if tick.link is not LinkState.OK:
+        record["link"] = tick.link.value
+    return record
 
 
 def _jerk(speeds: list[tuple[float, float]]) -> float:

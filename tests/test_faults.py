@@ -236,6 +236,9 @@ def assert_outputs_valid(out: Path) -> dict:
     s = json.loads((out / "summary.json").read_text())
     lines = (out / "log.jsonl").read_text().splitlines()
     assert lines and all(json.loads(x)["t"] >= 0 for x in lines)
+    # one builder: a tick whose link was down has the same keys, plus "link"
+    keys = [set(json.loads(x)) for x in lines]
+    assert all(k - {"link"} == keys[0] for k in keys), [k ^ keys[0] for k in keys]
     assert (out / "session.png").exists()
     return s
 
