@@ -1,32 +1,43 @@
 """One drive session: the sense -> map -> track -> predict -> plan -> act loop.
 
 Each control tick (``session.control_rate_hz``, a divisor of 240 Hz) runs the
-stages of :mod:`apfnav.stages` in this order:
+stages of :mod:`apfnav.stages` in this order (:meth:`Session._tick`, then
+:meth:`Session._pipeline`, read top to bottom):
 
 1. **step**: the drive base advances one control period (simulated base:
    lockstep physics; serial base: one exchange with the virtual base, or the
    wall clock with real hardware) and returns wheel feedback; odometry
-   integrates the ticks; the session clock advances.
-2. **sense**: when a Kinect frame is due, back-project it with the *odometry*
-   pose (what the robot believes), split floor and obstacle-band points.
-3. **track**: detect clusters not explained by the costmap's static part,
-   update the Kalman multi-target tracker.
-4. **map**: mark and clear the costmap by ray tracing; points that may belong to
-   movers are not marked (movers are predicted, not mapped).
-5. **anticipate** (on frames): the phantom-walker set -- where an unseen walker
-   could be -- from what this frame saw free.
+   integrates the ticks; the session clock advances; the experiment's scripted
+   world events (doors, a kidnap) apply at that time. While the link is down
+   (:mod:`apfnav.link_watch`) the tick ends here: wheels stopped, one log line.
+2. **localize**: the pose the pipeline uses: odometry, or the particle filter
+   correcting it (``localization.kind``; then poses are in the map frame).
+3. **sense**: when a Kinect frame is due, back-project it with that believed
+   pose, split floor and obstacle-band points; the lidar scan likewise.
+4. **track**: detect clusters not explained by the costmap's static part,
+   update the Kalman multi-target tracker (once per frame or scan).
+5. **map**: mark and clear the costmap by ray tracing; points that may belong to
+   movers are not marked (movers are predicted, not mapped). The frame is also
+   observed by **anticipate** (the phantom-walker set -- where an unseen walker
+   could be -- from what this frame saw free) and by **safety** (its memory of
+   points now inside the Kinect's blind range).
 6. **avoid**: the predictor learns from the moving tracks and gives the earliest
    collision on the planned trajectory; speed scaling, a local midpoint replan,
    passing a slower walker, or yielding to a refuge outside a walker's lane.
 7. **plan**: the global planner replans on its triggers.
 8. **control**: bumper reflex, else the local controller follows the waypoints
    (or avoidance's refuge path) with the avoidance speed scale, capped by the
-   anticipation speed limit (stop before any point an unseen walker could reach).
+   anticipation speed limit (stop before any point an unseen walker could reach);
+   then a look before crossing may take over (stop, turn to the hazard, hold).
 9. **recovery**: when planning fails or progress stalls, Nav2-style behaviours
    (clear the costmap around the robot, move to a safe pose, spin, wait), each
    followed by a replan; past the bounded attempts the session ends ``stuck``.
-10. **safety**: the collision monitor on the raw depth points (and a memory of
+10. **safety**: the collision monitor on the raw depth points (and the memory of
    those now inside the Kinect's blind range) scales the command down last.
+
+Then the tick is recorded: the truth sample, one ``log.jsonl`` line, the MCAP
+recorder. Adding a stage is one field of :class:`Stages`, one line in
+:func:`build_stages` and one call in :meth:`Session._pipeline`.
 
 Ground truth (true pose, mover states, contacts) is read only by the
 :class:`apfnav.truth.TruthRecorder` for the log, the collision count and the
