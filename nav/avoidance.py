@@ -49,8 +49,12 @@ from apfnav.nav.grid import GridMap
 
 
 @dataclass(frozen=True)
-class PredictedCollision:
-    """A predicted intrusion of a mover into the robot's path.
+class MoverIntrusion:
+    """A predicted intrusion of a mover into the robot's path, as avoidance takes it.
+
+    It carries the mover itself (footprint, velocity), so nav needs no tracker; the
+    predictor's own answer, which names a track instead, is
+    :class:`apfnav.tracking.collision.CollisionPrediction` (the avoid stage converts).
 
     Attributes
     ----------
@@ -187,7 +191,7 @@ def arc_length_to(path_xy_m: np.ndarray, point_m: tuple[float, float] | np.ndarr
     return float(seg[:i].sum() + t[i] * seg[i]), float(d[i])
 
 
-def mover_window(c: PredictedCollision, conflict_radius_m: float) -> tuple[float, float]:
+def mover_window(c: MoverIntrusion, conflict_radius_m: float) -> tuple[float, float]:
     """The mover's occupancy window of the conflict disc: the predictor's, or
     ``time_s -+ R / |v|`` (``(-inf, inf)`` for a mover with no known velocity)."""
     if c.window_s is not None:
@@ -239,7 +243,7 @@ def choose_scale(k_fast: float, k_slow: float, scale_min: float, scale_max: floa
     return min(candidates, key=lambda k: abs(k - 1.0))
 
 
-def replan_window(c: PredictedCollision, grid: GridMap, params: AvoidanceParams,
+def replan_window(c: MoverIntrusion, grid: GridMap, params: AvoidanceParams,
                   path_xy_m: np.ndarray | None = None,
                   robot_heading: tuple[float, float] | None = None) -> ReplanWindow:
     """The local replanning window around ``c.point_m`` (see the module docstring).
@@ -320,7 +324,7 @@ def _path_through(path: np.ndarray, p: np.ndarray, axis: np.ndarray, normal: np.
             min(int(I[w[-1]]) + 1, len(path) - 1))
 
 
-def decide(c: PredictedCollision, path_xy_m: np.ndarray, speed_m_s: float,
+def decide(c: MoverIntrusion, path_xy_m: np.ndarray, speed_m_s: float,
            params: AvoidanceParams, grid: GridMap | None = None) -> AvoidanceDecision:
     """Speed scale or local replan for one predicted collision.
 

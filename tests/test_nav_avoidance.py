@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from apfnav.nav.avoidance import (
     AvoidanceParams,
-    PredictedCollision,
+    MoverIntrusion,
     arc_length_to,
     choose_scale,
     decide,
@@ -24,12 +24,12 @@ P = AvoidanceParams(lead_time_s=8.0, speed_scale_min=0.3, speed_scale_max=1.4,
 R = 0.18 + 0.25 + 0.1  # conflict radius
 
 
-def crossing(time_s: float) -> PredictedCollision:
+def crossing(time_s: float) -> MoverIntrusion:
     """A mover crossing the path at x = 2 m going +y at 0.5 m/s."""
-    return PredictedCollision(time_s, (2.0, 0.0), 0.25, (0.0, 0.5))
+    return MoverIntrusion(time_s, (2.0, 0.0), 0.25, (0.0, 0.5))
 
 
-def min_separation(scale: float, c: PredictedCollision, t_end: float = 20.0) -> float:
+def min_separation(scale: float, c: MoverIntrusion, t_end: float = 20.0) -> float:
     """Simulate the robot along PATH at scale * V and the mover at constant velocity."""
     t = np.linspace(0.0, t_end, 200001)
     robot = np.stack([scale * V * t, np.zeros_like(t)], axis=1)
@@ -72,7 +72,7 @@ def test_no_action_when_the_nominal_speed_is_safe_or_beyond_the_lead_time():
 def test_replan_when_no_scale_in_bounds_works():
     grid = GridMap(np.zeros((40, 100), bool), 0.1)  # 10 m x 4 m
     path = np.array([[0.0, 2.0], [10.0, 2.0]])
-    c = PredictedCollision(4.0, (2.0, 2.0), 0.25, (0.0, 0.5))
+    c = MoverIntrusion(4.0, (2.0, 2.0), 0.25, (0.0, 0.5))
     params = AvoidanceParams(lead_time_s=8.0, speed_scale_min=0.9, speed_scale_max=1.1,
                              robot_radius_m=0.18, clearance_m=0.12)
     d = decide(c, path, V, params, grid)
@@ -98,7 +98,7 @@ def test_replan_when_no_scale_in_bounds_works():
 
 
 def test_a_standing_mover_blocks_for_ever_so_only_replanning_helps():
-    c = PredictedCollision(2.0, (2.0, 0.0), 0.3, (0.0, 0.0))
+    c = MoverIntrusion(2.0, (2.0, 0.0), 0.3, (0.0, 0.0))
     grid = GridMap(np.zeros((40, 100), bool), 0.1, (0.0, -2.0))
     d = decide(c, PATH, V, P, grid)
     assert d.mover_window_s == (-math.inf, math.inf)
@@ -112,14 +112,14 @@ def test_a_standing_mover_blocks_for_ever_so_only_replanning_helps():
 
 def test_window_sizes_clip_to_bounds_and_grid():
     grid = GridMap(np.zeros((20, 20), bool), 0.1)
-    big = PredictedCollision(1.0, (0.25, 0.25), 2.0, (1.0, 0.0))
+    big = MoverIntrusion(1.0, (0.25, 0.25), 2.0, (1.0, 0.0))
     w = replan_window(big, grid, AvoidanceParams(max_half_m=1.0))
     assert w.half_along_m == 1.0 and w.half_across_m == 1.0
     assert w.cells == (0, 7, 13, 20)  # x, y in [-0.75, 1.25], clipped to the grid
 
 
 def test_predictor_window_is_used_when_given():
-    c = PredictedCollision(4.0, (2.0, 0.0), 0.25, (0.0, 0.5), window_s=(3.5, 4.5))
+    c = MoverIntrusion(4.0, (2.0, 0.0), 0.25, (0.0, 0.5), window_s=(3.5, 4.5))
     d = decide(c, PATH, V, P)
     assert d.mover_window_s == (3.5, 4.5)
     assert d.k_slow == pytest.approx((2 - R) / (V * 4.5))
@@ -147,7 +147,7 @@ def test_arc_length_along_a_bent_path():
 
 def test_blocked_mask_matches_cells():
     grid = GridMap(np.zeros((40, 100), bool), 0.1)
-    w = replan_window(PredictedCollision(2.0, (5.0, 2.0), 0.25, (0.5, 0.0)), grid, P)
+    w = replan_window(MoverIntrusion(2.0, (5.0, 2.0), 0.25, (0.5, 0.0)), grid, P)
     m = w.blocked_mask(grid.shape)
     assert m.sum() == len(w.blocked_cells)
     assert m[w.blocked_cells[:, 1], w.blocked_cells[:, 0]].all()
@@ -165,7 +165,7 @@ def _cv_prediction(pose, goal, v_nom, m0, mv, t, r_sum, horizon_s=4.0, step_s=0.
         rp = p + u * min(v_nom * tau, L)
         mp = m0 + mv * (t + tau)
         if np.hypot(*(rp - mp)) < r_sum:
-            return PredictedCollision(float(tau), (float(mp[0]), float(rp[1])), 0.25, tuple(mv))
+            return MoverIntrusion(float(tau), (float(mp[0]), float(rp[1])), 0.25, tuple(mv))
     return None
 
 

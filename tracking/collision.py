@@ -97,7 +97,7 @@ class CollisionPrediction:
         ``inf``. ``None`` when the predictor has none (the ``none`` model).
     model: name of the predictor that made it (``markov``, ``cv``).
 
-    How it differs from :class:`apfnav.nav.avoidance.PredictedCollision` (nav
+    How it differs from :class:`apfnav.nav.avoidance.MoverIntrusion` (nav
     cannot import tracking, so the session converts one into the other): this
     one names the *track* (``track_id``; the session looks up its radius and
     velocity) and keeps numpy arrays and the robot's planned position; nav's is

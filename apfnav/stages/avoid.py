@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apfnav.nav.avoidance import AvoidanceParams, PredictedCollision, decide
+from apfnav.nav.avoidance import AvoidanceParams, MoverIntrusion, decide
 from apfnav.nav.costmap_planner import CostmapPlanner
 from apfnav.nav.passing import PassParams, is_overtaking, passing_path
 from apfnav.nav.yielding import YieldParams, in_lane, refuge
@@ -149,9 +149,9 @@ class AvoidStage:
         return self.predictor.predict_collision(times, traj, q.robot_radius_m, moving,
                                                 threshold=q.probability, horizon_s=q.horizon_s)
 
-    def _collision(self, p: CollisionPrediction, moving: list[Track]) -> PredictedCollision:
+    def _collision(self, p: CollisionPrediction, moving: list[Track]) -> MoverIntrusion:
         track = next((t for t in moving if t.id == p.track_id), None)
-        return PredictedCollision(
+        return MoverIntrusion(
             time_s=float(p.time_s), point_m=tuple(map(float, p.point_m)),
             mover_radius_m=float(track.radius_m) if track is not None else 0.25,
             mover_velocity_m_s=(tuple(map(float, track.velocity)) if track is not None
