@@ -144,16 +144,7 @@ def load_map_grid(cfg: ExperimentConfig) -> GridMap:
         loaded = load_map(path)
     except MapError as exc:
         raise InputError(f"cannot load map file {path}: {exc}") from None
-    if isinstance(loaded, tuple):
-        loaded = loaded[0]
-    if isinstance(loaded, GridMap):
-        occ, res, origin = loaded.occupied, loaded.resolution_m, loaded.origin_m
-    elif hasattr(loaded, "occupied"):
-        occ = np.asarray(loaded.occupied, bool)
-        res = float(getattr(loaded, "resolution_m", 1.0))
-        origin = tuple(getattr(loaded, "origin_m", (0.0, 0.0)))
-    else:
-        occ, res, origin = np.asarray(loaded, bool), 1.0, (0.0, 0.0)
+    occ, res, origin = loaded.occupied, loaded.resolution_m, loaded.origin_m
     if Path(path).suffix.lower() not in (".yaml", ".yml"):
         res, origin = cfg.world.resolution_m, (0.0, 0.0)
     if spec.resolution_m is not None:

@@ -306,7 +306,7 @@ class Session:
             timer.end_tick()
             lost = tick.link is LinkState.LOST
             command = Command(0.0, 0.0, "link_lost" if lost else "link_down")
-            self._log(log, s, tick, command, truth.collisions, goal_i)
+            self._log(log, s, log_record(tick, command, truth.collisions, goal_i))
             return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
         try:
             return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
@@ -367,9 +367,10 @@ class Session:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
         self._speeds.append((tick.t_s, command.v_m_s))
-        self._log(log, s, tick, command, truth.collisions, goal_i, truth=world_now, plan=plan,
-                  speed_scale=s.avoid.speed_scale, tracking=tracking, prediction=prediction,
-                  speed_limit_m_s=limit)
+        self._log(log, s, log_record(tick, command, truth.collisions, goal_i, truth=world_now,
+                                     plan=plan, speed_scale=s.avoid.speed_scale,
+                                     tracking=tracking, prediction=prediction,
+                                     speed_limit_m_s=limit))
         amcl = s.localize.amcl is not None  # with a localizer, tick.pose is in the map frame
         self._rec.on_tick(tick=tick, command=command, truth_sample=world_now, truth=truth,
                           plan=plan, tracking=tracking, prediction=prediction,
@@ -380,13 +381,11 @@ class Session:
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
 
     @staticmethod
-    def _log(log: JsonlLog, s: Stages, tick: Tick, command: Command, collisions: int,
-             goal_i: int, **pipeline: Any) -> None:
-        """Write the tick's ``log.jsonl`` line: :func:`apfnav.session_report.log_record`
-        (``pipeline``: its keyword inputs, absent on a paused tick) and the poses of the
-        localize stage, so that every line has the same keys."""
-        log.write({**log_record(tick, command, collisions, goal_i, **pipeline),
-                   **s.localize.log_fields()})
+    def _log(log: JsonlLog, s: Stages, record: dict[str, Any]) -> None:
+        """Write the tick's ``log.jsonl`` line: ``record``
+        (:func:`apfnav.session_report.log_record`) and the poses of the localize stage,
+        so that every line, paused ticks included, has the same keys."""
+        log.write({**record, **s.localize.log_fields()})
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,
                        parts: build.SessionParts, log: JsonlLog, goals: list[np.ndarray],

@@ -87,7 +87,7 @@ def _tracking_stats(parts: SessionParts) -> dict[str, Any]:
             "tracks_confirmed_at_end": len(parts.tracker.confirmed_tracks),
             "markov_transitions_learned": float(counts.sum()),
             "markov_cells_visited": int(np.count_nonzero(counts.sum(axis=2))),
-            "kinect_frames": getattr(parts.camera, "frames", None)}
+            "kinect_frames": parts.camera.frames if parts.camera is not None else None}
 
 
 def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: TruthRecorder,
@@ -156,7 +156,7 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "link_lost": link_lost,
         "link": {**(parts.base.link_stats() or {}),
                  "watch": stages.step.guard.watch.summary()},
-        "renderer": getattr(parts.camera, "renderer", None),
+        "renderer": parts.camera.renderer if parts.camera is not None else None,
         "seed": cfg.session.seed,
         "wall_s": wall_s,
         "rtf": t_s / wall_s if wall_s > 0 else None,

@@ -18,16 +18,13 @@ from apfnav import errors
 from apfnav.outputs import to_jsonable, write_json
 from apfnav.sweep_spec import RunSpec, build_config
 
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_BAD_INPUT = 2
-EXIT_INTERNAL = getattr(errors, "EXIT_INTERNAL", 3)
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = errors.EXIT_OK, errors.EXIT_FAILED, errors.EXIT_BAD_INPUT
+EXIT_INTERNAL = errors.EXIT_INTERNAL
 """Exit status recorded for a run that raised an unexpected exception (a bug)."""
 
 
 def _bad_input_types() -> tuple[type[BaseException], ...]:
-    fn = getattr(errors, "input_error_types", None)
-    return tuple(fn()) if fn is not None else (errors.InputError, ValueError, OSError)
+    return errors.input_error_types()
 
 
 def run_dir(out_dir: str | Path, run_id: str) -> Path:

@@ -34,25 +34,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from apfnav.localization import Amcl, AmclParams, LikelihoodField  # noqa: E402
-from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room  # noqa: E402
-
-KINECT = dict(alpha1=0.02, alpha2=0.02, alpha3=0.02, alpha4=0.02, sigma_hit=0.1)
-START = np.array([1.5, 1.5, 0.3])
-
-
-def _filter(seed: int, **kw) -> tuple[Amcl, LikelihoodField, np.random.Generator]:
-    occ, res, org = l_room()
-    params = AmclParams(**{**KINECT, **kw})
-    field = LikelihoodField(occ, res, org, sigma_hit=params.sigma_hit,
-                            range_max_m=params.laser_max_range)
-    rng = np.random.default_rng(seed)
-    return Amcl(field, params, rng), field, rng
-
-
-def _err(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
-    d = (est[2] - truth[2] + math.pi) % (2 * math.pi) - math.pi
-    return math.hypot(est[0] - truth[0], est[1] - truth[1]), abs(math.degrees(d))
+from apfnav.localization.synthetic import ROOM_START as START  # noqa: E402
+from apfnav.localization.synthetic import cast_scan, kinect_angles  # noqa: E402
+from apfnav.localization.synthetic import pose_error as _err  # noqa: E402
+from apfnav.localization.synthetic import room_filter as _filter  # noqa: E402
 
 
 def update_ms(n: int, repeats: int = 30) -> tuple[float, float]:

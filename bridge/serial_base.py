@@ -227,6 +227,7 @@ class SerialDriveBase(DriveBase):
         # long (two blocking reads of the reader) before it believes the silence.
         self._grace_s = 2.0 * self.read_timeout_s
 
+        self._thread: threading.Thread | None = None
         self._open()  # raises PortError naming the port
         self._thread = threading.Thread(target=self._run, name=f"serial-base {url}", daemon=True)
         self._thread.start()
@@ -610,7 +611,7 @@ class SerialDriveBase(DriveBase):
         """Stop the reader and close the port. Idempotent; does not send STOP
         (use the context manager or :meth:`stop` first)."""
         self._closing.set()
-        thread = getattr(self, "_thread", None)
+        thread = self._thread
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
         with self._lock:

@@ -37,9 +37,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 from apfnav.localization.cluster import PoseEstimate, best_cluster
 from apfnav.localization.field import LikelihoodField
-from apfnav.localization.motion import MOTION_MODELS, wrap
+from apfnav.localization.motion import MOTION_MODELS
 from apfnav.localization.resample import kld_count, low_variance_resample, pose_bins
 from apfnav.localization.scan import Scan
+from apfnav.robot.odometry import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ class Amcl:
         n = self.params.max_particles
         P = self.rng.multivariate_normal(mean, C, size=n, method="cholesky"
                                          if np.all(np.linalg.eigvalsh(C) > 0) else "eigh")
-        P[:, 2] = wrap(P[:, 2])
+        P[:, 2] = wrap_angle(P[:, 2])
         self._reset(P)
 
     def global_localization(self) -> None:
@@ -222,7 +223,7 @@ class Amcl:
             self._odom_ref = odom.copy()
         d = odom - self._odom_ref
         moved = (math.hypot(d[0], d[1]) > self.params.update_min_d
-                 or abs(float(wrap(d[2]))) > self.params.update_min_a)
+                 or abs(float(wrap_angle(d[2]))) > self.params.update_min_a)
         if not (moved or self._force):
             return False
         pr = self.params
@@ -352,11 +353,7 @@ class Amcl:
         """(3,) the ``map -> odom`` transform ``T`` with ``T * odom = estimate`` at the
         odometry pose of the last update (``odom_xyt``): compose it with later
         odometry poses (:func:`compose`) to get the localized pose between updates."""
-        est = self.pose
-        o = np.asarray(odom_xyt, dtype=float)
-        th = float(wrap(est[2] - o[2]))
-        c, s = math.cos(th), math.sin(th)
-        return np.array([est[0] - (c * o[0] - s * o[1]), est[1] - (s * o[0] + c * o[1]), th])
+        return relative(self.pose, odom_xyt)
 
     @property
     def odom_reference(self) -> np.ndarray | None:
@@ -370,4 +367,15 @@ def compose(T_xyt: np.ndarray, pose_xyt: np.ndarray) -> np.ndarray:
     c, s = math.cos(th), math.sin(th)
     p = np.asarray(pose_xyt, dtype=float)
     return np.array([x + c * p[0] - s * p[1], y + s * p[0] + c * p[1],
-                     float(wrap(th + p[2]))])
+                     float(wrap_angle(th + p[2]))])
+
+
+def relative(est_xyt: np.ndarray, odom_xyt: np.ndarray) -> np.ndarray:
+    """(3,) the planar transform ``T`` with ``T * odom = est`` (the inverse of
+    :func:`compose` in its first argument): ``theta = wrap(est_theta - odom_theta)``,
+    ``t = est_xy - R(theta) odom_xy``."""
+    est = np.asarray(est_xyt, dtype=float)
+    o = np.asarray(odom_xyt, dtype=float)
+    th = float(wrap_angle(est[2] - o[2]))
+    c, s = math.cos(th), math.sin(th)
+    return np.array([est[0] - (c * o[0] - s * o[1]), est[1] - (s * o[0] + c * o[1]), th])

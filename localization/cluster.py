@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from apfnav.localization.resample import pose_bins
+from apfnav.robot.odometry import wrap_angle
 from scipy import ndimage
 
 
@@ -36,7 +37,7 @@ def weighted_pose_stats(poses: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
     th = float(np.arctan2(s, c))
     mean = np.array([(w * poses[:, 0]).sum(), (w * poses[:, 1]).sum(), th])
     d = poses - mean
-    d[:, 2] = (d[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
+    d[:, 2] = wrap_angle(d[:, 2])
     cov = (d * w[:, None]).T @ d
     R = max(float(np.hypot(c, s)), 1e-12)
     cov[2, 2] = max(-2.0 * np.log(R), 0.0)

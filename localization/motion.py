@@ -27,11 +27,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-
-
-def wrap(theta_rad: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(theta_rad) + np.pi) % (2.0 * np.pi) - np.pi
+from apfnav.robot.odometry import wrap_angle
 
 
 def odometry_delta(old_xyt: Sequence[float], new_xyt: Sequence[float]
@@ -39,8 +35,8 @@ def odometry_delta(old_xyt: Sequence[float], new_xyt: Sequence[float]
     """``(rot1_rad, trans_m, rot2_rad)`` of the odometry motion ``old -> new``."""
     dx, dy = float(new_xyt[0]) - float(old_xyt[0]), float(new_xyt[1]) - float(old_xyt[1])
     trans = math.hypot(dx, dy)
-    rot1 = 0.0 if trans < 0.01 else float(wrap(math.atan2(dy, dx) - float(old_xyt[2])))
-    rot2 = float(wrap(float(new_xyt[2]) - float(old_xyt[2]) - rot1))
+    rot1 = 0.0 if trans < 0.01 else float(wrap_angle(math.atan2(dy, dx) - float(old_xyt[2])))
+    rot2 = float(wrap_angle(float(new_xyt[2]) - float(old_xyt[2]) - rot1))
     return rot1, trans, rot2
 
 
@@ -50,8 +46,8 @@ def sample_motion_diff(poses: np.ndarray, old_xyt: Sequence[float], new_xyt: Seq
     differential model's noise (module docstring); returns new (N, 3) poses."""
     a1, a2, a3, a4 = (float(a) for a in alphas[:4])
     rot1, trans, rot2 = odometry_delta(old_xyt, new_xyt)
-    n1 = min(abs(rot1), abs(float(wrap(rot1 - math.pi))))
-    n2 = min(abs(rot2), abs(float(wrap(rot2 - math.pi))))
+    n1 = min(abs(rot1), abs(float(wrap_angle(rot1 - math.pi))))
+    n2 = min(abs(rot2), abs(float(wrap_angle(rot2 - math.pi))))
     P = np.asarray(poses, dtype=float)
     n = len(P)
     e = rng.standard_normal((3, n))
@@ -61,7 +57,7 @@ def sample_motion_diff(poses: np.ndarray, old_xyt: Sequence[float], new_xyt: Seq
     out = np.empty_like(P)
     out[:, 0] = P[:, 0] + tr * np.cos(P[:, 2] + r1)
     out[:, 1] = P[:, 1] + tr * np.sin(P[:, 2] + r1)
-    out[:, 2] = wrap(P[:, 2] + r1 + r2)
+    out[:, 2] = wrap_angle(P[:, 2] + r1 + r2)
     return out
 
 
@@ -71,18 +67,18 @@ def sample_motion_omni(poses: np.ndarray, old_xyt: Sequence[float], new_xyt: Seq
     a1, a2, a3, a4, a5 = (float(a) for a in alphas[:5])
     dx, dy = float(new_xyt[0]) - float(old_xyt[0]), float(new_xyt[1]) - float(old_xyt[1])
     trans = math.hypot(dx, dy)
-    rot = float(wrap(float(new_xyt[2]) - float(old_xyt[2])))
+    rot = float(wrap_angle(float(new_xyt[2]) - float(old_xyt[2])))
     P = np.asarray(poses, dtype=float)
     e = rng.standard_normal((3, len(P)))
     t_hat = trans + math.sqrt(a3 * trans ** 2 + a1 * rot ** 2) * e[0]
     r_hat = rot + math.sqrt(a4 * rot ** 2 + a2 * trans ** 2) * e[1]
     s_hat = math.sqrt(a1 * rot ** 2 + a5 * trans ** 2) * e[2]
-    bearing = float(wrap(math.atan2(dy, dx) - float(old_xyt[2]))) + P[:, 2]
+    bearing = float(wrap_angle(math.atan2(dy, dx) - float(old_xyt[2]))) + P[:, 2]
     cb, sb = np.cos(bearing), np.sin(bearing)
     out = np.empty_like(P)
     out[:, 0] = P[:, 0] + t_hat * cb + s_hat * sb
     out[:, 1] = P[:, 1] + t_hat * sb - s_hat * cb
-    out[:, 2] = wrap(P[:, 2] + r_hat)
+    out[:, 2] = wrap_angle(P[:, 2] + r_hat)
     return out
 
 

@@ -8,9 +8,19 @@ field resolves.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from apfnav.localization.amcl import Amcl, AmclParams
 from apfnav.localization.field import LikelihoodField
 from apfnav.localization.scan import Scan
+from apfnav.robot.odometry import wrap_angle
+
+KINECT_PARAMS = dict(alpha1=0.02, alpha2=0.02, alpha3=0.02, alpha4=0.02, sigma_hit=0.1)
+"""Filter parameters tuned for a Kinect-class scan (57 deg, 4 m; docs/localization.md):
+odometry noise matched to the base, a sharper ``sigma_hit`` for its few-cm range noise."""
+ROOM_START = np.array([1.5, 1.5, 0.3])
+"""A start pose (x_m, y_m, theta_rad) in :func:`l_room` with walls in view."""
 
 
 def l_room(resolution_m: float = 0.05) -> tuple[np.ndarray, float, tuple[float, float]]:
@@ -72,3 +82,22 @@ def kinect_angles(n: int = 160, hfov_deg: float = 57.0) -> np.ndarray:
     """(n,) bearings of the columns of a Kinect-like scan (left first)."""
     half = np.radians(hfov_deg) / 2.0
     return np.linspace(half, -half, n)
+
+
+def room_filter(seed: int, **params: float) -> tuple[Amcl, LikelihoodField,
+                                                      np.random.Generator]:
+    """A particle filter on :func:`l_room` with :data:`KINECT_PARAMS` (``params``
+    override them): ``(filter, its likelihood field, the generator it draws from)``."""
+    occ, res, org = l_room()
+    p = AmclParams(**{**KINECT_PARAMS, **params})
+    field = LikelihoodField(occ, res, org, sigma_hit=p.sigma_hit,
+                            range_max_m=p.laser_max_range)
+    rng = np.random.default_rng(seed)
+    return Amcl(field, p, rng), field, rng
+
+
+def pose_error(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    """``(position error in m, absolute heading error in deg)`` of ``est`` against
+    ``truth`` (each ``(x_m, y_m, theta_rad)``)."""
+    return (math.hypot(est[0] - truth[0], est[1] - truth[1]),
+            abs(math.degrees(wrap_angle(est[2] - truth[2]))))

@@ -140,6 +140,10 @@ class DepthCamera(abc.ABC):
     intrinsics: CameraIntrinsics
     rate_hz: float
     camera_in_base: np.ndarray
+    frames: int = 0
+    """Frames returned by :meth:`read` so far."""
+    renderer: str | None = None
+    """How frames are made (the simulator's renderer), ``None`` for a real device."""
 
     @abc.abstractmethod
     def read(self) -> DepthFrame | None:

@@ -61,8 +61,10 @@ class Pose2D:
     theta_rad: float
 
 
-def wrap_angle(theta_rad: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
+def wrap_angle(theta_rad: float | np.ndarray) -> float | np.ndarray:
+    """Wrap an angle (or an array of them, elementwise) to [-pi, pi) (rad).
+
+    The one place the project writes ``(theta + pi) mod 2 pi - pi``."""
     return (theta_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 

@@ -10,26 +10,10 @@ import numpy as np
 import pytest
 from apfnav.localization import Amcl, AmclParams, LikelihoodField
 from apfnav.localization.scan import beams_on_movers
-from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
-
-# Tuned for a Kinect-class scan (57 deg, 4 m; see docs/localization.md): odometry
-# noise matched to the base, a sharper sigma_hit for the Kinect's few-cm range noise.
-KINECT = dict(alpha1=0.02, alpha2=0.02, alpha3=0.02, alpha4=0.02, sigma_hit=0.1)
-START = np.array([1.5, 1.5, 0.3])
-
-
-def make_filter(seed: int, **kw) -> tuple[Amcl, LikelihoodField, np.random.Generator]:
-    occ, res, org = l_room()
-    params = AmclParams(**{**KINECT, **kw})
-    field = LikelihoodField(occ, res, org, sigma_hit=params.sigma_hit,
-                            range_max_m=params.laser_max_range)
-    rng = np.random.default_rng(seed)
-    return Amcl(field, params, rng), field, rng
-
-
-def errors(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
-    dth = (est[2] - truth[2] + math.pi) % (2 * math.pi) - math.pi
-    return math.hypot(est[0] - truth[0], est[1] - truth[1]), abs(math.degrees(dth))
+from apfnav.localization.synthetic import ROOM_START as START
+from apfnav.localization.synthetic import cast_scan, kinect_angles
+from apfnav.localization.synthetic import pose_error as errors
+from apfnav.localization.synthetic import room_filter as make_filter
 
 
 def spin(amcl: Amcl, field: LikelihoodField, rng: np.random.Generator, truth: np.ndarray,

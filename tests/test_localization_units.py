@@ -13,6 +13,7 @@ from apfnav.localization.motion import odometry_delta, sample_motion_diff, sampl
 from apfnav.localization.resample import kld_count, kld_limit, low_variance_resample
 from apfnav.localization.scan import Scan, beams_on_movers
 from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
+from apfnav.robot.odometry import wrap_angle
 from scipy import stats
 
 
@@ -121,14 +122,14 @@ def test_cluster_estimate_picks_the_heavier_cluster_and_wraps_heading():
     rng = np.random.default_rng(2)
     a = np.column_stack([rng.normal(1.0, 0.05, 300), rng.normal(1.0, 0.05, 300),
                          rng.normal(math.pi, 0.05, 300)])       # straddles +-pi
-    a[:, 2] = (a[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    a[:, 2] = wrap_angle(a[:, 2])
     b = np.column_stack([rng.normal(4.0, 0.05, 300), rng.normal(2.0, 0.05, 300),
                          rng.normal(0.0, 0.05, 300)])
     w = np.r_[np.full(300, 0.7 / 300), np.full(300, 0.3 / 300)]
     est = best_cluster(np.r_[a, b], w)
     assert est.clusters == 2 and est.weight == pytest.approx(0.7)
     assert est.mean[:2] == pytest.approx(a[:, :2].mean(axis=0), abs=1e-9)
-    assert abs((est.mean[2] - math.pi + math.pi) % (2 * math.pi) - math.pi) < 0.02
+    assert abs(wrap_angle(est.mean[2] - math.pi)) < 0.02
     assert math.sqrt(est.cov[2, 2]) == pytest.approx(0.05, rel=0.2)
 
 

@@ -9,15 +9,11 @@ import math
 import numpy as np
 import pytest
 from apfnav.robot.gyro import GyroParams
-from apfnav.robot.odometry import Odometry
+from apfnav.robot.odometry import Odometry, wrap_angle
 from apfnav.robot.sim_base import OdometryErrors, SimDriveBase
 from apfnav.robot.sim_world import SimWorld
 
 SIDE_M = 2.0
-
-
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def square_error(errors: OdometryErrors | None, direction: str) -> np.ndarray:
@@ -36,9 +32,9 @@ def square_error(errors: OdometryErrors | None, direction: str) -> np.ndarray:
             start = (odo.pose.x_m, odo.pose.y_m)
             while (d := math.hypot(odo.pose.x_m - start[0], odo.pose.y_m - start[1])) < SIDE_M:
                 base.set_twist(min(0.3, 0.05 + 0.5 * (SIDE_M - d)),
-                               -3.0 * wrap(odo.pose.theta_rad - heading))
+                               -3.0 * wrap_angle(odo.pose.theta_rad - heading))
                 odo.update(base.tick())
-            while (turned := s * wrap(odo.pose.theta_rad - heading)) < math.pi / 2 - 1e-3:
+            while (turned := s * wrap_angle(odo.pose.theta_rad - heading)) < math.pi / 2 - 1e-3:
                 base.set_twist(0.0, s * min(0.8, 0.05 + 2.0 * (math.pi / 2 - turned)))
                 odo.update(base.tick())
             base.stop()
@@ -145,8 +141,8 @@ def test_gyro_fused_heading_ignores_a_wheelbase_error():
             wheels.update(fb)
             fused.update(fb)
         yaw = world.robot_pose()[2]
-        err_wheels = abs(wrap(wheels.pose.theta_rad - yaw))
-        err_fused = abs(wrap(fused.pose.theta_rad - yaw))
+        err_wheels = abs(wrap_angle(wheels.pose.theta_rad - yaw))
+        err_fused = abs(wrap_angle(fused.pose.theta_rad - yaw))
     assert err_wheels > math.radians(8)           # ~3 % of a turn
     assert err_fused < math.radians(1)
 

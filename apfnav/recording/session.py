@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from apfnav.localization.amcl import relative
 from apfnav.recording import messages as fm
 from apfnav.recording.writer import McapRecording, signals_deferred
 
@@ -114,12 +115,8 @@ def track_rows(tracking: TrackingOut) -> list[tuple]:
 def map_to_odom(localized3: tuple[float, float, float], odom3: tuple[float, float, float]
                 ) -> tuple[float, float, float]:
     """The ``map -> odom`` correction ``T_map_odom = T_map_base T_odom_base^-1`` (2-D)."""
-    xl, yl, tl = localized3
-    xo, yo, to = odom3
-    th = tl - to
-    c, s = math.cos(th), math.sin(th)
-    return (xl - (c * xo - s * yo), yl - (s * xo + c * yo), math.atan2(math.sin(th),
-                                                                         math.cos(th)))
+    x, y, th = (float(v) for v in relative(np.asarray(localized3), np.asarray(odom3)))
+    return (x, y, th)
 
 
 class SessionRecorder:
@@ -212,7 +209,7 @@ class SessionRecorder:
         out.write_proto("/pose/odom", fm.pose_in_frame(odom3, ODOM_FRAME, t), t)
         if truth_sample.movers:
             out.write_proto("/movers/true", fm.movers_scene(
-                [(m[0], m[1], m[2], m[5]) for m in truth_sample.movers], TRUTH_FRAME, t), t)
+                [(m.id, m.x_m, m.y_m, m.radius_m) for m in truth_sample.movers], TRUTH_FRAME, t), t)
         if localized3 is not None:
             out.write_proto("/pose/localized", fm.pose_in_frame(localized3, TRUTH_FRAME, t), t)
         for p in perceptions:

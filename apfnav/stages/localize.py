@@ -26,15 +26,17 @@ import numpy as np
 
 from apfnav.errors import InputError
 from apfnav.localization import Amcl, LikelihoodField, depth_to_scan
-from apfnav.localization.amcl import compose
+from apfnav.localization.amcl import compose, relative
 from apfnav.localization.scan import beams_on_movers
 from apfnav.robot.camera import DepthCamera, DepthFrame
-from apfnav.robot.odometry import Pose2D
+from apfnav.robot.odometry import Pose2D, wrap_angle
 from apfnav.stages.types import Tick
 
 if TYPE_CHECKING:
+    from apfnav.build import SessionParts
     from apfnav.config import ExperimentConfig
     from apfnav.robot.sim_world import SimWorld
+    from apfnav.stages.sense import SenseStage
     from apfnav.tracking.tracker import MultiTargetTracker
 
 
@@ -177,8 +179,7 @@ class LocalizationErrors:
         for pose, dm, dd in ((loc, self.loc_m, self.loc_deg),
                              (odom, self.odom_m, self.odom_deg)):
             dm.append(float(math.hypot(pose[0] - t[0], pose[1] - t[1])))
-            dth = (pose[2] - t[2] + math.pi) % (2 * math.pi) - math.pi
-            dd.append(abs(math.degrees(float(dth))))
+            dd.append(abs(math.degrees(float(wrap_angle(pose[2] - t[2])))))
 
     def summary(self) -> dict[str, Any]:
         return {"localization_error_m": _stats(self.loc_m),
@@ -213,7 +214,7 @@ class Kidnap:
         return True
 
 
-def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
+def make_localize_stage(cfg: ExperimentConfig, parts: SessionParts, sense: SenseStage,
                         rng: np.random.Generator) -> LocalizeStage:
     """The stage of ``cfg.localization``; with ``amcl`` the sense stage is given the
     frame relay. Raises :class:`InputError` when amcl has no prior map or no camera."""
@@ -267,13 +268,5 @@ def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
                           mover_margin_m=a.mover_margin_m)
     # until the first update the estimate is the initial pose: T = x0 * odom0^-1
     odom0 = np.array([start.xy_m[0], start.xy_m[1], start.yaw_rad])
-    stage.map_to_odom = _relative(amcl.pose if not a.global_localization else odom0, odom0)
+    stage.map_to_odom = relative(amcl.pose if not a.global_localization else odom0, odom0)
     return stage
-
-
-def _relative(est: np.ndarray, odom: np.ndarray) -> np.ndarray:
-    """``T`` with ``T * odom = est``."""
-    th = (est[2] - odom[2] + math.pi) % (2 * math.pi) - math.pi
-    c, s = math.cos(th), math.sin(th)
-    return np.array([est[0] - (c * odom[0] - s * odom[1]),
-                     est[1] - (s * odom[0] + c * odom[1]), th])
