@@ -712,6 +712,52 @@ static HNode heap_pop(HNode *hp, int *n)
     return top;
 }
 
+/* The working memory of one best-first grid search (py_astar, py_theta_star):
+ * cost-to-come, parent, closed flag per cell and the growable open heap. */
+typedef struct {
+    double *gc;
+    int *par;
+    unsigned char *closed;
+    HNode *hp;
+    size_t cap;
+    int n;
+} GridSearch;
+
+static void search_free(GridSearch *s)
+{
+    free(s->gc); free(s->par); free(s->closed); free(s->hp);
+}
+
+/* 1 on success; 0 (everything freed) when out of memory. gc is left to the caller
+ * to fill (with the GIL released). */
+static int search_alloc(GridSearch *s, size_t N)
+{
+    s->gc = (double *)malloc(sizeof(double) * N);
+    s->par = (int *)malloc(sizeof(int) * N);
+    s->closed = (unsigned char *)calloc(N, 1);
+    s->cap = 1024;
+    s->hp = (HNode *)malloc(sizeof(HNode) * s->cap);
+    s->n = 0;
+    if (!s->gc || !s->par || !s->closed || !s->hp) {
+        search_free(s);
+        return 0;
+    }
+    return 1;
+}
+
+/* Push onto the open heap, doubling it when full; 0 when out of memory. */
+static int search_push(GridSearch *s, HNode e)
+{
+    if ((size_t)s->n + 1 > s->cap) {
+        HNode *nh = (HNode *)realloc(s->hp, sizeof(HNode) * s->cap * 2);
+        if (!nh) return 0;
+        s->hp = nh;
+        s->cap *= 2;
+    }
+    heap_push(s->hp, &s->n, e);
+    return 1;
+}
+
 static PyObject *py_astar(PyObject *self, PyObject *args)
 {
     Py_buffer blk, outp;
@@ -721,32 +767,30 @@ static PyObject *py_astar(PyObject *self, PyObject *args)
     const unsigned char *B = (const unsigned char *)blk.buf;
     int *out = (int *)outp.buf;
     size_t N = (size_t)H * W;
-    double *gc = (double *)malloc(sizeof(double) * N);
-    int *par = (int *)malloc(sizeof(int) * N);
-    unsigned char *closed = (unsigned char *)calloc(N, 1);
-    size_t cap = 1024;
-    HNode *hp = (HNode *)malloc(sizeof(HNode) * cap);
-    if (!gc || !par || !closed || !hp) {
-        free(gc); free(par); free(closed); free(hp);
+    GridSearch s;
+    if (!search_alloc(&s, N)) {
         PyBuffer_Release(&blk); PyBuffer_Release(&outp);
         return PyErr_NoMemory();
     }
+    double *gc = s.gc;
+    int *par = s.par;
+    unsigned char *closed = s.closed;
     double cost = -1.0;
     int npath = 0;
     const double SQ2 = 1.4142135623730951;
     Py_BEGIN_ALLOW_THREADS
     for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
-    int n = 0, is = sy * W + sx, ig = gy * W + gx;
+    int is = sy * W + sx, ig = gy * W + gx;
     gc[is] = 0.0;
     par[is] = -1;
     {
         int adx = abs(gx - sx), ady = abs(gy - sy);
         double h = (adx > ady ? adx - ady : ady - adx) + SQ2 * (adx < ady ? adx : ady);
         HNode e = {h, h, is};
-        heap_push(hp, &n, e);
+        search_push(&s, e);  /* cannot fail: the heap starts with room */
     }
-    while (n > 0) {
-        HNode e = heap_pop(hp, &n);
+    while (s.n > 0) {
+        HNode e = heap_pop(s.hp, &s.n);
         int i = e.i;
         if (closed[i]) continue;
         closed[i] = 1;
@@ -764,14 +808,8 @@ static PyObject *py_astar(PyObject *self, PyObject *args)
                 par[j] = i;
                 int adx = abs(gx - nx), ady = abs(gy - ny);
                 double h = (adx > ady ? adx - ady : ady - adx) + SQ2 * (adx < ady ? adx : ady);
-                if ((size_t)n + 1 > cap) {
-                    cap *= 2;
-                    HNode *nh = (HNode *)realloc(hp, sizeof(HNode) * cap);
-                    if (!nh) { cost = -2.0; n = 0; break; }
-                    hp = nh;
-                }
                 HNode ne = {ng + h, h, j};
-                heap_push(hp, &n, ne);
+                if (!search_push(&s, ne)) { cost = -2.0; s.n = 0; break; }
             }
         }
     }
@@ -785,7 +823,7 @@ static PyObject *py_astar(PyObject *self, PyObject *args)
         }
     }
     Py_END_ALLOW_THREADS
-    free(gc); free(par); free(closed); free(hp);
+    search_free(&s);
     PyBuffer_Release(&blk);
     PyBuffer_Release(&outp);
     if (cost == -2.0) return PyErr_NoMemory();
@@ -1398,30 +1436,28 @@ static PyObject *py_theta_star(PyObject *self, PyObject *args)
     const unsigned char *B = (const unsigned char *)blk.buf;
     int *out = (int *)outp.buf;
     size_t N = (size_t)H * W;
-    double *gc = (double *)malloc(sizeof(double) * N);
-    int *par = (int *)malloc(sizeof(int) * N);
-    unsigned char *closed = (unsigned char *)calloc(N, 1);
-    size_t cap = 1024;
-    HNode *hp = (HNode *)malloc(sizeof(HNode) * cap);
-    if (!gc || !par || !closed || !hp) {
-        free(gc); free(par); free(closed); free(hp);
+    GridSearch s;
+    if (!search_alloc(&s, N)) {
         PyBuffer_Release(&blk); PyBuffer_Release(&outp);
         return PyErr_NoMemory();
     }
+    double *gc = s.gc;
+    int *par = s.par;
+    unsigned char *closed = s.closed;
     double cost = -1.0;
     int npath = 0;
     Py_BEGIN_ALLOW_THREADS
     for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
-    int n = 0, is = sy * W + sx, ig = gy * W + gx;
+    int is = sy * W + sx, ig = gy * W + gx;
     gc[is] = 0.0;
     par[is] = is;
     {
         double h = hypot((double)(gx - sx), (double)(gy - sy));
         HNode e = {h, h, is};
-        heap_push(hp, &n, e);
+        search_push(&s, e);  /* cannot fail: the heap starts with room */
     }
-    while (n > 0) {
-        HNode e = heap_pop(hp, &n);
+    while (s.n > 0) {
+        HNode e = heap_pop(s.hp, &s.n);
         int i = e.i;
         if (closed[i]) continue;
         closed[i] = 1;
@@ -1446,14 +1482,8 @@ static PyObject *py_theta_star(PyObject *self, PyObject *args)
                 gc[j] = ng;
                 par[j] = pj;
                 double h = hypot((double)(gx - nx), (double)(gy - ny));
-                if ((size_t)n + 1 > cap) {
-                    cap *= 2;
-                    HNode *nh = (HNode *)realloc(hp, sizeof(HNode) * cap);
-                    if (!nh) { cost = -2.0; n = 0; break; }
-                    hp = nh;
-                }
                 HNode ne = {ng + h, h, j};
-                heap_push(hp, &n, ne);
+                if (!search_push(&s, ne)) { cost = -2.0; s.n = 0; break; }
             }
         }
     }
@@ -1469,7 +1499,7 @@ static PyObject *py_theta_star(PyObject *self, PyObject *args)
         }
     }
     Py_END_ALLOW_THREADS
-    free(gc); free(par); free(closed); free(hp);
+    search_free(&s);
     PyBuffer_Release(&blk);
     PyBuffer_Release(&outp);
     if (cost == -2.0) return PyErr_NoMemory();
