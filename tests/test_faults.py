@@ -339,15 +339,41 @@ def test_session_external_base_with_corruption_reaches_goal_exit_0(world_cfg, tm
     assert s["link"]["crc_errors"] > 0
 
 
+def test_session_clock_starts_at_the_session_start_not_the_device_uptime(world_cfg, tmp_path):
+    """A real-time base that has been up for longer than the session's timeout: the
+    session still runs its whole timeout (before: it ended after one tick with
+    ``timeout``, its clock being the device's uptime)."""
+    out = tmp_path / "out"
+    timeout_s = 1.0
+    with virtual_base(world_cfg) as (vb, port):
+        with SerialDriveBase(f"socket://127.0.0.1:{port}", control_rate_hz=30,
+                             connect_timeout_s=10.0) as probe:
+            for _ in range(MAX_TICKS):  # until the device clock is past the timeout
+                fb = probe.tick()
+                if fb is not None and fb.device_time_us > 2e6 * timeout_s:
+                    break
+            assert fb.device_time_us > 2e6 * timeout_s
+        cfg = external_session_cfg(tmp_path, f"socket://127.0.0.1:{port}")
+        rc = cli_main(["run", str(cfg), "--out", str(out), "--quiet",
+                       "--set", f"session.timeout_s={timeout_s}"])
+    assert rc == EXIT_FAILED
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "timeout" and s["ground_truth"] is False
+    t = [json.loads(x)["t"] for x in (out / "log.jsonl").read_text().splitlines()]
+    assert t[0] < 0.1 and t[-1] >= timeout_s and len(t) > 10
+    assert s["time_s"] == pytest.approx(t[-1])
+
+
 @pytest.mark.slow
-def test_sigterm_stops_and_writes_outputs(world_cfg, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_stops_and_writes_outputs(world_cfg, tmp_path, sig):
     out = tmp_path / "out"
     run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(world_cfg), "--out",
                             str(out), "--quiet", "--set", "session.timeout_s=600",
                             "--set", "session.goal_xy_m=[5.5,2.5]"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
     wait_for_log(out / "log.jsonl", run)
-    run.send_signal(signal.SIGTERM)
+    run.send_signal(sig)
     _, err = run.communicate(timeout=60)
     assert run.returncode == EXIT_FAILED, err.decode()
     s = assert_outputs_valid(out)
