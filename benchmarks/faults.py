@@ -15,6 +15,10 @@ mid-session (exit 1, ``link_lost``, outputs valid) and SIGTERM (exit 1, outputs)
 session on the simulated base whose PyBullet physics server is disconnected mid-run
 (exit 1, ``link_lost``, outputs valid; stop ms from the disconnect to the STOP).
 
+Lockstep (a pty, ``--lockstep``): the device paused for 0.5 s, longer than the link
+timeout and shorter than the exchange budget (the host waits: no stop, it drives on;
+docs/protocol.md "Lockstep link timeout"), and the device killed (lost, wheels stopped).
+
 Bad inputs: each bad input of issue 10 through the CLI in a fresh process: refused
 when the exit code is 2 with a one-line message and no traceback; the time inside
 ``apfnav.cli.main`` and the child's peak RSS are reported.
@@ -35,6 +39,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -130,6 +135,49 @@ def link_fault(world: Path, name: str, seed: int, quick: bool) -> dict:
         finally:
             base.close()
             proxy.close()
+    return row
+
+
+def lockstep_fault(world: Path, name: str) -> dict:
+    """A lockstep device on a pty (``apfnav virtual-base WORLD --link pty --lockstep``):
+    ``lockstep pause 0.5 s`` (SIGSTOP for longer than the link timeout, shorter than the
+    exchange budget: the host waits, nothing stops, it drives on) or ``lockstep kill
+    base`` (the port fails: lost, wheels stopped; stop ms from the kill)."""
+    row = {"fault": name, "outcome": "?", "stop_ms": None, "exit": None,
+           "outputs_valid": False}
+    with virtual_base(world, "--link", "pty", "--lockstep") as (proc, path):
+        base = SerialDriveBase(path, control_rate_hz=RATE_HZ, lockstep=True,
+                               link_timeout_s=LINK_TIMEOUT_S, reply_timeout_s=5.0,
+                               reconnect_interval_s=0.1, connect_timeout_s=10.0)
+        guard = BaseGuard(base, LinkWatch(LINK_TIMEOUT_S, 1.0, lockstep=True))
+        try:
+            for _ in range(RATE_HZ):
+                guard.tick(0.2, 0.0)
+            t0 = time.monotonic()
+            if name == "lockstep kill base":
+                proc.kill()
+                state, t_stop = _until(guard, lambda s: s is LinkState.LOST)
+                ok = state is LinkState.LOST and guard.stops == 1
+                row["outcome"] = "lost, wheels stopped" if ok else state.value
+            else:
+                proc.send_signal(signal.SIGSTOP)
+                threading.Timer(0.5, proc.send_signal, (signal.SIGCONT,)).start()
+                before = base.latest_feedback().ticks_left
+                states = [guard.tick(0.2, 0.0).state for _ in range(RATE_HZ)]
+                moved = base.latest_feedback().ticks_left - before
+                t_stop = None
+                waited = time.monotonic() - t0
+                ok = (all(s is LinkState.OK for s in states) and guard.stops == 0
+                      and moved > 0 and waited >= 0.5)
+                row["outcome"] = (f"waited {waited:.1f} s, no stop, drove" if ok
+                                  else f"stops={guard.stops}")
+            stats = base.link_stats()
+            row["outputs_valid"] = bool(stats["frames"] > 0 and json.dumps(stats))
+            row["survived"] = bool(ok)
+            if t_stop is not None:
+                row["stop_ms"] = (t_stop - t0) * 1e3
+        finally:
+            base.close()
     return row
 
 
@@ -295,6 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         world.write_text(WORLD)
         for i, name in enumerate(faults):
             rows.append(link_fault(world, name, args.seed + i, args.quick))
+        for name in ("lockstep pause 0.5 s", "lockstep kill base"):
+            rows.append(lockstep_fault(world, name))
         if not args.quick:
             for i, name in enumerate(("kill base", "SIGTERM")):
                 rows.append(session_fault(world, tmp, name, args.seed + 100 + i))

@@ -198,6 +198,7 @@ class InflatedMap:
         """Products computed from this map by planners (block reductions, coarse
         grids), keyed by kind then by parameter; they live and die with the map."""
         self._base: InflatedMap | None = None
+        self._lazy: tuple[np.ndarray, np.ndarray, np.ndarray, int, float] | None = None
         rows, cols = blocked.shape
         tiles = (-(-rows // TILE_CELLS), -(-cols // TILE_CELLS))
         self.approximate = lazy_cap_cells is not None or (potential_distance is not None
@@ -265,7 +266,7 @@ class InflatedMap:
         """(occupied u8, D f32, tile flags u8, margin, cap) for the compiled kernels,
         which compute a tile of ``D`` when they first read it. The same objects on every
         call (filled in place), so they are kept after the first (per-query cost)."""
-        lb = self.__dict__.get("_lazy")
+        lb = self._lazy
         if lb is None or lb[1] is not self._pd or lb[4] != self.cap_cells:
             lb = self._lazy = (_as_u8(self.occupied), self._pd, self._tiles, self.margin_cells,
                                self.cap_cells)
