@@ -220,7 +220,8 @@ class Session:
         rng = np.random.default_rng(cfg.session.seed)
         parts = build.build_session_parts(cfg, rng, gui=self.gui)
         log = JsonlLog(self.out_dir / "log.jsonl" if self.out_dir and cfg.output.log else None)
-        self._rec = recording.NO_RECORDER  # session.mcap: an observer at the end of the tick
+        # session.mcap and the live view: observers at the end of the tick
+        self._rec: recording.TickObserver = recording.NO_RECORDER
         try:
             self._rec = recording.recorder_for(cfg, self.out_dir, parts)
             outcome = self._loop(parts, log, wall0)

@@ -13,16 +13,28 @@ package does not import it; :func:`recorder_for` says what is missing.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from apfnav.errors import InputError
 
 if TYPE_CHECKING:
     from apfnav.build import SessionParts
     from apfnav.config import ExperimentConfig
+    from apfnav.recording.session import SessionRecorder
 
 MCAP_FILE = "session.mcap"
 VIZ_MODULES = ("mcap", "mcap_protobuf", "foxglove_schemas_protobuf")
+
+
+class TickObserver(Protocol):
+    """What the session calls at the end of every tick and once at the end: the
+    recorder, the live view, :data:`NO_RECORDER`, or several behind :class:`Observers`."""
+
+    def on_tick(self, **kwargs: Any) -> None: ...
+
+    def on_summary(self, summary: dict[str, Any]) -> None: ...
+
+    def close(self) -> None: ...
 
 
 class _NoRecorder:
@@ -59,7 +71,7 @@ class Observers:
     """Several end-of-tick observers behind one: each gets every call; :meth:`close`
     closes them all, even when one raises."""
 
-    def __init__(self, observers: list[Any]) -> None:
+    def __init__(self, observers: list[TickObserver]) -> None:
         self.observers = observers
 
     def on_tick(self, **kwargs: Any) -> None:
@@ -81,14 +93,15 @@ class Observers:
             raise errors[0]
 
 
-def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionParts) -> Any:
+def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionParts
+                 ) -> TickObserver:
     """The session's end-of-tick observer: the recorder
     (:class:`~apfnav.recording.session.SessionRecorder`, ``out_dir/session.mcap``) when
     ``output.mcap`` is on (``true`` or ``failed``) and there is an output directory,
     and the live view (:class:`~apfnav.recording.live_view.LiveView`) when the world
     has a GUI; :data:`NO_RECORDER` when neither."""
-    observers = []
-    view = getattr(parts.world, "view", None)
+    observers: list[TickObserver] = []
+    view = parts.world.view if parts.world is not None else None
     if view is not None:
         from apfnav.recording.live_view import LiveView
         pred = cfg.tracking.prediction
@@ -102,7 +115,7 @@ def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionPart
     return observers[0] if len(observers) == 1 else Observers(observers)
 
 
-def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Any:
+def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> SessionRecorder:
     mode = cfg.output.mcap
     require_viz()
     from apfnav import __version__
@@ -115,7 +128,7 @@ def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Any:
                                prediction_step_s=pred.step_s,
                                prediction_horizon_s=pred.horizon_s,
                                keep="failed" if mode == "failed" else "all")
-    camera = getattr(parts.camera, "camera_in_base", None)
+    camera = parts.camera.camera_in_base if parts.camera is not None else None
     meta = {"apfnav": {"version": __version__, "config": str(cfg.source_path or ""),
                        "name": str(cfg.name or ""), "seed": str(cfg.session.seed),
                        "driver": parts.driver_name, "time": "simulated session time"}}
