@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 import pytest
-from apfnav.robot.odometry import Odometry
+from apfnav.robot.odometry import Odometry, wrap_angle
 
 from apfnav import build
 from apfnav.config import ExperimentConfig
@@ -147,7 +147,7 @@ def test_corridor_following_in_a_1p1_m_corridor_stays_in_the_heading_band(tmp_pa
     rows = [r for r in log_rows(tmp_path) if 1.7 <= r["pose_true"][0] <= 7.3]
     assert len(rows) > 100
     yaw = np.array([r["pose_true"][2] for r in rows])
-    assert float(np.max(np.abs(np.angle(np.exp(1j * yaw))))) <= HEADING_BAND_RAD
+    assert float(np.max(np.abs(wrap_angle(yaw)))) <= HEADING_BAND_RAD
     lateral = np.array([r["pose_true"][1] for r in rows])
     assert float(np.ptp(lateral)) <= 0.15  # no wall-to-wall weaving
 
