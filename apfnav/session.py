@@ -1,32 +1,43 @@
 """One drive session: the sense -> map -> track -> predict -> plan -> act loop.
 
 Each control tick (``session.control_rate_hz``, a divisor of 240 Hz) runs the
-stages of :mod:`apfnav.stages` in this order:
+stages of :mod:`apfnav.stages` in this order (:meth:`Session._tick`, then
+:meth:`Session._pipeline`, read top to bottom):
 
 1. **step**: the drive base advances one control period (simulated base:
    lockstep physics; serial base: one exchange with the virtual base, or the
    wall clock with real hardware) and returns wheel feedback; odometry
-   integrates the ticks; the session clock advances.
-2. **sense**: when a Kinect frame is due, back-project it with the *odometry*
-   pose (what the robot believes), split floor and obstacle-band points.
-3. **track**: detect clusters not explained by the costmap's static part,
-   update the Kalman multi-target tracker.
-4. **map**: mark and clear the costmap by ray tracing; points that may belong to
-   movers are not marked (movers are predicted, not mapped).
-5. **anticipate** (on frames): the phantom-walker set -- where an unseen walker
-   could be -- from what this frame saw free.
+   integrates the ticks; the session clock advances; the experiment's scripted
+   world events (doors, a kidnap) apply at that time. While the link is down
+   (:mod:`apfnav.link_watch`) the tick ends here: wheels stopped, one log line.
+2. **localize**: the pose the pipeline uses: odometry, or the particle filter
+   correcting it (``localization.kind``; then poses are in the map frame).
+3. **sense**: when a Kinect frame is due, back-project it with that believed
+   pose, split floor and obstacle-band points; the lidar scan likewise.
+4. **track**: detect clusters not explained by the costmap's static part,
+   update the Kalman multi-target tracker (once per frame or scan).
+5. **map**: mark and clear the costmap by ray tracing; points that may belong to
+   movers are not marked (movers are predicted, not mapped). The frame is also
+   observed by **anticipate** (the phantom-walker set -- where an unseen walker
+   could be -- from what this frame saw free) and by **safety** (its memory of
+   points now inside the Kinect's blind range).
 6. **avoid**: the predictor learns from the moving tracks and gives the earliest
    collision on the planned trajectory; speed scaling, a local midpoint replan,
    passing a slower walker, or yielding to a refuge outside a walker's lane.
 7. **plan**: the global planner replans on its triggers.
 8. **control**: bumper reflex, else the local controller follows the waypoints
    (or avoidance's refuge path) with the avoidance speed scale, capped by the
-   anticipation speed limit (stop before any point an unseen walker could reach).
+   anticipation speed limit (stop before any point an unseen walker could reach);
+   then a look before crossing may take over (stop, turn to the hazard, hold).
 9. **recovery**: when planning fails or progress stalls, Nav2-style behaviours
    (clear the costmap around the robot, move to a safe pose, spin, wait), each
    followed by a replan; past the bounded attempts the session ends ``stuck``.
-10. **safety**: the collision monitor on the raw depth points (and a memory of
+10. **safety**: the collision monitor on the raw depth points (and the memory of
    those now inside the Kinect's blind range) scales the command down last.
+
+Then the tick is recorded: the truth sample, one ``log.jsonl`` line, the MCAP
+recorder. Adding a stage is one field of :class:`Stages`, one line in
+:func:`build_stages` and one call in :meth:`Session._pipeline`.
 
 Ground truth (true pose, mover states, contacts) is read only by the
 :class:`apfnav.truth.TruthRecorder` for the log, the collision count and the
@@ -53,7 +64,7 @@ from apfnav.outcome import has_ground_truth, session_success
 from apfnav.outputs import JsonlLog, write_json
 from apfnav.plots import SessionTrace, plot_session
 from apfnav.progress import progress_bar
-from apfnav.session_report import link_down_record, log_record, summary
+from apfnav.session_report import log_record, summary
 from apfnav.stages.anticipate import AnticipateStage, FlowOnGrid
 from apfnav.stages.avoid import AvoidStage, PredictionQuery
 from apfnav.stages.control import ControlStage
@@ -122,7 +133,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
     stages = Stages(
         step=StepStage(parts.base, parts.odometry, cfg.session.control_rate_hz,
                        link_timeout_s=cfg.driver.serial.link_timeout_s,
-                       reconnect_s=cfg.driver.serial.reconnect_s),
+                       reconnect_s=cfg.driver.serial.reconnect_s,
+                       lockstep=cfg.driver.kind == "serial" and cfg.driver.serial.lockstep),
         sense=SenseStage(parts.camera, stride=k.effective_stride,
                          height_min_m=det.height_min_m, height_max_m=det.height_max_m),
         lidar=LidarSenseStage(parts.lidar),
@@ -209,7 +221,8 @@ class Session:
         rng = np.random.default_rng(cfg.session.seed)
         parts = build.build_session_parts(cfg, rng, gui=self.gui)
         log = JsonlLog(self.out_dir / "log.jsonl" if self.out_dir and cfg.output.log else None)
-        self._rec = recording.NO_RECORDER  # session.mcap: an observer at the end of the tick
+        # session.mcap and the live view: observers at the end of the tick
+        self._rec: recording.TickObserver = recording.NO_RECORDER
         try:
             self._rec = recording.recorder_for(cfg, self.out_dir, parts)
             outcome = self._loop(parts, log, wall0)
@@ -295,7 +308,7 @@ class Session:
             timer.end_tick()
             lost = tick.link is LinkState.LOST
             command = Command(0.0, 0.0, "link_lost" if lost else "link_down")
-            log.write(link_down_record(tick, command, truth.collisions, goal_i))
+            self._log(log, s, log_record(tick, command, truth.collisions, goal_i))
             return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
         try:
             return self._pipeline(s, parts, truth, timer, log, command, goal, goal_i, tick)
@@ -356,9 +369,10 @@ class Session:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
         self._speeds.append((tick.t_s, command.v_m_s))
-        log.write({**log_record(tick, command, world_now, truth.collisions, plan,
-                                s.avoid.speed_scale, tracking, prediction, goal_i,
-                                speed_limit_m_s=limit), **s.localize.log_fields()})
+        self._log(log, s, log_record(tick, command, truth.collisions, goal_i, truth=world_now,
+                                     plan=plan, speed_scale=s.avoid.speed_scale,
+                                     tracking=tracking, prediction=prediction,
+                                     speed_limit_m_s=limit))
         amcl = s.localize.amcl is not None  # with a localizer, tick.pose is in the map frame
         self._rec.on_tick(tick=tick, command=command, truth_sample=world_now, truth=truth,
                           plan=plan, tracking=tracking, prediction=prediction,
@@ -367,6 +381,13 @@ class Session:
                           odom_pose3=tuple(s.localize.odom_pose) if amcl else None,
                           localized_pose3=tick.pose3 if amcl else None)
         return tick.t_s, command, float(np.hypot(*(goal - tick.xy)))
+
+    @staticmethod
+    def _log(log: JsonlLog, s: Stages, record: dict[str, Any]) -> None:
+        """Write the tick's ``log.jsonl`` line: ``record``
+        (:func:`apfnav.session_report.log_record`) and the poses of the localize stage,
+        so that every line, paused ticks included, has the same keys."""
+        log.write({**record, **s.localize.log_fields()})
 
     def _write_outputs(self, result: dict[str, Any], trace: SessionTrace,
                        parts: build.SessionParts, log: JsonlLog, goals: list[np.ndarray],
