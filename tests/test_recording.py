@@ -81,6 +81,9 @@ def test_message_counts_match_ticks_and_frames(demo_run):
     final = msgs["/summary"][-1][1]
     assert final["final"] is True and final["summary"]["end_reason"] == "timeout"
     assert final["summary"]["ticks"] == ticks
+    # stamped after every tick's running figures: time order cannot put it elsewhere
+    times = [t for t, _ in msgs["/summary"]]
+    assert times[-1] > max(times[:-1])
     logs = [m for _, m in msgs["/log"]]
     assert logs[0].message.startswith("plan 1: ") and logs[-1].message.startswith("end: timeout")
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from apfnav.errors import InputError
 from apfnav.recording import messages as fm
-from apfnav.recording.session import BELIEF_FRAME, TRUTH_FRAME, map_values
+from apfnav.recording.session import BELIEF_FRAME, FINAL_AFTER_S, TRUTH_FRAME, map_values
 from apfnav.recording.writer import McapRecording
 
 if TYPE_CHECKING:
@@ -179,8 +179,9 @@ def _write(rec: McapRecording, records: list[tuple[int, dict]], grid: Any,
             "tracks_confirmed": len(tracks),
             "predicted_collision_in_s": None if pred is None else pred.get("time_s")}, t)
     if summary is not None:
-        rec.write_json("/summary", {"t_s": t, "final": True, "summary": summary}, t)
+        t_end = t + FINAL_AFTER_S
+        rec.write_json("/summary", {"t_s": t, "final": True, "summary": summary}, t_end)
         rec.write_proto("/log", fm.log_message(
-            t, "INFO" if summary.get("success") else "WARNING",
+            t_end, "INFO" if summary.get("success") else "WARNING",
             f"end: {summary.get('end_reason')}, reached_goal={summary.get('reached_goal')}, "
-            f"collisions={summary.get('collisions')}, time_s={t:.2f}"), t)
+            f"collisions={summary.get('collisions')}, time_s={t:.2f}"), t_end)

@@ -70,6 +70,10 @@ POINT_TOPICS = {"kinect": "/camera/points", "lidar": "/lidar/points"}
 
 
 @dataclass(frozen=True)
+FINAL_AFTER_S = 1e-6
+"""The final ``/summary`` and ``/log`` messages are stamped this long (s) after the last
+tick's messages, so ordering by time puts them last."""
+
 class RecordingOptions:
     """What goes into the recording and how often (``output.mcap_*`` keys).
 
@@ -321,13 +325,17 @@ class SessionRecorder:
         if self.out.closed:
             return
         t = float(summary.get("time_s", self._last_t) or self._last_t)
+        # one microsecond after the last tick: readers that order by time (Foxglove,
+        # mcap's log-time order) then show the final summary last, never tied with
+        # the last tick's running figures
+        t_end = max(t, self._last_t) + FINAL_AFTER_S
         with signals_deferred():
             self.out.write_json("/summary", {"t_s": t, "final": True, "summary": summary},
-                                max(t, self._last_t))
+                                t_end)
             self.out.write_proto("/log", fm.log_message(
-                max(t, self._last_t), "INFO" if summary.get("success") else "WARNING",
+                t_end, "INFO" if summary.get("success") else "WARNING",
                 f"end: {summary.get('end_reason')}, reached_goal={summary.get('reached_goal')}, "
-                f"collisions={summary.get('collisions')}, time_s={t:.2f}"), max(t, self._last_t))
+                f"collisions={summary.get('collisions')}, time_s={t:.2f}"), t_end)
             self.close()
         self.kept = not (self.options.keep == "failed" and bool(summary.get("success")))
         if not self.kept:
