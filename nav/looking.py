@@ -17,6 +17,14 @@ first. :class:`LookBehaviour` does that:
    (``obstacles``: the door jambs, corners and furniture edges walkers step out
    from; open floor at the flanks would call for a look every metre), and none
    more than ``behind_m`` behind the robot along its direction of travel.
+   With ``obstacles`` the reach is **geodesic**: a walker in the cell must be able
+   to get onto the path sample's disc within ``R + reach_m`` of travel around the
+   mapped obstacles (grown by one cell, so a diagonal one-cell wall does not leak).
+   Unseen space behind a continuous wall -- a room beside a corridor wall, seen
+   only through the wall -- is then no hazard: nobody can emerge from it there;
+   the cells inside a doorway or an opening, around a wall end or corner and
+   beside furniture are. The target is the hazard cell the walker would come
+   from (the first to reach the sample along that geodesic).
 2. **Look**: stop (``v = 0``) and turn on the spot towards the target at
    ``omega_rad_s`` until the bearing error is below ``aligned_deg``, hold still
    for ``hold_s`` (so at least one depth frame clears what it sees), then hand
@@ -43,7 +51,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from apfnav.nav.anticipation import polyline_samples, samples_window, window_cells_xy
+from apfnav.nav.anticipation import polyline_samples, samples_window
 from apfnav.nav.costmap import dilate
 from apfnav.nav.grid import GridMap
 from apfnav.robot.odometry import wrap_angle
@@ -143,10 +151,12 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
         else:  # no cell outside P at all: what the whole-grid transform answers
             deep = (distance_transform_edt(Pm) * res >= p.deep_m)[R0:R1, C0:C1]
         hazard = hazard & deep
+    occ = None
     if obstacles is not None:
         occ = np.asarray(obstacles, bool)[R0:R1, C0:C1]
         hazard = hazard & dilate(occ, p.edge_m / res)
-    xy = window_cells_xy(hazard[inner], grid, r0, c0)
+    rr, cc = np.nonzero(hazard[inner])
+    xy = grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=1))
     if len(xy) == 0:
         return None
     d = xy - np.asarray(robot_xy, float)
@@ -163,6 +173,9 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
     if not keep.any():
         return None
     xy, bearing = xy[keep], bearing[keep]
+    if occ is not None:
+        return _geodesic_target(samples, arc, xy, bearing, rr[keep] + (r0 - R0),
+                                cc[keep] + (c0 - C0), occ, grid, (R0, C0), reach)
     tree = cKDTree(xy)
     dd, idx = tree.query(samples, k=1, distance_upper_bound=reach + 1e-9)
     hit = np.isfinite(dd)
@@ -171,6 +184,69 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
     i = int(np.argmax(hit))
     j = int(idx[i])
     return LookTarget((float(xy[j, 0]), float(xy[j, 1])), float(arc[i]), float(bearing[j]))
+
+
+def _geodesic_target(samples: np.ndarray, arc: np.ndarray, xy: np.ndarray,
+                     bearing: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                     occ: np.ndarray, grid: GridMap, corner: tuple[int, int],
+                     reach_m: float) -> LookTarget | None:
+    """Rule 1 with the geodesic reach (module docstring).
+
+    The hazard cells ``xy`` (K, 2) (at ``rows``, ``cols`` of the window ``occ``, whose
+    top-left cell is ``corner`` = (row, col) of the grid) spread over the free cells
+    of the window (not ``occ`` grown by one cell, 4-neighbourhood) one cell per step,
+    alternating the 8- and the 4-neighbourhood (an octagonal metric, within about
+    8 % of the Euclidean one), for ``floor(reach_m / res)`` steps. The first path
+    sample they reach is the hazard; spreading back from it the same way, the target
+    is the hazard cell it reaches first (the walker's way out; ties: the nearest)
+    among those also within ``reach_m`` of it in a straight line.
+    """
+    res = grid.resolution_m
+    free = ~dilate(occ, 1.0)
+    src = np.zeros(occ.shape, bool)
+    src[rows, cols] = True
+    free |= src
+    n = int(math.floor(reach_m / res + 1e-9))
+    cells = grid.world_to_cell(samples)
+    sr, sc = cells[:, 1] - corner[0], cells[:, 0] - corner[1]
+    inside = np.flatnonzero((sr >= 0) & (sr < occ.shape[0]) & (sc >= 0) & (sc < occ.shape[1]))
+    reached = _spread(src, free, n)
+    hit = inside[reached[sr[inside], sc[inside]]]
+    for i in hit:  # the first sample reached by a cell also in straight-line reach
+        seed = np.zeros(occ.shape, bool)
+        seed[sr[i], sc[i]] = True
+        steps = _spread(seed, free, n, arrival=True)[rows, cols]
+        d = np.hypot(xy[:, 0] - samples[i, 0], xy[:, 1] - samples[i, 1])
+        ok = np.flatnonzero((steps >= 0) & (d <= reach_m + 1e-9))
+        if len(ok):
+            j = int(ok[np.lexsort((d[ok], steps[ok]))[0]])
+            return LookTarget((float(xy[j, 0]), float(xy[j, 1])), float(arc[i]),
+                              float(bearing[j]))
+    return None
+
+
+def _spread(mask: np.ndarray, free: np.ndarray, steps: int, *, arrival: bool = False
+            ) -> np.ndarray:
+    """``mask`` grown ``steps`` times over ``free`` (geodesic), alternating the 3x3
+    square (odd steps, from the first) and the 4-neighbour cross: the reached cells,
+    or with ``arrival`` the (rows, cols) int step at which each was reached (-1: not)."""
+    out = mask & free
+    when = np.where(out, 0, -1) if arrival else None
+    for k in range(steps):
+        v = out.copy()
+        v[1:] |= out[:-1]
+        v[:-1] |= out[1:]
+        base = v if k % 2 == 0 else out
+        h = base.copy()
+        h[:, 1:] |= base[:, :-1]
+        h[:, :-1] |= base[:, 1:]
+        nxt = (h | v) & free
+        if np.array_equal(nxt, out):
+            break
+        if when is not None:
+            when[nxt & ~out] = k + 1
+        out = nxt
+    return when if when is not None else out
 
 
 @dataclass

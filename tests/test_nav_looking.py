@@ -83,6 +83,62 @@ def test_no_target_when_the_unseen_space_is_in_view_far_or_absent() -> None:
     assert find_look_target(path, door, grid, robot, facing, HFOV, R) is None
 
 
+def corridor(door: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """An 8 m x 5 m floor: a 1.2 m corridor (y 2.0-3.2) between 0.2 m walls, rooms
+    beyond both walls, with an optional door (x from, x to) in the upper wall.
+    Returns (obstacles, P): P = every free cell outside the corridor (the rooms, never
+    seen) -- the corridor itself has been seen."""
+    shape = (100, 160)
+    occ = cells_in(shape, (0.0, 1.8, 8.0, 2.0)) | cells_in(shape, (0.0, 3.2, 8.0, 3.4))
+    if door is not None:
+        occ &= ~cells_in(shape, (door[0], 3.2, door[1], 3.4))
+    inside = cells_in(shape, (0.0, 2.0, 8.0, 3.2))
+    return occ, ~occ & ~inside
+
+
+def test_continuous_corridor_walls_give_no_look_target() -> None:
+    occ, P = corridor(None)
+    grid = GridMap(np.zeros(P.shape, bool), RES)
+    robot, path = np.array([2.0, 2.6]), straight_path(2.0, 2.6, 4.0)
+    # the rooms beside the walls are unseen, out of view and within reach of the path
+    # in a straight line: without the obstacles' geometry they would be the target ...
+    assert find_look_target(path, P, grid, robot, 0.0, HFOV, R) is not None
+    # ... but nobody can step out of them through a continuous wall
+    assert find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ) is None
+
+
+def test_a_door_in_the_corridor_wall_is_the_look_target() -> None:
+    occ, P = corridor((3.0, 3.9))
+    grid = GridMap(np.zeros(P.shape, bool), RES)
+    robot, path = np.array([2.0, 2.6]), straight_path(2.0, 2.6, 4.0)
+    t = find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ)
+    assert t is not None
+    # the target is in the doorway: between the jambs, at least deep_m (centre to
+    # centre, less a cell) beyond the corridor's edge at y = 3.2, at most just inside
+    # the room
+    deep = LookParams().deep_m
+    assert 3.0 - RES <= t.point_m[0] <= 3.9 + RES
+    assert 3.2 + deep - RES <= t.point_m[1] <= 3.4 + 0.6
+    # the path sample it threatens is within R + reach of it, and no earlier sample is:
+    # the first sample whose disc reaches the nearest door cell that is deep enough,
+    # (3.0, 3.2 + deep - RES), in a straight line, or later
+    reach = R + LookParams().reach_m
+    d = np.hypot(t.point_m[0] - (2.0 + t.arc_m), t.point_m[1] - 2.6)
+    assert d <= reach + 1e-9
+    x_touch = 3.0 - math.sqrt(reach ** 2 - (3.2 + deep - RES - 2.6) ** 2)
+    assert t.arc_m >= x_touch - 2.0 - RES
+    assert math.degrees(abs(t.bearing_rad)) > 28.5
+
+
+def test_the_room_behind_a_wall_end_is_a_target_around_the_corner() -> None:
+    # the upper wall stops at x = 3.5: beyond its end the room opens onto the corridor
+    occ, P = corridor((3.5, 8.0))
+    grid = GridMap(np.zeros(P.shape, bool), RES)
+    t = find_look_target(straight_path(2.0, 2.6, 4.0), P, grid, np.array([2.0, 2.6]), 0.0,
+                         HFOV, R, obstacles=occ)
+    assert t is not None and t.point_m[0] >= 3.5 - RES and t.point_m[1] > 3.2
+
+
 # --------------------------------------------------------------------------- behaviour
 
 def drive(look: LookBehaviour, target, t0: float, yaw: float, dt: float = 1 / 30,
