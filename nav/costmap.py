@@ -267,7 +267,8 @@ class Costmap:
 
     # ------------------------------------------------------------------ update
     def update(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
-               range_max_m: float | None = None, pose_sigma_m: float = 0.0) -> int:
+               range_max_m: float | None = None, pose_sigma_m: float = 0.0, *,
+               protect: np.ndarray | None = None) -> int:
         """Mark end points and clear along rays from the sensor; returns the new version.
 
         Parameters
@@ -284,17 +285,24 @@ class Costmap:
             from (m; e.g. ``sqrt(max eig)`` of the localizer's xy covariance, or an
             odometry drift bound). End points within ``prior_k_sigma *
             pose_sigma_m`` (+ half a cell) of a known cell mark nothing. 0 = off.
+        protect:
+            Optional (rows, cols) bool: cells the rays of this update do not clear
+            (e.g. the cells of this frame's obstacle points, grown by a cell: a wall
+            face crossed by the grazing rays to the wall farther on). End cells are
+            marked as usual.
         """
         if not (math.isfinite(pose_sigma_m) and pose_sigma_m >= 0):
             raise ValueError(f"pose_sigma_m must be >= 0, got {pose_sigma_m!r}")
         return self._trace(points_xy_m, sensor_xy_m, range_max_m, mark=True,
-                           prior_tol_m=self.prior_k_sigma * pose_sigma_m)
+                           prior_tol_m=self.prior_k_sigma * pose_sigma_m, protect=protect)
 
     def clear_rays(self, free_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
-                   range_max_m: float | None = None) -> int:
+                   range_max_m: float | None = None, *,
+                   protect: np.ndarray | None = None) -> int:
         """Clear along rays to points seen to be free (e.g. pixels with no return, put
-        at ``range_max``), including their end cells; marks nothing."""
-        return self._trace(free_xy_m, sensor_xy_m, range_max_m, mark=False)
+        at ``range_max``), including their end cells, except the ``protect`` cells
+        (as in :meth:`update`); marks nothing."""
+        return self._trace(free_xy_m, sensor_xy_m, range_max_m, mark=False, protect=protect)
 
     def known_distance_m(self) -> np.ndarray:
         """(rows, cols) distance from each cell centre to the nearest known cell's
@@ -309,7 +317,8 @@ class Costmap:
         return self._known_dist_m
 
     def _trace(self, points_xy_m: np.ndarray, sensor_xy_m: tuple[float, float] | np.ndarray,
-               range_max_m: float | None, mark: bool, prior_tol_m: float = 0.0) -> int:
+               range_max_m: float | None, mark: bool, prior_tol_m: float = 0.0,
+               protect: np.ndarray | None = None) -> int:
         pts = np.asarray(points_xy_m, float).reshape(-1, 2)
         pts = pts[np.isfinite(pts).all(axis=1)]
         s = np.asarray(sensor_xy_m, float).reshape(2)
@@ -363,6 +372,8 @@ class Costmap:
         free_cells = np.zeros((rows, cols), bool)
         free_cells.ravel()[(rows - 1 - cw[ok]) * cols + cu[ok]] = True
         free_cells &= ~hit_cells
+        if protect is not None:
+            free_cells &= ~np.asarray(protect, bool)
 
         lo = self.log_odds
         lo[free_cells] += self.miss_log_odds

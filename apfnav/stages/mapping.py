@@ -6,6 +6,25 @@ movers; rays to floor points (every ``floor_decimation``-th) clear free space;
 sensed evidence decays with ``decay_half_life_s`` (0 = never); with a pose
 uncertainty ``pose_sigma_m`` > 0, end points that could be the prior map's walls
 seen from a drifted pose mark nothing.
+
+Two rules keep the rays from clearing the walls they end at (issue 14: without a
+prior map, wall cells cleared this way count as "seen free", so the wall's own
+points there became mover candidates, were kept out of the map as such, and
+became confirmed ghost tracks):
+
+* **margin**: a ray clears nothing within ``ray_margin_m`` of the point it goes
+  to when that point is not marked -- a floor point (at the foot of a wall it
+  lies in, or with the Kinect's axial noise beyond, the wall's own cell: 3 sigma
+  is about 8 cm at 4 m, plus up to a cell from the face to its cell's near edge:
+  0.15 m), or an obstacle point beyond the costmap's range
+  (measured from the robot, while the camera sees a little farther: a wall just
+  beyond the range is not marked, and a ray cut at the range would clear the
+  wall's own cell);
+* **protect**: the cells of this frame's obstacle-band points, grown by
+  ``protect_cells`` (the 8-neighbourhood), are not cleared by this frame's rays:
+  a ray grazing a wall crosses the cells of the wall's face on its way to the
+  wall farther on, and a depth camera samples a grazing face more sparsely than
+  the cells the rays cross.
 """
 
 from __future__ import annotations
@@ -14,10 +33,34 @@ from collections.abc import Callable
 
 import numpy as np
 
-from apfnav.nav.costmap import Costmap
+from apfnav.nav.costmap import Costmap, dilate
 from apfnav.stages.types import Perception, TrackingOut
 from apfnav.tracking.map_filter import MapFilterParams, points_to_map
 from apfnav.tracking.tracker import Track
+
+RAY_MARGIN_M = 0.15
+"""A ray to a point it does not mark clears up to this far short of it (m; module
+docstring)."""
+PROTECT_CELLS = 1.5
+"""This frame's obstacle-point cells grown by this radius (cells, 1.5: the
+8-neighbourhood) are not cleared by this frame's rays (module docstring)."""
+
+
+def clip_rays(points_xy_m: np.ndarray, sensor_xy_m: np.ndarray | tuple[float, float],
+              margin_m: float, range_max_m: float = np.inf) -> np.ndarray:
+    """The end points (N', 2) of the clearing rays to ``points_xy_m`` (N, 2): each
+    point moved along its ray to ``min(r - margin_m, range_max_m)`` from the sensor
+    (``r`` its distance, m); points within ``margin_m`` of the sensor are dropped."""
+    pts = np.asarray(points_xy_m, float).reshape(-1, 2)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if len(pts) == 0:
+        return pts
+    s = np.asarray(sensor_xy_m, float).reshape(2)
+    d = pts - s
+    r = np.hypot(d[:, 0], d[:, 1])
+    e = np.minimum(r - max(margin_m, 0.0), range_max_m)
+    keep = e > 0
+    return s + d[keep] * (e[keep] / r[keep])[:, None]
 
 
 class MapStage:
@@ -26,7 +69,8 @@ class MapStage:
     def __init__(self, costmap: Costmap, *, filter_params: MapFilterParams,
                  is_static: Callable[[Track], bool],
                  floor_decimation: int, decay_half_life_s: float,
-                 pose_sigma_m: float = 0.0) -> None:
+                 pose_sigma_m: float = 0.0, ray_margin_m: float = RAY_MARGIN_M,
+                 protect_cells: float = PROTECT_CELLS) -> None:
         self.costmap = costmap
         self.filter_params = filter_params
         self.is_static = is_static
@@ -35,6 +79,8 @@ class MapStage:
         self.pose_sigma_m = float(pose_sigma_m)
         """Pose uncertainty (m): an end point that could be a known wall seen from a
         drifted pose is not marked (:meth:`apfnav.nav.costmap.Costmap.update`)."""
+        self.ray_margin_m = float(ray_margin_m)
+        self.protect_cells = float(protect_cells)
         self._last_frame_t: float | None = None
 
     def _already_occupied(self, xy: np.ndarray) -> np.ndarray:
@@ -46,14 +92,38 @@ class MapStage:
         out[inside] = self.costmap.occupied[cells[inside, 1], cells[inside, 0]]
         return out
 
+    def _protected(self, xy: np.ndarray) -> np.ndarray | None:
+        """(rows, cols) bool: the cells of the points ``xy`` (N, 2) grown by
+        ``protect_cells``; ``None`` when there are none or the rule is off."""
+        if self.protect_cells <= 0 or len(xy) == 0:
+            return None
+        rows, cols = self.costmap.shape
+        cells = self.costmap.world_to_cell(xy[np.isfinite(xy).all(axis=1)])
+        inside = ((cells[:, 0] >= 0) & (cells[:, 0] < cols) & (cells[:, 1] >= 0)
+                  & (cells[:, 1] < rows))
+        if not inside.any():
+            return None
+        mask = np.zeros((rows, cols), bool)
+        mask[cells[inside, 1], cells[inside, 0]] = True
+        return dilate(mask, self.protect_cells)
+
     def run(self, perception: Perception, tracking: TrackingOut) -> None:
         xy = perception.obstacle_points_m[:, :2]
         static_xy = points_to_map(xy, self._already_occupied(xy), tracking.detections,
                                   tracking.tracks, self.is_static, self.filter_params)
-        self.costmap.update(static_xy, perception.sensor_xy_m, pose_sigma_m=self.pose_sigma_m)
-        # floor seen = the space between camera and floor is free
-        self.costmap.clear_rays(perception.floor_xy_m[::self.floor_decimation],
-                                perception.sensor_xy_m)
+        protect = self._protected(xy)
+        s = np.asarray(perception.sensor_xy_m, float).reshape(2)
+        far = np.hypot(*(static_xy - s).T) > self.costmap.range_max_m
+        self.costmap.update(static_xy[~far], s, pose_sigma_m=self.pose_sigma_m,
+                            protect=protect)
+        # beyond the range: clear towards the point, short of it and of the range
+        if far.any():
+            self.costmap.clear_rays(clip_rays(static_xy[far], s, self.ray_margin_m,
+                                              self.costmap.range_max_m), s, protect=protect)
+        # floor seen = the space between camera and floor is free (short of the point)
+        floor = clip_rays(perception.floor_xy_m[::self.floor_decimation], s,
+                          self.ray_margin_m, self.costmap.range_max_m)
+        self.costmap.clear_rays(floor, s, protect=protect)
         if self._last_frame_t is not None:
             self.costmap.decay(perception.t_s - self._last_frame_t, self.decay_half_life_s)
         self._last_frame_t = perception.t_s

@@ -1,0 +1,97 @@
+"""The map stage's rays do not clear the walls they end at (issue 14, ghosts without a
+prior map): rays to points that are not marked (floor, beyond the range) stop short
+of them, and this frame's obstacle-point cells (grown by a cell) are not cleared by
+this frame's rays.
+
+A wall cell cleared this way has log-odds < 0 -- "seen free" -- and without a prior
+map the track stage takes points on seen-free cells for mover candidates: the wall's
+own points there were kept out of the map and became a confirmed ghost track.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from apfnav.nav.costmap import Costmap
+from apfnav.tracking.map_filter import MapFilterParams
+
+from apfnav.stages.mapping import MapStage, clip_rays
+from apfnav.stages.types import Perception, TrackingOut
+
+RES = 0.05
+
+
+def stage(costmap: Costmap, **kw: float) -> MapStage:
+    return MapStage(costmap, filter_params=MapFilterParams(), is_static=lambda t: True,
+                    floor_decimation=1, decay_half_life_s=0.0, **kw)
+
+
+def frame(t: float, sensor: np.ndarray, band_xy: np.ndarray, floor_xy: np.ndarray
+          ) -> Perception:
+    band = (np.column_stack([band_xy, np.full(len(band_xy), 0.5)]) if len(band_xy)
+            else np.zeros((0, 3)))
+    return Perception(t_s=t, sensor_xy_m=sensor, obstacle_points_m=band, floor_xy_m=floor_xy)
+
+
+def test_clip_rays_ends_short_of_the_point_and_within_the_range() -> None:
+    pts = np.array([[3.0, 4.0], [0.06, 0.0], [0.0, -2.0], [np.nan, 1.0]])
+    out = clip_rays(pts, (0.0, 0.0), 0.1, range_max_m=4.0)
+    # 5 m -> 4.0 m (the range) along (0.6, 0.8); 2 m -> 1.9 m; the point within the
+    # margin and the non-finite one are dropped
+    assert out == pytest.approx(np.array([[2.4, 3.2], [0.0, -1.9]]))
+    assert clip_rays(pts[:3], (0.0, 0.0), 0.0) == pytest.approx(pts[:3])
+
+
+@pytest.mark.parametrize("margin, clears_wall", [(0.0, True), (0.15, False)])
+def test_floor_at_the_foot_of_a_wall_does_not_clear_the_wall(margin: float,
+                                                             clears_wall: bool) -> None:
+    # a wall face at x = 3.02 seen once from (0, 1.5) (its cells marked), then frames in
+    # which only the floor up to its foot returns in those columns (a grazing or
+    # sparsely sampled face), with the Kinect's axial noise at 3 m (sigma 0.0012 +
+    # 0.0019 (z - 0.4)^2 = 0.014 m): noisy floor points fall in and beyond the wall's
+    # cell. The margin the rule needs: 3 sigma + a cell = 0.09 m
+    rng = np.random.default_rng(0)
+    cm = Costmap((60, 120), RES, range_max_m=4.0)
+    st = stage(cm, ray_margin_m=margin)
+    sensor = np.array([0.0, 1.5])
+    y_wall = np.linspace(1.41, 1.59, 40)
+    st.run(frame(0.0, sensor, np.column_stack([np.full(40, 3.02), y_wall]), np.zeros((0, 2))),
+           TrackingOut())
+    rows = cm.shape[0]
+    face = (slice(rows - 1 - int(1.55 / RES), rows - int(1.45 / RES)), int(3.02 / RES))
+    assert (cm.log_odds[face] > 0).all()
+    for k in range(1, 30):
+        floor = np.column_stack([rng.uniform(2.5, 3.02, 200) + rng.normal(0.0, 0.014, 200),
+                                 rng.uniform(1.45, 1.55, 200)])
+        st.run(frame(k / 30, sensor, np.zeros((0, 2)), floor), TrackingOut())
+    # without the margin the wall's cell is cleared to "seen free" (log-odds < 0), and
+    # the wall's points on it would be mover candidates; with it the hit stands
+    assert bool((cm.log_odds[face] < 0).any()) is clears_wall
+    if not clears_wall:
+        assert (cm.log_odds[face] > 0).all()
+    # the floor well short of the wall is cleared either way
+    assert cm.log_odds[rows - 1 - int(1.5 / RES), int(2.5 / RES)] < 0
+
+
+@pytest.mark.parametrize("protect, cleared", [(0.0, True), (1.5, False)])
+def test_grazing_rays_do_not_clear_the_wall_face_they_cross(protect: float,
+                                                            cleared: bool) -> None:
+    # a wall along y = 2.02 seen at a grazing angle from (0.5, 1.8); its points are
+    # sampled every 0.16 m along the face (a depth camera's pixels along a grazing
+    # wall: 0.36 deg apart at 160 px), shifted each frame; a ray traced to the end
+    # cell's centre (y = 2.025) crosses the face's row of cells (y 2.0-2.05) for
+    # 0.025 / tan(angle) before its end: 0.28 m, 5-6 cells, at x = 3
+    cm = Costmap((60, 120), RES, range_max_m=4.0)
+    st = stage(cm, ray_margin_m=0.1, protect_cells=protect)
+    sensor = np.array([0.5, 1.8])
+    for k in range(20):
+        x = np.arange(2.5 + 0.04 * (k % 4), 4.3, 0.16)
+        st.run(frame(k / 30, sensor, np.column_stack([x, np.full(len(x), 2.02)]),
+                     np.zeros((0, 2))), TrackingOut())
+    rows = cm.shape[0]
+    r_face = rows - 1 - int(np.floor(2.02 / RES))
+    face = cm.log_odds[r_face, int(3.0 / RES):int(4.2 / RES)]
+    # every face cell is hit in some frame; with the rule none is left "seen free"
+    assert bool((face < 0).any()) is cleared
+    if not cleared:
+        assert (face > 0).all()
