@@ -15,7 +15,7 @@ import pytest
 from apfnav.nav.costmap import Costmap
 from apfnav.tracking.map_filter import MapFilterParams
 
-from apfnav.stages.mapping import MapStage, clip_rays
+from apfnav.stages.mapping import MapStage, clip_rays, mover_candidates
 from apfnav.stages.types import Perception, TrackingOut
 
 RES = 0.05
@@ -95,3 +95,27 @@ def test_grazing_rays_do_not_clear_the_wall_face_they_cross(protect: float,
     assert bool((face < 0).any()) is cleared
     if not cleared:
         assert (face > 0).all()
+
+
+def test_a_surface_spilling_into_seen_free_cells_is_no_mover_candidate() -> None:
+    rng = np.random.default_rng(1)
+    # a face on the cell boundary x = 2.5: with 1 cm of depth noise half its points
+    # fall in the free cell beyond it (seen free), half in its own (never seen free)
+    face = np.column_stack([2.5 + rng.normal(0.0, 0.01, 100), np.linspace(1.0, 1.5, 100)])
+    # a walker (a 0.25 m circle's near half) 1 m from it, in seen-free space
+    a = np.linspace(-np.pi / 2, np.pi / 2, 40)
+    walker = np.column_stack([3.75 - 0.25 * np.cos(a), 1.25 + 0.25 * np.sin(a)])
+    pts = np.vstack([face, walker])
+    seen_free = np.concatenate([face[:, 0] >= 2.5, np.ones(len(walker), bool)])
+    assert seen_free[:100].any() and not seen_free[:100].all()
+    ok = mover_candidates(pts, seen_free, 0.15)
+    assert not ok[:100].any()  # the spill is the face's own
+    assert ok[100:].all()  # the walker, 1 m away, is kept whole
+    # the rule off: the spill stays a candidate (what became a ghost track)
+    assert (mover_candidates(pts, seen_free, 0.0) == seen_free).all()
+    # a walker 0.1 m from the face: only its points within the margin go
+    near = walker - np.array([3.5 - 2.6, 0.0])  # nearest point at x = 2.6
+    pts2 = np.vstack([face, near])
+    ok2 = mover_candidates(pts2, np.concatenate([seen_free[:100], np.ones(40, bool)]), 0.15)
+    d = np.min(np.hypot(*(near[:, None, :] - face[None, seen_free[:100] == 0]).T), axis=0)
+    assert (ok2[100:] == (d > 0.15)).all() and ok2[100:].any()

@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from apfnav.nav.costmap import Costmap, dilate
 from apfnav.stages.types import Perception, TrackingOut
@@ -61,6 +62,31 @@ def clip_rays(points_xy_m: np.ndarray, sensor_xy_m: np.ndarray | tuple[float, fl
     e = np.minimum(r - max(margin_m, 0.0), range_max_m)
     keep = e > 0
     return s + d[keep] * (e[keep] / r[keep])[:, None]
+
+
+def mover_candidates(points_xy_m: np.ndarray, seen_free: np.ndarray, margin_m: float
+                     ) -> np.ndarray:
+    """(N,) bool: which of the points (N, 2) may be a mover without a prior map.
+
+    A point on a cell never seen free is new structure coming into view, not a mover
+    (:mod:`apfnav.stages.track`); so is a point on a seen-free cell within
+    ``margin_m`` of one of those (the detector's static margin): the same surface
+    spilling, with depth noise, into the free cell beside it -- walls and furniture
+    faces in these floors lie on cell boundaries -- or wrapping round a corner into
+    space seen free before. Such a spill, taken for a detection, kept the surface
+    around it out of the map and was confirmed as a ghost track. A walker stands in
+    space seen free: its points beyond ``margin_m`` from new structure are kept.
+
+    ``seen_free`` (N,) bool: the point's cell has been seen free (log-odds < 0).
+    """
+    pts = np.asarray(points_xy_m, float).reshape(-1, 2)
+    ok = np.asarray(seen_free, bool).copy()
+    if margin_m <= 0 or ok.all() or not ok.any():
+        return ok
+    new = cKDTree(pts[~ok])
+    d, _ = new.query(pts[ok], k=1, distance_upper_bound=margin_m + 1e-9)
+    ok[np.flatnonzero(ok)[np.isfinite(d)]] = False
+    return ok
 
 
 class MapStage:

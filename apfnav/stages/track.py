@@ -11,7 +11,9 @@ Without a prior map (``world.knowledge: unknown``) a point on a cell never seen
 free (log-odds >= 0: no ray has crossed it yet) is new static structure -- a wall
 coming into view -- and no mover candidate: it goes to the map stage unfiltered.
 A mover shows itself by occupying space the robot has seen free (the classic
-moving-object test of SLAM with DATMO, Wang et al. 2007). Otherwise every wall
+moving-object test of SLAM with DATMO, Wang et al. 2007); so is a point within
+the detector's static margin of such a point (the same surface spilling into the
+free cell beside it, :func:`apfnav.stages.mapping.mover_candidates`). Otherwise every wall
 piece first seen at the edge of the view became a track whose centroid slid
 along the wall as more of it came into view: a ghost "mover" the robot yielded to.
 """
@@ -24,6 +26,7 @@ import numpy as np
 
 from apfnav.nav.costmap import Costmap
 from apfnav.robot.camera import in_view_predicate
+from apfnav.stages.mapping import mover_candidates
 from apfnav.stages.types import Perception, Tick, TrackingOut
 from apfnav.tracking.detect import DetectorParams, StaticPrior, detect
 from apfnav.tracking.predictors import Predictor
@@ -76,7 +79,8 @@ class TrackStage:
             return self.last
         points = perception.obstacle_points_m
         if self.static_prior is None and len(points):
-            points = points[self._seen_free(points[:, :2])]
+            points = points[mover_candidates(points[:, :2], self._seen_free(points[:, :2]),
+                                             self.detector.static_margin_m)]
         detections = detect(points, self.costmap.as_grid(),
                             perception.sensor_xy_m, self.detector,
                             static_prior=self.static_prior, pose_sigma_m=self.pose_sigma_m,
