@@ -139,6 +139,24 @@ def test_the_room_behind_a_wall_end_is_a_target_around_the_corner() -> None:
     assert t is not None and t.point_m[0] >= 3.5 - RES and t.point_m[1] > 3.2
 
 
+def test_a_diagonal_one_cell_wall_does_not_leak() -> None:
+    # unseen space beyond a wall one cell thick running at 45 degrees: a king's move
+    # would slip between its cells; the obstacles are grown by a cell first
+    shape = (100, 160)
+    rr, cc = np.mgrid[0:shape[0], 0:shape[1]]
+    occ = (rr + cc == 100)  # cells on the anti-diagonal r + c = 100
+    P = (rr + cc < 100)  # everything above-left of it (the upper left of the grid)
+    grid = GridMap(np.zeros(shape, bool), RES)
+    # a path just below-right of the wall, running along it, 0.6 m from it
+    c0 = np.array([(60 + 0.5) * RES, (shape[0] - 60 - 0.5) * RES])  # cell (r 60, c 60)
+    along = np.array([1.0, 1.0]) / math.sqrt(2.0)  # up-right in the world: along the wall
+    path = np.array([c0 - along, c0 + along])
+    t_open = find_look_target(path, P, grid, c0, float(np.arctan2(*along[::-1])), HFOV, R)
+    assert t_open is not None  # in a straight line the unseen side is in reach
+    assert find_look_target(path, P, grid, c0, float(np.arctan2(*along[::-1])), HFOV, R,
+                            obstacles=occ) is None
+
+
 # --------------------------------------------------------------------------- behaviour
 
 def drive(look: LookBehaviour, target, t0: float, yaw: float, dt: float = 1 / 30,
