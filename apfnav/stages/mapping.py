@@ -7,24 +7,27 @@ sensed evidence decays with ``decay_half_life_s`` (0 = never); with a pose
 uncertainty ``pose_sigma_m`` > 0, end points that could be the prior map's walls
 seen from a drifted pose mark nothing.
 
-Two rules keep the rays from clearing the walls they end at (issue 14: without a
-prior map, wall cells cleared this way count as "seen free", so the wall's own
-points there became mover candidates, were kept out of the map as such, and
-became confirmed ghost tracks):
+Two optional rules (both off by default, ``ray_margin_m`` and ``protect_cells``)
+keep rays from clearing the walls they end at, for the ghost tracks of issue 14
+(without a prior map a wall cell cleared this way is "seen free", and the wall's
+own points there are taken for a mover):
 
-* **margin**: a ray clears nothing within ``ray_margin_m`` of the point it goes
-  to when that point is not marked -- a floor point (at the foot of a wall it
-  lies in, or with the Kinect's axial noise beyond, the wall's own cell: 3 sigma
-  is about 8 cm at 4 m, plus up to a cell from the face to its cell's near edge:
-  0.15 m), or an obstacle point beyond the costmap's range
-  (measured from the robot, while the camera sees a little farther: a wall just
-  beyond the range is not marked, and a ray cut at the range would clear the
-  wall's own cell);
+* **margin**: a ray to a point it does not mark (a floor point; an obstacle point
+  beyond the costmap's range) clears only up to ``ray_margin_m`` short of it --
+  a floor point at the foot of a wall lies in, or with the axial noise beyond,
+  the wall's own cell (3 sigma about 8 cm at 4 m, plus up to a cell);
 * **protect**: the cells of this frame's obstacle-band points, grown by
-  ``protect_cells`` (the 8-neighbourhood), are not cleared by this frame's rays:
-  a ray grazing a wall crosses the cells of the wall's face on its way to the
-  wall farther on, and a depth camera samples a grazing face more sparsely than
-  the cells the rays cross.
+  ``protect_cells``, are not cleared by this frame's rays (a ray grazing a wall
+  crosses the face's cells on its way to the wall farther on).
+
+Measured on the floors (docs/benchmarks.md, "Floors"): on, they cut the ghosts,
+but at the costs that keep them off: with a 0.15 m margin the floor no longer
+clears the noise marks depth returns leave near the end of the range (three
+cells in the middle of an empty 1.1 m corridor, 4 m ahead, blocked every plan
+and the session ended ``stuck``); protection keeps spurious cells beside a
+wall face from being cleared (plan failures and recoveries in the same
+corridor). The rule that is on is in the track stage
+(:func:`mover_candidates`).
 """
 
 from __future__ import annotations
@@ -39,12 +42,12 @@ from apfnav.stages.types import Perception, TrackingOut
 from apfnav.tracking.map_filter import MapFilterParams, points_to_map
 from apfnav.tracking.tracker import Track
 
-RAY_MARGIN_M = 0.15
+RAY_MARGIN_M = 0.0
 """A ray to a point it does not mark clears up to this far short of it (m; module
-docstring)."""
-PROTECT_CELLS = 1.5
-"""This frame's obstacle-point cells grown by this radius (cells, 1.5: the
-8-neighbourhood) are not cleared by this frame's rays (module docstring)."""
+docstring; 0 = off)."""
+PROTECT_CELLS = 0.0
+"""This frame's obstacle-point cells grown by this radius (cells; 1.5 would be the
+8-neighbourhood) are not cleared by this frame's rays (module docstring; 0 = off)."""
 
 
 def clip_rays(points_xy_m: np.ndarray, sensor_xy_m: np.ndarray | tuple[float, float],
@@ -139,16 +142,20 @@ class MapStage:
                                   tracking.tracks, self.is_static, self.filter_params)
         protect = self._protected(xy)
         s = np.asarray(perception.sensor_xy_m, float).reshape(2)
-        far = np.hypot(*(static_xy - s).T) > self.costmap.range_max_m
-        self.costmap.update(static_xy[~far], s, pose_sigma_m=self.pose_sigma_m,
-                            protect=protect)
-        # beyond the range: clear towards the point, short of it and of the range
-        if far.any():
-            self.costmap.clear_rays(clip_rays(static_xy[far], s, self.ray_margin_m,
-                                              self.costmap.range_max_m), s, protect=protect)
-        # floor seen = the space between camera and floor is free (short of the point)
-        floor = clip_rays(perception.floor_xy_m[::self.floor_decimation], s,
-                          self.ray_margin_m, self.costmap.range_max_m)
+        floor = perception.floor_xy_m[::self.floor_decimation]
+        if self.ray_margin_m > 0:
+            far = np.hypot(*(static_xy - s).T) > self.costmap.range_max_m
+            self.costmap.update(static_xy[~far], s, pose_sigma_m=self.pose_sigma_m,
+                                protect=protect)
+            # beyond the range: clear towards the point, short of it and of the range
+            if far.any():
+                self.costmap.clear_rays(clip_rays(static_xy[far], s, self.ray_margin_m,
+                                                  self.costmap.range_max_m), s,
+                                        protect=protect)
+            floor = clip_rays(floor, s, self.ray_margin_m, self.costmap.range_max_m)
+        else:
+            self.costmap.update(static_xy, s, pose_sigma_m=self.pose_sigma_m, protect=protect)
+        # floor seen = the space between camera and floor is free
         self.costmap.clear_rays(floor, s, protect=protect)
         if self._last_frame_t is not None:
             self.costmap.decay(perception.t_s - self._last_frame_t, self.decay_half_life_s)
