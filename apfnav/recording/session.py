@@ -69,11 +69,12 @@ TRUTH_FRAME = "map"
 POINT_TOPICS = {"kinect": "/camera/points", "lidar": "/lidar/points"}
 
 
-@dataclass(frozen=True)
 FINAL_AFTER_S = 1e-6
 """The final ``/summary`` and ``/log`` messages are stamped this long (s) after the last
 tick's messages, so ordering by time puts them last."""
 
+
+@dataclass(frozen=True)
 class RecordingOptions:
     """What goes into the recording and how often (``output.mcap_*`` keys).
 
