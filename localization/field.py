@@ -27,8 +27,13 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+try:
+    from apfnav.localization import _native
+except ImportError:     # no C compiler at install time: the NumPy twin runs
+    _native = None
+
 _CHUNK_ELEMENTS = 16384
-"""Beam ends per chunk in :meth:`LikelihoodField.weights`."""
+"""Beam ends per chunk in :meth:`LikelihoodField._weights_numpy`."""
 
 
 class LikelihoodField:
@@ -87,8 +92,9 @@ class LikelihoodField:
         self.pz3_off_map = float(pz3(self.max_dist_m))
         # one flat table with the off-map value at the end: a gather without branches
         self._table = np.append(self.pz3.ravel(), np.float32(self.pz3_off_map))
-        self._padded = np.pad(self.pz3, 1, constant_values=np.float32(self.pz3_off_map)
-                              ).ravel()
+        # bottom row first, one ring of the off-map value: index = floor(cell + 1)
+        self._padded_up = np.ascontiguousarray(
+            np.pad(self.pz3[::-1], 1, constant_values=np.float32(self.pz3_off_map)))
         self.free = ~occ
         """(rows, cols) cells a pose may be in (global localization samples them)."""
 
@@ -108,54 +114,83 @@ class LikelihoodField:
         return self._table[flat]
 
     def weights(self, poses: np.ndarray, ranges_m: np.ndarray, angles_rad: np.ndarray,
-                sensor_in_base: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+                sensor_in_base: tuple[float, float, float] = (0.0, 0.0, 0.0), *,
+                use_native: bool | None = None) -> np.ndarray:
         """``p = 1 + sum_b pz^3`` for each pose (the module docstring's equation).
+
+        The beam end of particle ``i`` is its sensor origin ``o_i`` plus the beam's end
+        in the sensor frame ``e_b = r_b (cos a_b, sin a_b)`` rotated by the particle's
+        heading: ``o_i + R(theta_i) e_b`` (no trigonometry per beam). Compiled in
+        ``localization/_native.c`` (one pass, no (N, B) temporaries); NumPy twin
+        :meth:`_weights_numpy` with the same float32 rounding.
 
         Parameters
         ----------
         poses : (N, 3) base poses ``(x_m, y_m, theta_rad)`` in the map frame.
         ranges_m, angles_rad : (B,) the beams to use (all with a valid return).
         sensor_in_base : the sensor's ``(x, y, yaw)`` in the base frame.
+        use_native : force (True) or avoid (False) the compiled kernel; default: use
+            it when built.
 
         Returns
         -------
         (N,) float64 likelihood factors, in ``[1, 1 + B (z_hit + z_rand/range_max)^3]``.
         """
-        P = np.asarray(poses, dtype=float)
+        P = np.asarray(poses, dtype=float).reshape(-1, 3)
         r = np.asarray(ranges_m, dtype=float)
         a = np.asarray(angles_rad, dtype=float)
-        if len(r) == 0:
+        if len(r) == 0 or len(P) == 0:
             return np.ones(len(P))
-        out = np.empty(len(P))
-        # chunks of particles keep the (chunk, B) temporaries in cache (2-4x faster
-        # than one (N, B) pass at N = 2000)
-        step = max(1, _CHUNK_ELEMENTS // len(r))
-        for i in range(0, len(P), step):
-            out[i:i + step] = self._weights_chunk(P[i:i + step], r, a, sensor_in_base)
-        return out
+        ox, oy, c, s, bx, by = self._frames(P, r, a, sensor_in_base)
+        native = _native is not None if use_native is None else use_native
+        if native:
+            if _native is None:
+                raise RuntimeError("the compiled kernel apfnav.localization._native is "
+                                   "not built")
+            out = np.empty(len(P))
+            _native.lf_weights(self._padded_up, self.rows + 2, self.cols + 2, ox, oy, c, s,
+                               bx, by, out)
+            return out
+        return self._weights_numpy(ox, oy, c, s, bx, by)
 
-    def _weights_chunk(self, P: np.ndarray, r: np.ndarray, a: np.ndarray,
-                       sensor_in_base: tuple[float, float, float]) -> np.ndarray:
-        sx, sy, syaw = sensor_in_base
+    def _frames(self, P: np.ndarray, r: np.ndarray, a: np.ndarray,
+                sensor_in_base: tuple[float, float, float]) -> tuple[np.ndarray, ...]:
+        """Contiguous float32 ``(ox, oy, cos, sin)`` per particle and ``(bx, by)`` per
+        beam, in cells; the origin offset by +1 into the padded table."""
+        sx, sy, syaw = (float(v) for v in sensor_in_base)
+        inv = 1.0 / self.resolution_m
         th = P[:, 2]
         c, s = np.cos(th), np.sin(th)
-        # sensor origin and beam ends in cell units (float32: the rounding error over a
-        # few hundred cells is ~1e-5 cell)
-        inv = 1.0 / self.resolution_m
-        ox = ((P[:, 0] + c * sx - s * sy - self.origin_m[0]) * inv).astype(np.float32)
-        oy = ((P[:, 1] + s * sx + c * sy - self.origin_m[1]) * inv).astype(np.float32)
-        b = (th + syaw).astype(np.float32)[:, None] + a.astype(np.float32)[None, :]
-        rc = (r * inv).astype(np.float32)[None, :]
-        fx = ox[:, None] + rc * np.cos(b)
-        fy = oy[:, None] + rc * np.sin(b)
-        return 1.0 + self._gather(fx, fy).sum(axis=1, dtype=np.float64)
+        f32 = np.float32
+        ox = ((P[:, 0] + c * sx - s * sy - self.origin_m[0]) * inv + 1.0).astype(f32)
+        oy = ((P[:, 1] + s * sx + c * sy - self.origin_m[1]) * inv + 1.0).astype(f32)
+        bx = (r * inv * np.cos(a + syaw)).astype(f32)
+        by = (r * inv * np.sin(a + syaw)).astype(f32)
+        return ox, oy, c.astype(f32), s.astype(f32), bx, by
 
-    def _gather(self, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
-        """``pz^3`` at points given in cell units from the lower-left corner (the padded
-        table's border holds the off-map value, so clipping replaces a bounds test)."""
-        col = np.clip(np.floor(fx), -1, self.cols).astype(np.intp)
-        row = np.clip(self.rows - 1 - np.floor(fy), -1, self.rows).astype(np.intp)
-        return self._padded[(row + 1) * (self.cols + 2) + (col + 1)]
+    def _weights_numpy(self, ox: np.ndarray, oy: np.ndarray, c: np.ndarray, s: np.ndarray,
+                       bx: np.ndarray, by: np.ndarray) -> np.ndarray:
+        """The NumPy twin of ``_native.lf_weights`` (same operations, same rounding)."""
+        n, nb = len(ox), len(bx)
+        out = np.empty(n)
+        # chunks of particles keep the (chunk, B) temporaries in cache
+        step = max(1, _CHUNK_ELEMENTS // nb)
+        xmax, ymax = np.float32(self.cols + 1), np.float32(self.rows + 1)
+        table = self._padded_up.ravel()
+        wp = self.cols + 2
+        for i in range(0, n, step):
+            cc, ss = c[i:i + step, None], s[i:i + step, None]
+            X = cc * bx
+            X -= ss * by
+            X += ox[i:i + step, None]
+            Y = ss * bx
+            Y += cc * by
+            Y += oy[i:i + step, None]
+            # fmax/fmin: a NaN reads the border, as in the C kernel
+            ix = np.fmin(np.fmax(X, np.float32(0)), xmax).astype(np.intp)
+            iy = np.fmin(np.fmax(Y, np.float32(0)), ymax).astype(np.intp)
+            out[i:i + step] = 1.0 + table[iy * wp + ix].sum(axis=1, dtype=np.float64)
+        return out
 
     def sample_free_poses(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """(n, 3) poses uniform over the free cells and uniform in heading (AMCL's
