@@ -1130,6 +1130,12 @@ class AmclSection(_Section):
     beams fit the map for ``lost_updates`` updates (0 = off)."""
     lost_updates: Annotated[int, Field(ge=1)] = 3
     fit_distance_m: PosFloat = 0.2
+    lost_likelihood_ratio: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    """Not in Nav2: lost when the short-term average of the expected per-beam
+    likelihood falls below this share of its long-term average for ``lost_updates``
+    updates (0 = off; :mod:`apfnav.localization.divergence`)."""
+    lost_alpha_slow: Annotated[float, Field(gt=0, le=1)] = 0.05
+    lost_alpha_fast: Annotated[float, Field(gt=0, le=1)] = 0.5
     scan_height: Annotated[int, Field(ge=1, le=480)] = 10
     """depthimage_to_laserscan: image rows per column (TurtleBot: 10)."""
     scan_range_min_m: PosFloat = 0.45
@@ -1151,6 +1157,9 @@ class AmclSection(_Section):
         if self.min_particles > self.max_particles:
             raise ValueError(f"min_particles ({self.min_particles}) must be <= "
                              f"max_particles ({self.max_particles})")
+        if not self.lost_alpha_slow < self.lost_alpha_fast:
+            raise ValueError(f"lost_alpha_slow ({self.lost_alpha_slow}) must be < "
+                             f"lost_alpha_fast ({self.lost_alpha_fast})")
         return self
 
     def params(self):
@@ -1169,6 +1178,22 @@ class KidnapSection(_Section):
     yaw_deg: float = 0.0
 
 
+class RelocalizeSection(_Section):
+    """The "lost" behaviour: when the filter declares itself lost (``amcl.lost_*``) the
+    robot stops, turns on the spot while the global search runs, and resumes once the
+    filter has converged (docs/localization.md)."""
+
+    enabled: bool = True
+    omega_rad_s: PosFloat = 0.5
+    """Turn rate on the spot (rad/s)."""
+    min_turn_rad: NonNegFloat = 2.0 * math.pi
+    """Turn at least this far (rad) before accepting a convergence (see all around)."""
+    converged_updates: Annotated[int, Field(ge=1)] = 3
+    """Filter updates in a row that must be converged."""
+    timeout_s: PosFloat = 60.0
+    """Give up turning after this long and drive on the filter's best estimate."""
+
+
 class LocalizationSection(_Section):
     """Where the robot's pose comes from (docs/localization.md).
 
@@ -1179,6 +1204,7 @@ class LocalizationSection(_Section):
     kind: Literal["odometry", "amcl", "auto"] = "odometry"
     amcl: AmclSection = Field(default_factory=AmclSection)
     kidnap: KidnapSection = Field(default_factory=KidnapSection)
+    relocalize: RelocalizeSection = Field(default_factory=RelocalizeSection)
 
 
 # --------------------------------------------------------------------------- root

@@ -25,6 +25,11 @@ class SessionTrace:
     goals_xy: list[tuple[float, float]] = field(default_factory=list)
     true_path: list[tuple[float, float]] = field(default_factory=list)
     odom_path: list[tuple[float, float]] = field(default_factory=list)
+    """The pose the robot used, or with a localizer its dead reckoning."""
+    loc_path: list[tuple[float, float]] = field(default_factory=list)
+    """With a localizer: the localized pose the robot used (map frame)."""
+    relocalized: list[tuple[float, float]] = field(default_factory=list)
+    """True positions where the robot resumed after being lost."""
     plans: list[np.ndarray] = field(default_factory=list)
     midpoints: list[tuple[float, float]] = field(default_factory=list)
     tracks: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
@@ -69,10 +74,26 @@ def plot_session(trace: SessionTrace, path: Path, title: str = "") -> None:
                     label="tracks" if k == 0 else None)
     if trace.odom_path:
         a = np.asarray(trace.odom_path)
-        ax.plot(a[:, 0], a[:, 1], "--", color="tab:green", lw=1.0, label="odometry")
+        ax.plot(a[:, 0], a[:, 1], "--", color="tab:green", lw=1.0,
+                label="odometry (dead reckoning)" if trace.loc_path else "odometry")
     if trace.true_path:
         a = np.asarray(trace.true_path)
         ax.plot(a[:, 0], a[:, 1], "-", color="black", lw=1.6, label="driven (truth)")
+    if trace.loc_path:
+        a = np.asarray(trace.loc_path)
+        ax.plot(a[:, 0], a[:, 1], "-", color="tab:orange", lw=1.0, alpha=0.9,
+                label="localized (amcl)")
+        for path, mark, name in ((trace.true_path, "o", "true"), (trace.odom_path, "s",
+                                                                   "odometry"),
+                                 (trace.loc_path, "^", "localized")):
+            if path:     # the end poses, where the three estimates part
+                ax.plot(*path[-1], mark, ms=6, mfc="none", mew=1.3,
+                        color={"true": "black", "odometry": "tab:green",
+                               "localized": "tab:orange"}[name], label=f"end ({name})")
+    if trace.relocalized:
+        a = np.asarray(trace.relocalized)
+        ax.plot(a[:, 0], a[:, 1], "P", color="tab:cyan", mec="black", ms=10,
+                label="relocalized (resumed)")
     if trace.predicted:
         a = np.asarray(trace.predicted)
         ax.plot(a[:, 0], a[:, 1], "x", color="red", ms=6, mew=1.5,

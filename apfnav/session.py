@@ -315,19 +315,24 @@ class Session:
         with timer.phase("sense"):
             tick = s.localize.run(tick)
             s.localize.errors.add(world_now.pose, s.localize.odom_pose, s.localize.pose)
+            if s.localize.relocalized:      # found again after being lost: a new plan
+                s.plan.state.invalidate()
+                s.plan.state.force = True
             perception = s.sense.run(tick)
             scan = s.lidar.run(tick)
         with timer.phase("track"):
             tracking = s.track.run(tick, perception)
             if scan is not None:
                 tracking = s.track.run(tick, scan)
+        lost = s.localize.lost          # the pose is wrong: mark nothing with it
         if perception is not None:
             with timer.phase("costmap"):
-                s.map.run(perception, tracking)
+                if not lost:
+                    s.map.run(perception, tracking)
             with timer.phase("anticipate"):
                 s.anticipate.observe(tick, perception)
                 s.safety.observe(tick, perception)
-        if scan is not None:
+        if scan is not None and not lost:
             with timer.phase("costmap"):
                 s.map.run(scan, tracking)
             s.safety.observe(tick, scan)
@@ -346,7 +351,11 @@ class Session:
                                         or s.anticipate.walker_near(
                                             tick, [t for t in tracking.tracks
                                                    if not is_static(t, parts.tracker.params)]))
-            command = s.recovery.run(tick, plan, goal, command)
+            if lost:    # relocalizing: turn on the spot; no progress is expected meanwhile
+                command = s.localize.steer(tick, command)
+                s.recovery.progress.reset(tick.t_s, tick.pose3)
+            else:
+                command = s.recovery.run(tick, plan, goal, command)
         with timer.phase("safety"):
             command = s.safety.run(tick, command)
         timer.end_tick()
@@ -354,6 +363,11 @@ class Session:
         if prediction is not None:
             truth.trace.predicted.append(tuple(prediction.point_m))
         truth.record(world_now, tick.pose3, tracking.tracks)
+        if s.localize.amcl is not None:     # the picture's odometry is dead reckoning
+            truth.trace.odom_path[-1] = tuple(s.localize.odom_pose[:2])
+            truth.trace.loc_path.append(tick.xy)
+            if s.localize.relocalized and world_now.pose is not None:
+                truth.trace.relocalized.append(tuple(world_now.pose[:2]))
         self._speeds.append((tick.t_s, command.v_m_s))
         log.write({**log_record(tick, command, world_now, truth.collisions, plan,
                                 s.avoid.speed_scale, tracking, prediction, goal_i,

@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 from apfnav.localization.cluster import PoseEstimate, best_cluster
+from apfnav.localization.divergence import DivergenceMonitor
 from apfnav.localization.field import LikelihoodField
 from apfnav.localization.motion import MOTION_MODELS, wrap
 from apfnav.localization.resample import kld_count, low_variance_resample, pose_bins
@@ -65,6 +66,10 @@ class AmclParams:
         estimate, stays below ``lost_beam_fit`` for ``lost_updates`` updates in a row,
         the filter declares itself lost and restarts with global localization
         (0.0 = off).
+    lost_likelihood_ratio, lost_alpha_slow, lost_alpha_fast : not in Nav2: the same
+        restart when the short-term average of the filter's expected per-beam
+        likelihood falls below ``lost_likelihood_ratio`` times its long-term average
+        for ``lost_updates`` updates (:mod:`apfnav.localization.divergence`; 0.0 = off).
     """
 
     min_particles: int = 500
@@ -92,6 +97,9 @@ class AmclParams:
     lost_beam_fit: float = 0.0
     lost_updates: int = 3
     fit_distance_m: float = 0.2
+    lost_likelihood_ratio: float = 0.0
+    lost_alpha_slow: float = 0.05
+    lost_alpha_fast: float = 0.5
 
     def __post_init__(self) -> None:
         if not (1 <= self.min_particles <= self.max_particles):
@@ -121,6 +129,12 @@ class AmclParams:
             raise ValueError(f"lost_updates must be >= 1, got {self.lost_updates}")
         if not self.fit_distance_m > 0:
             raise ValueError(f"fit_distance_m must be > 0, got {self.fit_distance_m!r}")
+        if not (0 <= self.lost_likelihood_ratio < 1):
+            raise ValueError(f"lost_likelihood_ratio must be in [0, 1), got "
+                             f"{self.lost_likelihood_ratio!r}")
+        if not (0 < self.lost_alpha_slow < self.lost_alpha_fast <= 1):
+            raise ValueError(f"need 0 < lost_alpha_slow < lost_alpha_fast <= 1, got "
+                             f"{self.lost_alpha_slow!r}, {self.lost_alpha_fast!r}")
         for name in ("recovery_alpha_slow", "recovery_alpha_fast"):
             if not (0 <= getattr(self, name) <= 1):
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
@@ -163,6 +177,13 @@ class Amcl:
         """Share of the last update's beams that end near a wall, seen from the estimate."""
         self.lost_events = 0
         """How often the filter declared itself lost and restarted globally."""
+        self.lost_reason: str | None = None
+        """Why the filter last declared itself lost (``beam_fit`` or ``likelihood``)."""
+        self.beam_likelihood = float("nan")
+        """The last update's expected per-beam likelihood ``(sum w_i p_i - 1) / B``."""
+        pr = self.params
+        self.divergence = DivergenceMonitor(pr.lost_likelihood_ratio, pr.lost_alpha_slow,
+                                            pr.lost_alpha_fast, pr.lost_updates)
         self._low_fit = 0
         self._odom_ref: np.ndarray | None = None   # odom pose at the last filter update
         self._force = True
@@ -197,6 +218,8 @@ class Amcl:
         self._odom_ref = None
         self._estimate = None
         self._low_fit = 0
+        if hasattr(self, "divergence"):
+            self.divergence.reset()
 
     # --------------------------------------------------------------- update
     def update(self, odom_xyt: np.ndarray, scan: Scan | None,
@@ -241,24 +264,27 @@ class Amcl:
         return True
 
     def _check_lost(self, scan: Scan, exclude: np.ndarray | None) -> None:
-        idx = self.usable_beams(scan, exclude)
-        if len(idx) < 10:             # too little in view to judge
-            return
-        sub = Scan(scan.ranges_m[idx], scan.angles_rad[idx], scan.range_min_m,
-                   scan.range_max_m, scan.sensor_in_base)
-        col, row = self.field.cells(sub.endpoints(self.pose))
-        inside = (col >= 0) & (col < self.field.cols) & (row >= 0) & (row < self.field.rows)
-        d = np.full(len(idx), np.inf)
-        d[inside] = self.field.distance_m[row[inside], col[inside]]
-        self.beam_fit = float(np.mean(d <= self.params.fit_distance_m))
         pr = self.params
-        if pr.lost_beam_fit <= 0:
-            return
         # only a converged filter can be lost; a global search is left to converge
-        low = self.beam_fit < pr.lost_beam_fit and self.converged
-        self._low_fit = self._low_fit + 1 if low else 0
-        if self._low_fit >= pr.lost_updates:
-            self._low_fit = 0
+        converged = self.converged
+        diverged = self.divergence.update(self.beam_likelihood, converged)
+        idx = self.usable_beams(scan, exclude)
+        low_fit = False
+        if len(idx) >= 10:             # too little in view to judge otherwise
+            sub = Scan(scan.ranges_m[idx], scan.angles_rad[idx], scan.range_min_m,
+                       scan.range_max_m, scan.sensor_in_base)
+            col, row = self.field.cells(sub.endpoints(self.pose))
+            inside = ((col >= 0) & (col < self.field.cols) & (row >= 0)
+                      & (row < self.field.rows))
+            d = np.full(len(idx), np.inf)
+            d[inside] = self.field.distance_m[row[inside], col[inside]]
+            self.beam_fit = float(np.mean(d <= pr.fit_distance_m))
+            if pr.lost_beam_fit > 0:
+                low = self.beam_fit < pr.lost_beam_fit and converged
+                self._low_fit = self._low_fit + 1 if low else 0
+                low_fit = self._low_fit >= pr.lost_updates
+        if low_fit or diverged:
+            self.lost_reason = "beam_fit" if low_fit else "likelihood"
             self.lost_events += 1
             odom_ref = self._odom_ref
             self.global_localization()
@@ -287,6 +313,7 @@ class Amcl:
                                scan.sensor_in_base)
         w = self.weights * p
         total = float(w.sum())
+        self.beam_likelihood = (total - 1.0) / len(idx) if len(idx) else float("nan")
         # w_avg: the expected measurement likelihood sum_i w_i p_i (weights normalised).
         # AMCL divides this by the sample count once more, which makes w_slow / w_fast
         # jump whenever KLD-sampling changes the count (a spurious "kidnap" when it

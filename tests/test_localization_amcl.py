@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from apfnav.localization import Amcl, AmclParams, LikelihoodField
+from apfnav.localization.divergence import DivergenceMonitor
 from apfnav.localization.scan import beams_on_movers
 from apfnav.localization.synthetic import cast_scan, kinect_angles, l_room
 
@@ -121,6 +122,41 @@ def test_kidnapping_is_detected_and_recovered_from():
     after = log[log[:, 0] >= detected + 60]
     assert len(after) > 20
     assert after[:, 2].max() < 0.10 and after[:, 3].max() < 3.0
+
+
+def test_kidnapping_is_detected_from_the_likelihood_alone():
+    # no beam-fit check: the filter's own expected per-beam likelihood collapses
+    amcl, field, rng = make_filter(1, max_particles=5000, lost_likelihood_ratio=0.5)
+    amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
+    log = []
+    for truth, _ in spin(amcl, field, rng, START.copy(), np.zeros(3), 600, kidnap_at=150,
+                         kidnap_to=np.array([5.5, 1.0, 2.0])):
+        log.append((amcl.updates, amcl.lost_events, *errors(amcl.pose, truth)))
+    log = np.array(log)
+    kidnap_update = int(150 * 0.05 / 0.2 * 1.01)
+    assert log[log[:, 0] < kidnap_update, 1].max() == 0       # no false alarm before
+    detected = log[log[:, 1] >= 1][0, 0]
+    assert detected - kidnap_update <= 6 and amcl.lost_reason == "likelihood"
+    assert log[-1, 1] == 1                                      # and none after recovery
+    after = log[log[:, 0] >= detected + 60]
+    assert after[:, 2].max() < 0.10 and after[:, 3].max() < 3.0
+
+
+def test_divergence_monitor_known_sequences():
+    m = DivergenceMonitor(0.5, alpha_slow=0.05, alpha_fast=0.5, updates=3, warmup=5)
+    assert not any(m.update(0.1, True) for _ in range(50))      # steady: never
+    assert m.fit_ratio == pytest.approx(1.0)
+    # a fall to a tenth: after k updates q_fast = 0.01 + 0.09 * 0.5^k, q_slow = 0.01 +
+    # 0.09 * 0.95^k; ratio 0.576 at k = 1, 0.356 at k = 2 (the first low update), so
+    # the third low update in a row is k = 4
+    assert [m.update(0.01, True) for _ in range(4)] == [False, False, False, True]
+    assert math.isnan(m.fit_ratio)                              # restarted
+    m2 = DivergenceMonitor(0.5, updates=3, warmup=5)
+    for _ in range(10):
+        m2.update(0.1, True)
+    assert not m2.update(0.01, True) and not m2.update(0.01, False)   # not converged
+    assert not any(m2.update(0.01, True) for _ in range(5))     # warm-up after restart
+    assert not m2.update(float("nan"), True)
 
 
 def test_beams_on_a_crowd_are_left_out():

@@ -11,6 +11,13 @@
   pose is ``T * odom`` (the localized pose), which the costmap, tracker, planner
   and controller then use.
 
+When the filter declares itself lost the stage's :class:`Relocalizer`
+(:mod:`apfnav.stages.relocalize`) takes over: :attr:`LocalizeStage.lost` is True, the
+session turns the robot on the spot with :meth:`LocalizeStage.steer` and stops
+marking the costmap; when the filter has converged again the correction is taken,
+the costmap's sensed evidence cleared and :attr:`LocalizeStage.relocalized` asks the
+session for a replan.
+
 The stage never reads ground truth. :class:`LocalizationErrors` (fed by the
 session with the true pose, for the summary only) and :class:`Kidnap` (which
 teleports the simulated robot, the way a test moves a real one) sit beside it.
@@ -30,10 +37,12 @@ from apfnav.localization.amcl import compose
 from apfnav.localization.scan import beams_on_movers
 from apfnav.robot.camera import DepthCamera, DepthFrame
 from apfnav.robot.odometry import Pose2D
-from apfnav.stages.types import Tick
+from apfnav.stages.relocalize import RelocalizeParams, Relocalizer
+from apfnav.stages.types import Command, Tick
 
 if TYPE_CHECKING:
     from apfnav.config import ExperimentConfig
+    from apfnav.nav.costmap import Costmap
     from apfnav.robot.sim_world import SimWorld
     from apfnav.tracking.tracker import MultiTargetTracker
 
@@ -76,12 +85,16 @@ class LocalizeStage:
     tracker : the tracker whose confirmed tracks' beams are masked.
     scan_height, scan_range_min_m, range_max_m : the scan from depth.
     mover_margin_m : added to a track's radius for the mask (m).
+    relocalizer : the lost behaviour (default: enabled with its defaults).
+    costmap : the costmap whose sensed evidence is cleared after a relocalization.
     """
 
     def __init__(self, camera: DepthCamera | None, relay: FrameRelay | None,
                  amcl: Amcl | None, tracker: MultiTargetTracker | None = None, *,
                  scan_height: int = 10, scan_range_min_m: float = 0.45,
-                 range_max_m: float = 4.0, mover_margin_m: float = 0.15) -> None:
+                 range_max_m: float = 4.0, mover_margin_m: float = 0.15,
+                 relocalizer: Relocalizer | None = None,
+                 costmap: Costmap | None = None) -> None:
         self.camera = camera
         self.relay = relay
         self.amcl = amcl
@@ -98,20 +111,39 @@ class LocalizeStage:
         """The localized pose of the latest tick."""
         self.masked_beams = 0
         self.errors = LocalizationErrors()
+        self.relocalizer = relocalizer if relocalizer is not None else Relocalizer()
+        self.costmap = costmap
+        self.relocalized = False
+        """True on the tick the robot resumed after being lost (the session replans)."""
+        self._lost_seen = 0
+        self._updated = False
 
     @property
     def kind(self) -> str:
         return "odometry" if self.amcl is None else "amcl"
 
+    @property
+    def lost(self) -> bool:
+        """True while the lost behaviour runs (turning on the spot)."""
+        return self.relocalizer.lost
+
+    def steer(self, tick: Tick, command: Command) -> Command:
+        """The command while lost (turn on the spot), else ``command`` unchanged."""
+        return self.relocalizer.command() if self.lost else command
+
     def run(self, tick: Tick) -> Tick:
         odom = np.array(tick.pose3)
         self.odom_pose = odom
+        self.relocalized = False
+        self._updated = False
         if self.amcl is not None and self.camera is not None:
             frame = self.camera.read()
             if self.relay is not None:
                 self.relay.hold(frame)
             if frame is not None:
                 self._update(odom, frame)
+        if self.amcl is not None:
+            self._lost_behaviour(tick.t_s, odom)
         self.pose = compose(self.map_to_odom, odom)
         if self.amcl is None:
             return tick
@@ -133,13 +165,35 @@ class LocalizeStage:
         # a filter that is not converged (a global search after a kidnap, a wide initial
         # cloud) keeps the last correction: its estimate would jump between hypotheses
         # and write them into the costmap
-        if self.amcl.update(odom, scan, exclude) and self.amcl.converged:
+        self._updated = self.amcl.update(odom, scan, exclude)
+        if self._updated and self.amcl.converged and not self.lost \
+                and self.amcl.lost_events == self._lost_seen:
             self.map_to_odom = self.amcl.map_to_odom(odom)
+
+    def _lost_behaviour(self, t_s: float, odom: np.ndarray) -> None:
+        amcl, rel = self.amcl, self.relocalizer
+        if amcl.lost_events > self._lost_seen:
+            self._lost_seen = amcl.lost_events
+            if not rel.lost:
+                rel.start(t_s, float(odom[2]), amcl.lost_reason)
+        if rel.step(t_s, float(odom[2]), self._updated, self._updated and amcl.converged):
+            # the estimate of the filter's last update, carried to this tick's odometry
+            ref = amcl.odom_reference
+            T = amcl.map_to_odom(ref if ref is not None else odom)
+            self.map_to_odom = T
+            if self.costmap is not None:
+                self.costmap.reset()   # evidence marked with the wrong pose; prior stays
+            self.relocalized = True
 
     def log_fields(self) -> dict[str, Any]:
         """Extra ``log.jsonl`` fields: the odometry and the localized pose."""
-        return {"pose_odom": [float(v) for v in self.odom_pose],
-                "pose_loc": [float(v) for v in self.pose]}
+        out: dict[str, Any] = {"pose_odom": [float(v) for v in self.odom_pose],
+                               "pose_loc": [float(v) for v in self.pose]}
+        if self.amcl is not None:
+            out["loc_lost"] = self.lost
+            if self.relocalized:
+                out["loc_relocalized"] = self.relocalizer.events[-1]
+        return out
 
     def summary(self) -> dict[str, Any]:
         """``summary.json`` fields: the error statistics and the filter's counters."""
@@ -149,6 +203,7 @@ class LocalizeStage:
             out["localization_lost_events"] = self.amcl.lost_events
             out["localization_particles"] = self.amcl.n_particles
             out["localization_masked_beams"] = self.masked_beams
+            out.update(self.relocalizer.summary())
         return out
 
 
@@ -261,10 +316,16 @@ def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
         amcl.set_initial_pose(x0, [a.initial_cov_xx, a.initial_cov_yy, a.initial_cov_aa])
     relay = FrameRelay(parts.camera)
     sense.camera = relay
+    r = lc.relocalize
+    relocalizer = Relocalizer(RelocalizeParams(
+        enabled=r.enabled, omega_rad_s=min(r.omega_rad_s, cfg.nav.max_omega_rad_s),
+        min_turn_rad=r.min_turn_rad, converged_updates=r.converged_updates,
+        timeout_s=r.timeout_s))
     stage = LocalizeStage(parts.camera, relay, amcl, parts.tracker,
                           scan_height=a.scan_height, scan_range_min_m=a.scan_range_min_m,
                           range_max_m=cfg.robot.kinect.range_max_m,
-                          mover_margin_m=a.mover_margin_m)
+                          mover_margin_m=a.mover_margin_m, relocalizer=relocalizer,
+                          costmap=parts.costmap)
     # until the first update the estimate is the initial pose: T = x0 * odom0^-1
     odom0 = np.array([start.xy_m[0], start.xy_m[1], start.yaw_rad])
     stage.map_to_odom = _relative(amcl.pose if not a.global_localization else odom0, odom0)
