@@ -1190,6 +1190,8 @@ class RelocalizeSection(_Section):
     """Turn at least this far (rad) before accepting a convergence (see all around)."""
     converged_updates: Annotated[int, Field(ge=1)] = 3
     """Filter updates in a row that must be converged."""
+    min_cluster_weight: Annotated[float, Field(gt=0, le=1)] = 0.9
+    """...with the heaviest particle cluster holding at least this share of the weight."""
     timeout_s: PosFloat = 60.0
     """Give up turning after this long and drive on the filter's best estimate."""
 

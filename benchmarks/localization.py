@@ -6,7 +6,8 @@ kidnap recovery and the filter's update time.
 * ``update_ms_500``, ``update_ms_2000``: one filter update (motion model, 60-beam
   likelihood field, low-variance + KLD resampling, cluster estimate) with 500 and
   2000 particles (KLD bounds pinned so the count stays), median (and ``_min``) of 30,
-  in the
+  wall clock, and ``update_cpu_ms_*`` the median thread CPU time (what the update
+  costs when the shared machine's other jobs are not counted), in the
   synthetic non-symmetric room of :mod:`apfnav.localization.synthetic`.
 * ``converge_updates``, ``converge_s``: updates (and seconds of turning on the spot
   at 0.5 rad/s) until the estimate stays within 10 cm / 3 deg, from a 0.5 m /
@@ -55,21 +56,23 @@ def _err(est: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     return math.hypot(est[0] - truth[0], est[1] - truth[1]), abs(math.degrees(d))
 
 
-def update_ms(n: int, repeats: int = 30) -> tuple[float, float]:
+def update_ms(n: int, repeats: int = 30) -> tuple[float, float, float]:
     amcl, field, rng = _filter(0, min_particles=n, max_particles=n)
     amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
-    times = []
+    times, cpu = [], []
     odom = np.zeros(3)
     truth = START.copy()
     for _ in range(repeats):
         truth = truth + [0.0, 0.0, 0.25]
         odom = odom + [0.0, 0.0, 0.25]
         scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         amcl.update(odom, scan)
         _ = amcl.pose
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3), float(np.min(times) * 1e3)
+        cpu.append(time.thread_time() - c0)
+    return (float(np.median(times) * 1e3), float(np.min(times) * 1e3),
+            float(np.median(cpu) * 1e3))
 
 
 def _spin(amcl, field, rng, steps, kidnap_at=None, kidnap_to=None):
@@ -171,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
                  "quick": args.quick}
     for n in (500, 2000):
         # the minimum is the better estimate of the cost on a shared machine
-        res[f"update_ms_{n}"], res[f"update_ms_{n}_min"] = update_ms(n)
+        res[f"update_ms_{n}"], res[f"update_ms_{n}_min"], res[f"update_cpu_ms_{n}"] = \
+            update_ms(n)
     res.update(convergence([1, 2] if args.quick else [1, 2, 3, 4, 5]))
     res.update(kidnap())
     if not args.no_patrol:

@@ -46,7 +46,7 @@ def test_default_is_odometry_and_amcl_without_a_prior_map_is_refused(tmp_path, c
 
 
 def test_bad_localization_values_exit_2(tmp_path, capsys):
-    for bad, key in (("localization.amcl.min_particles=6000", "min_particles"),
+    for bad, key in (("localization.amcl.min_particles=30000", "min_particles"),
                      ("localization.amcl.max_particles=0", "max_particles"),
                      ("localization.kidnap.at_s=5", None)):
         over = [bad, "localization.kidnap.xy_m=[40.0, 2.0]"] if key is None else [bad]
@@ -55,3 +55,28 @@ def test_bad_localization_values_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err
         assert rc == 2, err
         assert (key or "localization.kidnap.xy_m") in err
+
+
+@pytest.mark.slow
+def test_kidnapped_robot_stops_relocalizes_and_reaches_its_goal(tmp_path):
+    # configs/kidnapped.yaml cut to its first goal: teleported at 40 s from the corridor
+    # into the south-east room, the robot must notice, turn on the spot until the
+    # filter has found it again, then drive out of the room to the corridor's east end
+    cfg = load_config(CONFIGS / "kidnapped.yaml", [
+        *SMALL, "session.goals_xy_m=[[13.2, 5.0]]", "session.timeout_s=150"])
+    s = Session(cfg, tmp_path, progress=False).run().summary
+    assert s["reached_goal"] and s["collisions"] == 0, s["end_reason"]
+    assert s["localization_lost_events"] >= 1 and s["localization_recoveries"] >= 1
+    ev = s["localization_recovery_events"][0]
+    assert 40.0 < ev["t_lost_s"] < 50.0 and ev["converged"]
+    assert ev["turn_rad"] >= 2 * 3.14159 and not s["localization_lost_at_end"]
+    rows = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    lost = [r for r in rows if r.get("loc_lost")]
+    assert lost and all(r["cmd"][0] == 0.0 for r in lost)      # stopped, turning
+    assert sum(1 for r in rows if "loc_relocalized" in r) == len(
+        s["localization_recovery_events"])
+    end = rows[-1]
+    err = ((end["pose_loc"][0] - end["pose_true"][0]) ** 2
+           + (end["pose_loc"][1] - end["pose_true"][1]) ** 2) ** 0.5
+    assert err < 0.15
+    assert (tmp_path / "session.png").exists()

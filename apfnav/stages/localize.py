@@ -176,7 +176,9 @@ class LocalizeStage:
             self._lost_seen = amcl.lost_events
             if not rel.lost:
                 rel.start(t_s, float(odom[2]), amcl.lost_reason)
-        if rel.step(t_s, float(odom[2]), self._updated, self._updated and amcl.converged):
+        sure = (self._updated and rel.lost and amcl.converged
+                and amcl.estimate.weight >= rel.params.min_cluster_weight)
+        if rel.step(t_s, float(odom[2]), self._updated, sure):
             # the estimate of the filter's last update, carried to this tick's odometry
             ref = amcl.odom_reference
             T = amcl.map_to_odom(ref if ref is not None else odom)
@@ -191,6 +193,12 @@ class LocalizeStage:
                                "pose_loc": [float(v) for v in self.pose]}
         if self.amcl is not None:
             out["loc_lost"] = self.lost
+            est = self.amcl.estimate
+            out["loc_cluster_weight"] = round(est.weight, 4)
+            out["loc_clusters"] = est.clusters
+            out["loc_particles"] = self.amcl.n_particles
+            if self.lost:   # the filter's own estimate (not yet used by the robot)
+                out["loc_estimate"] = [round(float(v), 4) for v in est.mean]
             if self.relocalized:
                 out["loc_relocalized"] = self.relocalizer.events[-1]
         return out
@@ -320,7 +328,7 @@ def make_localize_stage(cfg: ExperimentConfig, parts: Any, sense: Any,
     relocalizer = Relocalizer(RelocalizeParams(
         enabled=r.enabled, omega_rad_s=min(r.omega_rad_s, cfg.nav.max_omega_rad_s),
         min_turn_rad=r.min_turn_rad, converged_updates=r.converged_updates,
-        timeout_s=r.timeout_s))
+        min_cluster_weight=r.min_cluster_weight, timeout_s=r.timeout_s))
     stage = LocalizeStage(parts.camera, relay, amcl, parts.tracker,
                           scan_height=a.scan_height, scan_range_min_m=a.scan_range_min_m,
                           range_max_m=cfg.robot.kinect.range_max_m,

@@ -12,8 +12,10 @@ existed: 42 contacts). So while lost the robot:
 1. stops and turns on the spot at ``omega_rad_s`` (a full turn shows the Kinect's
    57 degree, 4 m view all around; rotating in place is what odometry does best);
 2. accepts the filter's estimate once it has turned at least ``min_turn_rad`` and
-   the filter was converged (:attr:`Amcl.converged`) on ``converged_updates``
-   filter updates in a row;
+   the filter was converged (:attr:`Amcl.converged`, and its heaviest cluster
+   holding at least ``min_cluster_weight`` of the weight: a global search may keep a
+   second hypothesis alive for a while) on ``converged_updates`` filter updates in a
+   row;
 3. then takes the new ``map -> odom`` correction, clears the costmap's sensed
    evidence (marked with the wrong pose; the prior map stays) and asks for a
    replan. After ``timeout_s`` it resumes on the filter's best estimate anyway
@@ -40,6 +42,7 @@ class RelocalizeParams:
     omega_rad_s: float = 0.5
     min_turn_rad: float = 2.0 * math.pi
     converged_updates: int = 3
+    min_cluster_weight: float = 0.9
     timeout_s: float = 60.0
 
 
