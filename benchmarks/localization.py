@@ -12,7 +12,8 @@ kidnap recovery and the filter's update time.
 * ``converge_updates``, ``converge_s``: updates (and seconds of turning on the spot
   at 0.5 rad/s) until the estimate stays within 10 cm / 3 deg, from a 0.5 m /
   20 deg initial error (Kinect-tuned parameters of docs/localization.md).
-* ``kidnap_detect_updates``, ``kidnap_recover_updates``: after a 4 m teleport.
+* ``kidnap_detect_updates``, ``kidnap_recover_updates``: after a 4 m teleport
+  (beam-fit check; ``_likelihood``: the likelihood-ratio check instead).
 * The long patrol (``configs/long_patrol.yaml``; ``--quick``: its first 4 goals,
   Kinect at 160x120): ``odom_error_m_p95`` (odometry only), ``gyro_odom_error_m_p95``
   (gyro-fused heading), ``amcl_error_m_mean``, ``amcl_error_m_p95``,
@@ -110,17 +111,22 @@ def convergence(seeds: list[int]) -> dict:
             "converge_failures": len(ups) - len(good)}
 
 
-def kidnap() -> dict:
-    amcl, field, rng = _filter(1, max_particles=5000, lost_beam_fit=0.5,
-                               recovery_alpha_slow=0.001, recovery_alpha_fast=0.1)
+def kidnap(check: str = "beam_fit") -> dict:
+    """Kidnap detection and recovery with the beam-fit check (``lost_beam_fit: 0.5``)
+    or the likelihood check (``lost_likelihood_ratio: 0.5``, keys ``*_likelihood``)."""
+    lost_kw = ({"lost_beam_fit": 0.5} if check == "beam_fit"
+               else {"lost_likelihood_ratio": 0.5})
+    amcl, field, rng = _filter(1, max_particles=5000, recovery_alpha_slow=0.001,
+                               recovery_alpha_fast=0.1, **lost_kw)
     amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
     log = _spin(amcl, field, rng, 600, kidnap_at=150, kidnap_to=np.array([5.5, 1.0, 2.0]))
     at = int(150 * 0.0505 / 0.2)
     lost = log[log[:, 1] >= 1]
     det = int(lost[0, 0]) if len(lost) else None
     rec = _settled(log, after=at + 1)
-    return {"kidnap_detect_updates": None if det is None else det - at,
-            "kidnap_recover_updates": None if rec is None else rec - at}
+    sfx = "" if check == "beam_fit" else "_likelihood"
+    return {f"kidnap_detect_updates{sfx}": None if det is None else det - at,
+            f"kidnap_recover_updates{sfx}": None if rec is None else rec - at}
 
 
 def patrol(quick: bool) -> dict:
@@ -178,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             update_ms(n)
     res.update(convergence([1, 2] if args.quick else [1, 2, 3, 4, 5]))
     res.update(kidnap())
+    res.update(kidnap("likelihood"))
     if not args.no_patrol:
         res.update(patrol(args.quick))
     width = max(len(k) for k in res)
