@@ -83,11 +83,11 @@ def plot_session(trace: SessionTrace, path: Path, title: str = "") -> None:
         a = np.asarray(trace.loc_path)
         ax.plot(a[:, 0], a[:, 1], "-", color="tab:orange", lw=1.0, alpha=0.9,
                 label="localized (amcl)")
-        for path, mark, name in ((trace.true_path, "o", "true"), (trace.odom_path, "s",
-                                                                   "odometry"),
-                                 (trace.loc_path, "^", "localized")):
-            if path:     # the end poses, where the three estimates part
-                ax.plot(*path[-1], mark, ms=6, mfc="none", mew=1.3,
+        for xy, mark, name in ((trace.true_path, "o", "true"), (trace.odom_path, "s",
+                                                                 "odometry"),
+                               (trace.loc_path, "^", "localized")):
+            if xy:       # the end poses, where the three estimates part
+                ax.plot(*xy[-1], mark, ms=6, mfc="none", mew=1.3,
                         color={"true": "black", "odometry": "tab:green",
                                "localized": "tab:orange"}[name], label=f"end ({name})")
     if trace.relocalized:

@@ -80,3 +80,36 @@ def test_kidnapped_robot_stops_relocalizes_and_reaches_its_goal(tmp_path):
            + (end["pose_loc"][1] - end["pose_true"][1]) ** 2) ** 0.5
     assert err < 0.15
     assert (tmp_path / "session.png").exists()
+
+
+def test_session_picture_draws_true_odometry_and_localized_paths(tmp_path):
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from apfnav.nav.grid import GridMap
+
+    from apfnav import plots
+
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[0, :] = occ[-1, :] = True
+    trace = plots.SessionTrace(static_grid=GridMap(occ, 0.1), start_xy=(0.5, 0.5),
+                               true_path=[(0.5, 0.5), (3.0, 2.0)],
+                               odom_path=[(0.5, 0.5), (3.4, 2.3)],
+                               loc_path=[(0.5, 0.5), (3.02, 1.98)],
+                               relocalized=[(2.0, 1.5)])
+    drawn: list[str] = []
+    real_savefig = plt.Figure.savefig
+
+    def keep_labels(fig, *a, **k):
+        drawn.extend(t.get_text() for t in fig.axes[0].get_legend().get_texts())
+        return real_savefig(fig, *a, **k)
+
+    plt.Figure.savefig = keep_labels
+    try:
+        plots.plot_session(trace, tmp_path / "session.png")
+    finally:
+        plt.Figure.savefig = real_savefig
+    assert (tmp_path / "session.png").stat().st_size > 10000
+    for label in ("driven (truth)", "odometry (dead reckoning)", "localized (amcl)",
+                  "end (true)", "end (odometry)", "end (localized)",
+                  "relocalized (resumed)"):
+        assert label in drawn
