@@ -12,7 +12,9 @@
 # stand at a different place in each room. On the original floor the six rooms are
 # copies of one another (translated, or turned by 180 degrees), so no scan taken
 # inside a room can tell which room it is: a global search there converges to any
-# of six equally good answers. Real offices differ from room to room; this one does.
+# of six equally good answers. Real offices differ from room to room; this one does,
+# and the room the robot is put down in has a second pillar no other room has (the
+# cabinet alone, 0.6 m from where another room has it, was once mistaken).
 name: kidnapped
 world:
   size_m: [14.0, 10.0]
@@ -49,6 +51,7 @@ world:
     - {center_m: [5.12, 6.2], radius_m: 0.2, height_m: 0.75}
     - {center_m: [13.55, 3.8], radius_m: 0.2, height_m: 0.75}
     - {center_m: [9.78, 6.2], radius_m: 0.2, height_m: 0.75}
+    - {center_m: [12.7, 1.2], radius_m: 0.2, height_m: 0.75}   # only this room has it
   knowledge: known
 nav:
   max_speed_m_s: 0.5
