@@ -13,8 +13,9 @@
 # copies of one another (translated, or turned by 180 degrees), so no scan taken
 # inside a room can tell which room it is: a global search there converges to any
 # of six equally good answers. Real offices differ from room to room; this one does,
-# and the room the robot is put down in has a second pillar no other room has (the
-# cabinet alone, 0.6 m from where another room has it, was once mistaken).
+# and the room the robot is put down in has a second pillar no other room has; the
+# north-west room, the south-east one turned by 180 degrees, has no cabinet (with
+# cabinets 0.2 m apart the search converged on the wrong one of the two).
 name: kidnapped
 world:
   size_m: [14.0, 10.0]
@@ -35,11 +36,10 @@ world:
     - {center_m: [2.335, 0.45], size_m: [1.4, 0.7, 0.75]}
     - {center_m: [0.4, 2.4], size_m: [0.5, 1, 1.8]}     # 2.4 m from the outer wall
     - {center_m: [2.335, 9.55], size_m: [1.4, 0.7, 0.75]}
-    - {center_m: [4.27, 7.2], size_m: [0.5, 1, 1.8]}    # 2.8 m
     - {center_m: [7, 0.45], size_m: [1.4, 0.7, 0.75]}
     - {center_m: [5.07, 1.6], size_m: [0.5, 1, 1.8]}    # 1.6 m
     - {center_m: [7, 9.55], size_m: [1.4, 0.7, 0.75]}
-    - {center_m: [8.93, 8.0], size_m: [0.5, 1, 1.8]}    # 2.0 m
+    - {center_m: [8.93, 7.4], size_m: [0.5, 1, 1.8]}    # 2.6 m
     - {center_m: [11.665, 0.45], size_m: [1.4, 0.7, 0.75]}
     - {center_m: [9.73, 3.0], size_m: [0.5, 1, 1.8]}    # 3.0 m
     - {center_m: [11.665, 9.55], size_m: [1.4, 0.7, 0.75]}
