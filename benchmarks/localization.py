@@ -6,12 +6,14 @@ kidnap recovery and the filter's update time.
 * ``update_ms_500``, ``update_ms_2000``: one filter update (motion model, 60-beam
   likelihood field, low-variance + KLD resampling, cluster estimate) with 500 and
   2000 particles (KLD bounds pinned so the count stays), median (and ``_min``) of 30,
-  in the
+  wall clock, and ``update_cpu_ms_*`` the median thread CPU time (what the update
+  costs when the shared machine's other jobs are not counted), in the
   synthetic non-symmetric room of :mod:`apfnav.localization.synthetic`.
 * ``converge_updates``, ``converge_s``: updates (and seconds of turning on the spot
   at 0.5 rad/s) until the estimate stays within 10 cm / 3 deg, from a 0.5 m /
   20 deg initial error (Kinect-tuned parameters of docs/localization.md).
-* ``kidnap_detect_updates``, ``kidnap_recover_updates``: after a 4 m teleport.
+* ``kidnap_detect_updates``, ``kidnap_recover_updates``: after a 4 m teleport
+  (beam-fit check; ``_likelihood``: the likelihood-ratio check instead).
 * The long patrol (``configs/long_patrol.yaml``; ``--quick``: its first 4 goals,
   Kinect at 160x120): ``odom_error_m_p95`` (odometry only), ``gyro_odom_error_m_p95``
   (gyro-fused heading), ``amcl_error_m_mean``, ``amcl_error_m_p95``,
@@ -40,21 +42,23 @@ from apfnav.localization.synthetic import pose_error as _err  # noqa: E402
 from apfnav.localization.synthetic import room_filter as _filter  # noqa: E402
 
 
-def update_ms(n: int, repeats: int = 30) -> tuple[float, float]:
+def update_ms(n: int, repeats: int = 30) -> tuple[float, float, float]:
     amcl, field, rng = _filter(0, min_particles=n, max_particles=n)
     amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
-    times = []
+    times, cpu = [], []
     odom = np.zeros(3)
     truth = START.copy()
     for _ in range(repeats):
         truth = truth + [0.0, 0.0, 0.25]
         odom = odom + [0.0, 0.0, 0.25]
         scan = cast_scan(field, truth, kinect_angles(160), noise_m=0.01, rng=rng)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         amcl.update(odom, scan)
         _ = amcl.pose
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3), float(np.min(times) * 1e3)
+        cpu.append(time.thread_time() - c0)
+    return (float(np.median(times) * 1e3), float(np.min(times) * 1e3),
+            float(np.median(cpu) * 1e3))
 
 
 def _spin(amcl, field, rng, steps, kidnap_at=None, kidnap_to=None):
@@ -92,17 +96,22 @@ def convergence(seeds: list[int]) -> dict:
             "converge_failures": len(ups) - len(good)}
 
 
-def kidnap() -> dict:
-    amcl, field, rng = _filter(1, max_particles=5000, lost_beam_fit=0.5,
-                               recovery_alpha_slow=0.001, recovery_alpha_fast=0.1)
+def kidnap(check: str = "beam_fit") -> dict:
+    """Kidnap detection and recovery with the beam-fit check (``lost_beam_fit: 0.5``)
+    or the likelihood check (``lost_likelihood_ratio: 0.5``, keys ``*_likelihood``)."""
+    lost_kw = ({"lost_beam_fit": 0.5} if check == "beam_fit"
+               else {"lost_likelihood_ratio": 0.5})
+    amcl, field, rng = _filter(1, max_particles=5000, recovery_alpha_slow=0.001,
+                               recovery_alpha_fast=0.1, **lost_kw)
     amcl.set_initial_pose(START, [0.01, 0.01, 0.003])
     log = _spin(amcl, field, rng, 600, kidnap_at=150, kidnap_to=np.array([5.5, 1.0, 2.0]))
     at = int(150 * 0.0505 / 0.2)
     lost = log[log[:, 1] >= 1]
     det = int(lost[0, 0]) if len(lost) else None
     rec = _settled(log, after=at + 1)
-    return {"kidnap_detect_updates": None if det is None else det - at,
-            "kidnap_recover_updates": None if rec is None else rec - at}
+    sfx = "" if check == "beam_fit" else "_likelihood"
+    return {f"kidnap_detect_updates{sfx}": None if det is None else det - at,
+            f"kidnap_recover_updates{sfx}": None if rec is None else rec - at}
 
 
 def patrol(quick: bool) -> dict:
@@ -156,9 +165,11 @@ def main(argv: list[str] | None = None) -> int:
                  "quick": args.quick}
     for n in (500, 2000):
         # the minimum is the better estimate of the cost on a shared machine
-        res[f"update_ms_{n}"], res[f"update_ms_{n}_min"] = update_ms(n)
+        res[f"update_ms_{n}"], res[f"update_ms_{n}_min"], res[f"update_cpu_ms_{n}"] = \
+            update_ms(n)
     res.update(convergence([1, 2] if args.quick else [1, 2, 3, 4, 5]))
     res.update(kidnap())
+    res.update(kidnap("likelihood"))
     if not args.no_patrol:
         res.update(patrol(args.quick))
     width = max(len(k) for k in res)
