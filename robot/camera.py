@@ -77,7 +77,6 @@ def planar_pose_matrix(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0)
                        np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
 
 
-@dataclass(frozen=True)
 class DepthFrame:
     """One depth image.
 
@@ -89,12 +88,54 @@ class DepthFrame:
     camera_in_base: 4x4 transform of the optical frame in the robot base frame
         (the mount; fixed). Compose with the base pose (odometry or ground
         truth) to get the camera in the world: ``T_world_cam = T_world_base @ camera_in_base``.
+
+    A camera may hand over the image lazily: ``block_fn(rows, cols)`` returns
+    ``depth_m[rows, cols]`` (two slices) computing only that block, and
+    :attr:`depth_m` is then ``block_fn(slice(None), slice(None))``, computed on
+    first use and kept. :meth:`block` and :meth:`points` use ``block_fn`` while the
+    full image has not been computed: the simulated Kinect renders and adds noise
+    only to the pixels a strided consumer reads, with the same values.
     """
 
-    stamp_s: float
-    depth_m: np.ndarray
-    intrinsics: CameraIntrinsics
-    camera_in_base: np.ndarray
+    __slots__ = ("stamp_s", "intrinsics", "camera_in_base", "_depth", "_block_fn")
+
+    def __init__(self, stamp_s: float, depth_m: np.ndarray | None = None,
+                 intrinsics: CameraIntrinsics | None = None,
+                 camera_in_base: np.ndarray | None = None, *,
+                 block_fn: Callable[[slice, slice], np.ndarray] | None = None) -> None:
+        if depth_m is None and block_fn is None:
+            raise ValueError("DepthFrame needs depth_m or block_fn")
+        if intrinsics is None or camera_in_base is None:
+            raise ValueError("DepthFrame needs intrinsics and camera_in_base")
+        self.stamp_s = stamp_s
+        self.intrinsics = intrinsics
+        self.camera_in_base = camera_in_base
+        self._depth = depth_m
+        self._block_fn = block_fn
+
+    @property
+    def depth_m(self) -> np.ndarray:
+        if self._depth is None:
+            self._depth = self._block_fn(slice(None), slice(None))
+        return self._depth
+
+    def block(self, rows: slice, cols: slice) -> np.ndarray:
+        """``depth_m[rows, cols]`` (m), without computing the rest of a lazy image."""
+        if self._depth is not None or self._block_fn is None:
+            return self.depth_m[rows, cols]
+        return self._block_fn(rows, cols)
+
+    def points(self, transform: np.ndarray | None = None, stride: int = 1) -> np.ndarray:
+        """:func:`depth_to_points` of this frame (the same points), reading only the
+        strided pixels."""
+        if stride < 1:
+            raise ValueError(f"stride must be >= 1, got {stride}")
+        s = slice(None, None, stride)
+        return _back_project(self.block(s, s), self.intrinsics, transform, stride)
+
+    def __repr__(self) -> str:
+        K = self.intrinsics
+        return f"DepthFrame(stamp_s={self.stamp_s!r}, {K.width}x{K.height})"
 
 
 def depth_to_points(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
@@ -121,7 +162,13 @@ def depth_to_points(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
                          f"{(intrinsics.height, intrinsics.width)}")
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
-    d = depth[::stride, ::stride]
+    return _back_project(depth[::stride, ::stride], intrinsics, transform, stride)
+
+
+def _back_project(d: np.ndarray, intrinsics: CameraIntrinsics, transform: np.ndarray | None,
+                  stride: int) -> np.ndarray:
+    """Points of the strided depth block ``d = depth[::stride, ::stride]`` (see
+    :func:`depth_to_points`)."""
     v, u = np.mgrid[0:intrinsics.height:stride, 0:intrinsics.width:stride]
     valid = np.isfinite(d) & (d > 0)
     z = d[valid].astype(np.float64)

@@ -104,12 +104,28 @@ class KinectModel:
         depth = np.asarray(depth_true_m, dtype=np.float32)
         if depth.ndim != 2:
             raise ValueError(f"depth_true_m must be 2-D (H, W), got shape {depth.shape}")
+        return self.apply_codes(depth, self.draw(depth.shape, rng))
+
+    def draw(self, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+        """The random codes of one frame: (H * W,) uint32, one 32-bit draw per pixel.
+
+        Each draw is read as two 16-bit halves (little-endian order does not
+        matter: both are uniform): one picks the axial normal deviate, the other
+        the (du, dv) lateral offset pair. :meth:`apply` is ``apply_codes(depth,
+        draw(depth.shape, rng))``; drawing first and applying later (or to part of
+        the image, :meth:`apply_codes_block`) consumes the generator identically.
+        """
+        h, w = shape
+        return rng.integers(0, 1 << 32, size=h * w, dtype=np.uint32)
+
+    def apply_codes(self, depth_true_m: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """:meth:`apply` with the frame's random codes from :meth:`draw` given.
+
+        ``depth_true_m`` is (H, W) float32; returns (H, W) float32 (m), 0 = no reading.
+        """
+        depth = depth_true_m
         h, w = depth.shape
-        n = h * w
-        # One 32-bit draw per pixel, read as two 16-bit halves (little-endian
-        # order does not matter: both are uniform): one picks the axial normal
-        # deviate, the other the (du, dv) lateral offset pair.
-        bits = rng.integers(0, 1 << 32, size=n, dtype=np.uint32).view(np.uint16)
+        bits = codes.view(np.uint16)
         normal_codes, offset_codes = bits[0::2], bits[1::2]
         if self._offset_lut is not None:
             # gather from an edge-replicated copy padded by the largest offset k, so
@@ -126,6 +142,42 @@ class KinectModel:
             z = pad.ravel().take(idx)
         else:
             z = depth.ravel().copy()
+        return self.axial_range(z, normal_codes).reshape(h, w)
+
+    def block_sources(self, shape: tuple[int, int], codes: np.ndarray, rows: slice,
+                      cols: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the pixels of the block ``[rows, cols]`` take their true depth from.
+
+        Returns ``(v, u, normal_codes)``: (h', w') int source rows and columns (the
+        lateral offsets of :meth:`apply_codes`, clamped to the image, which is what
+        its edge-replicated pad amounts to) and the block's (h' * w',) uint16 codes
+        of the axial deviates, so that
+        ``axial_range(depth[v, u].ravel(), normal_codes).reshape(v.shape)`` is
+        ``apply_codes(depth, codes)[rows, cols]`` bit for bit.
+        """
+        h, w = shape
+        bits = codes.view(np.uint16).reshape(h, w, 2)[rows, cols]
+        normal_codes, offset_codes = bits[..., 0].ravel(), bits[..., 1]
+        v = np.arange(h)[rows][:, None]
+        u = np.arange(w)[cols][None, :]
+        if self._offset_lut is None:
+            return np.broadcast_to(v, offset_codes.shape), np.broadcast_to(u, offset_codes.shape), \
+                normal_codes
+        du = self._offset_lut[offset_codes & 0xFF]
+        dv = self._offset_lut[offset_codes >> 8]
+        return np.clip(v + dv, 0, h - 1), np.clip(u + du, 0, w - 1), normal_codes
+
+    def apply_codes_block(self, depth_true_m: np.ndarray, codes: np.ndarray, rows: slice,
+                          cols: slice) -> np.ndarray:
+        """``apply_codes(depth_true_m, codes)[rows, cols]``, computing only that block
+        (the same values bit for bit; see :meth:`block_sources`)."""
+        v, u, normal_codes = self.block_sources(depth_true_m.shape, codes, rows, cols)
+        return self.axial_range(depth_true_m[v, u].ravel(), normal_codes).reshape(v.shape)
+
+    def axial_range(self, z: np.ndarray, normal_codes: np.ndarray) -> np.ndarray:
+        """Steps 2-4 of the model (axial noise, quantisation, range) on the laterally
+        displaced true depths ``z`` ((N,) float32, m; overwritten); ``normal_codes``
+        (N,) uint16 index the normal table. Returns (N,) float32 (m), 0 = no reading."""
         z = np.where(z < np.inf, z, np.float32(0.0))     # inf / NaN: no surface
         with np.errstate(divide="ignore", invalid="ignore"):
             if self.axial_noise:
@@ -138,7 +190,7 @@ class KinectModel:
                 q = np.float32(self.disparity_step_inv_m)
                 z = 1.0 / (np.maximum(np.rint(1.0 / (z * q)), np.float32(1.0)) * q)
         z *= (z >= self.range_min_m) & (z <= self.range_max_m)
-        return z.reshape(h, w)
+        return z
 
     def _flat_index(self, h: int, w: int) -> np.ndarray:
         """Flat indices of the image pixels inside the padded buffer (int32, cached)."""

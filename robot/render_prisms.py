@@ -117,6 +117,36 @@ def _in_view(centers: np.ndarray, radii: np.ndarray, cam_xy: np.ndarray, fwd: np
     return (z > -radii) & (z - radii < far_m) & (edge < radii)
 
 
+def _view(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
+          cam_yaw_rad: float, boxes: np.ndarray, cylinders: np.ndarray, far_m: float,
+          floor: bool):
+    """What :func:`render_depth` and :func:`render_depth_at` share: the row slopes
+    ``t_v`` (H,) float32, the floor depth per row (H,) float32 (inf where none), and
+    the culled prisms' column intervals and heights (:func:`column_intervals`)."""
+    K = intrinsics
+    h, w = K.height, K.width
+    hc = float(cam_xyz[2])
+    fwd = np.array([math.cos(cam_yaw_rad), math.sin(cam_yaw_rad)])
+    right = np.array([fwd[1], -fwd[0]])
+    a_u = (np.arange(w) - K.cx) / K.fx
+    t_v = ((np.arange(h) - K.cy) / K.fy).astype(np.float32)          # (H,)
+    if floor:
+        with np.errstate(divide="ignore"):
+            zf = np.where(t_v > 0, hc / t_v, np.inf).astype(np.float32)
+        zf[zf > far_m] = np.inf
+    else:
+        zf = np.full(h, np.inf, dtype=np.float32)
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
+    cylinders = np.asarray(cylinders, dtype=float).reshape(-1, 4)
+    cam_xy = np.array(cam_xyz[:2], dtype=float)
+    a_max = max(abs(a_u[0]), abs(a_u[-1]))
+    boxes = boxes[_in_view(boxes[:, :2], np.hypot(boxes[:, 2], boxes[:, 3]), cam_xy, fwd,
+                           right, a_max, far_m)]
+    cylinders = cylinders[_in_view(cylinders[:, :2], cylinders[:, 2], cam_xy, fwd, right,
+                                   a_max, far_m)]
+    return hc, t_v, zf, column_intervals(cam_xy, fwd, right, a_u, boxes, cylinders)
+
+
 def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
                  cam_yaw_rad: float, boxes: np.ndarray, cylinders: np.ndarray,
                  far_m: float = 10.0, floor: bool = True) -> np.ndarray:
@@ -136,29 +166,10 @@ def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, floa
     -------
     (H, W) float32 depth along the optical axis (m); ``inf`` = nothing within ``far_m``.
     """
-    K = intrinsics
-    h, w = K.height, K.width
-    hc = float(cam_xyz[2])
-    fwd = np.array([math.cos(cam_yaw_rad), math.sin(cam_yaw_rad)])
-    right = np.array([fwd[1], -fwd[0]])
-    a_u = (np.arange(w) - K.cx) / K.fx
-    t_v = ((np.arange(h) - K.cy) / K.fy).astype(np.float32)          # (H,)
-    if floor:
-        with np.errstate(divide="ignore"):
-            zf = np.where(t_v > 0, hc / t_v, np.inf).astype(np.float32)
-        zf[zf > far_m] = np.inf
-        img = np.repeat(zf[:, None], w, axis=1)
-    else:
-        img = np.full((h, w), np.inf, dtype=np.float32)
-    boxes = np.asarray(boxes, dtype=float).reshape(-1, 6)
-    cylinders = np.asarray(cylinders, dtype=float).reshape(-1, 4)
-    cam_xy = np.array(cam_xyz[:2], dtype=float)
-    a_max = max(abs(a_u[0]), abs(a_u[-1]))
-    boxes = boxes[_in_view(boxes[:, :2], np.hypot(boxes[:, 2], boxes[:, 3]), cam_xy, fwd,
-                           right, a_max, far_m)]
-    cylinders = cylinders[_in_view(cylinders[:, :2], cylinders[:, 2], cam_xy, fwd, right,
-                                   a_max, far_m)]
-    zin_all, zout_all, heights = column_intervals(cam_xy, fwd, right, a_u, boxes, cylinders)
+    w = intrinsics.width
+    hc, t_v, zf, (zin_all, zout_all, heights) = _view(intrinsics, cam_xyz, cam_yaw_rad, boxes,
+                                                      cylinders, far_m, floor)
+    img = np.repeat(zf[:, None], w, axis=1)
     for k in range(len(heights)):
         zin = zin_all[k]
         cols = np.flatnonzero(zin < far_m)
@@ -181,3 +192,52 @@ def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, floa
             cand = np.where(topm, ztop[:, None], cand)
         np.minimum(img[:, u0:u1], cand, out=img[:, u0:u1])
     return img
+
+
+def render_depth_at(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
+                    cam_yaw_rad: float, boxes: np.ndarray, cylinders: np.ndarray,
+                    v_px: np.ndarray, u_px: np.ndarray, far_m: float = 10.0,
+                    floor: bool = True) -> np.ndarray:
+    """``render_depth(...)[v_px, u_px]``, computing only those pixels.
+
+    The same float32 operations on the same inputs as :func:`render_depth`, so
+    the same values bit for bit, at a cost in proportion to the number of pixels
+    (plus the per-column intervals, which are per column anyway).
+
+    Parameters
+    ----------
+    v_px, u_px: integer pixel rows and columns of the same shape (any shape).
+    Others: as :func:`render_depth`.
+
+    Returns
+    -------
+    float32 depths (m) of the shape of ``v_px``; ``inf`` = nothing within ``far_m``.
+    """
+    v = np.asarray(v_px)
+    u = np.asarray(u_px)
+    hc, t_v, zf, (zin_all, zout_all, heights) = _view(intrinsics, cam_xyz, cam_yaw_rad, boxes,
+                                                      cylinders, far_m, floor)
+    out = zf[v]
+    tv = t_v[v]
+    with np.errstate(invalid="ignore"):
+        for k in range(len(heights)):
+            zin = zin_all[k]
+            cols = np.flatnonzero(zin < far_m)
+            if cols.size == 0:
+                continue
+            u0, u1 = int(cols[0]), int(cols[-1]) + 1
+            inside = (u >= u0) & (u < u1)            # render_depth touches only [u0, u1)
+            zi = np.where(inside, zin.astype(np.float32)[u], np.float32(np.inf))
+            top = np.float32(heights[k])
+            tz = tv * zi
+            side = (tz >= hc - top) & (tz <= hc)
+            cand = np.where(side, zi, np.float32(np.inf))
+            if top < hc:
+                zo = zout_all[k].astype(np.float32)[u]
+                tzo = tv * zo
+                topm = (tz < hc - top) & (tzo >= hc - top) & (tv > 0) & inside
+                with np.errstate(divide="ignore"):
+                    ztop = (hc - top) / t_v
+                cand = np.where(topm, ztop[v], cand)
+            np.minimum(out, cand, out=out)
+    return out

@@ -46,7 +46,7 @@ from apfnav.robot.camera import (
 )
 from apfnav.robot.drive import check_control_rate
 from apfnav.robot.kinect import KinectModel, KinectParams
-from apfnav.robot.render_prisms import render_depth
+from apfnav.robot.render_prisms import render_depth, render_depth_at
 from apfnav.robot.sim_world import CAMERA_LINK, SimWorld
 
 RENDERERS = ("auto", "prism", "egl", "tiny", "raster")
@@ -157,10 +157,28 @@ class SimKinect(DepthCamera):
         if not self.frame_due():
             return None
         self._next_frame = int(math.floor(t * self.rate_hz + 1e-6)) + 1
-        depth = self.model.apply(self.render_true_depth(), self.rng)
         self.frames += 1
-        return DepthFrame(stamp_s=t, depth_m=depth, intrinsics=self.intrinsics,
-                          camera_in_base=self.camera_in_base.copy())
+        K = self.intrinsics
+        if self.renderer != "prism":
+            depth = self.model.apply(self.render_true_depth(), self.rng)
+            return DepthFrame(stamp_s=t, depth_m=depth, intrinsics=K,
+                              camera_in_base=self.camera_in_base.copy())
+        # Lazy: the scene and the frame's random codes are taken now (the generator
+        # is consumed exactly as by an eager frame); the depth of a pixel is rendered
+        # and made noisy only when a consumer reads it (same values either way).
+        view = self._prism_view()
+        codes = self.model.draw((K.height, K.width), self.rng)
+
+        def block(rows: slice, cols: slice) -> np.ndarray:
+            if rows == slice(None) and cols == slice(None):
+                return self.model.apply_codes(render_depth(K, *view, far_m=self.far_m), codes)
+            v, u, normal_codes = self.model.block_sources((K.height, K.width), codes, rows,
+                                                          cols)
+            z = render_depth_at(K, *view, v, u, far_m=self.far_m)
+            return self.model.axial_range(z.ravel(), normal_codes).reshape(v.shape)
+
+        return DepthFrame(stamp_s=t, intrinsics=K, camera_in_base=self.camera_in_base.copy(),
+                          block_fn=block)
 
     def ground_truth_camera_pose(self) -> np.ndarray:
         """4x4 true pose of the optical frame in the world (x right, y down, z forward)."""
@@ -171,15 +189,19 @@ class SimKinect(DepthCamera):
 
     def render_true_depth(self) -> np.ndarray:
         """Ideal (noise-free) (H, W) float32 depth now (m); inf = no surface within far."""
-        pos, orn = self.world.link_pose(CAMERA_LINK)
         if self.renderer == "prism":
-            R = np.array(p.getMatrixFromQuaternion(orn, physicsClientId=self.world.client)
-                         ).reshape(3, 3)
-            yaw = math.atan2(R[1, 0], R[0, 0])
-            boxes, cylinders = self.world.prisms()
-            return render_depth(self.intrinsics, tuple(pos), yaw, boxes, cylinders,
-                                far_m=self.far_m)
+            return render_depth(self.intrinsics, *self._prism_view(), far_m=self.far_m)
+        pos, orn = self.world.link_pose(CAMERA_LINK)
         return self._raster_depth(pos, orn)
+
+    def _prism_view(self) -> tuple[tuple[float, ...], float, np.ndarray, np.ndarray]:
+        """``(cam_xyz, cam_yaw_rad, boxes, cylinders)`` of the prism renderer now (copies)."""
+        pos, orn = self.world.link_pose(CAMERA_LINK)
+        R = np.array(p.getMatrixFromQuaternion(orn, physicsClientId=self.world.client)
+                     ).reshape(3, 3)
+        yaw = math.atan2(R[1, 0], R[0, 0])
+        boxes, cylinders = self.world.prisms()
+        return tuple(pos), yaw, boxes, cylinders
 
     def _raster_depth(self, pos, orn) -> np.ndarray:
         c = self.world.client

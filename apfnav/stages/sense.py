@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from apfnav.robot.camera import DepthCamera, depth_to_points, planar_pose_matrix
+from apfnav.robot.camera import DepthCamera, planar_pose_matrix
 from apfnav.stages.types import Perception, Tick
 
 if TYPE_CHECKING:
@@ -36,8 +36,8 @@ class SenseStage:
             return None
         pose = tick.pose
         T_wb = planar_pose_matrix(pose.x_m, pose.y_m, pose.theta_rad)
-        pts = depth_to_points(frame.depth_m, frame.intrinsics, T_wb @ frame.camera_in_base,
-                              stride=self.stride)
+        # only the strided pixels are read (a lazy frame computes no others)
+        pts = frame.points(T_wb @ frame.camera_in_base, stride=self.stride)
         z = pts[:, 2]
         floor_xy = pts[z < self.height_min_m, :2]
         band = (z >= self.height_min_m) & (z <= self.height_max_m)
