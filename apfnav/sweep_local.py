@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing import get_context
 from multiprocessing.connection import Connection, wait
@@ -34,6 +35,12 @@ def _worker_main(conn: Connection, task: Task) -> None:
     """Worker loop: receive ``(spec, out_dir, exp_file)``, send the record; ``None`` ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # tqdm's default lock is a multiprocessing semaphore registered with the driver's
+    # resource tracker: a worker killed mid-run (or by Ctrl-C) would leave it behind and
+    # the tracker warns of "leaked semaphore objects" at exit. A worker's session bar
+    # is single-process: a thread lock does.
+    from tqdm import tqdm
+    tqdm.set_lock(threading.RLock())
     # the driver's stdout is the results table: worker chatter (PyBullet's banner) -> stderr
     sys.stdout.flush()
     os.dup2(2, 1)

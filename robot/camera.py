@@ -18,6 +18,7 @@ eq. 6.1 inverted): ``X = (u - cx) z / fx``, ``Y = (v - cy) z / fy``, ``Z = z``.
 from __future__ import annotations
 
 import abc
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -165,11 +166,20 @@ def depth_to_points(depth_m: np.ndarray, intrinsics: CameraIntrinsics,
     return _back_project(depth[::stride, ::stride], intrinsics, transform, stride)
 
 
+@functools.lru_cache(maxsize=8)
+def _pixel_grid(height: int, width: int, stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.mgrid[0:height:stride, 0:width:stride]`` (read-only, cached per size)."""
+    v, u = np.mgrid[0:height:stride, 0:width:stride]
+    v.flags.writeable = False
+    u.flags.writeable = False
+    return v, u
+
+
 def _back_project(d: np.ndarray, intrinsics: CameraIntrinsics, transform: np.ndarray | None,
                   stride: int) -> np.ndarray:
     """Points of the strided depth block ``d = depth[::stride, ::stride]`` (see
     :func:`depth_to_points`)."""
-    v, u = np.mgrid[0:intrinsics.height:stride, 0:intrinsics.width:stride]
+    v, u = _pixel_grid(intrinsics.height, intrinsics.width, stride)
     valid = np.isfinite(d) & (d > 0)
     z = d[valid].astype(np.float64)
     x = (u[valid] - intrinsics.cx) * z / intrinsics.fx

@@ -116,7 +116,15 @@ class KinectModel:
         the image, :meth:`apply_codes_block`) consumes the generator identically.
         """
         h, w = shape
-        return rng.integers(0, 1 << 32, size=h * w, dtype=np.uint32)
+        n = h * w
+        bg = rng.bit_generator
+        if type(bg) is np.random.PCG64 and n % 2 == 0 and not bg.state["has_uint32"]:
+            # the same numbers, about twice as fast: PCG64 serves full-range uint32 draws
+            # as the low then the high half of each 64-bit output (no half left over
+            # here: nothing buffered before, an even count), and little-endian order
+            # matches that
+            return bg.random_raw(n // 2).view("<u4")
+        return rng.integers(0, 1 << 32, size=n, dtype=np.uint32)
 
     def apply_codes(self, depth_true_m: np.ndarray, codes: np.ndarray) -> np.ndarray:
         """:meth:`apply` with the frame's random codes from :meth:`draw` given.

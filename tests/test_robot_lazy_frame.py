@@ -92,3 +92,23 @@ def test_depth_frame_needs_an_image():
         DepthFrame(0.0, intrinsics=K, camera_in_base=np.eye(4))
     frame = DepthFrame(0.0, np.ones((6, 8), np.float32), K, np.eye(4))
     assert frame.points(stride=2).shape == (12, 3)
+
+
+@pytest.mark.parametrize("prefix", ["none", "odd_draw", "spawned", "mt19937"])
+def test_draw_is_the_generators_uint32_stream(prefix):
+    """The frame's codes are ``rng.integers(0, 2**32, n, uint32)`` whatever the fast path,
+    and leave the generator where that call would."""
+    def make():
+        if prefix == "mt19937":
+            return np.random.Generator(np.random.MT19937(4))
+        rng = np.random.default_rng(4)
+        if prefix == "odd_draw":
+            rng.integers(5)                 # leaves half a 64-bit draw buffered
+        return rng.spawn(1)[0] if prefix == "spawned" else rng
+    a, b = make(), make()
+    model = KinectModel()
+    for shape in [(480, 640), (3, 5), (120, 160)]:
+        want = a.integers(0, 1 << 32, size=shape[0] * shape[1], dtype=np.uint32)
+        got = model.draw(shape, b)
+        assert got.dtype == np.uint32 and np.array_equal(got, want)
+    assert a.integers(1 << 40) == b.integers(1 << 40)

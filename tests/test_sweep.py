@@ -154,6 +154,7 @@ def test_ctrl_c_keeps_finished_runs_and_the_next_invocation_resumes(tmp_path, si
             proc.wait()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "resume" in err
+    assert "leaked" not in err  # no semaphore left behind by the killed workers
     kept = read_results(out)
     assert 1 <= len(kept) < 6
     assert all(r["status"] == "ok" for r in kept)  # the runs cut short are not "failed"
