@@ -5,7 +5,9 @@ Prints a table and writes JSON with keys ``runs_per_min_1``, ``runs_per_min_2``,
 included), ``speedup_2`` (runs_per_min_2 / runs_per_min_1), ``ray_overhead_s``
 (``ray.init`` of a local 2-CPU instance plus one empty task) and
 ``session_rtf_full_kinect`` (one session at the full 640x480 Kinect, sim s /
-wall s, on one core), plus ``per_run_wall_s`` (mean session wall time).
+wall s, on one core) with ``session_rtf_full_kinect_cpu`` (the same session, sim s
+per CPU s of the process: less sensitive to other load on a shared machine), plus
+``per_run_wall_s`` (mean session wall time).
 Targets (issue 11): ``speedup_2`` >= 1.8, Ray within 10 % of the local
 backend once started, ``session_rtf_full_kinect`` >= 5.
 
@@ -69,12 +71,20 @@ def _ray_overhead() -> float | None:
     return time.perf_counter() - t0
 
 
-def _full_kinect_rtf(timeout_s: float) -> float:
+def _full_kinect_rtf(timeout_s: float) -> tuple[float, float]:
+    """Real-time factor of one demo session at the full 640x480 Kinect: simulated s per
+    wall s (what ``summary.json``'s ``rtf`` says) and per CPU s of this process (one
+    core; on a shared machine the wall figure measures the load, the CPU one less so)."""
     from apfnav.config import load_config
     from apfnav.session import Session
 
-    cfg = load_config(ROOT / "configs" / "demo.yaml", [f"session.timeout_s={timeout_s}"])
-    return float(Session(cfg, None, progress=False).run().summary["rtf"])
+    cfg = load_config(ROOT / "configs" / "demo.yaml", [f"session.timeout_s={timeout_s}",
+                                                       "robot.kinect.width=640",
+                                                       "robot.kinect.height=480"])
+    cpu0 = time.process_time()
+    summary = Session(cfg, None, progress=False).run().summary
+    cpu_s = time.process_time() - cpu0
+    return float(summary["rtf"]), float(summary["time_s"]) / max(cpu_s, 1e-9)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,12 +120,14 @@ def main(argv: list[str] | None = None) -> int:
             result["ray_vs_local_2"] = r["runs_per_min"] / two["runs_per_min"]
         else:
             result["runs_per_min_ray_2"] = None
-    result["session_rtf_full_kinect"] = _full_kinect_rtf(5.0 if args.quick else 15.0)
+    rtf_wall, rtf_cpu = _full_kinect_rtf(5.0 if args.quick else 15.0)
+    result["session_rtf_full_kinect"] = rtf_wall
+    result["session_rtf_full_kinect_cpu"] = rtf_cpu
 
     print(f"sweep benchmark: {runs} runs of u_trap, {timeout_s:g} s each, Kinect 160x120")
     for key in ("runs_per_min_1", "runs_per_min_2", "speedup_2", "runs_per_min_ray_2",
                 "ray_vs_local_2", "ray_overhead_s", "per_run_wall_s",
-                "session_rtf_full_kinect"):
+                "session_rtf_full_kinect", "session_rtf_full_kinect_cpu"):
         v = result.get(key)
         print(f"  {key:24s} {'-' if v is None else f'{v:.2f}'}")
     if args.json:

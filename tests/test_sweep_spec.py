@@ -164,3 +164,16 @@ def test_aggregate_groups_and_pools_variants():
     pooled = {g["variant"]: g for g in aggregate(rows, ("variant",))}
     assert pooled["m"]["n"] == 3 and pooled["m"]["success_rate"] == pytest.approx(2 / 3)
     assert pooled["cv"]["mean_time_to_goal_s"] == 20.0
+
+
+@pytest.mark.parametrize("name, runs, scenarios", [("quick.yaml", 8, 2),
+                                                   ("g_gamma.yaml", None, None),
+                                                   ("study.yaml", 1000, 20)])
+def test_shipped_experiment_files_validate(name, runs, scenarios):
+    """The example experiments load (every base exists and every run's config builds):
+    a renamed scenario file would make ``apfnav sweep`` exit 2 before running anything."""
+    exp = load_experiment(CONFIGS / "experiments" / name)
+    if runs is not None:
+        assert len(exp.runs) == runs
+        assert len({r.scenario for r in exp.runs}) == scenarios
+    assert len({r.run_id for r in exp.runs}) == len(exp.runs)

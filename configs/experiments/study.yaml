@@ -21,7 +21,7 @@ bases:
   - ../patrol.yaml
   # the encounter library (configs/encounters/, per-seed walker jitter)
   - ../encounters/corner.yaml
-  - ../encounters/cross_diagonal_behind.yaml
+  - ../encounters/cross_diagonal_flank.yaml
   - ../encounters/cross_diagonal_front.yaml
   - ../encounters/cross_left_slow.yaml
   - ../encounters/cross_right_fast.yaml
