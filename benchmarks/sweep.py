@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                 "ray_vs_local_2", "ray_overhead_s", "per_run_wall_s",
                 "session_rtf_full_kinect", "session_rtf_full_kinect_cpu"):
         v = result.get(key)
-        print(f"  {key:24s} {'-' if v is None else f'{v:.2f}'}")
+        print(f"  {key:28s} {'-' if v is None else f'{v:.2f}'}")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     return 0
