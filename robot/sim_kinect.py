@@ -27,6 +27,13 @@ Frames are due at ``k / rate_hz`` of simulated time; :meth:`SimKinect.read`
 renders only when one is due and returns ``None`` otherwise. The noise model
 (:class:`apfnav.robot.kinect.KinectModel`) is applied to each frame with the camera's
 own generator.
+
+With the prism renderer a frame is lazy (:class:`apfnav.robot.camera.DepthFrame`
+with a ``block_fn``): :meth:`SimKinect.read` takes the scene and draws the frame's
+random codes, and a pixel is rendered and made noisy only when a consumer reads
+it, e.g. the sense stage's stride grid (``frame.points(T, stride)``) costs about
+1/16 of the full 640x480 image at stride 4. The values are those of the full image
+bit for bit, and ``frame.depth_m`` is the full image, computed on first use.
 """
 
 from __future__ import annotations
