@@ -1000,9 +1000,11 @@ class LaneSection(_Section):
 
 class FlankSection(_Section):
     """Flank looks: turn the camera to open unseen floor from which a walker could
-    reach the path ahead (see :mod:`apfnav.nav.flank`)."""
+    reach the path ahead (see :mod:`apfnav.nav.flank`). Off by default: over the
+    encounter library they cut collisions a little but cost success (turns, time,
+    odometry drift); docs/benchmarks.md "Session 4"."""
 
-    enabled: bool = True
+    enabled: bool = False
     reach_m: PosFloat = _FLANK.reach_m
     """Unseen floor within this geodesic distance of the path's swept disc is a hazard."""
     ahead_m: PosFloat = _FLANK.ahead_m

@@ -34,7 +34,7 @@ def test_without_flank_looks_the_flank_walker_hits_the_robot():
 
 @pytest.mark.slow
 def test_with_flank_looks_the_robot_lets_the_flank_walker_pass():
-    cfg = load_config(FLANK, SMALL)
+    cfg = load_config(FLANK, [*SMALL, "anticipation.flank.enabled=true"])
     s = Session(cfg, None, progress=False).run().summary
     assert s["success"], (s["end_reason"], s["collisions"])
     assert s["collisions"] == 0
