@@ -1022,6 +1022,10 @@ class FlankSection(_Section):
     """Travel between two flank looks."""
     drive_m_s: NonNegFloat = _FLANK.drive_m_s
     """Speed kept along the heading during a flank look (0: stop and turn)."""
+    aim: Literal["cover", "edge"] = _FLANK.aim
+    """``cover``: turn to the bearing whose view holds most near hazard; ``edge``: the
+    smallest turn that brings the nearest hazard ``edge_in_deg`` inside the view."""
+    edge_in_deg: Annotated[float, Field(ge=0, le=28)] = _FLANK.edge_in_deg
 
 
 class LookSection(_Section):
@@ -1476,7 +1480,8 @@ class ExperimentConfig(_Section):
                            open_m=fl.open_m,
                            fresh_s=fl.fresh_s, fresh_radius_m=fl.fresh_radius_m,
                            min_interval_s=fl.min_interval_s, min_travel_m=fl.min_travel_m,
-                           drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s))
+                           drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s),
+                           aim=fl.aim, edge_in_deg=fl.edge_in_deg)
 
     def detector_params(self):
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the

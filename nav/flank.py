@@ -58,6 +58,9 @@ from apfnav.nav.looking import LookParams, LookTarget
 from apfnav.robot.odometry import wrap_angle
 from scipy.ndimage import distance_transform_edt
 
+AIMS = ("cover", "edge")
+"""Where a flank look turns the camera (:attr:`FlankParams.aim`)."""
+
 
 @dataclass(frozen=True)
 class FlankParams:
@@ -73,20 +76,27 @@ class FlankParams:
     deep_m: float = 0.25
     open_m: float = 1.0
     fov_margin_deg: float = 5.0
-    behind_m: float = 0.3
+    behind_m: float = 0.0
     fresh_s: float = 2.0
     fresh_radius_m: float = 1.0
     min_interval_s: float = 1.0
     min_travel_m: float = 0.3
     drive_m_s: float = 0.25
     """Speed kept along the heading during a flank look (0: stop and turn)."""
+    aim: str = "cover"
+    """``cover``: turn to the bearing whose view holds most near hazard; ``edge``: the
+    smallest turn that brings the nearest hazard of that side ``edge_in_deg`` inside
+    the view."""
+    edge_in_deg: float = 10.0
 
     def __post_init__(self) -> None:
         for name in ("reach_m", "ahead_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.aim not in AIMS:
+            raise ValueError(f"aim must be one of {AIMS}, got {self.aim!r}")
         for name in ("deep_m", "open_m", "fov_margin_deg", "behind_m", "fresh_s", "fresh_radius_m",
-                     "min_interval_s", "min_travel_m", "drive_m_s"):
+                     "min_interval_s", "min_travel_m", "drive_m_s", "edge_in_deg"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -225,6 +235,11 @@ def find_flank_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
     aim_rel = float(centres[best])
     sel = np.abs(wrap_angle(rel - aim_rel)) <= half + step / 2
     j = int(np.argmin(np.where(sel, dgeo, np.inf)))
+    if p.aim == "edge":
+        # the smallest turn that puts cell j edge_in_deg inside the view's edge
+        inside = max(hfov_rad / 2.0 - math.radians(p.edge_in_deg), 0.0)
+        rj = float(rel[j])
+        aim_rel = rj - math.copysign(min(inside, abs(rj)), rj)
     aim = yaw_rad + aim_rel
     rng = float(drob[keep][j])
     # the target point on the aim bearing, at the range of the nearest hazard in view

@@ -144,3 +144,25 @@ def test_the_flank_gates_are_the_look_machines_gates():
     assert lp.omega_rad_s == LookParams().omega_rad_s
     with pytest.raises(ValueError):
         FlankParams(reach_m=0.0)
+
+
+def test_edge_aim_turns_only_far_enough_to_bring_the_nearest_hazard_into_view():
+    occ = room()
+    P = unseen_but_view(occ, (1.0, 3.0), 0.0)
+    P[cell_y(P.shape[0]) > 3.0, :] = False  # only the right is unseen
+    cover = target(P, occ)
+    edge = target(P, occ, aim="edge", edge_in_deg=10.0)
+    assert cover is not None and edge is not None
+    assert edge.bearing_rad < 0 and abs(edge.bearing_rad) < abs(cover.bearing_rad)
+    # the hazard the turn is for lies 10 deg inside the new view's right edge, and it
+    # was outside the old view (beyond its edge less the 5 deg margin)
+    rj = edge.bearing_rad - (HFOV / 2 - math.radians(10.0))
+    assert rj < -(HFOV / 2 - math.radians(5.0))
+    ys, xs = np.nonzero(P)
+    bearings = np.arctan2(cell_y(P.shape[0])[ys] - 3.0, (xs + 0.5) * RES - 1.0)
+    assert np.min(np.abs(bearings - rj)) < math.radians(3.0)  # a real P cell's bearing
+
+
+def test_an_unknown_aim_is_refused():
+    with pytest.raises(ValueError, match="aim"):
+        FlankParams(aim="sideways")
