@@ -218,6 +218,7 @@ MIDPOINT_RGB = (1.0, 0.55, 0.0)
 TRACK_RGB = (0.8, 0.1, 0.8)
 COLLISION_RGB = (1.0, 0.0, 0.0)
 OCCUPIED_RGB = (0.9, 0.3, 0.3)
+FORECAST_RGB = (0.95, 0.6, 0.95)
 Z_M = 0.03
 
 
@@ -293,11 +294,13 @@ class SimGui:
     def draw(self, t_s: float, *, plan_xy: np.ndarray | None = None,
              midpoints_xy: np.ndarray | None = None, tracks: Sequence[Sequence[float]] = (),
              futures_xy: Sequence[np.ndarray] = (), collision_xy: Sequence[float] | None = None,
-             occupied_xy: np.ndarray | None = None) -> None:
+             occupied_xy: np.ndarray | None = None,
+             forecast_cells_xy: np.ndarray | None = None) -> None:
         """Redraw the debug items.
 
         plan_xy (K, 2), midpoints_xy (M, 2), tracks ``(id, x, y, vx, vy, radius)``,
-        futures_xy: one (T, 2) predicted polyline per moving track, collision_xy (2,),
+        futures_xy: one (T, 2) predicted mean path per moving track,
+        forecast_cells_xy (F, 2): the predictor's likely cells, collision_xy (2,),
         occupied_xy (N, 2): costmap cells to mark (m).
         """
         self._last_t = t_s
@@ -324,7 +327,9 @@ class SimGui:
             add([([x, y, Z_M], [x + vx, y + vy, Z_M])], TRACK_RGB)
             labels.append((f"#{int(tid)}", [x, y, 1.0], TRACK_RGB))
         for fut in futures_xy:
+            add(_polyline(fut), TRACK_RGB)
             dots(fut, Z_M, TRACK_RGB)
+        dots(forecast_cells_xy, 0.02, FORECAST_RGB)
         if collision_xy is not None:
             add(_cross(float(collision_xy[0]), float(collision_xy[1]), 0.2), COLLISION_RGB)
             labels.append(("collision", [collision_xy[0], collision_xy[1], 0.6], COLLISION_RGB))

@@ -55,6 +55,51 @@ def demo_run(tmp_path_factory):
     return cfg, out, outcome.summary, log, reader.read_topics(out / "session.mcap")
 
 
+CROSSING = ROOT / "configs" / "encounters" / "cross_diagonal_front.yaml"
+
+
+@pytest.fixture(scope="module")
+def crossing_run(tmp_path_factory):
+    """7 s of a diagonal crossing (seed 0): the walker is a moving track from about 3 s,
+    recorded; and the same run without a recording."""
+    runs = {}
+    for mcap in ("true", "false"):
+        out = tmp_path_factory.mktemp(f"crossing_{mcap}")
+        cfg = load_config(CROSSING, [*SMALL, "session.timeout_s=7", f"output.mcap={mcap}"])
+        Session(cfg, out, progress=False).run()
+        runs[mcap] = out
+    return runs
+
+
+@pytest.mark.slow
+def test_predictions_draw_the_sessions_markov_forecast(crossing_run):
+    """``/predictions`` holds the session predictor's forecast of each moving track (the
+    Markov chain: occupancy cubes of its 0.25 m cells at 1..4 s ahead, opacity by
+    probability, and its mean path), for tracks ``/tracks`` holds at that frame, and
+    drawing it changed nothing the robot did: the log equals the unrecorded run's."""
+    rec, plain = crossing_run["true"], crossing_run["false"]
+    assert (rec / "log.jsonl").read_text() == (plain / "log.jsonl").read_text()
+    assert not (plain / "session.mcap").exists()
+    msgs = reader.read_topics(rec / "session.mcap", ["/tracks", "/predictions"])
+    tracks_at = {fm.time_ns(t): {e.id.split("/")[1] for e in sc.entities}
+                 for t, sc in msgs["/tracks"]}
+    frames_with = 0
+    for t, sc in msgs["/predictions"]:
+        ents = [e for e in sc.entities if e.id.startswith("prediction/")]
+        frames_with += bool(ents)
+        for e in ents:
+            meta = {m.key: m.value for m in e.metadata}
+            assert meta["model"] == "markov" and meta["horizon_s"] == "4"
+            assert e.id.split("/")[1] in tracks_at[fm.time_ns(t)]
+            assert len(e.cubes) == int(meta["cells"]) > 0
+            assert all(c.size.x == pytest.approx(0.95 * 0.25) for c in e.cubes)
+            assert {round(c.pose.position.z, 6) for c in e.cubes} <= {0.01, 0.02, 0.03, 0.04}
+            assert max(c.color.a for c in e.cubes) == pytest.approx(0.65)
+            assert len(e.lines[0].points) == 17           # the mean, every 0.25 s to 4 s
+            assert e.texts[0].text.endswith("markov +4.0 s")
+    assert frames_with >= 30
+
+
 @pytest.mark.slow
 def test_channels_and_schemas(demo_run):
     _, out, s, _, _ = demo_run

@@ -100,9 +100,10 @@ def test_decimate_keeps_ends_and_count():
 
 
 def test_constant_velocity_futures():
-    (tid, times, xy), = fm.constant_velocity_futures([(7, 1.0, 2.0, 0.5, -1.0)], 0.5, 2.0)
-    assert tid == 7 and times.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]
-    assert np.allclose(xy[-1], [2.0, 0.0]) and np.allclose(xy[0], [1.0, 2.0])
+    f, = fm.constant_velocity_futures([(7, 1.0, 2.0, 0.5, -1.0)], 0.5, 2.0)
+    assert f.track_id == 7 and f.times_s.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]
+    assert np.allclose(f.mean_xy_m[-1], [2.0, 0.0]) and np.allclose(f.mean_xy_m[0], [1.0, 2.0])
+    assert f.model == "constant velocity" and f.cov_m2 is None and len(f.cells_p) == 0
 
 
 def test_predictions_scene_draws_futures_and_the_collision_point():
@@ -113,7 +114,7 @@ def test_predictions_scene_draws_futures_and_the_collision_point():
     assert set(by_id) == {"prediction/4", "collision"}
     line = by_id["prediction/4"].lines[0]
     assert [(p.x, p.y) for p in line.points] == [(0.0, 0.0), (0.5, 0.0), (1.0, 0.0)]
-    assert by_id["prediction/4"].texts[0].text == "#4 +1.0 s"
+    assert by_id["prediction/4"].texts[0].text == "#4 constant velocity +1.0 s"
     c = by_id["collision"]
     assert (c.spheres[0].pose.position.x, c.spheres[0].pose.position.y) == (3.0, -1.0)
     assert c.texts[0].text == "collision #4 in 2.5 s, p=0.75"

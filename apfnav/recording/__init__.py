@@ -105,7 +105,7 @@ def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionPart
     if view is not None:
         from apfnav.recording.live_view import LiveView
         pred = cfg.tracking.prediction
-        observers.append(LiveView(view, parts.costmap, step_s=pred.step_s,
+        observers.append(LiveView(view, parts.costmap, predictor=parts.predictor,
                                   horizon_s=pred.horizon_s))
     mode = cfg.output.mcap
     if out_dir is not None and mode is not False:
@@ -134,4 +134,5 @@ def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Sess
                        "driver": parts.driver_name, "time": "simulated session time"}}
     return SessionRecorder(Path(out_dir) / MCAP_FILE, options, static_grid=parts.static_grid,
                            costmap=parts.costmap, planner=parts.planner,
-                           camera_in_base=camera, metadata=meta)
+                           camera_in_base=camera, metadata=meta,
+                           predictor=parts.predictor)

@@ -9,8 +9,10 @@ as the log holds the data:
 * ``/tf``, ``/pose/true``, ``/pose/odom``, ``/cmd``, ``/summary`` every tick;
 * ``/plan``: the line from the robot to its next waypoint (the log has no whole
   plan), when the waypoint changes;
-* ``/tracks`` and ``/predictions`` (constant-velocity futures + the predicted
-  collision) when they change; track radii are not logged (drawn at
+* ``/tracks`` and ``/predictions`` when they change: the log holds no predictor
+  state, so the forecasts are the tracks' constant-velocity paths (model
+  ``constant velocity (log)``, not the live recording's Markov cells), + the predicted
+  collision; track radii are not logged (drawn at
   ``track_radius_m``);
 * ``/movers/true`` every tick with movers; ``/log``: predicted collisions appearing,
   contacts and the end;
@@ -164,7 +166,9 @@ def _write(rec: McapRecording, records: list[tuple[int, dict]], grid: Any,
         if tracks != last_tracks or pred != last_pred:
             rows = [(tid, x, y, vx, vy, TRACK_RADIUS_M, True) for tid, x, y, vx, vy in tracks]
             rec.write_proto("/tracks", fm.tracks_scene(rows, BELIEF_FRAME, t), t)
-            futures = fm.constant_velocity_futures(rows, step_s, horizon_s)
+            # the log holds no predictor state: the tracks' constant-velocity paths
+            futures = fm.constant_velocity_futures(rows, step_s, horizon_s,
+                                                   model="constant velocity (log)")
             rec.write_proto("/predictions",
                             fm.predictions_scene(futures, pred, BELIEF_FRAME, t), t)
             last_tracks, last_pred = tracks, pred

@@ -2,7 +2,9 @@
 
 At the end of each tick (the same call as the recorder's ``on_tick``) this hands
 :class:`apfnav.robot.sim_gui.SimGui` plain arrays: the plan, the latest plan's
-midpoints, the confirmed tracks with their constant-velocity futures, the
+midpoints, the confirmed tracks with what the session's predictor forecasts for
+the moving ones (:mod:`apfnav.recording.forecast`: the mean path and, for the
+Markov chain, the cells holding at least ``p_min`` at the drawn steps), the
 predicted collision point and the costmap's occupied cells near the robot. The
 view redraws at its own rate (a few Hz of session time). Only built when the
 world has a GUI; pure NumPy here, PyBullet only in :mod:`apfnav.robot.sim_gui`.
@@ -10,10 +12,11 @@ world has a GUI; pure NumPy here, PyBullet only in :mod:`apfnav.robot.sim_gui`.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from apfnav.recording.forecast import forecasts
 
 if TYPE_CHECKING:
     from apfnav.nav.costmap import Costmap
@@ -41,11 +44,11 @@ def occupied_near(costmap: Costmap, xy_m: np.ndarray, radius_m: float = NEAR_M,
 class LiveView:
     """Feeds a :class:`SimGui` from the session's tick data (see the module docstring)."""
 
-    def __init__(self, view: SimGui, costmap: Costmap, *, step_s: float = 0.5,
+    def __init__(self, view: SimGui, costmap: Costmap, *, predictor: object = None,
                  horizon_s: float = 4.0) -> None:
         self.view = view
         self.costmap = costmap
-        self.step_s = step_s
+        self.predictor = predictor
         self.horizon_s = horizon_s
         self._midpoints = np.zeros((0, 2))
         self._plans_seen = 0
@@ -62,12 +65,12 @@ class LiveView:
             self._plans_seen, self._mid_seen = len(trace.plans), len(trace.midpoints)
         tracks = [(tr.id, *tr.position, *tr.velocity, tr.radius_m) for tr in tracking.tracks
                   if tr.confirmed]
-        moving = {tr.id for tr in tracking.moving}
-        times = np.arange(int(math.floor(self.horizon_s / self.step_s + 1e-9)) + 1) * self.step_s
-        futures = [np.stack([x + vx * times, y + vy * times], axis=1)
-                   for tid, x, y, vx, vy, _ in tracks if tid in moving]
+        fc = forecasts(self.predictor, tracking.moving, self.horizon_s)
+        futures = [f.mean_xy_m[np.isfinite(f.mean_xy_m).all(axis=1)] for f in fc]
+        cells = np.concatenate([f.cells_xy_m for f in fc]) if fc else np.zeros((0, 2))
         self.view.draw(t, plan_xy=plan.waypoints_m[plan.index - 1:] if plan.found else None,
                        midpoints_xy=self._midpoints, tracks=tracks, futures_xy=futures,
+                       forecast_cells_xy=cells[:MAX_CELLS],
                        collision_xy=None if prediction is None else prediction.point_m,
                        occupied_xy=occupied_near(self.costmap, tick.xy))
 

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from foxglove_schemas_protobuf.ArrowPrimitive_pb2 import ArrowPrimitive
 from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -44,6 +45,14 @@ from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
 from foxglove_schemas_protobuf.Vector2_pb2 import Vector2
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
+
+from apfnav.recording.forecast import (
+    CELLS_EVERY_S,
+    Forecast,
+    drawn_steps,
+    ellipse_xy,
+    path_forecast,
+)
 
 MAP_FREE = 0
 """Grid ``value`` of a free cell (ROS occupancy convention: 0 free, 100 occupied)."""
@@ -324,31 +333,61 @@ def movers_scene(movers: Sequence[Sequence[float]], frame_id: str, t_s: float,
     return scene(t_s, ents)
 
 
-def predictions_scene(futures: Sequence[tuple[int, np.ndarray, np.ndarray]],
-                      collision: dict | None, frame_id: str, t_s: float) -> SceneUpdate:
-    """Predicted positions and the predicted collision.
+def predictions_scene(forecasts: Sequence[Forecast], collision: dict | None, frame_id: str,
+                      t_s: float, *, n_sigma: float = 2.0) -> SceneUpdate:
+    """What the predictor forecasts (:mod:`apfnav.recording.forecast`) and the predicted
+    collision.
 
-    futures : ``(track_id, times_s (T,), xy_m (T, 2))`` per moving track: a line
-        through its predicted positions, a small sphere at each step and the
-        horizon's time at the end.
+    forecasts : one entity ``prediction/<id>`` per track: a line through the predicted
+        mean positions, a small sphere on each; the Markov chain's occupancy cells at
+        the drawn steps as flat cubes of the cell's size, opacity proportional to the
+        cell's probability over the largest at that time (stacked 1 cm higher per step);
+        a Gaussian's ``n_sigma`` ellipse at the same steps; ``#id model +T s`` at the
+        end; metadata ``model``, ``horizon_s``, ``cells``.
     collision : ``{"time_s", "point_m", "track_id", "probability"}`` of the earliest
         predicted collision on the robot's planned trajectory, or ``None``: a red
         sphere at ``point_m`` with ``#id in t s, p``.
     """
     ents = []
-    for tid, times, xy in futures:
-        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    for f in forecasts:
+        xy = np.asarray(f.mean_xy_m, dtype=float).reshape(-1, 2)
+        ok = np.isfinite(xy).all(axis=1)
+        xy, times = xy[ok], np.asarray(f.times_s, dtype=float)[ok]
         if len(xy) == 0:
             continue
-        line = LinePrimitive(type=LinePrimitive.Type.LINE_STRIP, pose=pose2d(0, 0, 0),
-                             thickness=2.0, scale_invariant=True, points=_points(xy, 0.05),
-                             color=PREDICTION_COLOR)
-        ents.append(_entity(f"prediction/{int(tid)}", frame_id, t_s, lines=[line],
-                            spheres=[_sphere(x, y, 0.05, 0.08, PREDICTION_COLOR)
-                                     for x, y in xy[1:]],
-                            texts=[_text(xy[-1, 0], xy[-1, 1], 0.25,
-                                         f"#{int(tid)} +{float(times[-1]):.1f} s",
-                                         PREDICTION_COLOR)]))
+        prims: dict = {
+            "lines": [LinePrimitive(type=LinePrimitive.Type.LINE_STRIP, pose=pose2d(0, 0, 0),
+                                    thickness=2.0, scale_invariant=True,
+                                    points=_points(xy, 0.05), color=PREDICTION_COLOR)],
+            "spheres": [_sphere(x, y, 0.05, 0.08, PREDICTION_COLOR) for x, y in xy[1:]],
+            "texts": [_text(xy[-1, 0], xy[-1, 1], 0.25,
+                            f"#{int(f.track_id)} {f.model} +{float(times[-1]):.1f} s",
+                            PREDICTION_COLOR)]}
+        if len(f.cells_p):
+            steps = np.unique(f.cells_t_s)
+            cubes = []
+            for k, tk in enumerate(steps):
+                at = f.cells_t_s == tk
+                p = f.cells_p[at]
+                for (x, y), pk in zip(f.cells_xy_m[at], p / p.max(), strict=True):
+                    cubes.append(CubePrimitive(
+                        pose=pose2d(float(x), float(y), 0.0, 0.01 * (k + 1)),
+                        size=Vector3(x=0.95 * f.cell_m, y=0.95 * f.cell_m, z=0.005),
+                        color=color(PREDICTION_COLOR.r, PREDICTION_COLOR.g, PREDICTION_COLOR.b,
+                                    0.05 + 0.6 * float(pk))))
+            prims["cubes"] = cubes
+        if f.cov_m2 is not None:
+            every = drawn_steps(float(times[1] - times[0]) if len(times) > 1 else 1.0,
+                                len(times) - 1, CELLS_EVERY_S)
+            prims["lines"] += [LinePrimitive(
+                type=LinePrimitive.Type.LINE_LOOP, pose=pose2d(0, 0, 0), thickness=1.5,
+                scale_invariant=True, color=PREDICTION_COLOR,
+                points=_points(ellipse_xy(xy[n], f.cov_m2[n], n_sigma), 0.04)) for n in every]
+        ent = _entity(f"prediction/{int(f.track_id)}", frame_id, t_s, **prims)
+        for k, v in {"model": f.model, "horizon_s": f"{float(times[-1]):g}",
+                     "cells": str(len(f.cells_p))}.items():
+            ent.metadata.add(key=k, value=v)
+        ents.append(ent)
     if collision is not None:
         x, y = (float(v) for v in collision["point_m"])
         label = (f"collision #{collision['track_id']} in {float(collision['time_s']):.1f} s"
@@ -360,13 +399,15 @@ def predictions_scene(futures: Sequence[tuple[int, np.ndarray, np.ndarray]],
 
 
 def constant_velocity_futures(tracks: Sequence[Sequence[float]], step_s: float,
-                              horizon_s: float) -> list[tuple[int, np.ndarray, np.ndarray]]:
+                              horizon_s: float, model: str = "constant velocity"
+                              ) -> list[Forecast]:
     """Constant-velocity extrapolation ``p(t) = p + v t`` of tracks
-    ``(id, x_m, y_m, vx_m_s, vy_m_s, ...)`` at ``t = 0, step_s, ..., horizon_s``."""
+    ``(id, x_m, y_m, vx_m_s, vy_m_s, ...)`` at ``t = 0, step_s, ..., horizon_s``, as
+    path-only forecasts (for recordings converted from a log, which holds no predictor)."""
     times = np.arange(int(math.floor(horizon_s / step_s + 1e-9)) + 1) * step_s
     out = []
     for tr in tracks:
         tid, x, y, vx, vy = tr[:5]
         xy = np.stack([x + vx * times, y + vy * times], axis=1)
-        out.append((int(tid), times, xy))
+        out.append(path_forecast(int(tid), times, xy, model))
     return out

@@ -20,8 +20,12 @@ topic            schema                     written
                                             waypoint changes
 /midpoints       foxglove.SceneUpdate       with each new global plan
 /tracks          foxglove.SceneUpdate       every tick that processed a sensor frame
-/predictions     foxglove.SceneUpdate       with /tracks: constant-velocity futures of
-                                            the moving tracks + the predicted collision
+/predictions     foxglove.SceneUpdate       with /tracks: the session predictor's
+                                            forecast of the moving tracks (Markov
+                                            occupancy cells + mean path, or the
+                                            Gaussian's mean + ellipses;
+                                            :mod:`apfnav.recording.forecast`) + the
+                                            predicted collision
 /log             foxglove.Log               events: a new plan (INFO), a predicted collision
                                             appearing (WARNING), a contact (ERROR), the end
 /cmd             JSON                       every tick: the twist and its source, speed
@@ -48,6 +52,7 @@ import numpy as np
 
 from apfnav.localization.amcl import relative
 from apfnav.recording import messages as fm
+from apfnav.recording.forecast import forecasts
 from apfnav.recording.writer import McapRecording, signals_deferred
 
 if TYPE_CHECKING:
@@ -57,6 +62,7 @@ if TYPE_CHECKING:
     from apfnav.stages.plan import PlanState
     from apfnav.stages.types import Command, Perception, Tick, TrackingOut
     from apfnav.tracking.collision import CollisionPrediction
+    from apfnav.tracking.predictors import Predictor
     from apfnav.truth import TruthRecorder, TruthSample
 
 TOPICS = ("/map", "/costmap", "/tf", "/pose/true", "/pose/odom", "/camera/points", "/plan",
@@ -82,7 +88,9 @@ class RecordingOptions:
     points_max : at most this many points per cloud (evenly decimated).
     costmap_rate_hz : at most this many ``/costmap`` grids per second.
     prediction_step_s, prediction_horizon_s : time step and horizon of the drawn
-        constant-velocity futures of the moving tracks (s).
+        forecasts (s): the horizon is the avoidance's (``tracking.prediction.horizon_s``);
+        the step is the chain's own, ``prediction_step_s`` is used only for the
+        constant-velocity paths of a recording converted from a log.
     keep : ``all``, or ``failed``: delete the file when the session succeeded.
     """
 
@@ -137,18 +145,22 @@ class SessionRecorder:
     planner : its planner (for the inflated cells on ``/costmap``), optional.
     camera_in_base : 4x4 optical frame of the depth camera in ``base_link`` (``None``:
         no camera frame on ``/tf``).
+    predictor : the session's motion predictor (``parts.predictor``): ``/predictions``
+        draws what it forecasts for the moving tracks (``None``: no forecasts).
     metadata : MCAP metadata records ``{name: {key: value}}``.
     """
 
     def __init__(self, path: str | Path, options: RecordingOptions, *, static_grid: GridMap,
                  costmap: Costmap, planner: CostmapPlanner | None = None,
                  camera_in_base: np.ndarray | None = None,
-                 metadata: dict[str, dict[str, str]] | None = None) -> None:
+                 metadata: dict[str, dict[str, str]] | None = None,
+                 predictor: Predictor | None = None) -> None:
         self.options = options
         self.static_grid = static_grid
         self.costmap = costmap
         self.planner = planner
         self.camera_in_base = camera_in_base
+        self.predictor = predictor
         self.out = McapRecording(path, metadata=metadata)
         self.path = self.out.path
         self.ticks = 0
@@ -228,11 +240,9 @@ class SessionRecorder:
             self.frames += 1
             moving = {tr.id for tr in tracking.moving}
             out.write_proto("/tracks", fm.tracks_scene(rows, self.belief_frame, t, moving), t)
-            futures = fm.constant_velocity_futures([r for r in rows if r[0] in moving],
-                                                   opt.prediction_step_s,
-                                                   opt.prediction_horizon_s)
+            fc = forecasts(self.predictor, tracking.moving, opt.prediction_horizon_s)
             out.write_proto("/predictions",
-                            fm.predictions_scene(futures, collision, self.belief_frame, t), t)
+                            fm.predictions_scene(fc, collision, self.belief_frame, t), t)
         out.write_json("/cmd", {"t_s": t, "v_m_s": command.v_m_s,
                                 "omega_rad_s": command.omega_rad_s, "source": command.source,
                                 "speed_scale": speed_scale,
