@@ -151,9 +151,52 @@ def window_aspect(client: int) -> float:
     return w / h if w > 0 and h > 0 else DEFAULT_ASPECT
 
 
+def key_actions(events: dict[int, int], follow: bool) -> tuple[bool, bool]:
+    """``(follow, reframe)`` after one :func:`pybullet.getKeyboardEvents` reading. A key
+    acts when it is let go (``KEY_WAS_RELEASED``), once per press: ``f`` toggles follow,
+    ``r`` stops following and asks to frame the world again. Not on
+    ``KEY_WAS_TRIGGERED``: when press and release fall into one GUI frame (a quick tap
+    on a slow software renderer, seen under Xvfb + llvmpipe) PyBullet reports the
+    release alone, and the press would be lost. A key held down does nothing yet."""
+    reframe = bool(events.get(KEY_REFRAME, 0) & p.KEY_WAS_RELEASED)
+    if events.get(KEY_FOLLOW, 0) & p.KEY_WAS_RELEASED:
+        follow = not follow
+    return (False if reframe else follow), reframe
+
+
+def follow_camera(current: CameraPose, robot_xy: Sequence[float],
+                  max_distance_m: float = FOLLOW_DISTANCE_M) -> CameraPose:
+    """The camera that follows the robot: the user's yaw and pitch, looking at the robot
+    on the floor from at most ``max_distance_m`` (closer if the user zoomed in)."""
+    return CameraPose(min(current.distance_m, max_distance_m), current.yaw_deg,
+                      current.pitch_deg, (float(robot_xy[0]), float(robot_xy[1]), 0.0))
+
+
+def pool_slots(wanted: int, pooled: int) -> list[tuple[int, bool, bool]]:
+    """The replace-in-place policy of :class:`DebugItems`: for each slot ``i``,
+    ``(i, replace, hide)``: slots already in the pool are replaced (never removed and
+    added again), new ones are added only when ``wanted`` exceeds the pool, and the
+    pool's slots beyond ``wanted`` are hidden (kept for the next update). The pool never
+    shrinks, so its size is the largest ``wanted`` so far."""
+    return [(i, i < pooled, i >= wanted) for i in range(max(wanted, pooled))]
+
+
+def current_camera(client: int) -> CameraPose:
+    """The GUI's camera now (``getDebugVisualizerCamera``: yaw, pitch, distance, target)."""
+    cam = p.getDebugVisualizerCamera(physicsClientId=client)
+    return CameraPose(float(cam[10]), float(cam[8]), float(cam[9]),
+                      tuple(float(v) for v in cam[11]))
+
+
 def reset_camera(client: int, cam: CameraPose) -> None:
     p.resetDebugVisualizerCamera(cam.distance_m, cam.yaw_deg, cam.pitch_deg,
                                  list(cam.target_m), physicsClientId=client)
+
+
+def redraw_due(t_s: float, last_t_s: float, period_s: float) -> bool:
+    """Whether the debug items are due again: ``period_s`` of session time since the
+    last redraw (at ``last_t_s``; ``-inf`` before the first), to 1 ns."""
+    return t_s - last_t_s >= period_s - 1e-9
 
 
 class DebugItems:
@@ -175,25 +218,23 @@ class DebugItems:
 
     def lines(self, segments: Sequence[tuple[Sequence[float], Sequence[float]]],
               colors: Sequence[Sequence[float]], width: float = 3.0) -> None:
-        n = len(segments)
-        for i in range(max(n, len(self._lines))):
-            a, b = segments[i] if i < n else self.HIDDEN
-            kw = {"replaceItemUniqueId": self._lines[i]} if i < len(self._lines) else {}
-            uid = p.addUserDebugLine(list(a), list(b), lineColorRGB=list(colors[i] if i < n
-                                                                         else (0, 0, 0)),
+        for i, replace, hide in pool_slots(len(segments), len(self._lines)):
+            a, b = self.HIDDEN if hide else segments[i]
+            kw = {"replaceItemUniqueId": self._lines[i]} if replace else {}
+            uid = p.addUserDebugLine(list(a), list(b),
+                                     lineColorRGB=list((0, 0, 0) if hide else colors[i]),
                                      lineWidth=width, lifeTime=0, physicsClientId=self.client,
                                      **kw)
-            if i >= len(self._lines):
+            if not replace:
                 self._lines.append(uid)
 
     def texts(self, labels: Sequence[tuple[str, Sequence[float], Sequence[float]]]) -> None:
-        n = len(labels)
-        for i in range(max(n, len(self._texts))):
-            text, at, rgb = labels[i] if i < n else ("", self.HIDDEN[0], (0, 0, 0))
-            kw = {"replaceItemUniqueId": self._texts[i]} if i < len(self._texts) else {}
+        for i, replace, hide in pool_slots(len(labels), len(self._texts)):
+            text, at, rgb = ("", self.HIDDEN[0], (0, 0, 0)) if hide else labels[i]
+            kw = {"replaceItemUniqueId": self._texts[i]} if replace else {}
             uid = p.addUserDebugText(text, list(at), textColorRGB=list(rgb), textSize=1.2,
                                      lifeTime=0, physicsClientId=self.client, **kw)
-            if i >= len(self._texts):
+            if not replace:
                 self._texts.append(uid)
 
     def points(self, xyz: np.ndarray, colors: np.ndarray, size: float = 6.0) -> None:
@@ -268,20 +309,14 @@ class SimGui:
         return self.home
 
     def poll_keys(self, robot_xy: Sequence[float] | None = None) -> None:
-        """``f`` toggles follow, ``r`` goes back to the framed world."""
+        """``f`` toggles follow, ``r`` goes back to the framed world (:func:`key_actions`)."""
         events = p.getKeyboardEvents(physicsClientId=self.client)
-        if events.get(KEY_FOLLOW, 0) & p.KEY_WAS_TRIGGERED:
-            self.follow = not self.follow
-        if events.get(KEY_REFRAME, 0) & p.KEY_WAS_TRIGGERED:
-            self.follow = False
-            if self.home is not None:
-                reset_camera(self.client, self.home)
+        self.follow, reframe = key_actions(events, self.follow)
+        if reframe and self.home is not None:
+            reset_camera(self.client, self.home)
 
     def _follow(self, robot_xy: Sequence[float]) -> None:
-        cam = p.getDebugVisualizerCamera(physicsClientId=self.client)
-        yaw, pitch, dist = cam[8], cam[9], cam[10]   # keep what the user set
-        reset_camera(self.client, CameraPose(min(dist, FOLLOW_DISTANCE_M), yaw, pitch,
-                                             (float(robot_xy[0]), float(robot_xy[1]), 0.0)))
+        reset_camera(self.client, follow_camera(current_camera(self.client), robot_xy))
 
     def tick(self, t_s: float, robot_xy: Sequence[float]) -> bool:
         """Every tick: read the keys, move the camera when following; returns whether a
@@ -289,7 +324,7 @@ class SimGui:
         self.poll_keys()
         if self.follow:
             self._follow(robot_xy)
-        return t_s - self._last_t >= self.period_s - 1e-9
+        return redraw_due(t_s, self._last_t, self.period_s)
 
     def draw(self, t_s: float, *, plan_xy: np.ndarray | None = None,
              midpoints_xy: np.ndarray | None = None, tracks: Sequence[Sequence[float]] = (),

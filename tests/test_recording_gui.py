@@ -1,9 +1,15 @@
-"""The GUI's camera framing (pure math, no window) and that nothing of the GUI runs in
-DIRECT mode."""
+"""The GUI's numeric parts without a window (camera framing, follow camera, keys, the
+debug items' replace-in-place policy, the redraw rate), that nothing of the GUI runs
+in DIRECT mode, and, where an X display and ``xdotool`` are present, the real window:
+keys typed into it toggle follow and reframe, and redraws replace the items in place."""
 
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -11,14 +17,22 @@ import pybullet as p
 import pytest
 from apfnav.nav.costmap import Costmap
 from apfnav.robot.sim_gui import (
+    FOLLOW_DISTANCE_M,
+    KEY_FOLLOW,
+    KEY_REFRAME,
     CameraPose,
     SimGui,
     camera_basis,
     camera_eye,
+    current_camera,
+    follow_camera,
     frame_bounds,
     frame_points,
     is_gui,
+    key_actions,
+    pool_slots,
     project_ndc,
+    redraw_due,
     world_bounds,
 )
 from apfnav.robot.sim_world import SimWorld
@@ -112,3 +126,140 @@ def test_occupied_near_is_the_nearest_cells_within_the_radius():
     assert np.allclose(xy, [[0.35, 0.95]])
     near2 = occupied_near(c, np.array([0.5, 0.95]), radius_m=5.0, max_cells=2)
     assert np.allclose(near2, [[0.35, 0.95], [1.55, 0.95]])    # the nearest first
+
+
+TAP = p.KEY_WAS_TRIGGERED | p.KEY_WAS_RELEASED   # pressed and let go between two readings
+
+
+DOWN = p.KEY_WAS_TRIGGERED | p.KEY_IS_DOWN   # pressed, still held
+
+
+@pytest.mark.parametrize("events, follow, want", [
+    ({}, False, (False, False)),
+    ({KEY_FOLLOW: DOWN}, False, (False, False)),               # acts when let go
+    ({KEY_FOLLOW: p.KEY_IS_DOWN}, True, (True, False)),        # held
+    ({KEY_FOLLOW: p.KEY_WAS_RELEASED}, False, (True, False)),  # let go
+    ({KEY_FOLLOW: TAP}, True, (False, False)),                 # pressed and let go
+    ({KEY_REFRAME: p.KEY_WAS_RELEASED}, True, (False, True)),
+    ({KEY_REFRAME: TAP}, False, (False, True)),
+    ({KEY_FOLLOW: TAP, KEY_REFRAME: TAP}, False, (False, True)),   # reframe wins
+    ({ord("x"): TAP}, True, (True, False)),
+])
+def test_key_actions(events, follow, want):
+    assert key_actions(events, follow) == want
+
+
+def test_one_toggle_per_press_however_the_readings_split_it():
+    """A press read over three readings (down, held, up), one within a reading (TAP),
+    and a quick tap whose press PyBullet dropped (release only): one toggle each."""
+    follow, states = False, []
+    for ev in [{}, {KEY_FOLLOW: DOWN}, {KEY_FOLLOW: p.KEY_IS_DOWN},
+               {KEY_FOLLOW: p.KEY_WAS_RELEASED}, {KEY_FOLLOW: TAP}, {},
+               {KEY_FOLLOW: p.KEY_WAS_RELEASED}]:
+        follow, _ = key_actions(ev, follow)
+        states.append(follow)
+    assert states == [False, False, False, True, False, False, True]
+
+
+@pytest.mark.parametrize("dist", [1.2, 3.0, 14.0])
+def test_follow_camera_centres_the_robot_and_keeps_the_users_angles(dist):
+    user = CameraPose(dist, 37.0, -41.0, (4.0, 3.0, 0.0))
+    cam = follow_camera(user, (1.5, -0.5))
+    assert (cam.yaw_deg, cam.pitch_deg) == (37.0, -41.0)
+    assert cam.distance_m == min(dist, FOLLOW_DISTANCE_M)
+    ndc, depth = project_ndc(np.array([[1.5, -0.5, 0.0]]), cam)
+    assert np.allclose(ndc, 0.0, atol=1e-12) and depth[0] == pytest.approx(cam.distance_m)
+
+
+def test_pool_slots_replace_in_place_and_never_re_add():
+    """Over a run of redraws wanting 3, 5, 2, 0, 4, 5 items: items are added only while
+    the pool grows (5 in all, the most ever wanted), every other draw is a replace,
+    and the slots beyond what is wanted are hidden, not removed."""
+    pooled, added, replaced = 0, 0, 0
+    for wanted in (3, 5, 2, 0, 4, 5):
+        slots = pool_slots(wanted, pooled)
+        assert [i for i, _, _ in slots] == list(range(max(wanted, pooled)))
+        assert sum(not hide for _, _, hide in slots) == wanted
+        assert all(replace == (i < pooled) for i, replace, _ in slots)
+        added += sum(not r for _, r, _ in slots)
+        replaced += sum(r for _, r, _ in slots)
+        pooled = max(pooled, wanted)
+    assert added == 5 and pooled == 5 and replaced == 3 + 5 + 5 + 5 + 5
+
+
+def test_redraws_come_at_the_rate_in_session_time():
+    """At 5 Hz and 30 ticks/s: a redraw at t = 0, 0.2, 0.4, ... (every 6th tick), 10 in 2 s."""
+    period, last, drawn = 1 / 5, -math.inf, []
+    for k in range(60):
+        t = k / 30
+        if redraw_due(t, last, period):
+            drawn.append(k)
+            last = t
+    assert drawn == list(range(0, 60, 6))
+
+
+def _display_missing() -> str | None:
+    if not os.environ.get("DISPLAY"):
+        return "no X display (try: xvfb-run -a python -m pytest tests/test_recording_gui.py)"
+    if shutil.which("xdotool") is None:
+        return "xdotool not installed"
+    return None
+
+
+def _type(window: str, key: str) -> None:
+    """Type ``key`` into the window (focus and pointer on it: no window manager here)."""
+    for cmd in (["windowfocus", "--sync", window], ["mousemove", "--window", window, "200", "200"],
+                ["key", key]):
+        subprocess.run(["xdotool", *cmd], check=True, timeout=10)
+
+
+@pytest.mark.skipif(_display_missing() is not None, reason=str(_display_missing()))
+def test_the_real_window_frames_follows_on_f_reframes_on_r_and_replaces_items():
+    """PyBullet's GUI on the display: framing sets the computed camera; two redraws with
+    fewer items the second time keep the same item ids (replaced, none added); ``f``
+    typed into the window starts following (the camera looks at the robot from at most
+    3 m), ``r`` goes back to the framed world. Waits are bounded, not measured."""
+    client = p.connect(p.GUI)
+    try:
+        gui = SimGui(client)
+        robot = (2.0, 1.5)
+
+        def until(pred) -> bool:
+            """Tick (reading the keys) until ``pred()``; the GUI thread applies camera
+            changes and delivers keys with its next frames."""
+            deadline = time.monotonic() + 20.0
+            while time.monotonic() < deadline:
+                gui.tick(0.0, robot)
+                if pred():
+                    return True
+                time.sleep(0.05)
+            return False
+
+        def at(cam: CameraPose) -> bool:   # PyBullet keeps float32
+            now = current_camera(client)
+            return (np.allclose(now.target_m, cam.target_m, atol=1e-5)
+                    and abs(now.distance_m - cam.distance_m) < 1e-5
+                    and (now.yaw_deg, now.pitch_deg) == (cam.yaw_deg, cam.pitch_deg))
+
+        home = gui.frame((0.0, 0.0), (8.0, 6.0))
+        assert until(lambda: at(home))
+        gui.draw(0.0, plan_xy=np.array([[0, 0], [1, 1], [2, 1]]),
+                 tracks=[(1, 3.0, 3.0, 0.5, 0.0, 0.25)], collision_xy=(2.0, 2.0))
+        lines, texts, count = list(gui.items._lines), list(gui.items._texts), gui.items.count
+        assert all(uid >= 0 for uid in lines + texts)
+        gui.draw(1.0, plan_xy=np.array([[0, 0], [1, 1]]))
+        assert gui.items.count == count
+        assert gui.items._lines == lines and gui.items._texts == texts
+        window = subprocess.run(["xdotool", "search", "--name", "Bullet"], capture_output=True,
+                                text=True, timeout=10).stdout.split()[0]
+        assert not gui.follow
+        _type(window, "f")
+        assert until(lambda: gui.follow)
+        followed = CameraPose(min(home.distance_m, FOLLOW_DISTANCE_M), home.yaw_deg,
+                              home.pitch_deg, (*robot, 0.0))
+        assert until(lambda: at(followed))
+        _type(window, "r")
+        assert until(lambda: not gui.follow)
+        assert until(lambda: at(home))
+    finally:
+        p.disconnect(physicsClientId=client)
