@@ -302,3 +302,30 @@ def test_foxglove_layout_shows_what_the_recording_holds(demo_run):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+    # every 3D topic has a schema the 3D panel draws; it follows a frame /tf has
+    ch = reader.channels(demo_run[1] / "session.mcap")
+    drawable = {"foxglove.Grid", "foxglove.PointCloud", "foxglove.SceneUpdate",
+                "foxglove.PoseInFrame"}
+    assert {ch[t].schema_name for t in shown - optional} <= drawable
+    frames = {f.child_frame_id for f in msgs["/tf"][0][1].transforms}
+    assert panels["3D!apfnav"]["followTf"] in frames
+
+
+def test_foxglove_layout_panels_and_topics_are_the_recorders():
+    """Without a session: the layout's panels are Foxglove / Lichtblick panel types, each
+    panel of the tree is configured, and every topic it names is a channel the recorder
+    writes (the always-present TOPICS, the lidar's and the localized pose)."""
+    from apfnav.recording.session import POINT_TOPICS, TOPICS
+
+    layout = json.loads((ROOT / "docs" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+    assert {pid.split("!")[0] for pid in panels} == {"3D", "Plot", "Log", "RawMessages"}
+    written = set(TOPICS) | set(POINT_TOPICS.values()) | {"/pose/localized"}
+    named = set(panels["3D!apfnav"]["topics"])
+    named |= {p["value"].split(".")[0] for pid in ("Plot!speed", "Plot!clearance")
+              for p in panels[pid]["paths"]}
+    named |= {panels["Log!events"]["topicToRender"], panels["RawMessages!summary"]["topicPath"]}
+    assert named <= written
+    assert {"/map", "/costmap", "/camera/points", "/plan", "/midpoints", "/tracks",
+            "/predictions", "/pose/true", "/pose/odom"} <= named
+    assert panels["3D!apfnav"]["followTf"] == "base_link"
