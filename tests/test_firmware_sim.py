@@ -18,6 +18,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -488,3 +489,124 @@ def test_garbage_and_damaged_frames_are_ignored_and_the_session_survives(link):
     got = link.wait(lambda m: isinstance(m, Refuse)
                     or (isinstance(m, Feedback) and m.ack_seq == seq))
     assert isinstance(got, Feedback)
+
+
+FUZZ_DEVICE_S = 3.0
+"""The fuzz stream runs for this much device time (s)."""
+
+
+def test_a_fuzz_stream_for_a_fixed_device_time_neither_resets_nor_silences_the_firmware(link):
+    """For FUZZ_DEVICE_S of the device's own clock: random bytes (zeros included, so
+    frame boundaries fall anywhere), frames of every command type with one to three
+    bytes damaged, truncated frames and over-long runs, each burst followed by a valid
+    HEARTBEAT that must be answered. The device clock of the 10 Hz FEEDBACK never goes
+    back (a reset restarts it at 0) and afterwards the session is still open (a reset
+    would refuse SET_WHEELS with NOT_READY)."""
+    rng = np.random.default_rng(1616)
+    _handshake(link)
+    link.send(Configure(60_000, 10))
+    link.wait(lambda m: not isinstance(m, Feedback))
+    times: list[int] = []
+
+    def reply_to(token: int) -> Callable[[Message], bool]:
+        def pred(m: Message) -> bool:
+            if isinstance(m, Feedback):
+                times.append(m.device_time_us)
+            return isinstance(m, HeartbeatReply | Refuse) and getattr(m, "token", None) == token
+        return pred
+
+    link.send(Heartbeat(0))
+    link.wait(reply_to(0))
+    t_start = times[-1] if times else 0
+    templates = [Hello(), SetWheels(3.0, -3.0), Stop(), Configure(200, 50), Heartbeat(5)]
+    bursts = 0
+    while not times or times[-1] - t_start < FUZZ_DEVICE_S * 1e6:
+        junk = bytearray(rng.integers(0, 256, size=int(rng.integers(1, 200)), dtype=np.uint8))
+        for _ in range(int(rng.integers(1, 4))):
+            frame = bytearray(encode(templates[int(rng.integers(len(templates)))],
+                                     int(rng.integers(0, 65536))))
+            for k in rng.choice(np.arange(1, len(frame) - 1), size=int(rng.integers(1, 4)),
+                                replace=False):
+                frame[k] = (frame[k] + int(rng.integers(1, 256))) % 256
+            if rng.random() < 0.3:
+                frame = frame[:int(rng.integers(2, len(frame)))] + b"\x00"  # truncated
+            junk += frame
+        if rng.random() < 0.2:
+            junk += bytes(rng.integers(1, 256, size=int(rng.integers(34, 300)), dtype=np.uint8))
+        link.write(bytes(junk) + b"\x00")
+        bursts += 1
+        token = 10_000 + bursts
+        link.send(Heartbeat(token))
+        got = link.wait(reply_to(token))
+        assert isinstance(got, HeartbeatReply), got
+    assert bursts >= 10
+    assert np.all(np.diff(times) > 0), "the device clock went back: a reset"
+    seq = link.send(SetWheels(0.5, 0.5))
+    got = link.wait(lambda m: isinstance(m, Refuse)
+                    or (isinstance(m, Feedback) and m.ack_seq == seq))
+    assert isinstance(got, Feedback), got
+
+
+def test_parallel_boards_get_their_own_links(built):
+    """Two boards at once: two different pty paths (no fixed link path to collide on),
+    each drives its own wheels; stopping one leaves the other answering."""
+    a, b = EmulatedBoard(), EmulatedBoard()
+    try:
+        assert a.path != b.path
+        with SerialDriveBase(a.path, control_rate_hz=30) as ba, \
+                SerialDriveBase(b.path, control_rate_hz=30) as bb:
+            ba.set_wheel_velocities(4.0, 4.0)
+            bb.set_wheel_velocities(-4.0, -4.0)
+            for _ in range(15):
+                fa, fb = ba.tick(), bb.tick()
+            assert fa.ticks_left > 0 and fa.ticks_right > 0
+            assert fb.ticks_left < 0 and fb.ticks_right < 0
+            ba.stop()
+            assert a.close() == 0, a.report
+            for _ in range(5):
+                fb = bb.tick()
+            assert bb.link_up and fb.ticks_left < 0
+            bb.stop()
+    finally:
+        for board in (a, b):
+            assert board.close() == 0, board.report
+    m = re.search(r"left_ticks=(-?\d+)", a.report)
+    assert m and int(m.group(1)) > 0
+
+
+@pytest.mark.slow
+def test_a_session_drives_the_emulated_board(built, tmp_path):
+    """``driver.kind: serial`` on the board's pty (real time, the firmware has no
+    lockstep): ``apfnav run`` drives it for 3 s of session time. The host's driver is
+    that pty, the link stayed up with no CRC error and no refusal, the firmware
+    received one wheel command per control tick and the final STOP (its own counter,
+    printed at exit), and its encoders moved the session's odometry."""
+    import json
+
+    board = EmulatedBoard()
+    try:
+        out = tmp_path / "run"
+        res = subprocess.run(
+            [sys.executable, "-m", "apfnav", "run", "configs/serial_hil.yaml", "--out", str(out),
+             "--quiet", "--set", "driver.serial.virtual_base=false",
+             "--set", "driver.serial.lockstep=false", "--set", f"driver.serial.port={board.path}",
+             "--set", "session.timeout_s=3", "--set", "output.plot=false"],
+            cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert res.returncode in (0, 1), res.stderr[-2000:]
+    finally:
+        assert board.close() == 0, board.report
+    s = json.loads((out / "summary.json").read_text())
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert s["driver"] == f"serial:{board.path}" and s["ticks"] == len(log) > 0
+    link = s["link"]
+    assert link["crc_errors"] == 0 and link["link_losses"] == 0
+    stats = dict(kv.split("=") for kv in re.search(r"proto_stats (.*)", board.report)
+                 .group(1).split())
+    assert int(stats["crc_errors"]) == 0 and int(stats["refusals"]) == 0
+    # one SET_WHEELS per tick and the STOP at shutdown; a frame the device saw missing
+    # (a sequence gap, e.g. a handshake retried under load) may be one of them
+    gaps = int(stats["seq_gaps"])
+    assert s["ticks"] + 1 - gaps <= int(stats["commands"]) <= s["ticks"] + 1, board.report
+    edges = int(re.search(r"encoder_edges=(\d+)", board.report).group(1))
+    assert edges > 0
+    assert log[-1]["pose_odom"] != log[0]["pose_odom"]
