@@ -1134,6 +1134,9 @@ class OutputSection(_Section):
     """Points per recorded cloud at most (evenly decimated)."""
     mcap_costmap_rate_hz: Annotated[float, Field(gt=0, le=1000)] = 1.0
     """``/costmap`` grids per second at most (only when the costmap changed)."""
+    mcap_predictions_rate_hz: Annotated[float, Field(gt=0, le=1000)] = 10.0
+    """``/predictions`` (the predictor's forecast of the moving tracks) per second at most,
+    on frames with ``/tracks``; the forecast costs a chain prediction per track."""
 
 
 # --------------------------------------------------------------------------- localization

@@ -119,7 +119,14 @@ def test_message_counts_match_ticks_and_frames(demo_run):
     for topic in ("/tf", "/pose/true", "/pose/odom", "/cmd", "/movers/true"):
         assert counts[topic] == ticks, topic
     assert counts["/summary"] == ticks + 1           # + the final summary
-    assert counts["/tracks"] == counts["/predictions"] == frames
+    assert counts["/tracks"] == frames
+    # /predictions on frames, at most output.mcap_predictions_rate_hz (10 Hz)
+    want, last = [], -math.inf
+    for t, _ in msgs["/tracks"]:
+        if t - last >= 0.1 - 1e-9:
+            want.append(fm.time_ns(t))
+            last = t
+    assert [fm.time_ns(t) for t, _ in msgs["/predictions"]] == want
     assert counts["/camera/points"] == frames        # rate 1000 Hz: every frame
     assert counts["/map"] == 1 and 1 <= counts["/costmap"] <= 1 + s["time_s"] * 1.0
     assert all(len(fm.point_cloud_xyz(m)) <= 500 for _, m in msgs["/camera/points"])
@@ -185,6 +192,36 @@ def test_tracks_and_predictions_carry_ids_and_text(demo_run):
     for e in scene.entities:
         assert e.texts and e.texts[0].text.startswith(f"#{e.id.split('/')[1]} ")
     assert scene.deletions[0].type == scene.deletions[0].Type.ALL
+
+
+@pytest.mark.slow
+def test_a_localized_run_records_the_localized_pose_and_the_map_to_odom_correction(tmp_path):
+    """With ``localization.kind: amcl``: ``/pose/localized`` every tick, equal to the log's
+    ``pose_loc``; ``/pose/odom`` the log's odometry; and on ``/tf`` the ``map -> odom``
+    correction composed with ``odom -> base_link`` gives the localized pose."""
+    yaml = tmp_path / "short.yaml"
+    yaml.write_text(SHORT.replace("timeout_s: 20", "timeout_s: 3"))
+    cfg = load_config(yaml, ["localization.kind=amcl", "output.mcap=true"])
+    out = tmp_path / "amcl"
+    Session(cfg, out, progress=False).run()
+    log = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    msgs = reader.read_topics(out / "session.mcap", ["/pose/localized", "/pose/odom", "/tf"])
+    assert len(msgs["/pose/localized"]) == len(msgs["/tf"]) == len(log)
+    for k in (0, len(log) // 2, len(log) - 1):
+        rec = log[k]
+        (_, loc), (_, odom), (_, tf) = (msgs[c][k] for c in ("/pose/localized", "/pose/odom",
+                                                             "/tf"))
+        assert loc.frame_id == "map" and odom.frame_id == "odom"
+        assert (loc.pose.position.x, loc.pose.position.y) == tuple(rec["pose_loc"][:2])
+        assert (odom.pose.position.x, odom.pose.position.y) == tuple(rec["pose_odom"][:2])
+        f = {(t.parent_frame_id, t.child_frame_id): t for t in tf.transforms}
+        mo, ob = f["map", "odom"], f["odom", "base_link"]
+        a = fm.quaternion_yaw(mo.rotation)
+        x = mo.translation.x + math.cos(a) * ob.translation.x - math.sin(a) * ob.translation.y
+        y = mo.translation.y + math.sin(a) * ob.translation.x + math.cos(a) * ob.translation.y
+        yaw = a + fm.quaternion_yaw(ob.rotation)
+        assert (x, y) == pytest.approx(tuple(rec["pose_loc"][:2]), abs=1e-9)
+        assert math.remainder(yaw - rec["pose_loc"][2], 2 * math.pi) == pytest.approx(0, abs=1e-9)
 
 
 @pytest.mark.slow

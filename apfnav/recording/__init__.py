@@ -125,6 +125,7 @@ def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Sess
     options = RecordingOptions(points_rate_hz=o.mcap_points_rate_hz,
                                points_max=o.mcap_points_max,
                                costmap_rate_hz=o.mcap_costmap_rate_hz,
+                               predictions_rate_hz=o.mcap_predictions_rate_hz,
                                prediction_step_s=pred.step_s,
                                prediction_horizon_s=pred.horizon_s,
                                keep="failed" if mode == "failed" else "all")

@@ -244,6 +244,19 @@ def _points(xy: np.ndarray, z_m: float) -> list[Point3]:
     return [Point3(x=float(x), y=float(y), z=z_m) for x, y in np.asarray(xy).reshape(-1, 2)]
 
 
+def _fill(prim: CubePrimitive | SpherePrimitive, x: float, y: float, z: float, sx: float,
+          sy: float, sz: float, c: Color, alpha: float | None = None) -> None:
+    """Set an axis-aligned cube's or sphere's pose (m), size (m) and colour in place."""
+    pos = prim.pose.position
+    pos.x, pos.y, pos.z = x, y, z
+    prim.pose.orientation.w = 1.0
+    size = prim.size
+    size.x, size.y, size.z = sx, sy, sz
+    col = prim.color
+    col.r, col.g, col.b = c.r, c.g, c.b
+    col.a = c.a if alpha is None else alpha
+
+
 def _sphere(x: float, y: float, z: float, d_m: float, c: Color) -> SpherePrimitive:
     return SpherePrimitive(pose=pose2d(x, y, 0.0, z), size=Vector3(x=d_m, y=d_m, z=d_m),
                            color=c)
@@ -355,35 +368,33 @@ def predictions_scene(forecasts: Sequence[Forecast], collision: dict | None, fra
         xy, times = xy[ok], np.asarray(f.times_s, dtype=float)[ok]
         if len(xy) == 0:
             continue
-        prims: dict = {
-            "lines": [LinePrimitive(type=LinePrimitive.Type.LINE_STRIP, pose=pose2d(0, 0, 0),
-                                    thickness=2.0, scale_invariant=True,
-                                    points=_points(xy, 0.05), color=PREDICTION_COLOR)],
-            "spheres": [_sphere(x, y, 0.05, 0.08, PREDICTION_COLOR) for x, y in xy[1:]],
-            "texts": [_text(xy[-1, 0], xy[-1, 1], 0.25,
-                            f"#{int(f.track_id)} {f.model} +{float(times[-1]):.1f} s",
-                            PREDICTION_COLOR)]}
-        if len(f.cells_p):
-            steps = np.unique(f.cells_t_s)
-            cubes = []
-            for k, tk in enumerate(steps):
-                at = f.cells_t_s == tk
-                p = f.cells_p[at]
-                for (x, y), pk in zip(f.cells_xy_m[at], p / p.max(), strict=True):
-                    cubes.append(CubePrimitive(
-                        pose=pose2d(float(x), float(y), 0.0, 0.01 * (k + 1)),
-                        size=Vector3(x=0.95 * f.cell_m, y=0.95 * f.cell_m, z=0.005),
-                        color=color(PREDICTION_COLOR.r, PREDICTION_COLOR.g, PREDICTION_COLOR.b,
-                                    0.05 + 0.6 * float(pk))))
-            prims["cubes"] = cubes
+        lines = [LinePrimitive(type=LinePrimitive.Type.LINE_STRIP, pose=pose2d(0, 0, 0),
+                               thickness=2.0, scale_invariant=True, points=_points(xy, 0.05),
+                               color=PREDICTION_COLOR)]
         if f.cov_m2 is not None:
             every = drawn_steps(float(times[1] - times[0]) if len(times) > 1 else 1.0,
                                 len(times) - 1, CELLS_EVERY_S)
-            prims["lines"] += [LinePrimitive(
+            lines += [LinePrimitive(
                 type=LinePrimitive.Type.LINE_LOOP, pose=pose2d(0, 0, 0), thickness=1.5,
                 scale_invariant=True, color=PREDICTION_COLOR,
                 points=_points(ellipse_xy(xy[n], f.cov_m2[n], n_sigma), 0.04)) for n in every]
-        ent = _entity(f"prediction/{int(f.track_id)}", frame_id, t_s, **prims)
+        ent = _entity(f"prediction/{int(f.track_id)}", frame_id, t_s, lines=lines,
+                      texts=[_text(xy[-1, 0], xy[-1, 1], 0.25,
+                                   f"#{int(f.track_id)} {f.model} +{float(times[-1]):.1f} s",
+                                   PREDICTION_COLOR)])
+        # spheres and cells filled in place: building them as keyword messages costs
+        # 3x the time, and a Markov forecast has tens to hundreds of cells per frame
+        for x, y in xy[1:].tolist():
+            _fill(ent.spheres.add(), x, y, 0.05, 0.08, 0.08, 0.08, PREDICTION_COLOR)
+        if len(f.cells_p):
+            edge = 0.95 * f.cell_m
+            for k, tk in enumerate(np.unique(f.cells_t_s)):
+                at = f.cells_t_s == tk
+                p = f.cells_p[at]
+                for (x, y), pk in zip(f.cells_xy_m[at].tolist(), (p / p.max()).tolist(),
+                                      strict=True):
+                    _fill(ent.cubes.add(), x, y, 0.01 * (k + 1), edge, edge, 0.005,
+                          PREDICTION_COLOR, 0.05 + 0.6 * pk)
         for k, v in {"model": f.model, "horizon_s": f"{float(times[-1]):g}",
                      "cells": str(len(f.cells_p))}.items():
             ent.metadata.add(key=k, value=v)

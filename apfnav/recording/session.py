@@ -20,7 +20,8 @@ topic            schema                     written
                                             waypoint changes
 /midpoints       foxglove.SceneUpdate       with each new global plan
 /tracks          foxglove.SceneUpdate       every tick that processed a sensor frame
-/predictions     foxglove.SceneUpdate       with /tracks: the session predictor's
+/predictions     foxglove.SceneUpdate       with /tracks, at most
+                                            ``predictions_rate_hz``: the session predictor's
                                             forecast of the moving tracks (Markov
                                             occupancy cells + mean path, or the
                                             Gaussian's mean + ellipses;
@@ -87,6 +88,7 @@ class RecordingOptions:
     points_rate_hz : at most this many point clouds per second per sensor (0: none).
     points_max : at most this many points per cloud (evenly decimated).
     costmap_rate_hz : at most this many ``/costmap`` grids per second.
+    predictions_rate_hz : at most this many ``/predictions`` per second (on frames).
     prediction_step_s, prediction_horizon_s : time step and horizon of the drawn
         forecasts (s): the horizon is the avoidance's (``tracking.prediction.horizon_s``);
         the step is the chain's own, ``prediction_step_s`` is used only for the
@@ -97,6 +99,7 @@ class RecordingOptions:
     points_rate_hz: float = 5.0
     points_max: int = 2000
     costmap_rate_hz: float = 1.0
+    predictions_rate_hz: float = 10.0
     prediction_step_s: float = 0.5
     prediction_horizon_s: float = 4.0
     keep: str = "all"
@@ -167,6 +170,9 @@ class SessionRecorder:
         self.frames = 0
         """Ticks that processed at least one sensor frame (= ``/tracks`` messages)."""
         self._costmap_t = -math.inf
+        self._predictions_t = -math.inf
+        self.predictions = 0
+        """``/predictions`` messages written."""
         self._costmap_version: int | None = None
         self._points_t: dict[str, float] = {}
         self._plan_key: tuple | None = None
@@ -240,9 +246,12 @@ class SessionRecorder:
             self.frames += 1
             moving = {tr.id for tr in tracking.moving}
             out.write_proto("/tracks", fm.tracks_scene(rows, self.belief_frame, t, moving), t)
-            fc = forecasts(self.predictor, tracking.moving, opt.prediction_horizon_s)
-            out.write_proto("/predictions",
-                            fm.predictions_scene(fc, collision, self.belief_frame, t), t)
+            if t - self._predictions_t >= 1.0 / opt.predictions_rate_hz - 1e-9:
+                fc = forecasts(self.predictor, tracking.moving, opt.prediction_horizon_s)
+                out.write_proto("/predictions",
+                                fm.predictions_scene(fc, collision, self.belief_frame, t), t)
+                self._predictions_t = t
+                self.predictions += 1
         out.write_json("/cmd", {"t_s": t, "v_m_s": command.v_m_s,
                                 "omega_rad_s": command.omega_rad_s, "source": command.source,
                                 "speed_scale": speed_scale,
