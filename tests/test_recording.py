@@ -55,6 +55,51 @@ def demo_run(tmp_path_factory):
     return cfg, out, outcome.summary, log, reader.read_topics(out / "session.mcap")
 
 
+CROSSING = ROOT / "configs" / "encounters" / "cross_diagonal_front.yaml"
+
+
+@pytest.fixture(scope="module")
+def crossing_run(tmp_path_factory):
+    """7 s of a diagonal crossing (seed 0): the walker is a moving track from about 3 s,
+    recorded; and the same run without a recording."""
+    runs = {}
+    for mcap in ("true", "false"):
+        out = tmp_path_factory.mktemp(f"crossing_{mcap}")
+        cfg = load_config(CROSSING, [*SMALL, "session.timeout_s=7", f"output.mcap={mcap}"])
+        Session(cfg, out, progress=False).run()
+        runs[mcap] = out
+    return runs
+
+
+@pytest.mark.slow
+def test_predictions_draw_the_sessions_markov_forecast(crossing_run):
+    """``/predictions`` holds the session predictor's forecast of each moving track (the
+    Markov chain: occupancy cubes of its 0.25 m cells at 1..4 s ahead, opacity by
+    probability, and its mean path), for tracks ``/tracks`` holds at that frame, and
+    drawing it changed nothing the robot did: the log equals the unrecorded run's."""
+    rec, plain = crossing_run["true"], crossing_run["false"]
+    assert (rec / "log.jsonl").read_text() == (plain / "log.jsonl").read_text()
+    assert not (plain / "session.mcap").exists()
+    msgs = reader.read_topics(rec / "session.mcap", ["/tracks", "/predictions"])
+    tracks_at = {fm.time_ns(t): {e.id.split("/")[1] for e in sc.entities}
+                 for t, sc in msgs["/tracks"]}
+    frames_with = 0
+    for t, sc in msgs["/predictions"]:
+        ents = [e for e in sc.entities if e.id.startswith("prediction/")]
+        frames_with += bool(ents)
+        for e in ents:
+            meta = {m.key: m.value for m in e.metadata}
+            assert meta["model"] == "markov" and meta["horizon_s"] == "4"
+            assert e.id.split("/")[1] in tracks_at[fm.time_ns(t)]
+            assert len(e.cubes) == int(meta["cells"]) > 0
+            assert all(c.size.x == pytest.approx(0.95 * 0.25) for c in e.cubes)
+            assert {round(c.pose.position.z, 6) for c in e.cubes} <= {0.01, 0.02, 0.03, 0.04}
+            assert max(c.color.a for c in e.cubes) == pytest.approx(0.65)
+            assert len(e.lines[0].points) == 17           # the mean, every 0.25 s to 4 s
+            assert e.texts[0].text.endswith("markov +4.0 s")
+    assert frames_with >= 30
+
+
 @pytest.mark.slow
 def test_channels_and_schemas(demo_run):
     _, out, s, _, _ = demo_run
@@ -74,7 +119,14 @@ def test_message_counts_match_ticks_and_frames(demo_run):
     for topic in ("/tf", "/pose/true", "/pose/odom", "/cmd", "/movers/true"):
         assert counts[topic] == ticks, topic
     assert counts["/summary"] == ticks + 1           # + the final summary
-    assert counts["/tracks"] == counts["/predictions"] == frames
+    assert counts["/tracks"] == frames
+    # /predictions on frames, at most output.mcap_predictions_rate_hz (10 Hz)
+    want, last = [], -math.inf
+    for t, _ in msgs["/tracks"]:
+        if t - last >= 0.1 - 1e-9:
+            want.append(fm.time_ns(t))
+            last = t
+    assert [fm.time_ns(t) for t, _ in msgs["/predictions"]] == want
     assert counts["/camera/points"] == frames        # rate 1000 Hz: every frame
     assert counts["/map"] == 1 and 1 <= counts["/costmap"] <= 1 + s["time_s"] * 1.0
     assert all(len(fm.point_cloud_xyz(m)) <= 500 for _, m in msgs["/camera/points"])
@@ -140,6 +192,36 @@ def test_tracks_and_predictions_carry_ids_and_text(demo_run):
     for e in scene.entities:
         assert e.texts and e.texts[0].text.startswith(f"#{e.id.split('/')[1]} ")
     assert scene.deletions[0].type == scene.deletions[0].Type.ALL
+
+
+@pytest.mark.slow
+def test_a_localized_run_records_the_localized_pose_and_the_map_to_odom_correction(tmp_path):
+    """With ``localization.kind: amcl``: ``/pose/localized`` every tick, equal to the log's
+    ``pose_loc``; ``/pose/odom`` the log's odometry; and on ``/tf`` the ``map -> odom``
+    correction composed with ``odom -> base_link`` gives the localized pose."""
+    yaml = tmp_path / "short.yaml"
+    yaml.write_text(SHORT.replace("timeout_s: 20", "timeout_s: 3"))
+    cfg = load_config(yaml, ["localization.kind=amcl", "output.mcap=true"])
+    out = tmp_path / "amcl"
+    Session(cfg, out, progress=False).run()
+    log = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    msgs = reader.read_topics(out / "session.mcap", ["/pose/localized", "/pose/odom", "/tf"])
+    assert len(msgs["/pose/localized"]) == len(msgs["/tf"]) == len(log)
+    for k in (0, len(log) // 2, len(log) - 1):
+        rec = log[k]
+        (_, loc), (_, odom), (_, tf) = (msgs[c][k] for c in ("/pose/localized", "/pose/odom",
+                                                             "/tf"))
+        assert loc.frame_id == "map" and odom.frame_id == "odom"
+        assert (loc.pose.position.x, loc.pose.position.y) == tuple(rec["pose_loc"][:2])
+        assert (odom.pose.position.x, odom.pose.position.y) == tuple(rec["pose_odom"][:2])
+        f = {(t.parent_frame_id, t.child_frame_id): t for t in tf.transforms}
+        mo, ob = f["map", "odom"], f["odom", "base_link"]
+        a = fm.quaternion_yaw(mo.rotation)
+        x = mo.translation.x + math.cos(a) * ob.translation.x - math.sin(a) * ob.translation.y
+        y = mo.translation.y + math.sin(a) * ob.translation.x + math.cos(a) * ob.translation.y
+        yaw = a + fm.quaternion_yaw(ob.rotation)
+        assert (x, y) == pytest.approx(tuple(rec["pose_loc"][:2]), abs=1e-9)
+        assert math.remainder(yaw - rec["pose_loc"][2], 2 * math.pi) == pytest.approx(0, abs=1e-9)
 
 
 @pytest.mark.slow
@@ -257,3 +339,30 @@ def test_foxglove_layout_shows_what_the_recording_holds(demo_run):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+    # every 3D topic has a schema the 3D panel draws; it follows a frame /tf has
+    ch = reader.channels(demo_run[1] / "session.mcap")
+    drawable = {"foxglove.Grid", "foxglove.PointCloud", "foxglove.SceneUpdate",
+                "foxglove.PoseInFrame"}
+    assert {ch[t].schema_name for t in shown - optional} <= drawable
+    frames = {f.child_frame_id for f in msgs["/tf"][0][1].transforms}
+    assert panels["3D!apfnav"]["followTf"] in frames
+
+
+def test_foxglove_layout_panels_and_topics_are_the_recorders():
+    """Without a session: the layout's panels are Foxglove / Lichtblick panel types, each
+    panel of the tree is configured, and every topic it names is a channel the recorder
+    writes (the always-present TOPICS, the lidar's and the localized pose)."""
+    from apfnav.recording.session import POINT_TOPICS, TOPICS
+
+    layout = json.loads((ROOT / "docs" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+    assert {pid.split("!")[0] for pid in panels} == {"3D", "Plot", "Log", "RawMessages"}
+    written = set(TOPICS) | set(POINT_TOPICS.values()) | {"/pose/localized"}
+    named = set(panels["3D!apfnav"]["topics"])
+    named |= {p["value"].split(".")[0] for pid in ("Plot!speed", "Plot!clearance")
+              for p in panels[pid]["paths"]}
+    named |= {panels["Log!events"]["topicToRender"], panels["RawMessages!summary"]["topicPath"]}
+    assert named <= written
+    assert {"/map", "/costmap", "/camera/points", "/plan", "/midpoints", "/tracks",
+            "/predictions", "/pose/true", "/pose/odom"} <= named
+    assert panels["3D!apfnav"]["followTf"] == "base_link"

@@ -105,7 +105,7 @@ def recorder_for(cfg: ExperimentConfig, out_dir: Path | None, parts: SessionPart
     if view is not None:
         from apfnav.recording.live_view import LiveView
         pred = cfg.tracking.prediction
-        observers.append(LiveView(view, parts.costmap, step_s=pred.step_s,
+        observers.append(LiveView(view, parts.costmap, predictor=parts.predictor,
                                   horizon_s=pred.horizon_s))
     mode = cfg.output.mcap
     if out_dir is not None and mode is not False:
@@ -125,6 +125,7 @@ def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Sess
     options = RecordingOptions(points_rate_hz=o.mcap_points_rate_hz,
                                points_max=o.mcap_points_max,
                                costmap_rate_hz=o.mcap_costmap_rate_hz,
+                               predictions_rate_hz=o.mcap_predictions_rate_hz,
                                prediction_step_s=pred.step_s,
                                prediction_horizon_s=pred.horizon_s,
                                keep="failed" if mode == "failed" else "all")
@@ -134,4 +135,5 @@ def _recorder(cfg: ExperimentConfig, out_dir: Path, parts: SessionParts) -> Sess
                        "driver": parts.driver_name, "time": "simulated session time"}}
     return SessionRecorder(Path(out_dir) / MCAP_FILE, options, static_grid=parts.static_grid,
                            costmap=parts.costmap, planner=parts.planner,
-                           camera_in_base=camera, metadata=meta)
+                           camera_in_base=camera, metadata=meta,
+                           predictor=parts.predictor)
