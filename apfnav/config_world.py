@@ -18,6 +18,7 @@ a cell are widened to one cell so they never vanish from the grid.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +29,10 @@ from apfnav.errors import InputError
 from apfnav.nav.grid import GridMap
 
 if TYPE_CHECKING:
-    from apfnav.config import ExperimentConfig
+    from apfnav.config import BoxSpec, CylinderSpec, ExperimentConfig, MoverSpec, WallSpec
+
+    Shape = WallSpec | BoxSpec | CylinderSpec
+    """An inline static object of ``world`` (or a perimeter wall as a :class:`WallSpec`)."""
 
 MAX_GRID_CELLS = 16_000_000
 """Refuse world grids larger than this (4000 x 4000)."""
@@ -36,7 +40,7 @@ MAX_GRID_CELLS = 16_000_000
 
 # --------------------------------------------------------------------------- shapes
 
-def _wall_rect(w: Any) -> tuple[np.ndarray, float, float, float]:
+def _wall_rect(w: WallSpec) -> tuple[np.ndarray, float, float, float]:
     """Wall -> (centre (2,), half_length, half_width, yaw).
 
     Like :class:`apfnav.robot.sim_world.SimWorld`, the wall box extends half its
@@ -58,7 +62,7 @@ def wall_as_box(wall: dict[str, Any]) -> dict[str, Any]:
             "yaw_rad": math.atan2(d[1], d[0])}
 
 
-def _box_rect(b: Any) -> tuple[np.ndarray, float, float, float]:
+def _box_rect(b: BoxSpec) -> tuple[np.ndarray, float, float, float]:
     return np.asarray(b.center_m, float), 0.5 * b.size_m[0], 0.5 * b.size_m[1], b.yaw_rad
 
 
@@ -72,7 +76,7 @@ def _rect_distance(xy: np.ndarray, centre: np.ndarray, hx: float, hy: float,
     return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
 
 
-def _shape_distance(kind: str, obj: Any, xy: np.ndarray) -> np.ndarray:
+def _shape_distance(kind: str, obj: Shape, xy: np.ndarray) -> np.ndarray:
     if kind == "wall":
         return _rect_distance(xy, *_wall_rect(obj))
     if kind == "box":
@@ -94,15 +98,14 @@ def enclosure_walls(cfg: ExperimentConfig) -> list[dict[str, Any]]:
             for a, b in segs]
 
 
-class _Wall:
-    """Light stand-in for a WallSpec built from a world_spec dict."""
+def _perimeter_walls(cfg: ExperimentConfig) -> list[WallSpec]:
+    """The perimeter walls of :func:`enclosure_walls` as :class:`WallSpec`."""
+    from apfnav.config import WallSpec  # lazy: apfnav.config imports this module lazily
 
-    def __init__(self, d: dict[str, Any]) -> None:
-        self.start_m, self.end_m, self.thickness_m = d["start_m"], d["end_m"], d["thickness_m"]
-        self.name = "perimeter"
+    return [WallSpec(name="perimeter", **w) for w in enclosure_walls(cfg)]
 
 
-def _spec_item(kind: str, obj: Any) -> dict[str, Any]:
+def _spec_item(kind: str, obj: Shape) -> dict[str, Any]:
     if kind == "wall":
         return {"start_m": list(obj.start_m), "end_m": list(obj.end_m),
                 "thickness_m": obj.thickness_m, "height_m": obj.height_m}
@@ -115,7 +118,7 @@ def _spec_item(kind: str, obj: Any) -> dict[str, Any]:
 _KIND_LIST = {"wall": "walls", "box": "boxes", "cylinder": "cylinders"}
 
 
-def _inline_objects(cfg: ExperimentConfig) -> list[tuple[str, int, Any]]:
+def _inline_objects(cfg: ExperimentConfig) -> list[tuple[str, int, Shape]]:
     """(kind, index in its config list, spec) for every inline static object."""
     out = []
     for kind, attr in _KIND_LIST.items():
@@ -176,7 +179,7 @@ def world_spec(cfg: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-def mover_spec(m: Any, behaviour_override: str | None = None) -> dict[str, Any]:
+def mover_spec(m: MoverSpec, behaviour_override: str | None = None) -> dict[str, Any]:
     """One ``world.movers`` entry as the SimWorld mover mapping.
 
     The keys of today's scripted movers only, plus the behaviour and variation
@@ -237,9 +240,9 @@ def scheduled_changes(cfg: ExperimentConfig) -> list[dict[str, Any]]:
     return out
 
 
-def _objects_at(cfg: ExperimentConfig, t_s: float | None) -> list[tuple[str, Any]]:
+def _objects_at(cfg: ExperimentConfig, t_s: float | None) -> list[tuple[str, Shape]]:
     """Inline static objects present at time ``t_s`` (``None``: initially)."""
-    objs = [(kind, obj) for kind, _, obj in _inline_objects(cfg)]
+    objs: list[tuple[str, Shape]] = [(kind, obj) for kind, _, obj in _inline_objects(cfg)]
     if t_s is None:
         return objs
     removed: set[str] = set()
@@ -272,7 +275,7 @@ def _cell_centres(grid: GridMap) -> np.ndarray:
     return grid.cell_to_world(np.stack([cols, rows], axis=-1))
 
 
-def _paint(grid: GridMap, centres: np.ndarray, kind: str, obj: Any) -> None:
+def _paint(grid: GridMap, centres: np.ndarray, kind: str, obj: Shape) -> None:
     """Mark the cells whose centre lies in the shape (widened to >= one cell)."""
     half_cell = 0.5 * grid.resolution_m
     if kind in ("wall", "box"):
@@ -292,7 +295,9 @@ def _paint(grid: GridMap, centres: np.ndarray, kind: str, obj: Any) -> None:
         grid.occupied[r0:r1, c0:c1] |= dist <= 1e-9
 
 
-def _window_distance(grid: GridMap, centres: np.ndarray, c: np.ndarray, r: float, fn):
+def _window_distance(grid: GridMap, centres: np.ndarray, c: np.ndarray, r: float,
+                     fn: Callable[[np.ndarray], np.ndarray]
+                     ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
     """Evaluate ``fn`` only on the cells of the bounding square of radius ``r`` around ``c``."""
     lo = grid.world_to_cell(np.array([c[0] - r, c[1] + r]))
     hi = grid.world_to_cell(np.array([c[0] + r, c[1] - r]))
@@ -312,13 +317,13 @@ def _paint_map(grid: GridMap, centres: np.ndarray, m: GridMap) -> None:
     grid.occupied |= occ
 
 
-def _raster(cfg: ExperimentConfig, objects: list[tuple[str, Any]], with_map: bool,
+def _raster(cfg: ExperimentConfig, objects: list[tuple[str, Shape]], with_map: bool,
             with_perimeter: bool, resolution_m: float | None) -> GridMap:
     grid = _empty_grid(cfg, resolution_m)
     centres = _cell_centres(grid)
     if with_perimeter:
-        for w in enclosure_walls(cfg):
-            _paint(grid, centres, "wall", _Wall(w))
+        for w in _perimeter_walls(cfg):
+            _paint(grid, centres, "wall", w)
     if with_map and cfg.map_grid() is not None:
         _paint_map(grid, centres, cfg.map_grid())
     for kind, obj in objects:
@@ -408,7 +413,7 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
     else:
         points.append((("session",), cfg.goals[0]))
     grid = cfg.map_grid()
-    perimeter = [_Wall(x) for x in enclosure_walls(cfg)]
+    perimeter = _perimeter_walls(cfg)
     for loc, p in points:
         what = "start" if loc[1:2] == ("start",) else "goal"
         if loc == ("session",):
@@ -509,7 +514,7 @@ def cross_check(cfg: ExperimentConfig) -> list[tuple[Loc, str]]:
     return errs
 
 
-def _mover_path_hit(cfg: ExperimentConfig, mover: Any, perimeter: list[Any],
+def _mover_path_hit(cfg: ExperimentConfig, mover: MoverSpec, perimeter: list[WallSpec],
                     shift_m: tuple[float, float] = (0.0, 0.0)) -> str | None:
     """What static object (if any) the mover's disc overlaps along its route shifted
     by ``shift_m`` (sampled every 5 cm, closing the loop for ``mode: loop``)."""
