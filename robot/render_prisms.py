@@ -27,6 +27,7 @@ Prisms beyond ``far_m`` are culled (they cannot occlude anything nearer).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 from apfnav.robot.camera import CameraIntrinsics
@@ -147,6 +148,18 @@ def _view(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
     return hc, t_v, zf, column_intervals(cam_xy, fwd, right, a_u, boxes, cylinders)
 
 
+def _seen_columns(zin_all: np.ndarray, heights: np.ndarray, far_m: float
+                  ) -> Iterator[tuple[int, np.ndarray, int, int, np.float32]]:
+    """The prisms some column sees within ``far_m``: ``(k, zin, u0, u1, top)`` with
+    ``zin = zin_all[k]`` (entry depth per column, m), ``[u0, u1)`` the columns from the
+    first to the last that see it and ``top`` its height (float32, m)."""
+    for k in range(len(heights)):
+        zin = zin_all[k]
+        cols = np.flatnonzero(zin < far_m)
+        if cols.size:
+            yield k, zin, int(cols[0]), int(cols[-1]) + 1, np.float32(heights[k])
+
+
 def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, float],
                  cam_yaw_rad: float, boxes: np.ndarray, cylinders: np.ndarray,
                  far_m: float = 10.0, floor: bool = True) -> np.ndarray:
@@ -170,15 +183,9 @@ def render_depth(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, floa
     hc, t_v, zf, (zin_all, zout_all, heights) = _view(intrinsics, cam_xyz, cam_yaw_rad, boxes,
                                                       cylinders, far_m, floor)
     img = np.repeat(zf[:, None], w, axis=1)
-    for k in range(len(heights)):
-        zin = zin_all[k]
-        cols = np.flatnonzero(zin < far_m)
-        if cols.size == 0:
-            continue
-        u0, u1 = int(cols[0]), int(cols[-1]) + 1
+    for k, zin, u0, u1, top in _seen_columns(zin_all, heights, far_m):
         zi = zin[u0:u1].astype(np.float32)                        # (w',) inf where missed
         zo = zout_all[k, u0:u1].astype(np.float32)
-        top = np.float32(heights[k])
         # side: t_v in [(hc - top) / z_in, hc / z_in]  <=>  hc - top <= t z_in <= hc
         tz = t_v[:, None] * zi[None, :]                          # (H, w')
         side = (tz >= hc - top) & (tz <= hc)
@@ -220,15 +227,9 @@ def render_depth_at(intrinsics: CameraIntrinsics, cam_xyz: tuple[float, float, f
     out = zf[v]
     tv = t_v[v]
     with np.errstate(invalid="ignore"):
-        for k in range(len(heights)):
-            zin = zin_all[k]
-            cols = np.flatnonzero(zin < far_m)
-            if cols.size == 0:
-                continue
-            u0, u1 = int(cols[0]), int(cols[-1]) + 1
+        for k, zin, u0, u1, top in _seen_columns(zin_all, heights, far_m):
             inside = (u >= u0) & (u < u1)            # render_depth touches only [u0, u1)
             zi = np.where(inside, zin.astype(np.float32)[u], np.float32(np.inf))
-            top = np.float32(heights[k])
             tz = tv * zi
             side = (tz >= hc - top) & (tz <= hc)
             cand = np.where(side, zi, np.float32(np.inf))
