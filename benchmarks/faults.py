@@ -72,6 +72,17 @@ def _until(guard: BaseGuard, cond, v: float = 0.2) -> tuple[LinkState, float | N
     return guard.watch.state, t_stop
 
 
+def _finish(row: dict, base: SerialDriveBase, ok: bool, t0: float,
+            t_stop: float | None) -> None:
+    """Fill a bridge-level row: outputs valid when the host's link counters have frames
+    and serialise; survived; stop ms from the fault (``t0``) to the first stopping tick."""
+    stats = base.link_stats()
+    row["outputs_valid"] = bool(stats["frames"] > 0 and json.dumps(stats))
+    row["survived"] = bool(ok)
+    if t_stop is not None:
+        row["stop_ms"] = (t_stop - t0) * 1e3
+
+
 def link_fault(world: Path, name: str, seed: int, quick: bool) -> dict:
     """One bridge-level fault; returns the table row."""
     rates = {"corrupt 1%": FaultRates(corrupt=0.01), "drop 1%": FaultRates(drop=0.01),
@@ -127,11 +138,7 @@ def link_fault(world: Path, name: str, seed: int, quick: bool) -> dict:
                     ok = ok and st.crc_errors > 0
                 row["outcome"] = (f"drove ({st.crc_errors} CRC errors, {st.seq_gaps} gaps, "
                                   f"{st.duplicates} dups)" if ok else "outage")
-            stats = base.link_stats()
-            row["outputs_valid"] = bool(stats["frames"] > 0 and json.dumps(stats))
-            row["survived"] = bool(ok)
-            if t_stop is not None:
-                row["stop_ms"] = (t_stop - t0) * 1e3
+            _finish(row, base, ok, t0, t_stop)
         finally:
             base.close()
             proxy.close()
@@ -171,11 +178,7 @@ def lockstep_fault(world: Path, name: str) -> dict:
                       and moved > 0 and waited >= 0.5)
                 row["outcome"] = (f"waited {waited:.1f} s, no stop, drove" if ok
                                   else f"stops={guard.stops}")
-            stats = base.link_stats()
-            row["outputs_valid"] = bool(stats["frames"] > 0 and json.dumps(stats))
-            row["survived"] = bool(ok)
-            if t_stop is not None:
-                row["stop_ms"] = (t_stop - t0) * 1e3
+            _finish(row, base, ok, t0, t_stop)
         finally:
             base.close()
     return row
