@@ -431,6 +431,7 @@ def make_bad_inputs(d: Path) -> list[tuple[list[str], str]]:
     (d / "huge.map").write_text("type octile\nheight 1000000\nwidth 1000000\nmap\n")
     (d / "neg.map").write_text("type octile\nheight -3\nwidth 4\nmap\n")
     (d / "bomb.yaml").write_text(alias_bomb())
+    (d / "loop.yaml").write_text("world: &w\n  walls: [*w]\n")
     (d / "deep.yaml").write_text("world: " + "[" * 5000 + "]" * 5000 + "\n")
     (d / "bad.urdf").write_text('<robot name="x"><link name="a"></robot')
     (d / "urdf.yaml").write_text("robot:\n  urdf: bad.urdf\n")
@@ -451,6 +452,7 @@ def make_bad_inputs(d: Path) -> list[tuple[list[str], str]]:
         (plan("huge.map"), "huge.map: map of 1000000 x 1000000 = 1e+12 cells exceeds"),
         (plan("neg.map"), "neg.map: map dimensions must be >= 1"),
         (run("bomb.yaml"), "bomb.yaml:"),
+        (run("loop.yaml"), "loop.yaml:1: recursive YAML alias"),
         (run("deep.yaml"), "deep.yaml:1: YAML nested deeper than"),
         (run("urdf.yaml"), "bad.urdf:1: not a valid URDF"),
     ]
