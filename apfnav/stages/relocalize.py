@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from apfnav.robot.odometry import wrap_angle
 from apfnav.stages.types import Command
 
 
@@ -77,7 +78,7 @@ class Relocalizer:
         should resume now (then :attr:`events` has the episode)."""
         if not self.lost:
             return False
-        d = (float(odom_yaw_rad) - self._yaw_prev + math.pi) % (2.0 * math.pi) - math.pi
+        d = wrap_angle(float(odom_yaw_rad) - self._yaw_prev)
         self._yaw_prev = float(odom_yaw_rad)
         self._turn += abs(d)
         if updated:
