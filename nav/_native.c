@@ -758,76 +758,135 @@ static int search_push(GridSearch *s, HNode e)
     return 1;
 }
 
-static PyObject *py_astar(PyObject *self, PyObject *args)
+#define SQ2 1.4142135623730951
+
+/* The heuristic of grid_search for the offset (dx, dy) to the goal (cells): octile
+ * max - min + sqrt 2 min (A*) or Euclidean (Theta*). */
+static inline double search_h(int any_angle, int dx, int dy)
 {
-    Py_buffer blk, outp;
-    int H, W, sx, sy, gx, gy;
-    if (!PyArg_ParseTuple(args, "y*iiiiiiw*", &blk, &H, &W, &sx, &sy, &gx, &gy, &outp))
-        return NULL;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    int *out = (int *)outp.buf;
+    if (any_angle) return hypot((double)dx, (double)dy);
+    int adx = abs(dx), ady = abs(dy);
+    return (adx > ady ? adx - ady : ady - adx) + SQ2 * (adx < ady ? adx : ady);
+}
+
+/* Best-first search over the 8-connected grid of the blocked mask B (no corner
+ * cutting) from (sx, sy) to (gx, gy), with the working memory s:
+ *   any_angle 0: A*, octile heuristic, step costs 1 and sqrt 2;
+ *   any_angle 1: Theta*, Euclidean heuristic; the relaxation of a neighbour first
+ *   tries the straight line from the expanded cell's parent (supercover line of
+ *   sight), else the grid step.
+ * Writes the path's vertices (x, y), start first, to out and their number to
+ * *npath; returns the path's cost (cells), -1.0 when unreachable, -2.0 when out of
+ * memory. par[start] = start marks the root. Runs without the GIL. */
+static double grid_search(const unsigned char *B, int H, int W, int sx, int sy, int gx,
+                          int gy, int any_angle, GridSearch *s, int *out, int *npath)
+{
+    double *gc = s->gc;
+    int *par = s->par;
+    unsigned char *closed = s->closed;
     size_t N = (size_t)H * W;
-    GridSearch s;
-    if (!search_alloc(&s, N)) {
-        PyBuffer_Release(&blk); PyBuffer_Release(&outp);
-        return PyErr_NoMemory();
-    }
-    double *gc = s.gc;
-    int *par = s.par;
-    unsigned char *closed = s.closed;
     double cost = -1.0;
-    int npath = 0;
-    const double SQ2 = 1.4142135623730951;
-    Py_BEGIN_ALLOW_THREADS
+    *npath = 0;
     for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
     int is = sy * W + sx, ig = gy * W + gx;
     gc[is] = 0.0;
-    par[is] = -1;
+    par[is] = is;
     {
-        int adx = abs(gx - sx), ady = abs(gy - sy);
-        double h = (adx > ady ? adx - ady : ady - adx) + SQ2 * (adx < ady ? adx : ady);
+        double h = search_h(any_angle, gx - sx, gy - sy);
         HNode e = {h, h, is};
-        search_push(&s, e);  /* cannot fail: the heap starts with room */
+        search_push(s, e);  /* cannot fail: the heap starts with room */
     }
-    while (s.n > 0) {
-        HNode e = heap_pop(s.hp, &s.n);
+    while (s->n > 0) {
+        HNode e = heap_pop(s->hp, &s->n);
         int i = e.i;
         if (closed[i]) continue;
         closed[i] = 1;
         if (i == ig) { cost = gc[i]; break; }
-        int x = i % W, y = i / W;
+        int x = i % W, y = i / W, pp = par[i];
+        int ppx = any_angle ? pp % W : 0, ppy = any_angle ? pp / W : 0;
         for (int k = 0; k < 8; k++) {
             int nx = x + DX[k], ny = y + DY[k];
             if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
             int j = ny * W + nx;
             if (B[j] || closed[j]) continue;
             if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
-            double ng = gc[i] + (k >= 4 ? SQ2 : 1.0);
+            double ng;
+            int pj;
+            if (any_angle && pp != i && sc_free(B, H, W, ppx, ppy, nx, ny)) {
+                ng = gc[pp] + hypot((double)(nx - ppx), (double)(ny - ppy));
+                pj = pp;
+            } else {
+                ng = gc[i] + (k >= 4 ? SQ2 : 1.0);
+                pj = i;
+            }
             if (ng < gc[j]) {
                 gc[j] = ng;
-                par[j] = i;
-                int adx = abs(gx - nx), ady = abs(gy - ny);
-                double h = (adx > ady ? adx - ady : ady - adx) + SQ2 * (adx < ady ? adx : ady);
+                par[j] = pj;
+                double h = search_h(any_angle, gx - nx, gy - ny);
                 HNode ne = {ng + h, h, j};
-                if (!search_push(&s, ne)) { cost = -2.0; s.n = 0; break; }
+                if (!search_push(s, ne)) { cost = -2.0; s->n = 0; break; }
             }
         }
     }
     if (cost >= 0.0) {
-        int m = 0;
-        for (int i = ig; i >= 0; i = par[i]) m++;
-        npath = m;
-        for (int i = ig, k = m - 1; i >= 0; i = par[i], k--) {
+        int m = 1;
+        for (int i = ig; i != is; i = par[i]) m++;
+        *npath = m;
+        int k = m - 1;
+        for (int i = ig;; i = par[i], k--) {
             out[2 * k] = i % W;
             out[2 * k + 1] = i / W;
+            if (i == is) break;
         }
     }
+    return cost;
+}
+
+/* (blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (cost, n): grid_search from
+ * Python, the GIL released while it runs; MemoryError when out of memory. */
+static PyObject *search_entry(PyObject *args, int any_angle)
+{
+    Py_buffer blk, outp;
+    int H, W, sx, sy, gx, gy;
+    if (!PyArg_ParseTuple(args, "y*iiiiiiw*", &blk, &H, &W, &sx, &sy, &gx, &gy, &outp))
+        return NULL;
+    GridSearch s;
+    if (!search_alloc(&s, (size_t)H * W)) {
+        PyBuffer_Release(&blk); PyBuffer_Release(&outp);
+        return PyErr_NoMemory();
+    }
+    double cost;
+    int npath;
+    Py_BEGIN_ALLOW_THREADS
+    cost = grid_search((const unsigned char *)blk.buf, H, W, sx, sy, gx, gy, any_angle, &s,
+                       (int *)outp.buf, &npath);
     Py_END_ALLOW_THREADS
     search_free(&s);
     PyBuffer_Release(&blk);
     PyBuffer_Release(&outp);
     if (cost == -2.0) return PyErr_NoMemory();
     return Py_BuildValue("di", cost, npath);
+}
+
+/* astar(blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (cost, n): 8-connected A*,
+ * octile heuristic, no corner cutting (grid_search with any_angle 0). */
+static PyObject *py_astar(PyObject *self, PyObject *args)
+{
+    return search_entry(args, 0);
+}
+
+
+/* ---------------------------------------------------------------------------
+ * theta_star(blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (length, n)
+ * Theta* (Nash, Daniel, Koenig & Felner 2007, "Theta*: any-angle path planning
+ * on grids"), the any-angle length reference of benchmarks/planner.py: A* over
+ * the 8-connected grid (no corner cutting) whose relaxation also tries the
+ * straight line from the parent of the expanded cell (line of sight = the
+ * supercover line, as in the planners), Euclidean heuristic, binary heap.
+ * Returns the polyline length (cells) and its vertices, or (-1, 0). */
+static PyObject *py_theta_star(PyObject *self, PyObject *args)
+{
+    return search_entry(args, 1);
 }
 
 
@@ -1417,93 +1476,6 @@ static PyObject *py_chain_refine(PyObject *self, PyObject *args)
     PyBuffer_Release(&occb); PyBuffer_Release(&tilb); PyBuffer_Release(&opath);
     PyBuffer_Release(&omid);
     return Py_BuildValue("ii", np, nm);
-}
-
-/* ---------------------------------------------------------------------------
- * theta_star(blocked u8, H, W, sx, sy, gx, gy, out i32[2N]) -> (length, n)
- * Theta* (Nash, Daniel, Koenig & Felner 2007, "Theta*: any-angle path planning
- * on grids"), the any-angle length reference of benchmarks/planner.py: A* over
- * the 8-connected grid (no corner cutting) whose relaxation also tries the
- * straight line from the parent of the expanded cell (line of sight = the
- * supercover line, as in the planners), Euclidean heuristic, binary heap.
- * Returns the polyline length (cells) and its vertices, or (-1, 0). */
-static PyObject *py_theta_star(PyObject *self, PyObject *args)
-{
-    Py_buffer blk, outp;
-    int H, W, sx, sy, gx, gy;
-    if (!PyArg_ParseTuple(args, "y*iiiiiiw*", &blk, &H, &W, &sx, &sy, &gx, &gy, &outp))
-        return NULL;
-    const unsigned char *B = (const unsigned char *)blk.buf;
-    int *out = (int *)outp.buf;
-    size_t N = (size_t)H * W;
-    GridSearch s;
-    if (!search_alloc(&s, N)) {
-        PyBuffer_Release(&blk); PyBuffer_Release(&outp);
-        return PyErr_NoMemory();
-    }
-    double *gc = s.gc;
-    int *par = s.par;
-    unsigned char *closed = s.closed;
-    double cost = -1.0;
-    int npath = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (size_t k = 0; k < N; k++) gc[k] = INFINITY;
-    int is = sy * W + sx, ig = gy * W + gx;
-    gc[is] = 0.0;
-    par[is] = is;
-    {
-        double h = hypot((double)(gx - sx), (double)(gy - sy));
-        HNode e = {h, h, is};
-        search_push(&s, e);  /* cannot fail: the heap starts with room */
-    }
-    while (s.n > 0) {
-        HNode e = heap_pop(s.hp, &s.n);
-        int i = e.i;
-        if (closed[i]) continue;
-        closed[i] = 1;
-        if (i == ig) { cost = gc[i]; break; }
-        int x = i % W, y = i / W, pp = par[i], ppx = pp % W, ppy = pp / W;
-        for (int k = 0; k < 8; k++) {
-            int nx = x + DX[k], ny = y + DY[k];
-            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
-            int j = ny * W + nx;
-            if (B[j] || closed[j]) continue;
-            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
-            double ng;
-            int pj;
-            if (pp != i && sc_free(B, H, W, ppx, ppy, nx, ny)) {
-                ng = gc[pp] + hypot((double)(nx - ppx), (double)(ny - ppy));
-                pj = pp;
-            } else {
-                ng = gc[i] + (k >= 4 ? 1.4142135623730951 : 1.0);
-                pj = i;
-            }
-            if (ng < gc[j]) {
-                gc[j] = ng;
-                par[j] = pj;
-                double h = hypot((double)(gx - nx), (double)(gy - ny));
-                HNode ne = {ng + h, h, j};
-                if (!search_push(&s, ne)) { cost = -2.0; s.n = 0; break; }
-            }
-        }
-    }
-    if (cost >= 0.0) {
-        int m = 1;
-        for (int i = ig; i != is; i = par[i]) m++;
-        npath = m;
-        int k = m - 1;
-        for (int i = ig;; i = par[i], k--) {
-            out[2 * k] = i % W;
-            out[2 * k + 1] = i / W;
-            if (i == is) break;
-        }
-    }
-    Py_END_ALLOW_THREADS
-    search_free(&s);
-    PyBuffer_Release(&blk);
-    PyBuffer_Release(&outp);
-    if (cost == -2.0) return PyErr_NoMemory();
-    return Py_BuildValue("di", cost, npath);
 }
 
 /* ---------------------------------------------------------------------------
