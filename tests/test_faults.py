@@ -481,6 +481,25 @@ def test_alias_bomb_is_refused_before_expansion():
         expanded_size(yaml.compose(alias_bomb(9), Loader=yaml.SafeLoader), "bomb.yaml")
 
 
+def test_alias_bomb_and_huge_header_are_refused_before_the_heavy_imports(tmp_path):
+    """The bomb and the huge header are refused by the light readers alone: neither the
+    config schema (pydantic, and through it every parameter class and SciPy) nor NumPy's
+    allocation of the map is reached (benchmarks/faults.py measures the time and RSS)."""
+    (tmp_path / "bomb.yaml").write_text(alias_bomb())
+    (tmp_path / "huge.map").write_text("type octile\nheight 1000000\nwidth 1000000\nmap\n")
+    child = ("import json, sys\nfrom apfnav.cli import main\nrc = main(json.loads(sys.argv[1]))\n"
+             "print(json.dumps([rc, sorted(m for m in ('apfnav.config', 'scipy', 'pydantic')"
+             " if m in sys.modules)]))")
+    for argv in (["run", str(tmp_path / "bomb.yaml"), "--quiet"],
+                 ["plan", "--map", str(tmp_path / "huge.map"), "--start", "0,0", "--goal",
+                  "1,1"]):
+        run = subprocess.run([sys.executable, "-c", child, json.dumps(argv)],
+                             capture_output=True, text=True, env=_env(), timeout=120)
+        rc, heavy = json.loads(run.stdout.splitlines()[-1])
+        assert rc == EXIT_BAD_INPUT and "Traceback" not in run.stderr, run.stderr
+        assert heavy == [], (argv, heavy)
+
+
 def test_plan_refused_up_front_when_it_exceeds_the_memory_budget(tmp_path, capsys):
     from apfnav.nav.planner import PLAN_BYTES_PER_CELL, PlanTooLarge, check_plan_size
 

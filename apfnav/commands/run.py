@@ -85,6 +85,12 @@ def check_urdf(path: str | Path) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from apfnav.config_yaml import load_yaml_with_lines
+
+    # The YAML's bounds (alias expansion, nesting, size) first, with the light YAML reader
+    # alone: an alias bomb is refused before the schema and its numeric imports load
+    # (about 15 MB instead of 115 MB). load_config reads the file again (a few ms).
+    load_yaml_with_lines(args.config)
     from apfnav.config import load_config
 
     overrides = [*args.overrides, *(["output.mcap=true"] if getattr(args, "mcap", False) else [])]
