@@ -20,8 +20,10 @@ timeout and shorter than the exchange budget (the host waits: no stop, it drives
 docs/protocol.md "Lockstep link timeout"), and the device killed (lost, wheels stopped).
 
 Bad inputs: each bad input of issue 10 through the CLI in a fresh process: refused
-when the exit code is 2 with a one-line message and no traceback; the time inside
-``apfnav.cli.main`` and the child's peak RSS are reported.
+when the exit code is 2 with a one-line message and no traceback; reported: the time
+inside ``apfnav.cli.main`` (the command's own imports included, as a user runs it), the
+time from the start of the child's code, the child's own peak RSS (VmHWM: interpreter
+and imports included) and how much ``cli.main`` raised that peak.
 
 JSON keys: ``faults_survived``, ``faults_total``, ``stop_after_link_loss_ms_max``,
 ``bad_inputs_refused``, ``bad_inputs_total``, and the rows. Target: every fault ends
@@ -34,7 +36,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -298,28 +299,32 @@ def sim_server_fault(world: Path, tmp: Path) -> dict:
 
 _CHILD = """
 import sys, time, json
+def hwm_kb():  # this process's own peak RSS (VmHWM; ru_maxrss keeps the forking parent's)
+    with open("/proc/self/status") as f:
+        return int(next(x for x in f if x.startswith("VmHWM:")).split()[1])
 t_start = time.perf_counter()
-from apfnav.cli import build_parser, main
-import apfnav.config, apfnav.nav.maps, apfnav.nav.planner  # imports are not the refusal
-build_parser()
+from apfnav.cli import main
+rss0 = hwm_kb()
 t = time.perf_counter()
-rc = main(json.loads(sys.argv[1]))
-sys.stderr.write("\\nREFUSE_S %f %f\\n" % (time.perf_counter() - t,
-                                           time.perf_counter() - t_start))
+try:
+    rc = main(json.loads(sys.argv[1]))
+finally:
+    sys.stderr.write("\\nREFUSE_S %f %f %d %d\\n" % (
+        time.perf_counter() - t, time.perf_counter() - t_start, rss0, hwm_kb()))
 sys.exit(rc)
 """
 
 
 def bad_input(argv: list[str], expect: str) -> dict:
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, json.dumps(argv)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    err = proc.stderr.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    proc.stderr.close()
-    msg, _, times = err.rpartition("REFUSE_S")
+    """One bad input through ``apfnav.cli.main`` in a fresh process: exit code, message,
+    time inside ``main`` (with the command's imports) and from the child's start (with
+    ``apfnav.cli``'s), the process's peak RSS (MB, Linux VmHWM) and how much ``main``
+    raised it (MB)."""
+    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(argv)],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    msg, _, figures = proc.stderr.rpartition("REFUSE_S")
     msg = msg.strip()
-    t, t_all = (times.split() + ["", ""])[:2]
+    t, t_all, rss0, rss1 = (figures.split() + ["", "", "", ""])[:4]
     refused = (proc.returncode == 2 and "Traceback" not in msg and expect in msg
                and len(msg.splitlines()) == 1)
     file = Path(argv[2] if argv[0] == "plan" else argv[1])
@@ -327,7 +332,8 @@ def bad_input(argv: list[str], expect: str) -> dict:
             "command": argv[0], "exit": proc.returncode,
             "refused": refused, "time_ms": float(t) * 1e3 if t else None,
             "with_imports_ms": float(t_all) * 1e3 if t_all else None,
-            "peak_rss_mb": usage.ru_maxrss / 1024.0,
+            "peak_rss_mb": int(rss1) / 1024.0 if rss1 else None,
+            "refusal_rss_mb": (int(rss1) - int(rss0)) / 1024.0 if rss1 else None,
             "message": msg.split(": error: ")[-1].replace(f"{file.parent}/", "")}
 
 
@@ -367,12 +373,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['fault']:24s} {r['outcome'][:44]:44s} {stop:>8s} {ex:>5s} "
               f"{'valid' if r['outputs_valid'] else 'INVALID':>8s}")
     print(f"\n{'bad input':14s} {'cmd':5s} {'exit':>4s} {'ms':>7s} {'+import':>8s} "
-          f"{'RSS MB':>7s}  message (ms: inside cli.main; +import: with Python imports)")
+          f"{'RSS MB':>7s} {'+MB':>5s}  message (ms: cli.main with the command's imports; "
+          f"+import: from the child's start; RSS: its peak; +MB: what cli.main added)")
     for b in bad:
         t = "" if b["time_ms"] is None else f"{b['time_ms']:.0f}"
         ta = "" if b["with_imports_ms"] is None else f"{b['with_imports_ms']:.0f}"
+        dr = "" if b["refusal_rss_mb"] is None else f"{b['refusal_rss_mb']:.0f}"
         print(f"{b['input']:14s} {b['command']:5s} {b['exit']:>4d} {t:>7s} {ta:>8s} "
-              f"{b['peak_rss_mb']:7.0f}  {b['message'][:72]}")
+              f"{b['peak_rss_mb'] or 0.0:7.0f} {dr:>5s}  {b['message'][:72]}")
     res = {
         "faults_survived": sum(bool(r.get("survived")) for r in rows),
         "faults_total": len(rows),
@@ -381,7 +389,8 @@ def main(argv: list[str] | None = None) -> int:
         "bad_inputs_refused": sum(b["refused"] for b in bad),
         "bad_inputs_total": len(bad),
         "bad_input_time_ms_max": max((b["time_ms"] or 0.0) for b in bad),
-        "bad_input_peak_rss_mb_max": max(b["peak_rss_mb"] for b in bad),
+        "bad_input_peak_rss_mb_max": max((b["peak_rss_mb"] or 0.0) for b in bad),
+        "bad_input_refusal_rss_mb_max": max((b["refusal_rss_mb"] or 0.0) for b in bad),
         "faults": rows, "bad_inputs": bad,
     }
     print(f"\nfaults survived {res['faults_survived']}/{res['faults_total']}; "
