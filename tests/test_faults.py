@@ -269,6 +269,34 @@ def test_session_killed_base_ends_link_lost_with_outputs(world_cfg, tmp_path):
     assert b"link_lost" in err or b"lost" in err
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_session_killed_pty_base_ends_link_lost_with_wheels_stopped(world_cfg, tmp_path,
+                                                                   lockstep):
+    """The same over a pty (no proxy in between), lockstep or not: the session's last
+    commands are stops, it ends ``link_lost`` naming the device, exit 1, outputs valid."""
+    out = tmp_path / "out"
+    extra = ("--link", "pty", *(("--lockstep",) if lockstep else ()))
+    with virtual_base(world_cfg, *extra) as (vb, path):
+        cfg = external_session_cfg(tmp_path, path, lockstep=lockstep)
+        run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(cfg), "--out",
+                                str(out), "--quiet", "--set", "session.timeout_s=600",
+                                "--set", "session.goal_xy_m=[5.5,2.5]"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+        wait_for_log(out / "log.jsonl", run)
+        vb.kill()
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == EXIT_FAILED, err.decode()
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "link_lost" and path in s["link_lost"]
+    assert s["ground_truth"] is False and s["link"]["watch"]["outages"] == 1
+    lines = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    assert any(x["cmd"] != [0.0, 0.0] for x in lines)  # it drove before the kill
+    down = next(i for i, x in enumerate(lines) if "link" in x)
+    assert all(x["cmd"] == [0.0, 0.0] for x in lines[down:])
+    assert lines[-1]["cmd_source"] == "link_lost"
+
+
 @pytest.mark.parametrize("during", ["stepping", "sensing"])
 def test_session_sim_base_whose_physics_server_dies_ends_link_lost(monkeypatch, world_cfg,
                                                                  tmp_path, during):
