@@ -297,6 +297,39 @@ def test_session_killed_pty_base_ends_link_lost_with_wheels_stopped(world_cfg, t
     assert lines[-1]["cmd_source"] == "link_lost"
 
 
+@pytest.mark.slow
+def test_session_paused_base_within_the_reconnect_window_resumes_and_reaches_goal(
+        world_cfg, tmp_path):
+    """The base process stopped (SIGSTOP) for longer than the link timeout and shorter
+    than the reconnect window: the session stops the wheels, pauses its pipeline, resumes
+    when the base answers again and still reaches the goal (exit 0)."""
+    out = tmp_path / "out"
+    with virtual_base(world_cfg) as (vb, port):
+        proxy = FaultProxy(port, np.random.default_rng(3)).start()
+        try:
+            cfg = external_session_cfg(tmp_path, proxy.url, reconnect_s=30.0)
+            run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(cfg), "--out",
+                                    str(out), "--quiet"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+            wait_for_driving(proxy, run)
+            t_fault = time.monotonic()
+            vb.send_signal(signal.SIGSTOP)
+            time.sleep(1.5)  # the scenario: three link timeouts of silence, not a threshold
+            vb.send_signal(signal.SIGCONT)
+            _, err = run.communicate(timeout=300)
+            assert proxy.first_stop_after(t_fault) is not None
+        finally:
+            proxy.close()
+    assert run.returncode == EXIT_OK, err.decode()
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "goal_reached" and s["ground_truth"] is False
+    assert s["link"]["watch"]["outages"] == 1 and s["link"]["watch"]["recoveries"] == 1
+    lines = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    down = [i for i, x in enumerate(lines) if "link" in x]
+    assert down and all(lines[i]["cmd"] == [0.0, 0.0] for i in down)
+    assert down[-1] < len(lines) - 1 and "link" not in lines[-1]  # driving again after
+
+
 @pytest.mark.parametrize("during", ["stepping", "sensing"])
 def test_session_sim_base_whose_physics_server_dies_ends_link_lost(monkeypatch, world_cfg,
                                                                  tmp_path, during):
