@@ -323,7 +323,13 @@ def test_session_paused_base_within_the_reconnect_window_resumes_and_reaches_goa
     assert run.returncode == EXIT_OK, err.decode()
     s = assert_outputs_valid(out)
     assert s["end_reason"] == "goal_reached" and s["ground_truth"] is False
-    assert s["link"]["watch"]["outages"] == 1 and s["link"]["watch"]["recoveries"] == 1
+    link = s["link"]
+    assert link["watch"]["outages"] == 1 and link["watch"]["recoveries"] == 1
+    # the link statistics of issue 10, in summary.json
+    assert {"frames", "crc_errors", "seq_gaps", "duplicates", "reconnects", "rtt_p50_ms",
+            "rtt_p99_ms", "link_down_s"} <= set(link)
+    assert link["frames"] > 0 and link["link_down_s"] > 0 and link["link_down_events"] == 1
+    assert 0 < link["rtt_p50_ms"] <= link["rtt_p99_ms"]
     lines = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
     down = [i for i, x in enumerate(lines) if "link" in x]
     assert down and all(lines[i]["cmd"] == [0.0, 0.0] for i in down)
