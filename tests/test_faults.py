@@ -269,6 +269,73 @@ def test_session_killed_base_ends_link_lost_with_outputs(world_cfg, tmp_path):
     assert b"link_lost" in err or b"lost" in err
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_session_killed_pty_base_ends_link_lost_with_wheels_stopped(world_cfg, tmp_path,
+                                                                   lockstep):
+    """The same over a pty (no proxy in between), lockstep or not: the session's last
+    commands are stops, it ends ``link_lost`` naming the device, exit 1, outputs valid."""
+    out = tmp_path / "out"
+    extra = ("--link", "pty", *(("--lockstep",) if lockstep else ()))
+    with virtual_base(world_cfg, *extra) as (vb, path):
+        cfg = external_session_cfg(tmp_path, path, lockstep=lockstep)
+        run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(cfg), "--out",
+                                str(out), "--quiet", "--set", "session.timeout_s=600",
+                                "--set", "session.goal_xy_m=[5.5,2.5]"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+        wait_for_log(out / "log.jsonl", run)
+        vb.kill()
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == EXIT_FAILED, err.decode()
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "link_lost" and path in s["link_lost"]
+    assert s["ground_truth"] is False and s["link"]["watch"]["outages"] == 1
+    lines = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    assert any(x["cmd"] != [0.0, 0.0] for x in lines)  # it drove before the kill
+    down = next(i for i, x in enumerate(lines) if "link" in x)
+    assert all(x["cmd"] == [0.0, 0.0] for x in lines[down:])
+    assert lines[-1]["cmd_source"] == "link_lost"
+
+
+@pytest.mark.slow
+def test_session_paused_base_within_the_reconnect_window_resumes_and_reaches_goal(
+        world_cfg, tmp_path):
+    """The base process stopped (SIGSTOP) for longer than the link timeout and shorter
+    than the reconnect window: the session stops the wheels, pauses its pipeline, resumes
+    when the base answers again and still reaches the goal (exit 0)."""
+    out = tmp_path / "out"
+    with virtual_base(world_cfg) as (vb, port):
+        proxy = FaultProxy(port, np.random.default_rng(3)).start()
+        try:
+            cfg = external_session_cfg(tmp_path, proxy.url, reconnect_s=30.0)
+            run = subprocess.Popen([sys.executable, "-m", "apfnav", "run", str(cfg), "--out",
+                                    str(out), "--quiet"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+            wait_for_driving(proxy, run)
+            t_fault = time.monotonic()
+            vb.send_signal(signal.SIGSTOP)
+            time.sleep(1.5)  # the scenario: three link timeouts of silence, not a threshold
+            vb.send_signal(signal.SIGCONT)
+            _, err = run.communicate(timeout=300)
+            assert proxy.first_stop_after(t_fault) is not None
+        finally:
+            proxy.close()
+    assert run.returncode == EXIT_OK, err.decode()
+    s = assert_outputs_valid(out)
+    assert s["end_reason"] == "goal_reached" and s["ground_truth"] is False
+    link = s["link"]
+    assert link["watch"]["outages"] == 1 and link["watch"]["recoveries"] == 1
+    # the link statistics of issue 10, in summary.json
+    assert {"frames", "crc_errors", "seq_gaps", "duplicates", "reconnects", "rtt_p50_ms",
+            "rtt_p99_ms", "link_down_s"} <= set(link)
+    assert link["frames"] > 0 and link["link_down_s"] > 0 and link["link_down_events"] == 1
+    assert 0 < link["rtt_p50_ms"] <= link["rtt_p99_ms"]
+    lines = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    down = [i for i, x in enumerate(lines) if "link" in x]
+    assert down and all(lines[i]["cmd"] == [0.0, 0.0] for i in down)
+    assert down[-1] < len(lines) - 1 and "link" not in lines[-1]  # driving again after
+
+
 @pytest.mark.parametrize("during", ["stepping", "sensing"])
 def test_session_sim_base_whose_physics_server_dies_ends_link_lost(monkeypatch, world_cfg,
                                                                  tmp_path, during):
@@ -431,6 +498,7 @@ def make_bad_inputs(d: Path) -> list[tuple[list[str], str]]:
     (d / "huge.map").write_text("type octile\nheight 1000000\nwidth 1000000\nmap\n")
     (d / "neg.map").write_text("type octile\nheight -3\nwidth 4\nmap\n")
     (d / "bomb.yaml").write_text(alias_bomb())
+    (d / "loop.yaml").write_text("world: &w\n  walls: [*w]\n")
     (d / "deep.yaml").write_text("world: " + "[" * 5000 + "]" * 5000 + "\n")
     (d / "bad.urdf").write_text('<robot name="x"><link name="a"></robot')
     (d / "urdf.yaml").write_text("robot:\n  urdf: bad.urdf\n")
@@ -451,6 +519,7 @@ def make_bad_inputs(d: Path) -> list[tuple[list[str], str]]:
         (plan("huge.map"), "huge.map: map of 1000000 x 1000000 = 1e+12 cells exceeds"),
         (plan("neg.map"), "neg.map: map dimensions must be >= 1"),
         (run("bomb.yaml"), "bomb.yaml:"),
+        (run("loop.yaml"), "loop.yaml:1: recursive YAML alias"),
         (run("deep.yaml"), "deep.yaml:1: YAML nested deeper than"),
         (run("urdf.yaml"), "bad.urdf:1: not a valid URDF"),
     ]
@@ -477,6 +546,25 @@ def test_alias_bomb_is_refused_before_expansion():
     assert expanded_size(node, "x") == 1 + 4 + 10 + 91 + 820 + 7381
     with pytest.raises(InputError, match="aliases expand to more than 100000"):
         expanded_size(yaml.compose(alias_bomb(9), Loader=yaml.SafeLoader), "bomb.yaml")
+
+
+def test_alias_bomb_and_huge_header_are_refused_before_the_heavy_imports(tmp_path):
+    """The bomb and the huge header are refused by the light readers alone: neither the
+    config schema (pydantic, and through it every parameter class and SciPy) nor NumPy's
+    allocation of the map is reached (benchmarks/faults.py measures the time and RSS)."""
+    (tmp_path / "bomb.yaml").write_text(alias_bomb())
+    (tmp_path / "huge.map").write_text("type octile\nheight 1000000\nwidth 1000000\nmap\n")
+    child = ("import json, sys\nfrom apfnav.cli import main\nrc = main(json.loads(sys.argv[1]))\n"
+             "print(json.dumps([rc, sorted(m for m in ('apfnav.config', 'scipy', 'pydantic')"
+             " if m in sys.modules)]))")
+    for argv in (["run", str(tmp_path / "bomb.yaml"), "--quiet"],
+                 ["plan", "--map", str(tmp_path / "huge.map"), "--start", "0,0", "--goal",
+                  "1,1"]):
+        run = subprocess.run([sys.executable, "-c", child, json.dumps(argv)],
+                             capture_output=True, text=True, env=_env(), timeout=120)
+        rc, heavy = json.loads(run.stdout.splitlines()[-1])
+        assert rc == EXIT_BAD_INPUT and "Traceback" not in run.stderr, run.stderr
+        assert heavy == [], (argv, heavy)
 
 
 def test_plan_refused_up_front_when_it_exceeds_the_memory_budget(tmp_path, capsys):
