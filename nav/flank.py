@@ -96,7 +96,8 @@ class FlankParams:
         return dataclasses.replace(base, fresh_s=self.fresh_s,
                                    fresh_radius_m=self.fresh_radius_m,
                                    min_interval_s=self.min_interval_s,
-                                   min_travel_m=self.min_travel_m)
+                                   min_travel_m=self.min_travel_m,
+                                   pass_radius_m=0.0, pair_s=0.0)
 
 
 def geodesic_distance(sources: np.ndarray, passable: np.ndarray, resolution_m: float,

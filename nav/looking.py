@@ -25,6 +25,17 @@ first. :class:`LookBehaviour` does that:
    the cells inside a doorway or an opening, around a wall end or corner and
    beside furniture are. The target is the hazard cell the walker would come
    from (the first to reach the sample along that geodesic).
+   **Openings only** (``occluded_only``, with ``obstacles``): only hazard cells
+   *hidden* from the robot -- the straight line from the robot to the cell crosses a
+   mapped obstacle -- make a path sample a hazard (the target is then still the
+   first-arriving hazard cell, the opening's mouth). A walker there is behind a
+   door jamb, a wall end, a corner or furniture: the robot would not see it until it
+   stepped out, and a look shows the mouth it would step out of. Unseen floor in
+   plain line of sight of the robot (the far side of the room it is in, the open
+   floor beside it) is no opening: the robot sees it as its heading comes round, and
+   the flank looks (:mod:`apfnav.nav.flank`, off by default) are the rule for open
+   floor. So a path that runs along walls with no opening draws no look, nor does a
+   room's interior on the way to its goal.
 2. **Look**: stop (``v = 0``) and turn on the spot towards the target at
    ``omega_rad_s`` until the bearing error is below ``aligned_deg``, hold still
    for ``hold_s`` (so at least one depth frame clears what it sees), then hand
@@ -37,6 +48,18 @@ first. :class:`LookBehaviour` does that:
    a sliver beside a wall), and never while ``busy`` (avoidance is handling a
    seen walker, or the session has a track that is not judged static --
    tentative, young or moving -- within ``busy_track_m``: the camera stays on it).
+   **Once per pass** (``pass_radius_m`` > 0): a looked-at point also stays looked
+   at, for up to ``pass_s``, until the robot has once been farther than
+   ``pass_radius_m`` from it -- the opening is not looked at again while the robot
+   is still passing it, however long that takes (``fresh_s`` alone let the door
+   draw a second look when the pass took longer than ``fresh_s``).
+4. **Both sides in one stop** (``pair_s`` > 0): a new target that appears within
+   ``pair_s`` of the end of a finished look (the other side of a corridor crossing,
+   the second jamb of a door, now the first side is seen) is looked at at once,
+   without the ``min_interval_s`` and ``min_travel_m`` gates: one stop and one turn
+   from one side to the other, instead of a second stop a little later, in the
+   crossing, and a turn back to the path between them. At most one such follow-up
+   per look.
 
 The rule is a heuristic, not a guarantee: a walker at top speed from deep inside
 an unseen room can still reach the path while the robot crosses the doorway.
@@ -79,6 +102,10 @@ class LookParams:
     deep_m: float = 0.25
     min_travel_m: float = 1.5
     busy_track_m: float = 6.0
+    occluded_only: bool = True
+    pass_radius_m: float = 3.0
+    pass_s: float = 30.0
+    pair_s: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ("reach_m", "ahead_m", "omega_rad_s", "max_look_s", "aligned_deg"):
@@ -86,7 +113,7 @@ class LookParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("fov_margin_deg", "hold_s", "fresh_s", "fresh_radius_m",
                      "min_interval_s", "ignore_m", "behind_m", "edge_m", "deep_m",
-                     "min_travel_m", "busy_track_m"):
+                     "min_travel_m", "busy_track_m", "pass_radius_m", "pass_s", "pair_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -174,8 +201,14 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
         return None
     xy, bearing = xy[keep], bearing[keep]
     if occ is not None:
+        hidden = None
+        if p.occluded_only:
+            hidden = hidden_from(xy, np.asarray(robot_xy, float), occ, grid, (R0, C0))
+            if not hidden.any():
+                return None
         return _geodesic_target(samples, arc, xy, bearing, rr[keep] + (r0 - R0),
-                                cc[keep] + (c0 - C0), occ, grid, (R0, C0), reach)
+                                cc[keep] + (c0 - C0), occ, grid, (R0, C0), reach,
+                                sources=hidden)
     tree = cKDTree(xy)
     dd, idx = tree.query(samples, k=1, distance_upper_bound=reach + 1e-9)
     hit = np.isfinite(dd)
@@ -189,7 +222,8 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
 def _geodesic_target(samples: np.ndarray, arc: np.ndarray, xy: np.ndarray,
                      bearing: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                      occ: np.ndarray, grid: GridMap, corner: tuple[int, int],
-                     reach_m: float) -> LookTarget | None:
+                     reach_m: float, *, sources: np.ndarray | None = None
+                     ) -> LookTarget | None:
     """Rule 1 with the geodesic reach (module docstring).
 
     The hazard cells ``xy`` (K, 2) (at ``rows``, ``cols`` of the window ``occ``, whose
@@ -199,13 +233,18 @@ def _geodesic_target(samples: np.ndarray, arc: np.ndarray, xy: np.ndarray,
     8 % of the Euclidean one), for ``floor(reach_m / res)`` steps. The first path
     sample they reach is the hazard; spreading back from it the same way, the target
     is the hazard cell it reaches first (the walker's way out; ties: the nearest)
-    among those also within ``reach_m`` of it in a straight line.
+    among those also within ``reach_m`` of it in a straight line. ``sources`` (K,)
+    bool: only these cells make a sample a hazard (the hidden ones, module docstring,
+    "openings only"); the target is still chosen among all of them.
     """
     res = grid.resolution_m
     free = ~dilate(occ, 1.0)
     src = np.zeros(occ.shape, bool)
     src[rows, cols] = True
     free |= src
+    if sources is not None:
+        src = np.zeros(occ.shape, bool)
+        src[rows[sources], cols[sources]] = True
     n = int(math.floor(reach_m / res + 1e-9))
     cells = grid.world_to_cell(samples)
     sr, sc = cells[:, 1] - corner[0], cells[:, 0] - corner[1]
@@ -223,6 +262,45 @@ def _geodesic_target(samples: np.ndarray, arc: np.ndarray, xy: np.ndarray,
             return LookTarget((float(xy[j, 0]), float(xy[j, 1])), float(arc[i]),
                               float(bearing[j]))
     return None
+
+
+def hidden_from(points_xy: np.ndarray, view_xy: np.ndarray, occ: np.ndarray, grid: GridMap,
+                corner: tuple[int, int] = (0, 0), bin_deg: float = 0.25) -> np.ndarray:
+    """(K,) bool: each of ``points_xy`` (K, 2, m) is hidden from ``view_xy`` (2,) by an
+    occupied cell of ``occ`` (a window of ``grid`` whose top-left cell is ``corner`` =
+    (row, col); cells outside it count as free).
+
+    A polar shadow test, one pass over the cells: each occupied cell, taken as its
+    circumscribed disc (radius ``resolution / sqrt 2``, so diagonal neighbours leave no
+    gap), covers the bearings ``theta +- asin(r / d)`` seen from ``view_xy`` (``d``: its
+    centre's distance), in bins of ``bin_deg``; a point is hidden when an occupied cell
+    covering its bearing bin is nearer than it by more than half a cell (a point beside
+    a wall, not behind it, is not). Cost O(cells + covered bins).
+    """
+    a = np.asarray(points_xy, float).reshape(-1, 2)
+    b = np.asarray(view_xy, float).reshape(2)
+    out = np.zeros(len(a), bool)
+    orr, occ_c = np.nonzero(np.asarray(occ, bool))
+    if len(a) == 0 or len(orr) == 0:
+        return out
+    res = grid.resolution_m
+    oxy = grid.cell_to_world(np.stack([occ_c + corner[1], orr + corner[0]], axis=1)) - b
+    od = np.hypot(oxy[:, 0], oxy[:, 1])
+    rad = res / math.sqrt(2.0)
+    ot = np.arctan2(oxy[:, 1], oxy[:, 0])
+    half = np.where(od > rad, np.arcsin(np.minimum(rad / np.maximum(od, 1e-12), 1.0)), math.pi)
+    nb = int(math.ceil(360.0 / bin_deg))
+    w = 2.0 * math.pi / nb
+    lo = np.floor((ot - half) / w).astype(np.int64)
+    hi = np.floor((ot + half) / w).astype(np.int64)
+    n = np.minimum(hi - lo + 1, nb)
+    idx = np.repeat(lo, n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))
+    near = np.full(nb, np.inf)
+    np.minimum.at(near, idx % nb, np.repeat(od, n))
+    pd = a - b
+    dist = np.hypot(pd[:, 0], pd[:, 1])
+    pb = np.floor(np.arctan2(pd[:, 1], pd[:, 0]) / w).astype(np.int64) % nb
+    return dist > near[pb] + 0.5 * res
 
 
 def _spread(mask: np.ndarray, free: np.ndarray, steps: int, *, arrival: bool = False
@@ -259,6 +337,8 @@ class LookStats:
     """Looks that ran out of ``max_look_s``."""
     ticks: int = 0
     """Control ticks spent looking."""
+    pairs: int = 0
+    """Looks started as the follow-up of a pair (rule 4), included in ``looks``."""
     events: list[dict] = field(default_factory=list)
     """One record per look started: ``t_s``, ``point_m``, ``arc_m`` (first 100)."""
 
@@ -281,20 +361,37 @@ class LookBehaviour:
     params: LookParams = field(default_factory=LookParams)
     stats: LookStats = field(default_factory=LookStats)
     _look: _Look | None = None
-    _looked: list[tuple[float, float, float]] = field(default_factory=list)
-    """(t_s, x_m, y_m) of finished looks."""
+    _looked: list[list] = field(default_factory=list)
+    """[t_s, x_m, y_m, left] of finished looks; ``left``: the robot has since been
+    farther than ``pass_radius_m`` from the point (the pass is over)."""
     _last_start_s: float = -math.inf
     _last_xy: np.ndarray | None = None
+    _end_s: float = -math.inf
+    """When the last look finished aligned (not abandoned, not dropped)."""
+    _paired: bool = False
+    """The running look, or the last one, is the follow-up of a pair."""
 
     @property
     def active(self) -> bool:
         return self._look is not None
 
+    def _passing(self, robot_xy: np.ndarray) -> None:
+        """Mark the looks whose pass is over (module docstring, rule 3)."""
+        r = self.params.pass_radius_m
+        for lk in self._looked:
+            if not lk[3] and math.hypot(robot_xy[0] - lk[1], robot_xy[1] - lk[2]) > r:
+                lk[3] = True
+
     def _fresh(self, t_s: float, point: tuple[float, float]) -> bool:
         p = self.params
-        self._looked = [lk for lk in self._looked if t_s - lk[0] <= p.fresh_s]
-        return any(math.hypot(point[0] - x, point[1] - y) <= p.fresh_radius_m
-                   for _, x, y in self._looked)
+
+        def live(lk: list) -> bool:
+            age = t_s - lk[0]
+            return age <= p.fresh_s or (p.pass_radius_m > 0 and not lk[3] and age <= p.pass_s)
+
+        self._looked = [lk for lk in self._looked if live(lk)]
+        return any(math.hypot(point[0] - lk[1], point[1] - lk[2]) <= p.fresh_radius_m
+                   for lk in self._looked)
 
     def update(self, t_s: float, robot_xy: np.ndarray, yaw_rad: float,
                target: LookTarget | None, *, busy: bool = False
@@ -313,13 +410,20 @@ class LookBehaviour:
         lk = self._look
         if lk is not None and busy:
             self._finish(t_s, abandoned=False)
+            self._end_s = -math.inf  # dropped, not finished: nothing to pair with
             return None
         if lk is None:
+            self._passing(robot_xy)
             travelled = (math.inf if self._last_xy is None
                          else float(np.hypot(*(np.asarray(robot_xy) - self._last_xy))))
-            if (busy or target is None or t_s - self._last_start_s < p.min_interval_s
-                    or travelled < p.min_travel_m or self._fresh(t_s, target.point_m)):
+            pair = (p.pair_s > 0 and not self._paired and t_s - self._end_s <= p.pair_s)
+            gated = (t_s - self._last_start_s < p.min_interval_s
+                     or travelled < p.min_travel_m)
+            if (busy or target is None or (gated and not pair)
+                    or self._fresh(t_s, target.point_m)):
                 return None
+            self._paired = pair
+            self.stats.pairs += pair
             lk = self._look = _Look(target, t_s)
             self._last_start_s = t_s
             self._last_xy = np.asarray(robot_xy, float).copy()
@@ -350,7 +454,9 @@ class LookBehaviour:
         lk = self._look
         if lk is None:
             return
-        self._looked.append((t_s, *lk.target.point_m))
+        self._looked.append([t_s, *lk.target.point_m, False])
         if abandoned:
             self.stats.abandoned += 1
+        elif lk.aligned_s is not None:
+            self._end_s = t_s
         self._look = None

@@ -175,7 +175,7 @@ def drive(look: LookBehaviour, target, t0: float, yaw: float, dt: float = 1 / 30
 
 
 def test_look_turns_to_the_target_holds_then_hands_back() -> None:
-    p = LookParams(min_travel_m=0.0)
+    p = LookParams(min_travel_m=0.0, pass_radius_m=0.0)  # fresh_s alone
     target = find_look_target(straight_path(0.0, 0.0, 4.0),
                               np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
                               GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
@@ -201,7 +201,7 @@ def test_no_new_look_before_the_robot_has_travelled_min_travel() -> None:
                               np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
                               GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
                               np.zeros(2), 0.0, HFOV, R, LookParams(deep_m=0.0))
-    look = LookBehaviour(LookParams(min_travel_m=1.5, fresh_s=0.0))
+    look = LookBehaviour(LookParams(min_travel_m=1.5, fresh_s=0.0, pass_radius_m=0.0))
     _, _, t = drive(look, target, 0.0, 0.0)
     assert look.stats.looks == 1
     assert look.update(t + 5.0, np.array([1.0, 0.0]), 0.0, target) is None  # 1.0 m only
@@ -260,3 +260,113 @@ def test_floor_seen_beyond_the_blind_range_clears_it() -> None:
     with pytest.raises(ValueError, match="blind_clear"):
         visible_free_mask(shape, RES, (0, 0), (2.0, 2.0), 0.0, bearings, no_return,
                           blind_clear=np.ones(3, bool), **kw)
+
+
+# --------------------------------------------------------------- openings, passes, pairs
+
+def test_hidden_from_is_the_straight_line_crossing_an_obstacle() -> None:
+    from apfnav.nav.looking import hidden_from
+    shape = (100, 160)
+    grid = GridMap(np.zeros(shape, bool), RES)
+    wall = cells_in(shape, (3.0, 0.0, 3.05, 3.0))  # one cell thick, x = 3.0, y 0-3 m
+    view = np.array([2.0, 1.0])
+    pts = np.array([[4.0, 1.0],    # straight across the wall
+                    [3.2, 4.0],    # over its top end: the line is at y = 3.5 at x = 3
+                    [2.5, 2.5],    # on the same side
+                    [3.8, 2.9]])   # across, near its end: crosses x = 3 at y = 2.05
+    np.testing.assert_array_equal(hidden_from(pts, view, wall, grid), [True, False, False,
+                                                                       True])
+    # a diagonal wall one cell thick blocks the line that would slip between its cells
+    rr, cc = np.mgrid[0:shape[0], 0:shape[1]]
+    diag = (rr + cc == 100)
+    a = grid.cell_to_world(np.array([[55, 40]])).reshape(2)  # col 55, row 40: r + c < 100
+    b = grid.cell_to_world(np.array([[61, 44]])).reshape(2)  # r + c > 100
+    assert hidden_from(a[None], b, diag, grid)[0]
+
+
+def room_wall() -> tuple[np.ndarray, np.ndarray]:
+    """A room's back wall (y 3.4-3.6 m, x 0-8 m) and the unseen strip in front of it
+    (y 2.6-3.4 m): open floor in plain line of sight of a path along y = 1.8 m."""
+    shape = (100, 160)
+    return cells_in(shape, (0.0, 3.4, 8.0, 3.6)), cells_in(shape, (0.0, 2.6, 8.0, 3.35))
+
+
+def test_unseen_floor_in_line_of_sight_is_no_opening() -> None:
+    occ, P = room_wall()
+    grid = GridMap(np.zeros(P.shape, bool), RES)
+    robot, path = np.array([2.0, 1.8]), straight_path(2.0, 1.8, 4.0)
+    # near a mapped obstacle, out of view, in reach: the rule without the openings test
+    # asks for a look ...
+    t = find_look_target(path, P, grid, robot, 0.0, HFOV, R, LookParams(occluded_only=False),
+                         obstacles=occ)
+    assert t is not None
+    # ... but a walker there would be in plain sight of the path: no opening, no look
+    assert find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ) is None
+
+
+def test_a_door_is_still_an_opening_and_its_target_is_in_the_doorway() -> None:
+    occ, P = corridor((3.0, 3.9))
+    grid = GridMap(np.zeros(P.shape, bool), RES)
+    robot, path = np.array([2.0, 2.6]), straight_path(2.0, 2.6, 4.0)
+    t_all = find_look_target(path, P, grid, robot, 0.0, HFOV, R,
+                             LookParams(occluded_only=False), obstacles=occ)
+    t = find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ)
+    assert t is not None and t_all is not None
+    # the room beside the door is hidden from the corridor by the jambs: the first
+    # threatened sample is the same or a later one, the target still in the doorway
+    assert t.arc_m >= t_all.arc_m - 1e-9
+    assert 3.0 - RES <= t.point_m[0] <= 3.9 + RES and t.point_m[1] >= 3.2
+
+
+def test_an_opening_is_not_looked_at_again_while_the_robot_is_passing_it() -> None:
+    p = LookParams(min_travel_m=0.0, min_interval_s=0.0, fresh_s=2.0, pass_radius_m=3.0,
+                   pass_s=30.0, pair_s=0.0)
+    target = find_look_target(straight_path(0.0, 0.0, 4.0),
+                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
+                              np.zeros(2), 0.0, HFOV, R, p)
+    assert target is not None
+    look = LookBehaviour(p)
+    _, _, t = drive(look, target, 0.0, 0.0)
+    assert look.stats.looks == 1
+    tx, ty = target.point_m
+    # past fresh_s, but still within pass_radius_m of the point: the same pass
+    assert look.update(t + 10.0, np.array([tx + 2.9, ty]), 0.0, target) is None
+    # once the robot has been farther than pass_radius_m, fresh_s alone applies again
+    assert look.update(t + 11.0, np.array([tx + 3.1, ty]), 0.0, None) is None  # leaves
+    assert look.update(t + 12.0, np.array([tx + 1.0, ty]), 0.0, target) is not None
+    assert look.stats.looks == 2
+    # the pass freshness lasts pass_s at most
+    look2 = LookBehaviour(p)
+    _, _, t2 = drive(look2, target, 0.0, 0.0)
+    assert look2.update(t2 + 29.0, np.zeros(2), 0.0, target) is None
+    assert look2.update(t2 + 31.0, np.zeros(2), 0.0, target) is not None
+
+
+def test_both_sides_are_looked_at_in_one_stop() -> None:
+    p = LookParams(min_travel_m=1.5, min_interval_s=1.0, pair_s=0.25)
+    grid = GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0))
+    path = straight_path(0.0, 0.0, 4.0)
+    left = find_look_target(path, np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                            grid, np.zeros(2), 0.0, HFOV, R, p)
+    right = find_look_target(path, np.pad(np.ones((10, 10), bool), ((50, 40), (20, 60))),
+                             grid, np.zeros(2), 0.0, HFOV, R, p)
+    assert left is not None and right is not None
+    assert left.bearing_rad > 0 > right.bearing_rad
+    look = LookBehaviour(p)
+    tw, yaw, t = drive(look, left, 0.0, 0.0)
+    assert look.stats.looks == 1
+    # right after the left look: the right side at once, though the robot has not moved
+    tw2, yaw2, t2 = drive(look, right, t, yaw)
+    assert tw2 and all(w < 0 for _, w in tw2 if w != 0.0)
+    assert abs(yaw2 - right.bearing_rad) <= math.radians(p.aligned_deg) + 1e-9
+    assert (look.stats.looks, look.stats.pairs) == (2, 1)
+    # at most one follow-up per look: a third target at once is gated again
+    other = find_look_target(path, np.pad(np.ones((10, 10), bool), ((20, 70), (70, 10))),
+                             grid, np.zeros(2), yaw2, HFOV, R, p)
+    assert other is not None
+    assert look.update(t2, np.zeros(2), yaw2, other) is None
+    # and a target that comes later than pair_s waits for the gates
+    look3 = LookBehaviour(p)
+    _, yaw3, t3 = drive(look3, left, 0.0, 0.0)
+    assert look3.update(t3 + 0.5, np.zeros(2), yaw3, right) is None
