@@ -119,3 +119,62 @@ def test_a_surface_spilling_into_seen_free_cells_is_no_mover_candidate() -> None
     ok2 = mover_candidates(pts2, np.concatenate([seen_free[:100], np.ones(40, bool)]), 0.15)
     d = np.min(np.hypot(*(near[:, None, :] - face[None, seen_free[:100] == 0]).T), axis=0)
     assert (ok2[100:] == (d > 0.15)).all() and ok2[100:].any()
+
+
+# ------------------------------------------------------- learned structure, drifted pose
+
+def test_near_learned_structure_is_the_pose_uncertainty_margin_around_mapped_cells() -> None:
+    from apfnav.nav.grid import GridMap
+
+    from apfnav.stages.mapping import near_learned_structure
+
+    # a mapped wall: the column of cells x in [5.0, 5.05), sensor at the origin
+    shape = (200, 200)  # 10 m x 10 m, origin (0, 0)
+    occ = np.zeros(shape, bool)
+    occ[:, 100] = True
+    grid = GridMap(np.zeros(shape, bool), RES)
+    margin, sig, sig_rad, k = 0.15, 0.05, np.radians(1.0), 2.0
+    # points at y = 5.025 (range about 5 + ... m) in front of the wall's cell centre
+    # x = 5.025, at cell-centre distances 0.05 .. 0.60 m
+    d = np.arange(1, 13) * RES
+    pts = np.column_stack([5.025 - d, np.full(len(d), 0.025)])
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    got = near_learned_structure(pts, (0.0, 0.0), occ, grid, margin, sig, sig_rad, k)
+    want = d <= margin + k * (sig + r * sig_rad) + 0.5 * RES + 1e-9
+    np.testing.assert_array_equal(got, want)
+    assert want.any() and not want.all()  # the bound falls inside the sampled range
+    # no uncertainty: the detector's own margin (plus half a cell) and nothing more
+    got0 = near_learned_structure(pts, (0.0, 0.0), occ, grid, margin, 0.0, 0.0, k)
+    np.testing.assert_array_equal(got0, d <= margin + 0.5 * RES + 1e-9)
+    # nothing mapped: nothing is explained
+    assert not near_learned_structure(pts, (0.0, 0.0), np.zeros(shape, bool), grid, margin,
+                                      sig, sig_rad, k).any()
+
+
+def test_a_mapped_wall_seen_with_a_heading_error_is_static_a_walker_is_not(
+) -> None:
+    from apfnav.nav.grid import GridMap
+
+    from apfnav.stages.mapping import near_learned_structure
+
+    # the wall y = 3.0 .. 3.05 mapped across x 0-10 m; the robot at (5, 0) sees it again
+    # with its heading 3 degrees off (twice a pose_sigma of 1.5 degrees): the points
+    # rotate about the sensor
+    shape = (200, 200)
+    occ = np.zeros(shape, bool)
+    occ[200 - 61, :] = True  # row of y in [3.0, 3.05)
+    grid = GridMap(np.zeros(shape, bool), RES)
+    sensor = np.array([5.0, 0.0])
+    x = np.linspace(1.0, 9.0, 81)
+    true_pts = np.column_stack([x, np.full(len(x), 3.0)])
+    a = np.radians(3.0)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    seen = sensor + (true_pts - sensor) @ rot.T
+    off = np.abs(seen[:, 1] - 3.025)
+    assert off.max() > 0.15 + 0.5 * RES  # beyond the detector's fixed margin ...
+    assert near_learned_structure(seen, sensor, occ, grid, 0.15, 0.05, np.radians(1.5),
+                                  2.0).all()  # ... within the uncertainty's
+    # a walker's surface 0.6 m in front of the wall, 2.4 m from the robot: a candidate
+    walker = np.column_stack([np.linspace(4.8, 5.2, 9), np.full(9, 2.4)])
+    assert not near_learned_structure(walker, sensor, occ, grid, 0.15, 0.05, np.radians(1.5),
+                                      2.0).any()

@@ -38,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from apfnav.nav.costmap import Costmap, dilate
+from apfnav.nav.grid import GridMap
 from apfnav.stages.types import Perception, TrackingOut
 from apfnav.tracking.map_filter import MapFilterParams, points_to_map
 from apfnav.tracking.tracker import Track
@@ -90,6 +91,56 @@ def mover_candidates(points_xy_m: np.ndarray, seen_free: np.ndarray, margin_m: f
     d, _ = new.query(pts[ok], k=1, distance_upper_bound=margin_m + 1e-9)
     ok[np.flatnonzero(ok)[np.isfinite(d)]] = False
     return ok
+
+
+def near_learned_structure(points_xy_m: np.ndarray, sensor_xy_m: np.ndarray | tuple[float, float],
+                           occupied: np.ndarray, grid: GridMap, margin_m: float,
+                           pose_sigma_m: float,
+                           pose_sigma_rad: float, k_sigma: float) -> np.ndarray:
+    """(N,) bool: which of the points (N, 2) could be the *learned* map's structure seen
+    from a drifted pose -- no mover candidates without a prior map.
+
+    The test the detector applies to a prior map (:func:`apfnav.tracking.detect.detect`),
+    applied to the cells the robot has mapped occupied itself: a point within
+    ``margin_m + k_sigma (pose_sigma_m + r pose_sigma_rad)`` (``r`` its range from the
+    sensor, m) of an occupied cell (centre to centre, plus half a cell for the point's
+    place in its cell) is static. Without a prior the map is built from the
+    odometry pose, whose heading drifts by a degree or two over a tour: a wall mapped
+    on the way in, seen again on the way back, lands up to ``r`` times that error
+    off its own cells -- 0.1-0.2 m at 3-4 m, on floor the robot has seen free and
+    beyond the detector's fixed ``static_margin_m``. Each such stretch of wall was a
+    cluster of "mover" points, kept out of the map, and confirmed as a ghost track
+    (issue 14: every ghost of the no-prior floors lay within 0.15 m of a true wall
+    with the odometry 1-2 degrees off).
+
+    ``occupied`` (rows, cols) bool on ``grid``'s cells. The distance is an exact EDT
+    on the points' bounding window grown by the largest margin (an occupied cell
+    outside it is farther than any margin).
+    """
+    pts = np.asarray(points_xy_m, float).reshape(-1, 2)
+    out = np.zeros(len(pts), bool)
+    occ = np.asarray(occupied, bool)
+    if len(pts) == 0 or not occ.any():
+        return out
+    s = np.asarray(sensor_xy_m, float).reshape(2)
+    r = np.hypot(pts[:, 0] - s[0], pts[:, 1] - s[1])
+    res = grid.resolution_m
+    margin = margin_m + k_sigma * (pose_sigma_m + r * pose_sigma_rad) + 0.5 * res
+    cells = grid.world_to_cell(pts)
+    col, row = cells[:, 0], cells[:, 1]
+    inb = (col >= 0) & (col < occ.shape[1]) & (row >= 0) & (row < occ.shape[0])
+    if not inb.any():
+        return out
+    g = int(np.ceil(float(margin[inb].max()) / res)) + 1
+    r0, r1 = max(int(row[inb].min()) - g, 0), min(int(row[inb].max()) + g + 1, occ.shape[0])
+    c0, c1 = max(int(col[inb].min()) - g, 0), min(int(col[inb].max()) + g + 1, occ.shape[1])
+    win = occ[r0:r1, c0:c1]
+    if not win.any():
+        return out
+    from scipy.ndimage import distance_transform_edt
+    dist = distance_transform_edt(~win) * res
+    out[inb] = dist[row[inb] - r0, col[inb] - c0] <= margin[inb] + 1e-9
+    return out
 
 
 class MapStage:

@@ -13,7 +13,12 @@ coming into view -- and no mover candidate: it goes to the map stage unfiltered.
 A mover shows itself by occupying space the robot has seen free (the classic
 moving-object test of SLAM with DATMO, Wang et al. 2007); so is a point within
 the detector's static margin of such a point (the same surface spilling into the
-free cell beside it, :func:`apfnav.stages.mapping.mover_candidates`). Otherwise every wall
+free cell beside it, :func:`apfnav.stages.mapping.mover_candidates`), and so is a point
+within the pose uncertainty of a cell the robot has mapped occupied itself
+(:func:`apfnav.stages.mapping.near_learned_structure`: the detector's prior-map
+margin, ``static_margin_m + prior_sigma_k (pose_sigma_m + range pose_sigma_rad)``,
+applied to the learned map -- a wall mapped on the way in and seen again with the
+odometry heading a degree or two off). Otherwise every wall
 piece first seen at the edge of the view became a track whose centroid slid
 along the wall as more of it came into view: a ghost "mover" the robot yielded to.
 """
@@ -26,7 +31,7 @@ import numpy as np
 
 from apfnav.nav.costmap import Costmap
 from apfnav.robot.camera import in_view_predicate
-from apfnav.stages.mapping import mover_candidates
+from apfnav.stages.mapping import mover_candidates, near_learned_structure
 from apfnav.stages.types import Perception, Tick, TrackingOut
 from apfnav.tracking.detect import DetectorParams, StaticPrior, detect
 from apfnav.tracking.predictors import Predictor
@@ -79,8 +84,13 @@ class TrackStage:
             return self.last
         points = perception.obstacle_points_m
         if self.static_prior is None and len(points):
-            points = points[mover_candidates(points[:, :2], self._seen_free(points[:, :2]),
-                                             self.detector.static_margin_m)]
+            xy = points[:, :2]
+            keep = mover_candidates(xy, self._seen_free(xy), self.detector.static_margin_m)
+            keep &= ~near_learned_structure(xy, perception.sensor_xy_m, self.costmap.occupied,
+                                            self.costmap.as_grid(),
+                                            self.detector.static_margin_m, self.pose_sigma_m,
+                                            self.pose_sigma_rad, self.detector.prior_sigma_k)
+            points = points[keep]
         detections = detect(points, self.costmap.as_grid(),
                             perception.sensor_xy_m, self.detector,
                             static_prior=self.static_prior, pose_sigma_m=self.pose_sigma_m,
