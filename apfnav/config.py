@@ -1047,6 +1047,9 @@ class LookSection(_Section):
     """Openings only: a hazard needs unseen space hidden from the path behind a mapped
     obstacle (a door jamb, wall end, corner, furniture); unseen floor in plain line of
     sight draws no look."""
+    opening_m: NonNegFloat = _LOOK.opening_m
+    """... or within this distance, through unseen space, of space so hidden (the mouth
+    in front of it)."""
     pass_radius_m: NonNegFloat = _LOOK.pass_radius_m
     """A looked-at point stays looked at until the robot has been this far from it (the
     pass is over), for up to ``pass_s``; 0: ``fresh_s`` alone."""
@@ -1474,7 +1477,8 @@ class ExperimentConfig(_Section):
                           omega_rad_s=min(lk.omega_rad_s, self.nav.max_omega_rad_s),
                           hold_s=lk.hold_s, max_look_s=lk.max_look_s, fresh_s=lk.fresh_s,
                           fresh_radius_m=lk.fresh_radius_m, min_interval_s=lk.min_interval_s,
-                          occluded_only=lk.occluded_only, pass_radius_m=lk.pass_radius_m,
+                          occluded_only=lk.occluded_only, opening_m=lk.opening_m,
+                          pass_radius_m=lk.pass_radius_m,
                           pass_s=lk.pass_s, pair_s=lk.pair_s,
                           ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
                           + 0.15)

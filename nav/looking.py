@@ -26,11 +26,12 @@ first. :class:`LookBehaviour` does that:
    beside furniture are. The target is the hazard cell the walker would come
    from (the first to reach the sample along that geodesic).
    **Openings only** (``occluded_only``, with ``obstacles``): only hazard cells
-   *hidden* from the robot -- the straight line from the robot to the cell crosses a
-   mapped obstacle -- make a path sample a hazard (the target is then still the
-   first-arriving hazard cell, the opening's mouth). A walker there is behind a
-   door jamb, a wall end, a corner or furniture: the robot would not see it until it
-   stepped out, and a look shows the mouth it would step out of. Unseen floor in
+   within ``opening_m`` (through ``P``) of unseen space *hidden* from the robot --
+   the straight line from the robot to the cell crosses a mapped obstacle -- make a
+   path sample a hazard (the target is then still the first-arriving hazard cell):
+   the hidden space behind a door jamb, a wall end, a corner or furniture, and the
+   mouth in front of it. A walker there would not be seen until it stepped out, and
+   a look shows the mouth it would step out of. Unseen floor in
    plain line of sight of the robot (the far side of the room it is in, the open
    floor beside it) is no opening: the robot sees it as its heading comes round, and
    the flank looks (:mod:`apfnav.nav.flank`, off by default) are the rule for open
@@ -102,7 +103,8 @@ class LookParams:
     deep_m: float = 0.25
     min_travel_m: float = 1.5
     busy_track_m: float = 6.0
-    occluded_only: bool = True
+    occluded_only: bool = False
+    opening_m: float = 0.5
     pass_radius_m: float = 3.0
     pass_s: float = 30.0
     pair_s: float = 0.25
@@ -113,7 +115,8 @@ class LookParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("fov_margin_deg", "hold_s", "fresh_s", "fresh_radius_m",
                      "min_interval_s", "ignore_m", "behind_m", "edge_m", "deep_m",
-                     "min_travel_m", "busy_track_m", "pass_radius_m", "pass_s", "pair_s"):
+                     "min_travel_m", "busy_track_m", "pass_radius_m", "pass_s", "pair_s",
+                     "opening_m"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -203,7 +206,8 @@ def find_look_target(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
     if occ is not None:
         hidden = None
         if p.occluded_only:
-            hidden = hidden_from(xy, np.asarray(robot_xy, float), occ, grid, (R0, C0))
+            hidden = _near_hidden(Pm[R0:R1, C0:C1], occ, grid, (R0, C0), robot_xy,
+                                  p.opening_m)[rr[keep] + (r0 - R0), cc[keep] + (c0 - C0)]
             if not hidden.any():
                 return None
         return _geodesic_target(samples, arc, xy, bearing, rr[keep] + (r0 - R0),
@@ -262,6 +266,22 @@ def _geodesic_target(samples: np.ndarray, arc: np.ndarray, xy: np.ndarray,
             return LookTarget((float(xy[j, 0]), float(xy[j, 1])), float(arc[i]),
                               float(bearing[j]))
     return None
+
+
+def _near_hidden(P: np.ndarray, occ: np.ndarray, grid: GridMap, corner: tuple[int, int],
+                 robot_xy: np.ndarray, opening_m: float) -> np.ndarray:
+    """(rows, cols) bool on the window: the ``P`` cells hidden from the robot
+    (:func:`hidden_from`) grown through ``P`` by ``opening_m`` -- the unseen space
+    behind the mapped obstacles and the mouth in front of it (module docstring,
+    "openings only")."""
+    pr, pc = np.nonzero(P)
+    hid = np.zeros(P.shape, bool)
+    if len(pr) == 0:
+        return hid
+    xy = grid.cell_to_world(np.stack([pc + corner[1], pr + corner[0]], axis=1))
+    hid[pr, pc] = hidden_from(xy, np.asarray(robot_xy, float), occ, grid, corner)
+    n = int(math.floor(opening_m / grid.resolution_m + 1e-9))
+    return _spread(hid, P, n) if n > 0 and hid.any() else hid
 
 
 def hidden_from(points_xy: np.ndarray, view_xy: np.ndarray, occ: np.ndarray, grid: GridMap,

@@ -301,7 +301,8 @@ def test_unseen_floor_in_line_of_sight_is_no_opening() -> None:
                          obstacles=occ)
     assert t is not None
     # ... but a walker there would be in plain sight of the path: no opening, no look
-    assert find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ) is None
+    assert find_look_target(path, P, grid, robot, 0.0, HFOV, R, LookParams(occluded_only=True),
+                            obstacles=occ) is None
 
 
 def test_a_door_is_still_an_opening_and_its_target_is_in_the_doorway() -> None:
@@ -310,7 +311,8 @@ def test_a_door_is_still_an_opening_and_its_target_is_in_the_doorway() -> None:
     robot, path = np.array([2.0, 2.6]), straight_path(2.0, 2.6, 4.0)
     t_all = find_look_target(path, P, grid, robot, 0.0, HFOV, R,
                              LookParams(occluded_only=False), obstacles=occ)
-    t = find_look_target(path, P, grid, robot, 0.0, HFOV, R, obstacles=occ)
+    t = find_look_target(path, P, grid, robot, 0.0, HFOV, R, LookParams(occluded_only=True),
+                         obstacles=occ)
     assert t is not None and t_all is not None
     # the room beside the door is hidden from the corridor by the jambs: the first
     # threatened sample is the same or a later one, the target still in the doorway

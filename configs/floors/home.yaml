@@ -64,3 +64,6 @@ session:
   seed: 17
 output:
   dir: runs/floors/home
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")

@@ -66,3 +66,6 @@ session:
   seed: 15
 output:
   dir: runs/floors/hospital
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")

@@ -67,3 +67,6 @@ session:
   seed: 14
 output:
   dir: runs/floors/office
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")

@@ -62,3 +62,6 @@ session:
   seed: 16
 output:
   dir: runs/floors/open_plan
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")

@@ -30,3 +30,6 @@ session:
   seed: 18
 output:
   dir: runs/floors/warehouse
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")

@@ -44,3 +44,6 @@ session:
   seed: 21
 output:
   dir: runs/floors/office_b
+anticipation:
+  look:
+    occluded_only: true  # looks at openings only (docs/navigation.md, "Looks on floor plans")
