@@ -83,7 +83,7 @@ class FlankParams:
     min_travel_m: float = 0.3
     drive_m_s: float = 0.25
     """Speed kept along the heading during a flank look (0: stop and turn)."""
-    aim: str = "cover"
+    aim: str = "edge"
     """``cover``: turn to the bearing whose view holds most near hazard; ``edge``: the
     smallest turn that brings the nearest hazard of that side ``edge_in_deg`` inside
     the view."""

@@ -35,6 +35,7 @@ def unseen_but_view(occ: np.ndarray, xy, yaw: float) -> np.ndarray:
 
 
 def target(P, occ, xy=(1.0, 3.0), yaw=0.0, path=((1.0, 3.0), (7.0, 3.0)), **kw):
+    kw.setdefault("aim", "cover")  # the geometry of the hazard; the edge aim is tested apart
     return find_flank_target(np.array(path), P, GridMap(occ, RES), np.array(xy), yaw, HFOV,
                              R, 0.58, FlankParams(**kw), obstacles=occ,
                              travel_dir=np.array([math.cos(yaw), math.sin(yaw)]))
