@@ -30,9 +30,12 @@ when
 The look is aimed where the view would hold most of the near hazard: of the
 bearings every 5 degrees, the one whose view (``hfov / 2 - fov_margin`` either
 side) holds the largest sum of ``1 / (0.2 m + d)`` over hazard cells, ``d`` the
-cell's geodesic distance to ``D``. The target point lies on that bearing at the
-range of the nearest hazard cell in that view, and ``arc_m`` is the arc of the
-path sample nearest to that cell. The session runs the
+cell's geodesic distance to ``D``. With ``aim="cover"`` the look turns to that
+bearing; with ``aim="edge"`` (the default) only far enough to bring the nearest
+hazard cell of that view ``edge_in_deg`` inside the view's edge (smaller turns:
+less time and less odometry drift per look). The target point lies on the aim
+bearing at the range of the nearest hazard cell in that view, and ``arc_m`` is
+the arc of the path sample nearest to that cell. The session runs the
 same stop-turn-hold state machine as the door looks
 (:class:`apfnav.nav.looking.LookBehaviour`) with its own, shorter freshness:
 after a look clears the flank, ``P`` only grows back from what is still unseen
