@@ -54,7 +54,8 @@ first. :class:`LookBehaviour` does that:
    ``pass_radius_m`` from it -- the opening is not looked at again while the robot
    is still passing it, however long that takes (``fresh_s`` alone let the door
    draw a second look when the pass took longer than ``fresh_s``).
-4. **Both sides in one stop** (``pair_s`` > 0): a new target that appears within
+4. **Both sides in one stop** (``pair_s`` > 0; off by default, it added looks
+   rather than merging them): a new target that appears within
    ``pair_s`` of the end of a finished look (the other side of a corridor crossing,
    the second jamb of a door, now the first side is seen) is looked at at once,
    without the ``min_interval_s`` and ``min_travel_m`` gates: one stop and one turn
@@ -107,7 +108,7 @@ class LookParams:
     opening_m: float = 0.5
     pass_radius_m: float = 3.0
     pass_s: float = 30.0
-    pair_s: float = 0.25
+    pair_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("reach_m", "ahead_m", "omega_rad_s", "max_look_s", "aligned_deg"):
