@@ -174,12 +174,18 @@ def drive(look: LookBehaviour, target, t0: float, yaw: float, dt: float = 1 / 30
     return out, yaw, t
 
 
+def left_room_target(params: LookParams | None = None):
+    """The look target of a 4 m path along y = 0 with an unseen 0.5 m room up on
+    its left (grid 100 x 90 cells from (-1, -3) m)."""
+    return find_look_target(straight_path(0.0, 0.0, 4.0),
+                            np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
+                            GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
+                            np.zeros(2), 0.0, HFOV, R, params)
+
+
 def test_look_turns_to_the_target_holds_then_hands_back() -> None:
     p = LookParams(min_travel_m=0.0, pass_radius_m=0.0)  # fresh_s alone
-    target = find_look_target(straight_path(0.0, 0.0, 4.0),
-                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
-                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
-                              np.zeros(2), 0.0, HFOV, R, p)
+    target = left_room_target(p)
     assert target is not None
     look = LookBehaviour(p)
     twists, yaw, t = drive(look, target, 0.0, 0.0)
@@ -197,10 +203,7 @@ def test_look_turns_to_the_target_holds_then_hands_back() -> None:
 
 
 def test_no_new_look_before_the_robot_has_travelled_min_travel() -> None:
-    target = find_look_target(straight_path(0.0, 0.0, 4.0),
-                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
-                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
-                              np.zeros(2), 0.0, HFOV, R, LookParams(deep_m=0.0))
+    target = left_room_target(LookParams(deep_m=0.0))
     look = LookBehaviour(LookParams(min_travel_m=1.5, fresh_s=0.0, pass_radius_m=0.0))
     _, _, t = drive(look, target, 0.0, 0.0)
     assert look.stats.looks == 1
@@ -210,10 +213,7 @@ def test_no_new_look_before_the_robot_has_travelled_min_travel() -> None:
 
 
 def test_look_yields_to_avoidance_and_gives_up_after_max_time() -> None:
-    target = find_look_target(straight_path(0.0, 0.0, 4.0),
-                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
-                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
-                              np.zeros(2), 0.0, HFOV, R)
+    target = left_room_target()
     look = LookBehaviour(LookParams(max_look_s=0.5))
     assert look.update(0.0, np.zeros(2), 0.0, target, busy=True) is None
     assert look.stats.looks == 0
@@ -323,10 +323,7 @@ def test_a_door_is_still_an_opening_and_its_target_is_in_the_doorway() -> None:
 def test_an_opening_is_not_looked_at_again_while_the_robot_is_passing_it() -> None:
     p = LookParams(min_travel_m=0.0, min_interval_s=0.0, fresh_s=2.0, pass_radius_m=3.0,
                    pass_s=30.0, pair_s=0.0)
-    target = find_look_target(straight_path(0.0, 0.0, 4.0),
-                              np.pad(np.ones((10, 10), bool), ((20, 70), (20, 60))),
-                              GridMap(np.zeros((100, 90), bool), RES, origin_m=(-1.0, -3.0)),
-                              np.zeros(2), 0.0, HFOV, R, p)
+    target = left_room_target(p)
     assert target is not None
     look = LookBehaviour(p)
     _, _, t = drive(look, target, 0.0, 0.0)
