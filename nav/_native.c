@@ -492,6 +492,82 @@ typedef struct {
     double relax;            /* with shortest: route cells down to t* - relax |t*| (0: t*) */
 } Flood;
 
+/* The relaxed route (relax > 0): the shortest 5-7 path s -> t over the cells of the
+ * relaxed cluster, without flooding it first. The relaxed cluster -- what the
+ * descending flood pops when it goes on after the contact down to bucket stopq --
+ * is the connected component of a and b in {free cells with ukey(U) >= stopq}: a
+ * cell is popped exactly when its flood key, the bucket of the minimum of U on its
+ * tree path (key = min(ukey(U), parent's key), the queue being monotone), is at
+ * least stopq, and every cell popped before the contact has a key >= the contact
+ * bucket = ukey(t*) >= stopq. So an A* whose moves are restricted to that level set
+ * explores the same cells in the same order as cluster_route over the flooded
+ * cluster would (same membership, same moves, same tie-breaking): the same route,
+ * while it evaluates U only on the cells it reaches (goal-directed) instead of
+ * flooding the whole relaxed annulus. Membership: the cells this search popped
+ * (state base + 2 / base + 3, which include a and b) are members; any other cell is
+ * a member when the bucket of its U (the flood's expression, bit for bit) is >=
+ * stopq. The records are reused as in cluster_route (nx = cost g, b = route parent,
+ * sad = stamp), plus the stamp nstamp on cells found outside the level set. */
+static int level_route(Flood *F, int sid, int s, int t, int ax, int ay, int bx, int by,
+                       float fg, float fgam, float fdmin, int stopq, int *buf, IVec *bk)
+{
+    const unsigned char *B = F->B, *OC = F->OC;
+    float *D = F->D;
+    const int H = F->H, W = F->W, MARG = F->MARG, TCOLS = (W + TILE - 1) / TILE;
+    const float CAP = F->CAP;
+    unsigned char *TS = F->TS;
+    int *SCR = F->SCR;
+    Rec *R = F->R;
+    const int tx = t % W, ty = t / W, stamp = -(sid + 2), nstamp = -(sid + 2) - (1 << 29);
+    const int base = 4 * sid;
+#define HR(x, y) (abs(tx - (x)) > abs(ty - (y)) ? 5 * abs(tx - (x)) + 2 * abs(ty - (y)) \
+                                               : 5 * abs(ty - (y)) + 2 * abs(tx - (x)))
+    for (int k = 0; k < 16; k++) bk[k].n = 0;
+    R[s].nx = 0; rt_set_par(&R[s], -1); R[s].sad = stamp;
+    long f = HR(s % W, s / W);
+    int open = 1, reached = 0;
+    if (ivec_push(&bk[f & 15], s)) return -2;
+    while (open > 0) {
+        IVec *b = &bk[f & 15];
+        if (b->n == 0) { f++; continue; }
+        int i = b->a[--b->n];
+        open--;
+        int x = i % W, y = i / W;
+        if ((long)R[i].nx + HR(x, y) != f) continue; /* stale entry */
+        if (i == t) { reached = 1; break; }
+        for (int k = 0; k < 8; k++) {
+            int nx = x + DX[k], ny = y + DY[k];
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            int j = ny * W + nx;
+            if (B[j]) continue;
+            if (k >= 4 && (B[y * W + nx] || B[ny * W + x])) continue;
+            int sadj = R[j].sad;
+            if (sadj == nstamp) continue;
+            if (sadj != stamp && R[j].s != base + 2 && R[j].s != base + 3) {
+                float dxa = (float)(nx - ax), dya = (float)(ny - ay);
+                float dxb = (float)(nx - bx), dyb = (float)(ny - by);
+                ENSURE_TILE(nx, ny);
+                float Dv = D[j] > fdmin ? D[j] : fdmin;
+                float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                          fgam / Dv;
+                if (ukey(u) < stopq) { R[j].sad = nstamp; continue; }
+            }
+            int ng = R[i].nx + (k >= 4 ? 7 : 5);
+            if (sadj != stamp || ng < R[j].nx) {
+                R[j].nx = ng; rt_set_par(&R[j], i); R[j].sad = stamp;
+                if (ivec_push(&bk[(ng + HR(nx, ny)) & 15], j)) return -2;
+                open++;
+            }
+        }
+    }
+#undef HR
+    if (!reached) return -1;
+    int n = 0;
+    for (int c = t; c >= 0; c = rt_par(&R[c])) buf[n++] = c;
+    for (int l = 0, r = n - 1; l < r; l++, r--) { int v = buf[l]; buf[l] = buf[r]; buf[r] = v; }
+    return n;
+}
+
 /* first: index of the midpoint in the chain (-1: none) */
 typedef struct { int found, mid, nvis, nchain, first; double tstar; } FloodOut;
 
@@ -528,7 +604,7 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
     out[nvis++] = ib;
     int seeds[2] = {ia, ib};
     int i = -1, side = 0, ca = -1, cb = -1; /* ca, cb: the contact cells of a's, b's side */
-    int stopq = 0; /* after the contact (relax > 0): the lowest bucket still flooded */
+    int stopq = 0, relaxed = 0; /* relax > 0: the lowest bucket of the route's cells */
     for (int step = 0;; step++) {
         if (step < 2) {
             i = seeds[step];
@@ -537,7 +613,6 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             if (cur > hi) cur = hi;
             while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
-            if (found && cur < stopq) break; /* relaxed cluster complete */
             i = head[cur];
             head[cur] = R[i].nx;
             side = R[i].s - base; /* 0 or 1: frontier side */
@@ -587,9 +662,10 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             ca = side == 0 ? i : hit;
             cb = side == 0 ? hit : i;
             if (F->relax > 0 && CH && F->shortest && mid >= 0) {
-                /* go on flooding down to t* - relax |t*|: the route may use those cells */
+                /* the route may use the cells down to t* - relax |t*|: level_route
+                 * finds it without flooding them */
                 stopq = ukey((float)(tstar - F->relax * fabs(tstar)));
-                continue;
+                relaxed = 1;
             }
             break;
         }
@@ -603,7 +679,9 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
          * chain_refine_core takes that as the first midpoint (first = -1) */
         IVec bk[16];
         memset(bk, 0, sizeof(bk));
-        int n1 = cluster_route(B, H, W, A, sid, R, ay * W + ax, by * W + bx, CH, bk);
+        int n1 = relaxed ? level_route(F, sid, ay * W + ax, by * W + bx, ax, ay, bx, by, fg,
+                                       fgam, fdmin, stopq, CH, bk)
+                         : cluster_route(B, H, W, A, sid, R, ay * W + ax, by * W + bx, CH, bk);
         for (int k = 0; k < 16; k++) free(bk[k].a);
         if (n1 > 0) { nchain = n1; first = 0; }
     }
@@ -1037,33 +1115,20 @@ static PyObject *py_block_reduce(PyObject *self, PyObject *args)
  * so far are skipped, the others get an exact ring search (Chebyshev ring k only
  * holds cells at distance >= k) stopped as soon as k^2 >= the best squared
  * distance. */
-static PyObject *py_path_clearance(PyObject *self, PyObject *args)
+/* The kernel of path_clearance (no Python objects; SCR: tile_scratch(MARG)).
+ * Returns the distance (inf: no obstacle), or -1.0 when out of memory. */
+static double clearance_core(const unsigned char *O, float *A, int H, int W, const int *Pt,
+                             int K, unsigned char *TS, int MARG, float CAP, int *SCR)
 {
-    Py_buffer occ, apx, pts, tilb;
-    int H, W, K, MARG;
-    double capd;
-    if (!PyArg_ParseTuple(args, "y*w*iiy*iw*id", &occ, &apx, &H, &W, &pts, &K, &tilb, &MARG,
-                          &capd))
-        return NULL;
-    const unsigned char *O = (const unsigned char *)occ.buf, *OC = O;
-    const float *A = (const float *)apx.buf, *D = A;
-    unsigned char *TS = (unsigned char *)tilb.buf;
+    const unsigned char *OC = O;
+    float *D = A;
     const int TCOLS = (W + TILE - 1) / TILE;
-    const float CAP = (float)capd;
-    int *SCR = tile_scratch(MARG);
-    if (!SCR) {
-        PyBuffer_Release(&occ); PyBuffer_Release(&apx); PyBuffer_Release(&pts);
-        PyBuffer_Release(&tilb);
-        return PyErr_NoMemory();
-    }
-    const int *Pt = (const int *)pts.buf;
     long best = -1; /* squared distance; -1 = none yet (inf) */
     const double LB = 0.98; /* < 1 / 1.0198, the chamfer's largest over-estimate */
     int maxk = H > W ? H : W;
     int cap = 0;
     int *cells = NULL;
     int err = 0;
-    Py_BEGIN_ALLOW_THREADS
     /* phase 0: only cells whose distance tile exists (a good bound early, as
      * paths run close to obstacles); phase 1: the rest -- with a bound of at most
      * 10 cells a ring search is cheaper than computing the cell's tile. */
@@ -1117,13 +1182,33 @@ static PyObject *py_path_clearance(PyObject *self, PyObject *args)
             if (cur < 0) { done = 1; break; } /* a full search found no obstacle at all */
         }
     }
-    Py_END_ALLOW_THREADS
     free(cells);
+    if (err) return -1.0;
+    return best < 0 ? INFINITY : sqrt((double)best);
+}
+
+static PyObject *py_path_clearance(PyObject *self, PyObject *args)
+{
+    Py_buffer occ, apx, pts, tilb;
+    int H, W, K, MARG;
+    double capd;
+    if (!PyArg_ParseTuple(args, "y*w*iiy*iw*id", &occ, &apx, &H, &W, &pts, &K, &tilb, &MARG,
+                          &capd))
+        return NULL;
+    int *SCR = tile_scratch(MARG);
+    double v = -1.0;
+    if (SCR) {
+        Py_BEGIN_ALLOW_THREADS
+        v = clearance_core((const unsigned char *)occ.buf, (float *)apx.buf, H, W,
+                           (const int *)pts.buf, K, (unsigned char *)tilb.buf, MARG,
+                           (float)capd, SCR);
+        Py_END_ALLOW_THREADS
+    }
     free(SCR);
     PyBuffer_Release(&occ); PyBuffer_Release(&apx); PyBuffer_Release(&pts);
     PyBuffer_Release(&tilb);
-    if (err) return PyErr_NoMemory();
-    return PyFloat_FromDouble(best < 0 ? INFINITY : sqrt((double)best));
+    if (v < 0) return PyErr_NoMemory();
+    return PyFloat_FromDouble(v);
 }
 
 /* ---------------------------------------------------------------------------
@@ -1292,6 +1377,66 @@ static int pvec_push(PVec *v, int x, int y)
     return 0;
 }
 
+/* The kernel of plan_tree (no Python objects, no GIL needed): the refined points go
+ * to out, the midpoints to mids; with passes >= 0 the smoothed points to *sm (*nsm of
+ * them; *sm stays NULL otherwise). Returns 0 (done), 1 (a pair is not connected) or
+ * -1 (out of memory). */
+static int plan_tree_core(Flood *F, const int *P, int K, int sid0, double gscale,
+                          double gfixed, double gamma, double dmin, double spacing, int passes,
+                          PVec *out, PVec *mids, int **sm, int *nsm, int *nsearch, int *nids)
+{
+    const int H = F->H, W = F->W;
+    const int *C = F->CH;
+    int *OP = NULL, *OM = NULL, *stk = NULL, ccap = 0;
+    int status = 0, oom = 0;
+    *nsearch = *nids = 0;
+    *sm = NULL;
+    *nsm = 0;
+    for (int k = 0; k < K && !oom && !status; k++) {
+        int px = P[2 * k], py = P[2 * k + 1];
+        if (pvec_push(out, px, py)) { oom = 1; break; }
+        if (k + 1 == K) break;
+        int qx = P[2 * k + 2], qy = P[2 * k + 3];
+        if (sc_free(F->B, H, W, px, py, qx, qy)) continue;
+        double g = gfixed > 0 ? gfixed : gscale * hypot((double)(qx - px), (double)(qy - py));
+        FloodOut o = flood_core(F, -1, sid0 + *nids, px, py, qx, qy, g, gamma, dmin);
+        (*nids)++;
+        (*nsearch)++;
+        if (!o.found) { status = 1; break; }
+        if (o.nchain > ccap) {
+            ccap = 2 * o.nchain;
+            free(OP); free(OM); free(stk);
+            OP = (int *)malloc(sizeof(int) * (size_t)ccap);
+            OM = (int *)malloc(sizeof(int) * (size_t)ccap);
+            stk = (int *)malloc(sizeof(int) * 2 * (size_t)(ccap + 2));
+            if (!OP || !OM || !stk) { oom = 1; break; }
+        }
+        int np, nm;
+        chain_refine_core(F->B, F->D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F->OC,
+                          F->TS, F->MARG, F->CAP, F->SCR, OP, OM, stk, o.first, &np, &nm);
+        for (int t = 1; t + 1 < np && !oom; t++)
+            oom = pvec_push(out, C[OP[t]] % W, C[OP[t]] / W) != 0;
+        for (int t = 0; t < nm && !oom; t++)
+            oom = pvec_push(mids, C[OM[t]] % W, C[OM[t]] / W) != 0;
+    }
+    free(OP); free(OM); free(stk);
+    /* a start that sees its goal is the straight segment, not smoothed (as
+     * MidpointPlanner._iter: densify + drop could bend it) */
+    if (!oom && !status && passes >= 0 && !(K == 2 && *nids == 0)) {
+        *nsm = smooth_core(F->B, H, W, out->a, out->n, spacing, passes, sm);
+        if (*nsm < 0) oom = 1;
+    }
+    return oom ? -1 : status;
+}
+
+static double polyline_len(const int *fa, int fn)
+{
+    double length = 0.0;
+    for (int k = 0; k + 1 < fn; k++)
+        length += hypot((double)(fa[2 * k + 2] - fa[2 * k]), (double)(fa[2 * k + 3] - fa[2 * k + 1]));
+    return length;
+}
+
 static PyObject *py_plan_tree(PyObject *self, PyObject *args)
 {
     Py_buffer blk, dbuf, allow, recs, heads, used, vis, chn, pts, occb, tilb;
@@ -1303,60 +1448,23 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
                           &passes, &shortest, &relax))
         return NULL;
     int *SCR = tile_scratch(MARG);
-    /* per-chain scratch (path and midpoint indices, recursion stack), grown as needed */
-    int *OP = NULL, *OM = NULL, *stk = NULL, ccap = 0;
     PVec out = {NULL, 0, 0}, mids = {NULL, 0, 0};
     int status = 0, nsearch = 0, nids = 0, oom = 0, nsm = 0;
     int *sm = NULL;
     if (!SCR || K < 1 || !(spacing >= 0.5)) {
         oom = 1;
-        goto end;
-    }
-    {
+    } else {
         Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                    (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
                    (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
                    MARG, (float)capd, SCR, shortest, relax};
-        const int *P = (const int *)pts.buf;
-        const int *C = (const int *)chn.buf;
         Py_BEGIN_ALLOW_THREADS
-        for (int k = 0; k < K && !oom && !status; k++) {
-            int px = P[2 * k], py = P[2 * k + 1];
-            if (pvec_push(&out, px, py)) { oom = 1; break; }
-            if (k + 1 == K) break;
-            int qx = P[2 * k + 2], qy = P[2 * k + 3];
-            if (sc_free(F.B, H, W, px, py, qx, qy)) continue;
-            double g = gfixed > 0 ? gfixed : gscale * hypot((double)(qx - px), (double)(qy - py));
-            FloodOut o = flood_core(&F, -1, sid0 + nids, px, py, qx, qy, g, gamma, dmin);
-            nids++;
-            nsearch++;
-            if (!o.found) { status = 1; break; }
-            if (o.nchain > ccap) {
-                ccap = 2 * o.nchain;
-                free(OP); free(OM); free(stk);
-                OP = (int *)malloc(sizeof(int) * (size_t)ccap);
-                OM = (int *)malloc(sizeof(int) * (size_t)ccap);
-                stk = (int *)malloc(sizeof(int) * 2 * (size_t)(ccap + 2));
-                if (!OP || !OM || !stk) { oom = 1; break; }
-            }
-            int np, nm;
-            chain_refine_core(F.B, F.D, H, W, C, o.nchain, gscale, gfixed, gamma, dmin, F.OC,
-                              F.TS, MARG, F.CAP, SCR, OP, OM, stk, o.first, &np, &nm);
-            for (int t = 1; t + 1 < np && !oom; t++)
-                oom = pvec_push(&out, C[OP[t]] % W, C[OP[t]] / W) != 0;
-            for (int t = 0; t < nm && !oom; t++)
-                oom = pvec_push(&mids, C[OM[t]] % W, C[OM[t]] / W) != 0;
-        }
-        /* a start that sees its goal is the straight segment, not smoothed (as
-         * MidpointPlanner._iter: densify + drop could bend it) */
-        if (!oom && !status && passes >= 0 && !(K == 2 && nids == 0)) {
-            nsm = smooth_core(F.B, H, W, out.a, out.n, spacing, passes, &sm);
-            if (nsm < 0) oom = 1;
-        }
+        status = plan_tree_core(&F, (const int *)pts.buf, K, sid0, gscale, gfixed, gamma, dmin,
+                                spacing, passes, &out, &mids, &sm, &nsm, &nsearch, &nids);
         Py_END_ALLOW_THREADS
+        if (status < 0) { oom = 1; status = 0; }
     }
-end:
-    free(SCR); free(OP); free(OM); free(stk);
+    free(SCR);
     PyBuffer_Release(&blk); PyBuffer_Release(&dbuf); PyBuffer_Release(&allow);
     PyBuffer_Release(&recs); PyBuffer_Release(&heads); PyBuffer_Release(&used);
     PyBuffer_Release(&vis); PyBuffer_Release(&chn); PyBuffer_Release(&pts);
@@ -1371,14 +1479,188 @@ end:
     }
     const int *fa = sm ? sm : out.a;
     int fn = sm ? nsm : out.n;
-    double length = 0.0;
-    for (int k = 0; k + 1 < fn; k++)
-        length += hypot((double)(fa[2 * k + 2] - fa[2 * k]), (double)(fa[2 * k + 3] - fa[2 * k + 1]));
+    double length = polyline_len(fa, fn);
     PyObject *lp = PyBytes_FromStringAndSize((const char *)fa, (Py_ssize_t)sizeof(int) * 2 * fn);
     PyObject *lm = pairs_list(mids.a, mids.n);
     free(out.a); free(mids.a); free(sm);
     if (!lp || !lm) { Py_XDECREF(lp); Py_XDECREF(lm); return NULL; }
     return Py_BuildValue("iNNiid", status, lp, lm, nsearch, nids, length);
+}
+
+/* ---------------------------------------------------------------------------
+ * One whole fine query with buffers bound once (MidpointPlanner._plan_fast: the
+ * fixed cost per query of small maps is mostly argument parsing and the result's
+ * assembly in Python otherwise).
+ * plan_ctx(blocked u8, D f32, H, W, owner, records, heads, used, visited, chain,
+ *          occ u8, tiles u8, margin, cap, c_occ u8, c_dist f32, c_tiles u8, c_margin,
+ *          c_cap, g_scale, g_fixed, gamma, dmin, spacing, passes, shortest, relax)
+ *   -> capsule holding the buffers (released with it). The first 14 as plan_tree's;
+ *      c_*: the clearance's (as path_clearance: the occupied cells and a lower bound
+ *      of their distance, lazily tiled or complete).
+ * plan_query(ctx, ax, ay, bx, by, sid0, res_m, cx_m, cy_m)
+ *   -> (status, waypoints (K x 2 float64 cells, bytearray), waypoints_m (same, world),
+ *       midpoints [(x, y)], n_searches, n_ids, length, clearance)
+ * status: 0 found, 1 not connected, 2 / 3 start occupied / blocked, 4 / 5 goal
+ * occupied / blocked (endpoint_problem's order). A start equal to its goal is the
+ * one-point path. World coordinates: (x res_m + cx_m, -y res_m + cy_m), i.e.
+ * GridMap.cell_to_world with cx_m = ox + res / 2, cy_m = oy + (rows - 1/2) res. */
+#define CTX_NB 13
+typedef struct {
+    Py_buffer b[CTX_NB];
+    int nb, H, W, MARG, CMARG, passes, shortest;
+    float CAP, CCAP;
+    double gscale, gfixed, gamma, dmin, spacing, relax;
+} PlanCtx;
+
+static void ctx_free(PyObject *cap)
+{
+    PlanCtx *c = (PlanCtx *)PyCapsule_GetPointer(cap, "apfnav.plan_ctx");
+    if (!c) return;
+    for (int k = 0; k < c->nb; k++) PyBuffer_Release(&c->b[k]);
+    free(c);
+}
+
+static PyObject *py_plan_ctx(PyObject *self, PyObject *args)
+{
+    PyObject *o[CTX_NB];
+    int H, W, MARG, CMARG, passes, shortest;
+    double cap, ccap, gscale, gfixed, gamma, dmin, spacing, relax;
+    /* order of o: blocked, D, owner, records, heads, used, visited, chain, occ, tiles,
+     * c_occ, c_dist, c_tiles */
+    if (!PyArg_ParseTuple(args, "OOiiOOOOOOOOidOOOiddddddipd", &o[0], &o[1], &H, &W, &o[2],
+                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &MARG, &cap, &o[10],
+                          &o[11], &o[12], &CMARG, &ccap, &gscale, &gfixed, &gamma, &dmin,
+                          &spacing, &passes, &shortest, &relax))
+        return NULL;
+    if (!(spacing >= 0.5) || H < 1 || W < 1) {
+        PyErr_SetString(PyExc_ValueError, "plan_ctx: needs a non-empty map, spacing >= 0.5");
+        return NULL;
+    }
+    PlanCtx *c = (PlanCtx *)calloc(1, sizeof(PlanCtx));
+    if (!c) return PyErr_NoMemory();
+    /* read-only: blocked, occ, c_occ; the rest are written (lazy tiles, search state) */
+    static const int ro[CTX_NB] = {1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 1, 0, 0};
+    for (int k = 0; k < CTX_NB; k++) {
+        if (PyObject_GetBuffer(o[k], &c->b[k], ro[k] ? PyBUF_SIMPLE : PyBUF_WRITABLE) < 0) {
+            for (int j = 0; j < c->nb; j++) PyBuffer_Release(&c->b[j]);
+            free(c);
+            return NULL;
+        }
+        c->nb++;
+    }
+    size_t N = (size_t)H * W;
+    /* sizes: the kernels index these by cell without checks */
+    size_t need[CTX_NB] = {N, 4 * N, 4 * N, 20 * N, 4 * (size_t)NB, 4 * N, 4 * N, 4 * N, N, 0,
+                           N, 4 * N, 0};
+    for (int k = 0; k < CTX_NB; k++) {
+        if ((size_t)c->b[k].len < need[k]) {
+            for (int j = 0; j < c->nb; j++) PyBuffer_Release(&c->b[j]);
+            free(c);
+            PyErr_Format(PyExc_ValueError, "plan_ctx: buffer %d too small", k);
+            return NULL;
+        }
+    }
+    c->H = H; c->W = W; c->MARG = MARG; c->CMARG = CMARG; c->passes = passes;
+    c->shortest = shortest; c->CAP = (float)cap; c->CCAP = (float)ccap;
+    c->gscale = gscale; c->gfixed = gfixed; c->gamma = gamma; c->dmin = dmin;
+    c->spacing = spacing; c->relax = relax;
+    PyObject *capsule = PyCapsule_New(c, "apfnav.plan_ctx", ctx_free);
+    if (!capsule) {
+        for (int j = 0; j < c->nb; j++) PyBuffer_Release(&c->b[j]);
+        free(c);
+    }
+    return capsule;
+}
+
+static PyObject *xy_bytes(const int *a, int n, double sx, double cx, double sy, double cy)
+{
+    PyObject *ba = PyByteArray_FromStringAndSize(NULL, (Py_ssize_t)sizeof(double) * 2 * n);
+    if (!ba) return NULL;
+    double *d = (double *)PyByteArray_AS_STRING(ba);
+    for (int k = 0; k < n; k++) {
+        d[2 * k] = (double)a[2 * k] * sx + cx;
+        d[2 * k + 1] = (double)a[2 * k + 1] * sy + cy;
+    }
+    return ba;
+}
+
+static PyObject *py_plan_query(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "plan_query takes 9 arguments");
+        return NULL;
+    }
+    PlanCtx *c = (PlanCtx *)PyCapsule_GetPointer(args[0], "apfnav.plan_ctx");
+    if (!c) return NULL;
+    int v[5];
+    for (int k = 0; k < 5; k++) {
+        long x = PyLong_AsLong(args[1 + k]);
+        if (x == -1 && PyErr_Occurred()) return NULL;
+        v[k] = (int)x;
+    }
+    double res = PyFloat_AsDouble(args[6]), cx = PyFloat_AsDouble(args[7]),
+           cy = PyFloat_AsDouble(args[8]);
+    if (PyErr_Occurred()) return NULL;
+    const int ax = v[0], ay = v[1], bx = v[2], by = v[3], sid0 = v[4];
+    const int H = c->H, W = c->W;
+    if (ax < 0 || ay < 0 || bx < 0 || by < 0 || ax >= W || bx >= W || ay >= H || by >= H) {
+        PyErr_SetString(PyExc_ValueError, "plan_query: cell outside the map");
+        return NULL;
+    }
+    const unsigned char *B = (const unsigned char *)c->b[0].buf;
+    const unsigned char *CO = (const unsigned char *)c->b[10].buf;
+    int ends[2] = {ay * W + ax, by * W + bx};
+    for (int e = 0; e < 2; e++) {
+        int st = CO[ends[e]] ? 2 + 2 * e : B[ends[e]] ? 3 + 2 * e : 0;
+        if (st) return Py_BuildValue("iOONiidd", st, Py_None, Py_None, PyList_New(0), 0, 0,
+                                     INFINITY, NAN);
+    }
+    int *SCR = tile_scratch(c->MARG > c->CMARG ? c->MARG : c->CMARG);
+    if (!SCR) return PyErr_NoMemory();
+    PVec out = {NULL, 0, 0}, mids = {NULL, 0, 0};
+    int status = 0, nsearch = 0, nids = 0, nsm = 0;
+    int *sm = NULL;
+    double clear = NAN;
+    Flood F = {B, (float *)c->b[1].buf, H, W, (int *)c->b[2].buf, (Rec *)c->b[3].buf,
+               (int *)c->b[4].buf, (int *)c->b[5].buf, (int *)c->b[6].buf, (int *)c->b[7].buf,
+               (const unsigned char *)c->b[8].buf, (unsigned char *)c->b[9].buf, c->MARG,
+               c->CAP, SCR, c->shortest, c->relax};
+    int pts[4] = {ax, ay, bx, by};
+    Py_BEGIN_ALLOW_THREADS
+    status = plan_tree_core(&F, pts, ends[0] == ends[1] ? 1 : 2, sid0, c->gscale, c->gfixed,
+                            c->gamma, c->dmin, c->spacing,
+                            ends[0] == ends[1] ? -1 : c->passes, &out, &mids, &sm, &nsm,
+                            &nsearch, &nids);
+    if (status == 0) {
+        const int *fa = sm ? sm : out.a;
+        int fn = sm ? nsm : out.n;
+        clear = clearance_core(CO, (float *)c->b[11].buf, H, W, fa, fn,
+                               (unsigned char *)c->b[12].buf, c->CMARG, c->CCAP, SCR);
+        if (clear < 0) status = -1;
+    }
+    Py_END_ALLOW_THREADS
+    free(SCR);
+    if (status < 0) {
+        free(out.a); free(mids.a); free(sm);
+        return PyErr_NoMemory();
+    }
+    PyObject *lm = pairs_list(mids.a, mids.n);
+    PyObject *r = NULL;
+    if (lm && status == 0) {
+        const int *fa = sm ? sm : out.a;
+        int fn = sm ? nsm : out.n;
+        PyObject *wp = xy_bytes(fa, fn, 1.0, 0.0, 1.0, 0.0);
+        PyObject *wm = xy_bytes(fa, fn, res, cx, -res, cy);
+        if (wp && wm)
+            r = Py_BuildValue("iNNNiidd", 0, wp, wm, lm, nsearch, nids, polyline_len(fa, fn),
+                              clear);
+        else { Py_XDECREF(wp); Py_XDECREF(wm); Py_DECREF(lm); }
+    } else if (lm) {
+        r = Py_BuildValue("iOONiidd", status, Py_None, Py_None, lm, nsearch, nids, INFINITY,
+                          NAN);
+    }
+    free(out.a); free(mids.a); free(sm);
+    return r;
 }
 
 /* ---------------------------------------------------------------------------
@@ -1557,6 +1839,9 @@ static PyMethodDef methods[] = {
     {"astar57", py_astar57, METH_VARARGS, "A* cost with 5/7 integer steps (octile lower bound)."},
     {"astar", py_astar, METH_VARARGS, "8-connected A*, octile heuristic, no corner cutting."},
     {"plan_tree", py_plan_tree, METH_VARARGS, "Tree refinement of a point list, then smoothing."},
+    {"plan_ctx", py_plan_ctx, METH_VARARGS, "Bind the buffers of plan_query (a capsule)."},
+    {"plan_query", (PyCFunction)(void (*)(void))py_plan_query, METH_FASTCALL,
+     "One whole fine query: refinement, smoothing, clearance, world coordinates."},
     {"chain_refine", py_chain_refine, METH_VARARGS, "Midpoint recursion along a widest path."},
     {"theta_star", py_theta_star, METH_VARARGS, "Theta* any-angle path (length reference)."},
     {NULL, NULL, 0, NULL},

@@ -197,6 +197,8 @@ class MidpointPlanner:
         self.coarse_early_reject = 1.3  # x the bound, before the fine refinement
         self.coarse_target_cells = int(coarse_target_cells)
         self._ws: dict[tuple[int, int], SearchWorkspace] = {}
+        self._ctx_key = None  # (lazy buffers, workspace, field, parameters) of _ctx
+        self._ctx = None
         self._bound_key = None
         self._bound_field = None
         self._bound_val = float("inf")
@@ -233,7 +235,9 @@ class MidpointPlanner:
     def _plan_fast(self, grid, start, goal, field, allowed) -> PlanResult | None:
         """``plan`` without the generator when the whole query is one compiled call (a
         precomputed field, no coarse stage, compiled tree refinement); None otherwise.
-        The same operations as :meth:`_iter`: the fixed cost per query of small maps."""
+        The same operations as :meth:`_iter` (``_native.plan_query``: end-point checks,
+        refinement, smoothing, clearance and world coordinates in one call, the buffers
+        bound once per field): the fixed cost per query of small maps."""
         if field is None or allowed is not None or not self._tree_native() or \
                 (self.smooth and self.smooth_passes < 0):
             return None
@@ -241,25 +245,58 @@ class MidpointPlanner:
         shape = field.shape
         if shape != grid.shape:
             return None
-        a = check_cell(shape, start, "start")
-        b = check_cell(shape, goal, "goal")
+        a = _cell(shape, start, "start")
+        b = _cell(shape, goal, "goal")
         if self._coarse_factor(shape, a, b) != 1:
             return None
-        problem = endpoint_problem(field, a, b)
-        if problem:
-            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
-                               planner=self.name, reason=problem)
-        stats = {"n": 0, "mid": []}
-        if a == b:
-            return _found(grid, field, [a], t0, self.name, stats)
-        status, cells, length = self._plan_tree_cells(
-            field, [a, b], stats, self.smooth_passes if self.smooth else -1)
-        self.last_coarse_factor = 1
-        if status:
-            return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
-                               planner=self.name, midpoints=stats["mid"],
-                               n_searches=stats["n"], reason=status)
-        return _found(grid, field, cells, t0, self.name, stats, length)
+        ws = self._workspace(shape)
+        ctx = self._query_ctx(field, ws)
+        res_m, (ox, oy) = grid.resolution_m, grid.origin_m
+        sid0 = ws.reserve(2)
+        status, wp, wm, mids, n, nids, length, clear = _native.plan_query(
+            ctx, a[0], a[1], b[0], b[1], sid0, float(res_m), float(ox + 0.5 * res_m),
+            float(oy + (grid.rows - 0.5) * res_m))
+        ws.mark_used(sid0, nids)
+        if status == 0:
+            if a != b:
+                self.last_coarse_factor = 1
+            return PlanResult(True, np.frombuffer(wp).reshape(-1, 2),
+                              np.frombuffer(wm).reshape(-1, 2), length, clear,
+                              time.perf_counter() - t0, mids, n, self.name, True, "", res_m)
+        if status >= 2:
+            reason = endpoint_problem(field, a, b)
+        else:
+            self.last_coarse_factor = 1
+            reason = "start and goal are not connected"
+        return make_result(grid, field, None, found=False, t0=t0, now=time.perf_counter(),
+                           planner=self.name, midpoints=mids, n_searches=n, reason=reason)
+
+    def _query_ctx(self, field: InflatedMap, ws: SearchWorkspace):
+        """The capsule of ``_native.plan_query`` for this field and workspace: every
+        buffer bound once (kept while the field's buffers and the parameters stay)."""
+        lb = field.lazy_buffers()
+        params = (self.g_scale, self.g, self.gamma, self.d_min, self.smooth_spacing_cells,
+                  self.smooth_passes if self.smooth else -1, self.route, self.relax)
+        key = self._ctx_key
+        if key is not None and key[0] is lb and key[1] is ws and key[2] is field \
+                and key[3] == params:
+            return self._ctx
+        occ, dist, tiles, margin, cap = lb
+        if field.approximate and not field.has_exact_distance:
+            c_occ, c_dist, c_tiles, c_margin, c_cap = occ, dist, tiles, margin, cap
+        else:  # the exact EDT is its own lower bound (as _path_min_distance_native)
+            c_occ = _as_u8(field.occupied)
+            c_dist = np.ascontiguousarray(field.distance, np.float32)
+            c_tiles, c_margin, c_cap = np.ones(field._tiles.shape, np.uint8), 0, float("inf")
+        rows, cols = field.shape
+        self._ctx = _native.plan_ctx(
+            field.blocked_u8, dist, rows, cols, ws.owner, ws.records, ws.heads, ws.used,
+            ws.visited, ws.chain, occ, tiles, margin, cap, c_occ, c_dist, c_tiles, c_margin,
+            c_cap, self.g_scale, -1.0 if self.g is None else self.g, self.gamma, self.d_min,
+            self.smooth_spacing_cells, self.smooth_passes if self.smooth else -1,
+            self.route == "shortest", self.relax)
+        self._ctx_key = (lb, ws, field, params)
+        return self._ctx
 
     def iter_plan(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int], *,
                   robot_radius_cells: float = 0.0, field: InflatedMap | None = None,
@@ -670,6 +707,15 @@ def _found(grid, field: InflatedMap, points, t0: float, name: str, stats: dict,
     return PlanResult(True, pts, wm, length, clear, time.perf_counter() - t0,
                       list(stats["mid"]), stats["n"], name, True, "",
                       1.0 if grid is None else grid.resolution_m)
+
+
+def _cell(shape: tuple[int, int], cell, what: str) -> tuple[int, int]:
+    """:func:`apfnav.nav.planner.check_cell` with a fast path for a tuple of two ints."""
+    if type(cell) is tuple and len(cell) == 2:
+        c, r = cell
+        if type(c) is int and type(r) is int and 0 <= c < shape[1] and 0 <= r < shape[0]:
+            return cell
+    return check_cell(shape, cell, what)
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:
