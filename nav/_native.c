@@ -1680,7 +1680,9 @@ static PyObject *py_plan_query(PyObject *self, PyObject *const *args, Py_ssize_t
  * out_path: chain indices of the waypoints in path order (0 first, L-1 last);
  * out_mid: chain indices of the midpoints in the order they were found.
  * O(L) per recursion level. */
-/* The recursion along one chain (see above); stk holds 2 (L + 2) ints. */
+/* The recursion along one chain (see above); stk holds 2 (L + 2) ints. The chain
+ * cells' coordinates and obstacle terms gamma / max(D, dmin) are computed once (the
+ * same float operations as in the loop, so the same values), not once per level. */
 static void chain_refine_core(const unsigned char *B, float *D, int H, int W, const int *C, int L,
                               double gscale, double gfixed, double gamma, double dmin,
                               const unsigned char *OC, unsigned char *TS, int MARG, float CAP,
@@ -1690,6 +1692,17 @@ static void chain_refine_core(const unsigned char *B, float *D, int H, int W, co
     const int TCOLS = (W + TILE - 1) / TILE;
     int np = 0, nm = 0, ns = 0;
     const float fgam = (float)gamma, fdmin = (float)dmin;
+    int *XY = (int *)malloc(sizeof(int) * 2 * (size_t)(L > 0 ? L : 1));
+    float *OBT = (float *)malloc(sizeof(float) * (size_t)(L > 0 ? L : 1));
+    if (XY && OBT) {
+        for (int k = 0; k < L; k++) {
+            int c = C[k], y = c / W, x = c - y * W;
+            XY[2 * k] = x; XY[2 * k + 1] = y;
+            ENSURE_TILE(x, y);
+            float Dv = D[c] > fdmin ? D[c] : fdmin;
+            OBT[k] = fgam / Dv;
+        }
+    }
     OP[np++] = 0;
     if (L > 1) { stk[ns++] = 0; stk[ns++] = L - 1; }
     while (ns > 0) {
@@ -1705,15 +1718,25 @@ static void chain_refine_core(const unsigned char *B, float *D, int H, int W, co
             best = first; /* the root search's own midpoint */
             goto split;
         }
-        for (int k = i + 1; k < j; k++) {
-            int c = C[k], y = c / W, x = c - y * W;
-            float dxa = (float)(x - px), dya = (float)(y - py);
-            float dxb = (float)(x - qx), dyb = (float)(y - qy);
-            ENSURE_TILE(x, y);
-            float Dv = D[c] > fdmin ? D[c] : fdmin;
-            float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
-                      fgam / Dv;
-            if (best < 0 || u < bu) { bu = u; best = k; }
+        if (XY && OBT) {
+            for (int k = i + 1; k < j; k++) {
+                float dxa = (float)(XY[2 * k] - px), dya = (float)(XY[2 * k + 1] - py);
+                float dxb = (float)(XY[2 * k] - qx), dyb = (float)(XY[2 * k + 1] - qy);
+                float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                          OBT[k];
+                if (best < 0 || u < bu) { bu = u; best = k; }
+            }
+        } else {
+            for (int k = i + 1; k < j; k++) {
+                int c = C[k], y = c / W, x = c - y * W;
+                float dxa = (float)(x - px), dya = (float)(y - py);
+                float dxb = (float)(x - qx), dyb = (float)(y - qy);
+                ENSURE_TILE(x, y);
+                float Dv = D[c] > fdmin ? D[c] : fdmin;
+                float u = fg / sqrtf(dxa * dxa + dya * dya) + fg / sqrtf(dxb * dxb + dyb * dyb) -
+                          fgam / Dv;
+                if (best < 0 || u < bu) { bu = u; best = k; }
+            }
         }
     split:
         OM[nm++] = best;
@@ -1721,6 +1744,7 @@ static void chain_refine_core(const unsigned char *B, float *D, int H, int W, co
         stk[ns++] = best; stk[ns++] = j;
         stk[ns++] = i; stk[ns++] = best;
     }
+    free(XY); free(OBT);
     *np_out = np;
     *nm_out = nm;
 }
