@@ -464,7 +464,7 @@ class MidpointPlanner:
         along its widest path, then (``passes >= 0``) :func:`smooth_path`'s operations.
         Returns (reason or "", points)."""
         status, cells, _ = self._plan_tree_cells(field, points, stats, passes)
-        return status, [(x, y) for x, y in cells.tolist()]
+        return status, list(map(tuple, cells.tolist()))
 
     def _plan_tree_cells(self, field: InflatedMap, points: list, stats: dict, passes: int
                          ) -> tuple[str, np.ndarray, float]:
@@ -518,7 +518,7 @@ class MidpointPlanner:
                 n0 = len(stats["mid"])
                 status, out = self._plan_tree(field, points, stats, -1)
                 if scale > 1:
-                    stats["mid"][n0:] = [_fine_cell(c, scale) for c in stats["mid"][n0:]]
+                    stats["mid"][n0:] = _fine_cells(stats["mid"][n0:], scale)
                 points[:] = out
                 return status
             return (yield from self._refine_tree(grid, field, points, stats, t0,
@@ -636,8 +636,11 @@ class MidpointPlanner:
         if status:
             stats["mid"].clear()
             return None
-        cpts = drop_redundant(cfe.blocked_u8, cpts)
-        return [a] + [_fine_cell(c, s) for c in cpts[1:-1]] + [b]
+        if _native is not None:  # drop_redundant, compiled (the same output)
+            cpts = smooth_path(cfe.blocked_u8, cpts, self.smooth_spacing_cells, 0)
+        else:
+            cpts = drop_redundant(cfe.blocked_u8, cpts)
+        return [a] + _fine_cells(cpts[1:-1], s) + [b]
 
 
 def block_reduce(field: InflatedMap, s: int) -> tuple[np.ndarray, np.ndarray]:
@@ -716,6 +719,13 @@ def _cell(shape: tuple[int, int], cell, what: str) -> tuple[int, int]:
         if type(c) is int and type(r) is int and 0 <= c < shape[1] and 0 <= r < shape[0]:
             return cell
     return check_cell(shape, cell, what)
+
+
+def _fine_cells(cells: list, s: int) -> list[tuple[int, int]]:
+    """:func:`_fine_cell` of every cell of a list."""
+    if s <= 1 or not cells:
+        return list(cells)
+    return list(map(tuple, (np.asarray(cells, dtype=np.int64) * s + s // 2).tolist()))
 
 
 def _fine_cell(c: tuple[int, int], s: int) -> tuple[int, int]:
