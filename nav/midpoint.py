@@ -46,8 +46,9 @@ Anytime: :meth:`MidpointPlanner.iter_plan` yields a partial :class:`PlanResult`
 direction ``a -> m1`` -- and the final result last.
 
 Complexity: the first search of a pair costs O(V1) for the V1 cells of the two
-clusters above ``t*`` (at most N; with ``relax`` also the cells down to
-``t* - relax |t*|``), its route one A* restricted to those cells, and every
+clusters above ``t*`` (at most N), its route one A* restricted to the cluster (with
+``relax``: to the level set down to ``t* - relax |t*|``, evaluated only on the cells
+the A* reaches), and every
 recursion level along the route O(route length) (``refine="tree"``); with
 ``refine="cluster"`` each child search floods its parent's cluster above its own
 (higher) threshold, so a level costs about as much as the level above, for
@@ -141,7 +142,8 @@ class MidpointPlanner:
         potential as possible, i.e. close to the end points and away from obstacles;
         where that takes a long way round (warehouse aisles: up to 1.49 x the
         octile optimum with 0), the route may also use the cells down to
-        ``t* - relax |t*|``, flooded after the contact. 0 = the strict widest-path
+        ``t* - relax |t*|`` (an A* over that level set after the contact finds the
+        route without flooding it). 0 = the strict widest-path
         cluster (most clearance); larger = shorter routes, more cells flooded.
         Default 0.25: in benchmarks/planner.py's map classes the median length is
         then 1.00 x Theta* and the worst (fine planner) within ``LENGTH_BOUND`` of

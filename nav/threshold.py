@@ -175,8 +175,12 @@ def midpoint_search(field: InflatedMap, a: tuple[int, int], b: tuple[int, int], 
     shortest_route : with ``want_chain``: the chain is the shortest route through the
         midpoint inside the cluster (two A* searches restricted to its cells) instead
         of the flood-tree paths.
-    relax : with ``shortest_route``: after the contact, go on flooding the cells down to
-        ``t* - relax |t*|`` and let the route use them (0: only the cluster above ``t*``).
+    relax : with ``shortest_route``: the route may also use the cells down to
+        ``t* - relax |t*|`` (0: only the cluster above ``t*``): the shortest route inside
+        the connected level set ``{U >= t* - relax |t*|}`` (up to the bucket resolution),
+        found by an A* over that level set after the contact, without flooding it (the
+        same route as flooding it first; ``visited`` / ``n_visited`` hold the cells
+        popped up to the contact).
 
     Returns
     -------
