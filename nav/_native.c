@@ -490,7 +490,54 @@ typedef struct {
     int *SCR;                /* tile scratch */
     int shortest;            /* chain = the shortest route inside the cluster (cluster_route) */
     double relax;            /* with shortest: route cells down to t* - relax |t*| (0: t*) */
+    unsigned long long *BM;  /* optional: bitmap of the non-empty buckets (BM_WORDS words,
+                              * then BM_SUM summary words), all 0 between searches */
 } Flood;
+
+/* The bucket queue's scan for the next non-empty bucket walks down over empty buckets;
+ * between far-apart potentials (a search that exhausts its clusters, or U changing
+ * sign near obstacles) that is up to 2^19 buckets per step. With the bitmap of the
+ * non-empty buckets (bit q set exactly when head[q] >= 0; a summary bit per word) the
+ * next one is found by two count-leading-zeros: the same bucket, so the same order.
+ * The bitmap lives after the NB heads in the heads buffer when that is large enough
+ * (SearchWorkspace allocates it; zero there, and zero again after every search). */
+#define BM_WORDS (NB / 64)
+#define BM_SUM (BM_WORDS / 64)
+#define HEADS_LEN_BM ((size_t)NB * 4 + (size_t)(BM_WORDS + BM_SUM) * 8)
+
+static inline void bm_set(unsigned long long *BM, int q)
+{
+    BM[q >> 6] |= 1ULL << (q & 63);
+    BM[BM_WORDS + (q >> 12)] |= 1ULL << ((q >> 6) & 63);
+}
+
+static inline void bm_clear(unsigned long long *BM, int q)
+{
+    int w = q >> 6;
+    BM[w] &= ~(1ULL << (q & 63));
+    if (!BM[w]) BM[BM_WORDS + (w >> 6)] &= ~(1ULL << (w & 63));
+}
+
+/* the highest non-empty bucket <= cur, or -1 */
+static inline int bm_prev(const unsigned long long *BM, int cur)
+{
+    if (cur < 0) return -1;
+    int w = cur >> 6;
+    unsigned long long m = BM[w] & ((2ULL << (cur & 63)) - 1ULL);
+    if ((cur & 63) == 63) m = BM[w];
+    if (m) return (w << 6) | (63 - __builtin_clzll(m));
+    const unsigned long long *SUM = BM + BM_WORDS;
+    int sw = w >> 6;
+    unsigned long long ms = (w & 63) ? SUM[sw] & ((1ULL << (w & 63)) - 1ULL) : 0ULL;
+    for (;;) {
+        if (ms) {
+            int w2 = (sw << 6) | (63 - __builtin_clzll(ms));
+            return (w2 << 6) | (63 - __builtin_clzll(BM[w2]));
+        }
+        if (--sw < 0) return -1;
+        ms = SUM[sw];
+    }
+}
 
 /* The relaxed route (relax > 0): the shortest 5-7 path s -> t over the cells of the
  * relaxed cluster, without flooding it first. The relaxed cluster -- what the
@@ -585,6 +632,7 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
     int *SCR = F->SCR, *A = F->A, *head = F->head, *usedb = F->usedb, *out = F->out;
     int *CH = F->CH;
     Rec *R = F->R;
+    unsigned long long *BM = F->BM;
     int nused = 0, nchain = 0;
     const int base = 4 * sid;
     int nvis = 0, found = 0, mid = -1;
@@ -605,17 +653,22 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
     int seeds[2] = {ia, ib};
     int i = -1, side = 0, ca = -1, cb = -1; /* ca, cb: the contact cells of a's, b's side */
     int stopq = 0, relaxed = 0; /* relax > 0: the lowest bucket of the route's cells */
+    int nfront[2] = {0, 0}; /* frontier cells of a's and b's side */
+    int touch = 0; /* a popped cell has a neighbour in the other side's frontier */
     for (int step = 0;; step++) {
         if (step < 2) {
             i = seeds[step];
             side = step;
         } else {
             if (cur > hi) cur = hi;
-            while (cur >= 0 && head[cur] < 0) cur--;
+            if (BM) cur = bm_prev(BM, cur);
+            else while (cur >= 0 && head[cur] < 0) cur--;
             if (cur < 0) break; /* both clusters exhausted: not connected */
             i = head[cur];
             head[cur] = R[i].nx;
+            if (BM && head[cur] < 0) bm_clear(BM, cur);
             side = R[i].s - base; /* 0 or 1: frontier side */
+            nfront[side]--;
             R[i].s = base + 2 + side;
             A[i] = sid;
             out[nvis++] = i;
@@ -634,6 +687,7 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             int sj = R[j].s;
             if (sj >= base) {
                 if (sj == other && (hit < 0 || R[j].b > R[hit].b)) hit = j;
+                else if (sj == other - 2) touch = 1; /* the other side's frontier */
                 continue;
             }
             if (within >= 0 && A[j] < within) continue;
@@ -648,8 +702,12 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             int q = ukey(u);
             if (q > cur) q = cur;
             if (q > hi) hi = q;
-            if (head[q] < 0) usedb[nused++] = q;
+            if (head[q] < 0) {
+                usedb[nused++] = q;
+                if (BM) bm_set(BM, q);
+            }
             R[j].s = base + side;
+            nfront[side]++;
             R[j].par = i;
             R[j].nx = head[q];
             head[q] = j;
@@ -669,8 +727,19 @@ static FloodOut flood_core(Flood *F, int within, int sid, int ax, int ay, int bx
             }
             break;
         }
+        /* one side's cluster complete, no contact and none pending (no popped cell
+         * ever had a neighbour in the other side's frontier): not connected, without
+         * flooding the other side to its end. Every neighbour of a complete cluster
+         * was, when its cell was popped, popped by the other side (a contact),
+         * in the other side's frontier (touch), or pushed into this cluster. */
+        if (step >= 1 && !touch && (nfront[0] == 0 || nfront[1] == 0)) break;
     }
     for (int k = 0; k < nused; k++) head[usedb[k]] = -1;
+    if (BM)
+        for (int k = 0; k < nused; k++) {
+            BM[usedb[k] >> 6] = 0;
+            BM[BM_WORDS + (usedb[k] >> 12)] = 0;
+        }
     int first = -1;
     if (found && CH && F->shortest && mid >= 0) {
         /* the route: the shortest 5-7 path a -> b inside the cluster (the cells this
@@ -743,7 +812,9 @@ static PyObject *py_flood(PyObject *self, PyObject *args)
     Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf, CH,
                (const unsigned char *)occb.buf, (unsigned char *)tilb.buf, MARG,
-               (float)capd, SCR, shortest, relax};
+               (float)capd, SCR, shortest, relax,
+               (size_t)heads.len >= HEADS_LEN_BM
+                   ? (unsigned long long *)((int *)heads.buf + NB) : NULL};
     FloodOut o;
     Py_BEGIN_ALLOW_THREADS
     o = flood_core(&F, within, sid, ax, ay, bx, by, g, gamma, dmin);
@@ -1457,7 +1528,9 @@ static PyObject *py_plan_tree(PyObject *self, PyObject *args)
         Flood F = {(const unsigned char *)blk.buf, (float *)dbuf.buf, H, W, (int *)allow.buf,
                    (Rec *)recs.buf, (int *)heads.buf, (int *)used.buf, (int *)vis.buf,
                    (int *)chn.buf, (const unsigned char *)occb.buf, (unsigned char *)tilb.buf,
-                   MARG, (float)capd, SCR, shortest, relax};
+                   MARG, (float)capd, SCR, shortest, relax,
+                   (size_t)heads.len >= HEADS_LEN_BM
+                       ? (unsigned long long *)((int *)heads.buf + NB) : NULL};
         Py_BEGIN_ALLOW_THREADS
         status = plan_tree_core(&F, (const int *)pts.buf, K, sid0, gscale, gfixed, gamma, dmin,
                                 spacing, passes, &out, &mids, &sm, &nsm, &nsearch, &nids);
@@ -1624,7 +1697,9 @@ static PyObject *py_plan_query(PyObject *self, PyObject *const *args, Py_ssize_t
     Flood F = {B, (float *)c->b[1].buf, H, W, (int *)c->b[2].buf, (Rec *)c->b[3].buf,
                (int *)c->b[4].buf, (int *)c->b[5].buf, (int *)c->b[6].buf, (int *)c->b[7].buf,
                (const unsigned char *)c->b[8].buf, (unsigned char *)c->b[9].buf, c->MARG,
-               c->CAP, SCR, c->shortest, c->relax};
+               c->CAP, SCR, c->shortest, c->relax,
+               (size_t)c->b[4].len >= HEADS_LEN_BM
+                   ? (unsigned long long *)((int *)c->b[4].buf + NB) : NULL};
     int pts[4] = {ax, ay, bx, by};
     Py_BEGIN_ALLOW_THREADS
     status = plan_tree_core(&F, pts, ends[0] == ends[1] ? 1 : 2, sid0, c->gscale, c->gfixed,

@@ -117,7 +117,11 @@ class SearchWorkspace:
         self.records = np.zeros((n, 5), dtype=np.int32)
         self.chain = np.empty(n, dtype=np.int32)  # the route through the cluster
         self.owner = np.zeros(n, dtype=np.int32)
-        self.heads = np.full(N_BUCKETS, -1, dtype=np.int32)
+        # the bucket heads (-1 = empty), then the kernel's bitmap of the non-empty
+        # buckets (N_BUCKETS / 64 + N_BUCKETS / 4096 64-bit words, zero)
+        self.heads = np.full(N_BUCKETS + 2 * (N_BUCKETS // 64 + N_BUCKETS // 4096), -1,
+                             dtype=np.int32)
+        self.heads[N_BUCKETS:] = 0
         self.used = np.empty(n + 8, dtype=np.int32)  # buckets made non-empty
         self.visited = np.empty(n, dtype=np.int32)
         self.sid = 0

@@ -125,3 +125,40 @@ def test_one_call_query_end_points():
     assert not near.found and "goal (11, 6) is within the robot radius" in near.reason
     detour = planner.plan(grid, (5, 10), (20, 10), field=field)
     assert detour.found and detour.length > 15.0 and detour.n_threshold_searches == 1
+
+
+def test_flood_stops_when_one_side_is_complete_and_stays_exact():
+    """The flood ends as soon as one side's cluster is complete with no contact pending;
+    it must still find a path exactly when A* does (dense random maps: many small
+    pockets, many pending contacts through the other side's frontier)."""
+    from apfnav.nav.astar import astar_cells
+
+    rng = np.random.default_rng(2)
+    ws = SearchWorkspace((24, 24))
+    agree = none = 0
+    for _ in range(300):
+        occ = rng.random((24, 24)) < 0.42
+        field = inflate(occ, 0.0)
+        free = np.argwhere(~field.blocked)
+        if len(free) < 2:
+            continue
+        (r0, c0), (r1, c1) = free[rng.choice(len(free), 2, replace=False)]
+        a, b = (int(c0), int(r0)), (int(c1), int(r1))
+        res = midpoint_search(field, a, b, g=10.0, workspace=ws, return_visited=False)
+        cells, _ = astar_cells(field.blocked_u8, a, b)
+        assert res.found == (cells is not None)
+        agree += 1
+        none += cells is None
+    assert agree > 250 and 30 < none < agree - 30
+
+
+def test_pocket_start_not_connected_fast_path():
+    occ = np.zeros((40, 40), bool)
+    occ[4:9, 4] = occ[4:9, 8] = occ[4, 4:9] = occ[8, 4:9] = True  # a closed box
+    grid = GridMap(occ)
+    field = inflate(grid, 0.0)
+    planner = MidpointPlanner()
+    for a, b in (((6, 6), (30, 30)), ((30, 30), (6, 6))):
+        res = planner.plan(grid, a, b, field=field)
+        assert not res.found and res.reason == "start and goal are not connected"
+        assert res.n_threshold_searches == 1
