@@ -17,7 +17,7 @@ import numpy as np
 from apfnav.errors import InputError
 from apfnav.nav.controller import APFController, make_controller
 from apfnav.nav.costmap import Costmap
-from apfnav.nav.costmap_planner import CostmapPlanner, CostmapPlannerParams
+from apfnav.nav.costmap_planner import CostmapPlanner
 from apfnav.nav.grid import GridMap
 from apfnav.nav.registry import make_planner
 from apfnav.robot.camera import DepthCamera
@@ -105,10 +105,7 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         costmap = cfg.make_costmap(cfg.known_grid(rng))
         planner = CostmapPlanner(
             make_planner(cfg.nav.planner, **cfg.planner_kwargs()), costmap,
-            CostmapPlannerParams(inflation_m=cfg.inflation_m,
-                                 budget_ms=cfg.nav.plan_budget_ms,
-                                 budget_clock=cfg.nav.plan_budget_clock,
-                                 goal_fallback=cfg.nav.goal_fallback))
+            cfg.costmap_planner_params())
         parts = SessionParts(
             world=world, base=base, camera=camera, odometry=odom, costmap=costmap,
             tracker=MultiTargetTracker(cfg.tracker_params()),

@@ -69,8 +69,8 @@ from apfnav.config_yaml import (
     parse_override,
 )
 from apfnav.errors import InputError
-from apfnav.nav.anticipation import AnticipationParams
-from apfnav.nav.avoidance import AvoidanceParams
+from apfnav.nav.anticipation import AnticipationParams, LaneParams
+from apfnav.nav.avoidance import AvoidanceParams, LocalReplanParams
 from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
@@ -176,22 +176,23 @@ _TRACKER = defaults_of(TrackerParams)
 _MARKOV = defaults_of(MarkovPredictor)
 _CV = defaults_of(ConstantVelocityPredictor)
 _AVOIDANCE = defaults_of(AvoidanceParams)
+_LOCAL_REPLAN = defaults_of(LocalReplanParams)
 _SAFETY = defaults_of(SafetyParams)
 _RECENT_POINTS = defaults_of(RecentPoints)
 _ANTICIPATION = defaults_of(AnticipationParams)
+_LANE = defaults_of(LaneParams)
 _LOOK = defaults_of(LookParams)
 _FLANK = defaults_of(FlankParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
     Mirror("robot.kinect", KinectParams),
-    Mirror("robot.kinect", KinectModel, rename={"noise": "axial_noise"}),
+    Mirror("robot.kinect", KinectModel),
     Mirror("robot.lidar", LidarModel),
     Mirror("robot.lidar", LidarMount),
     Mirror("robot.odometry", Odometry),
     Mirror("nav", ControllerParams),
-    Mirror("nav", CostmapPlannerParams, rename={"plan_budget_ms": "budget_ms",
-                                                "plan_budget_clock": "budget_clock"}),
+    Mirror("nav", CostmapPlannerParams),
     Mirror("nav.costmap", Costmap),
     Mirror("nav.controller", ControllerParams),
     Mirror("nav.recovery", RecoveryParams, rename={"spin_angle_deg": "spin_angle_rad"},
@@ -201,15 +202,14 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("tracking.tracker", TrackerParams),
     Mirror("tracking.prediction", MarkovPredictor),
     Mirror("tracking.prediction", ConstantVelocityPredictor),
-    Mirror("avoidance", AvoidanceParams, unrelated=("local_replan",)),  # a subsection
-    Mirror("avoidance.local_replan", AvoidanceParams, rename={"enabled": "local_replan"}),
+    Mirror("avoidance", AvoidanceParams),
+    Mirror("avoidance.local_replan", LocalReplanParams),
     Mirror("safety", SafetyParams,
            derived=("footprint_radius_m", "max_decel_m_s2", "reaction_s")),
     Mirror("safety.memory", RecentPoints, rename={"bin_deg": "bin_rad"},
            to_config={"bin_deg": math.degrees}),
     Mirror("anticipation", AnticipationParams, derived=("decel_m_s2",)),
-    Mirror("anticipation.lane", AnticipationParams,
-           rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
+    Mirror("anticipation.lane", LaneParams),
     Mirror("anticipation.look", LookParams),
     Mirror("anticipation.flank", FlankParams),
 )
@@ -428,7 +428,9 @@ class KinectSection(_Section):
     vfov_deg: Annotated[float, Field(gt=0, lt=180)] = _KINECT.vfov_deg
     range_min_m: PosFloat = _KINECT_MODEL.range_min_m
     range_max_m: PosFloat = _KINECT_MODEL.range_max_m
-    noise: bool = _KINECT_MODEL.axial_noise
+    noise: bool = _KINECT_MODEL.noise
+    """False: no lateral or axial noise (quantisation and range stay), see
+    :class:`apfnav.robot.kinect.KinectModel`."""
     stride: Annotated[int, Field(ge=1, le=64)] | None = None
     """Use every ``stride``-th pixel (in u and v) when back-projecting a frame;
     default: about 160 columns whatever the resolution (4 at 640x480)."""
@@ -722,12 +724,12 @@ class NavSection(_Section):
     """Obstacle inflation; default: robot.radius_m + one cell."""
     replan_rate_hz: NonNegFloat = 1.0
     """Periodic replanning (0 = only on triggers)."""
-    plan_budget_ms: PosFloat = _COSTMAP_PLANNER.budget_ms
+    plan_budget_ms: PosFloat = _COSTMAP_PLANNER.plan_budget_ms
     """Budget of one global plan. The midpoint planner is anytime: past the budget
     the robot takes the latest partial refinement whose first leg is free (the
     first midpoint already gives a direction) and finishes the plan on the next
     tick."""
-    plan_budget_clock: Literal["work", "wall"] = _COSTMAP_PLANNER.budget_clock
+    plan_budget_clock: Literal["work", "wall"] = _COSTMAP_PLANNER.plan_budget_clock
     """How the budget is measured: ``work`` counts threshold searches (0.5 ms each,
     deterministic: same seed, same run on any machine load); ``wall`` uses the wall
     clock (real hardware)."""
@@ -907,13 +909,13 @@ class TrackingSection(_Section):
 class LocalReplanSection(_Section):
     """Sub-map window around a predicted collision point (see :mod:`apfnav.nav.avoidance`)."""
 
-    enabled: bool = _AVOIDANCE.local_replan
-    along_factor: PosFloat = _AVOIDANCE.along_factor
+    enabled: bool = _LOCAL_REPLAN.enabled
+    along_factor: PosFloat = _LOCAL_REPLAN.along_factor
     """Window half-length along the mover's motion, in (mover + robot) diameters."""
-    across_factor: PosFloat = _AVOIDANCE.across_factor
+    across_factor: PosFloat = _LOCAL_REPLAN.across_factor
     """Window half-width across the motion, in (mover + robot) diameters."""
-    min_half_m: PosFloat = _AVOIDANCE.min_half_m
-    max_half_m: PosFloat = _AVOIDANCE.max_half_m
+    min_half_m: PosFloat = _LOCAL_REPLAN.min_half_m
+    max_half_m: PosFloat = _LOCAL_REPLAN.max_half_m
 
     @model_validator(mode="after")
     def _order(self) -> LocalReplanSection:
@@ -992,9 +994,9 @@ class LaneSection(_Section):
     """Learned walker lanes crossing the path unseen (see :mod:`apfnav.nav.anticipation`)."""
 
     enabled: bool = True
-    threshold: Fraction = _ANTICIPATION.lane_threshold
+    threshold: Fraction = _LANE.threshold
     """Normalised flow at or above which a cell is a lane cell."""
-    margin_m: NonNegFloat = _ANTICIPATION.lane_margin_m
+    margin_m: NonNegFloat = _LANE.margin_m
     """Extra margin kept before an unseen lane crossing."""
 
 
@@ -1422,14 +1424,24 @@ class ExperimentConfig(_Section):
             return {"g": self.nav.g, "gamma": self.nav.gamma, "relax": self.nav.relax}
         return {}
 
+    def costmap_planner_params(self) -> CostmapPlannerParams:
+        """:class:`apfnav.nav.costmap_planner.CostmapPlannerParams` from ``nav``
+        (inflation default ``robot.radius_m`` + one cell)."""
+        n = self.nav
+        return CostmapPlannerParams(inflation_m=self.inflation_m,
+                                    plan_budget_ms=n.plan_budget_ms,
+                                    plan_budget_clock=n.plan_budget_clock,
+                                    goal_fallback=n.goal_fallback)
+
     def avoidance_params(self):
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
         a, w = self.avoidance, self.avoidance.local_replan
         return AvoidanceParams(
             lead_time_s=a.lead_time_s, speed_scale_min=a.speed_scale_min,
             speed_scale_max=a.speed_scale_max, robot_radius_m=self.robot.radius_m,
-            clearance_m=a.clearance_m, local_replan=w.enabled, along_factor=w.along_factor,
-            across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
+            clearance_m=a.clearance_m, local_replan=LocalReplanParams(
+                enabled=w.enabled, along_factor=w.along_factor, across_factor=w.across_factor,
+                min_half_m=w.min_half_m, max_half_m=w.max_half_m))
 
     def safety_params(self):
         """:class:`apfnav.nav.safety.SafetyParams` from ``safety`` (footprint default
@@ -1463,13 +1475,13 @@ class ExperimentConfig(_Section):
     def anticipation_params(self):
         """:class:`apfnav.nav.anticipation.AnticipationParams` from ``anticipation``
         (deceleration default ``nav.max_accel_m_s2``)."""
-        from apfnav.nav.anticipation import AnticipationParams
+        from apfnav.nav.anticipation import AnticipationParams, LaneParams
         a = self.anticipation
         return AnticipationParams(
             walker_speed_m_s=a.walker_speed_m_s, walker_radius_m=a.walker_radius_m,
             decel_m_s2=a.decel_m_s2 if a.decel_m_s2 is not None else self.nav.max_accel_m_s2,
             reaction_s=a.reaction_s, margin_m=a.margin_m, ignore_radius_m=a.ignore_radius_m,
-            lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m,
+            lane=LaneParams(threshold=a.lane.threshold, margin_m=a.lane.margin_m),
             behind_m=a.behind_m if a.behind_m is not None else 0.0,
             walker_fit=a.walker_fit, look_unseen_s=a.look_unseen_s)
 

@@ -56,10 +56,10 @@ Learned flow (lanes)
 --------------------
 ``flow`` (rows, cols) float is the learned walker flow per cell (e.g. visits of
 the Markov chain's global transitions, normalised to [0, 1]). Lane cells are
-``flow >= lane_threshold``; where the path disc first touches a lane cell that
+``flow >= lane.threshold``; where the path disc first touches a lane cell that
 is also in ``P`` (a lane nobody can currently see), at ``d_lane``, the stricter
-limit ``v_lane = v_max(d_lane, margin + lane_margin_m)`` applies: people are
-*expected* to emerge there, so the robot keeps ``lane_margin_m`` more room. The
+limit ``v_lane = v_max(d_lane, margin + lane.margin_m)`` applies: people are
+*expected* to emerge there, so the robot keeps ``lane.margin_m`` more room. The
 result is ``min(v_occ, v_lane)`` with its source.
 
 Pure NumPy / SciPy; cells follow :mod:`apfnav.nav.grid`.
@@ -68,7 +68,7 @@ Pure NumPy / SciPy; cells follow :mod:`apfnav.nav.grid`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -89,6 +89,22 @@ def _grow_square(mask: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class LaneParams:
+    """Learned walker lanes (see "Learned flow" in the module docstring).
+
+    threshold: flow at or above which a cell is a lane cell.
+    margin_m: extra margin before an unseen lane crossing (m).
+    """
+
+    threshold: float = 0.2
+    margin_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not self.margin_m >= 0:
+            raise ValueError(f"margin_m must be >= 0, got {self.margin_m!r}")
+
+
+@dataclass(frozen=True)
 class AnticipationParams:
     """Parameters of the phantom-walker speed limit (m, s). See the module docstring.
 
@@ -100,8 +116,7 @@ class AnticipationParams:
     reaction_s: reaction time ``t_r`` (control period plus latency).
     margin_m: room kept short of the touching point.
     ignore_radius_m: ``P`` this close to the robot is ignored (``None``: ``R + 0.15``).
-    lane_threshold: flow at or above which a cell is a lane cell.
-    lane_margin_m: extra margin before an unseen lane crossing.
+    lane: the learned-lane rule (:class:`LaneParams`).
     behind_m: with ``update(..., behind=...)``, phantoms this far behind the robot
         do not spread.
     walker_fit: ``P`` holds walker centres only: cells farther than
@@ -118,8 +133,7 @@ class AnticipationParams:
     reaction_s: float = 0.1
     margin_m: float = 0.1
     ignore_radius_m: float | None = None
-    lane_threshold: float = 0.2
-    lane_margin_m: float = 0.3
+    lane: LaneParams = field(default_factory=LaneParams)
     behind_m: float = 0.3
     walker_fit: bool = True
     look_unseen_s: float = 4.0
@@ -128,7 +142,7 @@ class AnticipationParams:
         for name in ("walker_speed_m_s", "decel_m_s2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("walker_radius_m", "reaction_s", "margin_m", "lane_margin_m",
+        for name in ("walker_radius_m", "reaction_s", "margin_m",
                      "behind_m", "look_unseen_s"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -411,10 +425,10 @@ def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMa
         f = np.asarray(flow, float)
         if f.shape != grid.shape:
             raise ValueError(f"flow has shape {f.shape}, grid has {grid.shape}")
-        j = _first_touch(samples, Pm & (f >= p.lane_threshold), grid, R, path[0], ignore)
+        j = _first_touch(samples, Pm & (f >= p.lane.threshold), grid, R, path[0], ignore)
         if j is not None:
             d = float(arc[j])
-            v = stopping_speed(d - p.margin_m - p.lane_margin_m, p.decel_m_s2, p.reaction_s)
+            v = stopping_speed(d - p.margin_m - p.lane.margin_m, p.decel_m_s2, p.reaction_s)
             if v < best.v_max_m_s:
                 best = SpeedLimit(v, d, (float(samples[j, 0]), float(samples[j, 1])), "lane")
     return best

@@ -76,30 +76,47 @@ class MoverIntrusion:
 
 
 @dataclass(frozen=True)
-class AvoidanceParams:
-    """Bounds and window sizing (m, s). See the module docstring."""
+class LocalReplanParams:
+    """Local replanning and its window (see the module docstring).
 
-    lead_time_s: float = 3.0
-    speed_scale_min: float = 0.3
-    speed_scale_max: float = 1.4
-    robot_radius_m: float = 0.18
-    clearance_m: float = 0.1
-    local_replan: bool = True
+    enabled: replan locally when no speed scale is feasible (else stop).
+    along_factor, across_factor: window half-length along / half-width across the
+        mover's motion, in combined footprint sizes ``D = 2 (r_robot + r_mover)``.
+    min_half_m, max_half_m: bounds of both half extents (m).
+    """
+
+    enabled: bool = True
     along_factor: float = 2.0
     across_factor: float = 1.0
     min_half_m: float = 0.5
     max_half_m: float = 3.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.speed_scale_min <= 1.0 <= self.speed_scale_max:
-            raise ValueError("need 0 <= speed_scale_min <= 1 <= speed_scale_max, got "
-                             f"{self.speed_scale_min}, {self.speed_scale_max}")
-        for name in ("lead_time_s", "along_factor", "across_factor", "min_half_m",
-                     "max_half_m"):
+        for name in ("along_factor", "across_factor", "min_half_m", "max_half_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.min_half_m > self.max_half_m:
             raise ValueError(f"min_half_m ({self.min_half_m}) > max_half_m ({self.max_half_m})")
+
+
+@dataclass(frozen=True)
+class AvoidanceParams:
+    """Bounds (m, s) and local replanning (:class:`LocalReplanParams`). See the module
+    docstring."""
+
+    lead_time_s: float = 3.0
+    speed_scale_min: float = 0.3
+    speed_scale_max: float = 1.4
+    robot_radius_m: float = 0.18
+    clearance_m: float = 0.1
+    local_replan: LocalReplanParams = field(default_factory=LocalReplanParams)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.speed_scale_min <= 1.0 <= self.speed_scale_max:
+            raise ValueError("need 0 <= speed_scale_min <= 1 <= speed_scale_max, got "
+                             f"{self.speed_scale_min}, {self.speed_scale_max}")
+        if not self.lead_time_s > 0:
+            raise ValueError(f"lead_time_s must be > 0, got {self.lead_time_s!r}")
 
 
 @dataclass(frozen=True)
@@ -262,8 +279,9 @@ def replan_window(c: MoverIntrusion, grid: GridMap, params: AvoidanceParams,
         axis = np.array([1.0, 0.0])
     normal = np.array([-axis[1], axis[0]])
     D = 2.0 * (params.robot_radius_m + c.mover_radius_m)
-    half_along = min(max(params.along_factor * D, params.min_half_m), params.max_half_m)
-    half_across = min(max(params.across_factor * D, params.min_half_m), params.max_half_m)
+    w = params.local_replan
+    half_along = min(max(w.along_factor * D, w.min_half_m), w.max_half_m)
+    half_across = min(max(w.across_factor * D, w.min_half_m), w.max_half_m)
 
     corners = np.array([p + sa * half_along * axis + sn * half_across * normal
                         for sa in (-1, 1) for sn in (-1, 1)])
@@ -346,7 +364,7 @@ def decide(c: MoverIntrusion, path_xy_m: np.ndarray, speed_m_s: float,
     if k is not None:
         action = "none" if k == 1.0 else ("speed_up" if k > 1.0 else "slow_down")
         return AvoidanceDecision(action, k, k_fast, k_slow, s_c, offset, win)
-    if params.local_replan and grid is not None:
+    if params.local_replan.enabled and grid is not None:
         path = np.asarray(path_xy_m, float).reshape(-1, 2)
         heading = tuple(path[1] - path[0]) if len(path) > 1 else None
         window = replan_window(c, grid, params, path, heading)

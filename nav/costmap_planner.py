@@ -73,8 +73,8 @@ class CostmapPlannerParams:
     """Parameters of :class:`CostmapPlanner`.
 
     inflation_m : obstacle inflation radius (m) the robot centre keeps from obstacles.
-    budget_ms : budget of one global plan (ms); see :func:`plan_within_budget`.
-    budget_clock : ``"work"`` (deterministic) or ``"wall"``; see :func:`plan_within_budget`.
+    plan_budget_ms : budget of one global plan (ms); see :func:`plan_within_budget`.
+    plan_budget_clock : ``"work"`` (deterministic) or ``"wall"``; see :func:`plan_within_budget`.
     nearest_free_cells : how far (cells) to look for a free cell when the robot or the
         goal stands in an inflated cell.
     local_nearest_free_cells : the same for the entry and exit points of a local window.
@@ -84,8 +84,8 @@ class CostmapPlannerParams:
     """
 
     inflation_m: float
-    budget_ms: float = 25.0
-    budget_clock: str = "work"
+    plan_budget_ms: float = 25.0
+    plan_budget_clock: str = "work"
     nearest_free_cells: int = 12
     local_nearest_free_cells: int = 6
     goal_fallback: str = "none"
@@ -149,7 +149,8 @@ class CostmapPlanner:
             return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
                               planner=self.planner.name, reason=why)
         res = plan_within_budget(self.planner, grid, start, goal, f,
-                                 self.params.budget_ms * 1e-3, self.params.budget_clock)
+                                 self.params.plan_budget_ms * 1e-3,
+                                 self.params.plan_budget_clock)
         if res.found:
             wp = np.asarray(res.waypoints_m, dtype=float)
             wp[0] = xy

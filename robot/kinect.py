@@ -58,13 +58,15 @@ class KinectModel:
     range_min_m, range_max_m: valid depth range (m); outside reads 0.
     lateral_px: standard deviation of the lateral pixel displacement (px); 0 disables.
     axial_noise: add the axial noise ``sigma_z(z)``.
+    noise: False turns both random parts off (no lateral displacement, no axial
+        noise; quantisation and range stay): the config's ``robot.kinect.noise``.
     disparity_step_inv_m: inverse-depth quantum ``q`` (1/m) so that ``dz = q z^2``;
         0 disables quantisation.
     """
 
     def __init__(self, range_min_m: float = 0.8, range_max_m: float = 4.0,
                  lateral_px: float = 0.8, axial_noise: bool = True,
-                 disparity_step_inv_m: float = 0.00307) -> None:
+                 disparity_step_inv_m: float = 0.00307, noise: bool = True) -> None:
         for name, value in (("range_min_m", range_min_m), ("range_max_m", range_max_m)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
@@ -79,7 +81,8 @@ class KinectModel:
         self.lateral_px = float(lateral_px)
         self.axial_noise = bool(axial_noise)
         self.disparity_step_inv_m = float(disparity_step_inv_m)
-        self._offset_lut = _discrete_gaussian_lut(self.lateral_px)
+        self.noise = bool(noise)
+        self._offset_lut = _discrete_gaussian_lut(self.lateral_px if self.noise else 0.0)
         self._kmax = 0 if self._offset_lut is None else int(np.abs(self._offset_lut).max())
         self._flat_cache: dict[tuple[int, int], np.ndarray] = {}
         self._pad_cache: dict[tuple[int, int], np.ndarray] = {}
@@ -188,7 +191,7 @@ class KinectModel:
         (N,) uint16 index the normal table. Returns (N,) float32 (m), 0 = no reading."""
         z = np.where(z < np.inf, z, np.float32(0.0))     # inf / NaN: no surface
         with np.errstate(divide="ignore", invalid="ignore"):
-            if self.axial_noise:
+            if self.noise and self.axial_noise:
                 sd = (z - np.float32(0.4)) ** 2
                 sd *= np.float32(0.0019)
                 sd += np.float32(0.0012)

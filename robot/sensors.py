@@ -28,8 +28,7 @@ def _kinect(world: SimWorld, *, width: int, height: int, rate_hz: float, hfov_de
     from apfnav.robot.kinect import KinectModel
     from apfnav.robot.sim_kinect import SimKinect
 
-    model = KinectModel(range_min_m=range_min_m, range_max_m=range_max_m,
-                        **({} if noise else {"lateral_px": 0.0}), axial_noise=noise)
+    model = KinectModel(range_min_m=range_min_m, range_max_m=range_max_m, noise=noise)
     return SimKinect(world, width, height, rate_hz, hfov_deg, vfov_deg, model=model,
                      renderer=renderer)
 

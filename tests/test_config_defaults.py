@@ -24,6 +24,10 @@ def _section(path: str) -> type[BaseModel]:
     return model
 
 
+def _is_section(annotation) -> bool:
+    return isinstance(annotation, type) and issubclass(annotation, BaseModel)
+
+
 def _plain(v):
     return tuple(v) if isinstance(v, list) else v
 
@@ -34,8 +38,8 @@ def _mismatches(mirror: Mirror, section: type[BaseModel]) -> tuple[list[str], in
     bad, shared = [], 0
     for name, field in section.model_fields.items():
         lib_name = mirror.rename.get(name, name)
-        if lib_name not in lib or name in mirror.unrelated:
-            continue
+        if lib_name not in lib or name in mirror.unrelated or _is_section(field.annotation):
+            continue  # a subsection is a mirror of its own
         shared += 1
         cfg_default = _plain(field.get_default(call_default_factory=True))
         if name in mirror.derived:

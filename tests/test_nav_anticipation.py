@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from apfnav.nav.anticipation import (
     AnticipationParams,
+    LaneParams,
     PhantomWalkers,
     occlusion_speed_limit,
     stopping_speed,
@@ -222,7 +223,7 @@ def test_occlusion_limit_matches_the_stopping_formula_at_a_corner() -> None:
 def test_unseen_lane_crossing_gives_the_stricter_limit() -> None:
     P, grid = corner_phantoms()
     params = AnticipationParams(decel_m_s2=1.0, reaction_s=0.1, margin_m=0.1,
-                                lane_threshold=0.2, lane_margin_m=0.3)
+                                lane=LaneParams(threshold=0.2, margin_m=0.3))
     no_lane = occlusion_speed_limit(PATH, P, grid, R_ROBOT, R_WALKER, params,
                                     flow=np.zeros(SHAPE))
     flow = np.zeros(SHAPE)
@@ -263,7 +264,7 @@ def test_config_anticipation_section_defaults_and_bad_values(tmp_path) -> None:
     cfg = ExperimentConfig.model_validate({"nav": {"max_accel_m_s2": 0.7}})
     p = cfg.anticipation_params()
     assert p.walker_speed_m_s == 1.5 and p.decel_m_s2 == 0.7
-    assert p.lane_threshold == cfg.anticipation.lane.threshold
+    assert p.lane.threshold == cfg.anticipation.lane.threshold
     for text, line, key in [
         ("anticipation:\n  margin_m: -0.2\n", 2, "anticipation.margin_m"),
         ("anticipation:\n  lane:\n    threshold: 2\n", 3, "anticipation.lane.threshold"),

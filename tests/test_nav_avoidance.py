@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from apfnav.nav.avoidance import (
     AvoidanceParams,
+    LocalReplanParams,
     MoverIntrusion,
     arc_length_to,
     choose_scale,
@@ -93,7 +94,8 @@ def test_replan_when_no_scale_in_bounds_works():
     assert w.mask(grid.shape).sum() == (29 - 11) * (38 - 2)
     # without local replanning (or without a grid) the robot stops
     assert decide(c, path, V, AvoidanceParams(speed_scale_min=0.9, speed_scale_max=1.1,
-                                               lead_time_s=8.0, local_replan=False),
+                                               lead_time_s=8.0,
+                                               local_replan=LocalReplanParams(enabled=False)),
                   grid).action == "stop"
 
 
@@ -113,7 +115,7 @@ def test_a_standing_mover_blocks_for_ever_so_only_replanning_helps():
 def test_window_sizes_clip_to_bounds_and_grid():
     grid = GridMap(np.zeros((20, 20), bool), 0.1)
     big = MoverIntrusion(1.0, (0.25, 0.25), 2.0, (1.0, 0.0))
-    w = replan_window(big, grid, AvoidanceParams(max_half_m=1.0))
+    w = replan_window(big, grid, AvoidanceParams(local_replan=LocalReplanParams(max_half_m=1.0)))
     assert w.half_along_m == 1.0 and w.half_across_m == 1.0
     assert w.cells == (0, 7, 13, 20)  # x, y in [-0.75, 1.25], clipped to the grid
 
