@@ -98,10 +98,7 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
         sensors = {name: make_sensor(name, world, **settings)
                    for name, settings in cfg.sensor_settings().items()}
         camera, lidar = sensors.get("kinect"), sensors.get("lidar")
-        start = cfg.session.start
-        odom = Odometry(wheel, alphas=cfg.robot.odometry.alphas,
-                        x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad),
-                        heading=cfg.robot.odometry.heading)
+        odom = cfg.make_odometry()
         costmap = cfg.make_costmap(cfg.known_grid(rng))
         planner = CostmapPlanner(
             make_planner(cfg.nav.planner, **cfg.planner_kwargs()), costmap,

@@ -69,6 +69,7 @@ from apfnav.config_yaml import (
     parse_override,
 )
 from apfnav.errors import InputError
+from apfnav.localization.amcl import AmclParams
 from apfnav.nav.anticipation import AnticipationParams, LaneParams
 from apfnav.nav.avoidance import AvoidanceParams, LocalReplanParams
 from apfnav.nav.controller import CONTROLLERS, ControllerParams
@@ -80,6 +81,7 @@ from apfnav.nav.recovery import ProgressChecker, RecoveryParams
 from apfnav.nav.registry import PLANNERS
 from apfnav.nav.safety import RecentPoints, SafetyParams
 from apfnav.robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
+from apfnav.robot.gyro import GyroParams
 from apfnav.robot.kinect import KinectModel, KinectParams
 from apfnav.robot.lidar import LidarModel, LidarMount
 from apfnav.robot.movers import WALKERS
@@ -183,6 +185,8 @@ _ANTICIPATION = defaults_of(AnticipationParams)
 _LANE = defaults_of(LaneParams)
 _LOOK = defaults_of(LookParams)
 _FLANK = defaults_of(FlankParams)
+_GYRO = defaults_of(GyroParams)
+_AMCL = defaults_of(AmclParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
@@ -191,6 +195,11 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.lidar", LidarModel),
     Mirror("robot.lidar", LidarMount),
     Mirror("robot.odometry", Odometry),
+    Mirror("robot.gyro", GyroParams, rename={"bias_deg_s": "bias_rad_s",
+                                             "noise_density_deg_s_rthz": "noise_density_rad_s_rthz",
+                                             "bias_walk_deg_s_rts": "bias_walk_rad_s_rts"},
+           to_config=dict.fromkeys(("bias_deg_s", "noise_density_deg_s_rthz",
+                                    "bias_walk_deg_s_rts"), math.degrees)),
     Mirror("nav", ControllerParams),
     Mirror("nav", CostmapPlannerParams),
     Mirror("nav.costmap", Costmap),
@@ -212,6 +221,7 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("anticipation.lane", LaneParams),
     Mirror("anticipation.look", LookParams),
     Mirror("anticipation.flank", FlankParams),
+    Mirror("localization.amcl", AmclParams),
 )
 """Each config section (dotted path) and the library class its defaults come from."""
 
@@ -522,9 +532,9 @@ class GyroSection(_Section):
     """The base's yaw gyro (:mod:`apfnav.robot.gyro`; MEMS datasheet-class defaults)."""
 
     enabled: bool = False
-    bias_deg_s: float = 0.1
-    noise_density_deg_s_rthz: NonNegFloat = 0.03
-    bias_walk_deg_s_rts: NonNegFloat = 0.005
+    bias_deg_s: float = math.degrees(_GYRO.bias_rad_s)
+    noise_density_deg_s_rthz: NonNegFloat = math.degrees(_GYRO.noise_density_rad_s_rthz)
+    bias_walk_deg_s_rts: NonNegFloat = math.degrees(_GYRO.bias_walk_rad_s_rts)
 
     def params(self):
         """:class:`apfnav.robot.gyro.GyroParams`, or ``None`` when disabled."""
@@ -1165,39 +1175,39 @@ class AmclSection(_Section):
     """The particle filter (:class:`apfnav.localization.AmclParams`): Nav2 ``amcl``
     names and defaults, plus the scan-from-depth settings and the initial pose."""
 
-    min_particles: Annotated[int, Field(ge=1, le=100000)] = 500
-    max_particles: Annotated[int, Field(ge=1, le=100000)] = 2000
-    pf_err: Annotated[float, Field(gt=0, lt=1)] = 0.05
-    pf_z: PosFloat = 0.99
-    alpha1: NonNegFloat = 0.2
-    alpha2: NonNegFloat = 0.2
-    alpha3: NonNegFloat = 0.2
-    alpha4: NonNegFloat = 0.2
-    alpha5: NonNegFloat = 0.2
-    robot_model_type: Literal["differential", "omnidirectional"] = "differential"
-    z_hit: Fraction = 0.5
-    z_rand: Fraction = 0.5
-    sigma_hit: PosFloat = 0.2
-    laser_likelihood_max_dist: PosFloat = 2.0
-    max_beams: Annotated[int, Field(ge=2, le=4096)] = 60
-    laser_min_range: float = -1.0
-    laser_max_range: float = 100.0
-    update_min_d: NonNegFloat = 0.25
-    update_min_a: NonNegFloat = 0.2
-    resample_interval: Annotated[int, Field(ge=1)] = 1
-    recovery_alpha_slow: Fraction = 0.0
-    recovery_alpha_fast: Fraction = 0.0
-    lost_beam_fit: Fraction = 0.0
+    min_particles: Annotated[int, Field(ge=1, le=100000)] = _AMCL.min_particles
+    max_particles: Annotated[int, Field(ge=1, le=100000)] = _AMCL.max_particles
+    pf_err: Annotated[float, Field(gt=0, lt=1)] = _AMCL.pf_err
+    pf_z: PosFloat = _AMCL.pf_z
+    alpha1: NonNegFloat = _AMCL.alpha1
+    alpha2: NonNegFloat = _AMCL.alpha2
+    alpha3: NonNegFloat = _AMCL.alpha3
+    alpha4: NonNegFloat = _AMCL.alpha4
+    alpha5: NonNegFloat = _AMCL.alpha5
+    robot_model_type: Literal["differential", "omnidirectional"] = _AMCL.robot_model_type
+    z_hit: Fraction = _AMCL.z_hit
+    z_rand: Fraction = _AMCL.z_rand
+    sigma_hit: PosFloat = _AMCL.sigma_hit
+    laser_likelihood_max_dist: PosFloat = _AMCL.laser_likelihood_max_dist
+    max_beams: Annotated[int, Field(ge=2, le=4096)] = _AMCL.max_beams
+    laser_min_range: float = _AMCL.laser_min_range
+    laser_max_range: float = _AMCL.laser_max_range
+    update_min_d: NonNegFloat = _AMCL.update_min_d
+    update_min_a: NonNegFloat = _AMCL.update_min_a
+    resample_interval: Annotated[int, Field(ge=1)] = _AMCL.resample_interval
+    recovery_alpha_slow: Fraction = _AMCL.recovery_alpha_slow
+    recovery_alpha_fast: Fraction = _AMCL.recovery_alpha_fast
+    lost_beam_fit: Fraction = _AMCL.lost_beam_fit
     """Not in Nav2: restart with global localization when fewer than this share of the
     beams fit the map for ``lost_updates`` updates (0 = off)."""
-    lost_updates: Annotated[int, Field(ge=1)] = 3
-    fit_distance_m: PosFloat = 0.2
-    lost_likelihood_ratio: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    lost_updates: Annotated[int, Field(ge=1)] = _AMCL.lost_updates
+    fit_distance_m: PosFloat = _AMCL.fit_distance_m
+    lost_likelihood_ratio: Annotated[float, Field(ge=0, lt=1)] = _AMCL.lost_likelihood_ratio
     """Not in Nav2: lost when the short-term average of the expected per-beam
     likelihood falls below this share of its long-term average for ``lost_updates``
     updates (0 = off; :mod:`apfnav.localization.divergence`)."""
-    lost_alpha_slow: Annotated[float, Field(gt=0, le=1)] = 0.05
-    lost_alpha_fast: Annotated[float, Field(gt=0, le=1)] = 0.5
+    lost_alpha_slow: Annotated[float, Field(gt=0, le=1)] = _AMCL.lost_alpha_slow
+    lost_alpha_fast: Annotated[float, Field(gt=0, le=1)] = _AMCL.lost_alpha_fast
     scan_height: Annotated[int, Field(ge=1, le=480)] = 10
     """depthimage_to_laserscan: image rows per column (TurtleBot: 10)."""
     scan_range_min_m: PosFloat = 0.45
@@ -1556,6 +1566,14 @@ class ExperimentConfig(_Section):
         if p.model == "cv":
             return {**common, **window, "cv_process_noise_m_s2": p.cv_process_noise_m_s2}
         return common
+
+    def make_odometry(self) -> Odometry:
+        """The wheel :class:`apfnav.robot.odometry.Odometry` from ``robot.wheel`` and
+        ``robot.odometry``, started at ``session.start``."""
+        start = self.session.start
+        return Odometry(self.robot.wheel.params(), alphas=self.robot.odometry.alphas,
+                        x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad),
+                        heading=self.robot.odometry.heading)
 
     def make_costmap(self, known=None):
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
