@@ -762,16 +762,6 @@ class NavSection(_Section):
     def _registered_planner(cls, v: str) -> str:
         return registered(v, PLANNERS, "planner")
 
-    @property
-    def replan_on_map_change(self) -> bool:
-        """Shorthand for ``replan.on_map_change``."""
-        return self.replan.on_map_change
-
-    @property
-    def replan_on_blocked(self) -> bool:
-        """Shorthand for ``replan.on_blocked``."""
-        return self.replan.on_blocked
-
 
 # --------------------------------------------------------------------------- tracking
 
@@ -891,27 +881,6 @@ class TrackingSection(_Section):
     detector: DetectorSection = Field(default_factory=DetectorSection)
     tracker: TrackerSection = Field(default_factory=TrackerSection)
     prediction: PredictionSection = Field(default_factory=PredictionSection)
-
-    # read-only shorthands used by the session loop
-    @property
-    def z_min_m(self) -> float:
-        """Obstacle height band, lower edge: ``detector.height_min_m``."""
-        return self.detector.height_min_m
-
-    @property
-    def z_max_m(self) -> float:
-        """Obstacle height band, upper edge: ``detector.height_max_m``."""
-        return self.detector.height_max_m
-
-    @property
-    def step_s(self) -> float:
-        """``prediction.step_s``."""
-        return self.prediction.step_s
-
-    @property
-    def horizon_s(self) -> float:
-        """``prediction.horizon_s``."""
-        return self.prediction.horizon_s
 
 
 # --------------------------------------------------------------------------- avoidance

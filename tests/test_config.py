@@ -294,9 +294,6 @@ def test_params_for_nav_pieces():
 def test_session_loop_shorthands():
     cfg = load_config(CONFIGS[0])
     assert cfg.session.goal_list() == cfg.goals
-    assert cfg.tracking.z_min_m == cfg.tracking.detector.height_min_m
-    assert cfg.tracking.horizon_s == cfg.tracking.prediction.horizon_s
-    assert cfg.nav.replan_on_map_change is cfg.nav.replan.on_map_change
     assert ExperimentConfig().session.goal_list() == [(7.0, 5.0)]
 
 
