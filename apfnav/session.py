@@ -173,7 +173,8 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
         plan=PlanStage(parts.planner, parts.costmap,
                        ReplanPolicy(on_blocked=nav.replan.on_blocked,
                                     on_map_change=nav.replan.on_map_change,
-                                    rate_hz=nav.replan_rate_hz), trace),
+                                    rate_hz=nav.replan_rate_hz), trace,
+                       blind_range_m=k.range_min_m),
         control=ControlStage(parts.controller, parts.costmap,
                              reach_m=nav.controller.influence_m + cfg.robot.radius_m + 0.1),
         recovery=RecoveryStage(

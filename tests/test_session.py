@@ -217,3 +217,21 @@ def test_patrol_markov_chain_learns_the_loop():
     assert s["reached_goal"] and s["collisions"] == 0 and s["goals_reached"] == 3
     assert s["tracking"]["markov_transitions_learned"] >= 30
     assert s["tracking"]["markov_cells_visited"] >= 10
+
+
+def test_the_blind_ring_is_the_configured_kinect_minimum_range():
+    """The plan stage's never-observed ring comes from ``robot.kinect.range_min_m``
+    (it was a constant 0.8 m whatever the config said)."""
+    import numpy as np
+
+    from apfnav import build
+    from apfnav.plots import SessionTrace
+    from apfnav.session import build_stages
+
+    cfg = load_config(CONFIGS / "unknown_map.yaml", [*QUICK, "robot.kinect.range_min_m=0.5"])
+    parts = build.build_session_parts(cfg, np.random.default_rng(0))
+    try:
+        stages = build_stages(cfg, parts, SessionTrace(static_grid=parts.static_grid))
+        assert stages.plan.blind_range_m == 0.5
+    finally:
+        parts.close()

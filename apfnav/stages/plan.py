@@ -17,11 +17,12 @@ goal is no plan. Anytime partial plans (the midpoint planner
 past its budget) are followed and finished on the next tick.
 
 Without a prior map (nothing known), the never-observed cells within
-``blind_range_m`` of the robot (beyond twice the inflation radius, so the robot's
-own cell stays free) (the Kinect's 0.8 m minimum range) are blocked for
-each plan (:meth:`apfnav.nav.costmap.Costmap.blind_unobserved`): the sensor cannot
-see them from here, so "unknown = free" would send the robot into a wall beside it
-that it will never see (a corridor 1.2 m wide is mostly within 0.8 m of the robot).
+``blind_range_m`` of the robot (the depth sensor's minimum range: the session passes
+``robot.kinect.range_min_m``, Kinect v1 0.8 m; beyond twice the inflation radius, so
+the robot's own cell stays free) are blocked for each plan
+(:meth:`apfnav.nav.costmap.Costmap.blind_unobserved`): the sensor cannot see them
+from here, so "unknown = free" would send the robot into a wall beside it that it
+will never see (a corridor 1.2 m wide is mostly within 0.8 m of the robot).
 Cells ahead are observed as soon as rays cross them to farther returns; what stays
 unobserved nearby is what something blocks from view. When no path avoids them
 (before the first frame, say) the plan ignores them. A plan that honoured the ring
