@@ -743,6 +743,12 @@ class NavSection(_Section):
     """How the budget is measured: ``work`` counts threshold searches (0.5 ms each,
     deterministic: same seed, same run on any machine load); ``wall`` uses the wall
     clock (real hardware)."""
+    nearest_free_cells: Annotated[int, Field(ge=0, le=200)] = _COSTMAP_PLANNER.nearest_free_cells
+    """A robot or goal standing in an inflated cell plans from (to) the nearest free
+    cell within this many cells (:func:`apfnav.nav.grid.nearest_free_cell`)."""
+    local_nearest_free_cells: Annotated[int, Field(ge=0, le=200)] = (
+        _COSTMAP_PLANNER.local_nearest_free_cells)
+    """The same for the entry and exit points of a local replanning window."""
     replan: ReplanSection = Field(default_factory=ReplanSection)
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)
@@ -1410,6 +1416,8 @@ class ExperimentConfig(_Section):
         return CostmapPlannerParams(inflation_m=self.inflation_m,
                                     plan_budget_ms=n.plan_budget_ms,
                                     plan_budget_clock=n.plan_budget_clock,
+                                    nearest_free_cells=n.nearest_free_cells,
+                                    local_nearest_free_cells=n.local_nearest_free_cells,
                                     goal_fallback=n.goal_fallback)
 
     def avoidance_params(self):
