@@ -92,6 +92,10 @@ from apfnav.tracking.markov import MarkovPredictor
 from apfnav.tracking.predictors import PREDICTORS
 from apfnav.tracking.tracker import TrackerParams
 
+if typing.TYPE_CHECKING:
+    from apfnav.nav.grid import GridMap
+    from apfnav.robot.sim_base import OdometryErrors
+
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Fraction = Annotated[float, Field(ge=0, le=1)]
@@ -492,7 +496,7 @@ class LidarSection(_Section):
     noise: bool = _LIDAR_MODEL.noise
     """Range noise and quantisation of :class:`apfnav.robot.lidar.LidarModel`."""
 
-    def model(self):
+    def model(self) -> LidarModel:
         """The :class:`apfnav.robot.lidar.LidarModel` of these settings (for
         ``SimLidar(world, rate_hz=rate_hz, height_m=height_m, model=...)``)."""
         return LidarModel(range_min_m=self.range_min_m, range_max_m=self.range_max_m,
@@ -519,7 +523,7 @@ class OdometryErrorsSection(_Section):
     scale: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
     slip_turn_per_rad_s: NonNegFloat = 0.0
 
-    def errors(self):
+    def errors(self) -> OdometryErrors | None:
         """:class:`apfnav.robot.sim_base.OdometryErrors`, or ``None`` when disabled."""
         if not self.enabled:
             return None
@@ -536,7 +540,7 @@ class GyroSection(_Section):
     noise_density_deg_s_rthz: NonNegFloat = math.degrees(_GYRO.noise_density_rad_s_rthz)
     bias_walk_deg_s_rts: NonNegFloat = math.degrees(_GYRO.bias_walk_rad_s_rts)
 
-    def params(self):
+    def params(self) -> GyroParams | None:
         """:class:`apfnav.robot.gyro.GyroParams`, or ``None`` when disabled."""
         if not self.enabled:
             return None
@@ -704,7 +708,7 @@ class RecoverySection(_Section):
     reset_after_s: NonNegFloat = _RECOVERY.reset_after_s
     """Plan and progress fine this long: attempts back to 0."""
 
-    def params(self, max_omega_rad_s: float = 1.0):
+    def params(self, max_omega_rad_s: float = 1.0) -> RecoveryParams:
         """:class:`apfnav.nav.recovery.RecoveryParams` from this section."""
         return RecoveryParams(
             behaviours=tuple(self.behaviours), max_attempts=self.max_attempts,
@@ -716,7 +720,7 @@ class RecoverySection(_Section):
             spin_rate_rad_s=self.spin_rate_rad_s, wait_s=self.wait_s,
             reset_after_s=self.reset_after_s, progress_grace_s=self.time_allowance_s)
 
-    def progress_checker(self):
+    def progress_checker(self) -> ProgressChecker:
         """A fresh :class:`apfnav.nav.recovery.ProgressChecker` from this section."""
         return ProgressChecker(self.required_movement_m, self.time_allowance_s)
 
@@ -1209,7 +1213,7 @@ class AmclSection(_Section):
                              f"lost_alpha_fast ({self.lost_alpha_fast})")
         return self
 
-    def params(self):
+    def params(self) -> AmclParams:
         """:class:`apfnav.localization.AmclParams` of these settings."""
         from dataclasses import fields
 
@@ -1386,7 +1390,7 @@ class ExperimentConfig(_Section):
         return out
 
     # ---- parameters of the nav pieces (nav/ knows nothing of this config)
-    def controller_params(self):
+    def controller_params(self) -> ControllerParams:
         """:class:`apfnav.nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
         n, c = self.nav, self.nav.controller
         return ControllerParams(
@@ -1420,7 +1424,7 @@ class ExperimentConfig(_Section):
                                     local_nearest_free_cells=n.local_nearest_free_cells,
                                     goal_fallback=n.goal_fallback)
 
-    def avoidance_params(self):
+    def avoidance_params(self) -> AvoidanceParams:
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
         a, w = self.avoidance, self.avoidance.local_replan
         return AvoidanceParams(
@@ -1430,7 +1434,7 @@ class ExperimentConfig(_Section):
                 enabled=w.enabled, along_factor=w.along_factor, across_factor=w.across_factor,
                 min_half_m=w.min_half_m, max_half_m=w.max_half_m))
 
-    def safety_params(self):
+    def safety_params(self) -> SafetyParams:
         """:class:`apfnav.nav.safety.SafetyParams` from ``safety`` (footprint default
         ``robot.radius_m``, deceleration ``nav.max_accel_m_s2``, reaction one control period)."""
         from apfnav.nav.safety import SafetyParams
@@ -1448,7 +1452,7 @@ class ExperimentConfig(_Section):
                         else 1.0 / self.session.control_rate_hz),
             stop_enabled=s.stop_enabled, slowdown_enabled=s.slowdown_enabled)
 
-    def make_recent_points(self):
+    def make_recent_points(self) -> RecentPoints:
         """A :class:`apfnav.nav.safety.RecentPoints` from ``safety.memory`` and the Kinect."""
         from apfnav.nav.safety import RecentPoints
         m, k = self.safety.memory, self.robot.kinect
@@ -1459,7 +1463,7 @@ class ExperimentConfig(_Section):
                             see_through_tol_m=m.see_through_tol_m,
                             keep_within_m=m.keep_within_m)
 
-    def anticipation_params(self):
+    def anticipation_params(self) -> AnticipationParams:
         """:class:`apfnav.nav.anticipation.AnticipationParams` from ``anticipation``
         (deceleration default ``nav.max_accel_m_s2``)."""
         from apfnav.nav.anticipation import AnticipationParams, LaneParams
@@ -1472,7 +1476,7 @@ class ExperimentConfig(_Section):
             behind_m=a.behind_m if a.behind_m is not None else 0.0,
             walker_fit=a.walker_fit, look_unseen_s=a.look_unseen_s)
 
-    def look_params(self):
+    def look_params(self) -> LookParams | None:
         """:class:`apfnav.nav.looking.LookParams` from ``anticipation.look`` (``None`` when
         off)."""
         from apfnav.nav.looking import LookParams
@@ -1489,7 +1493,7 @@ class ExperimentConfig(_Section):
                           ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
                           + 0.15)
 
-    def flank_params(self):
+    def flank_params(self) -> FlankParams | None:
         """:class:`apfnav.nav.flank.FlankParams` from ``anticipation.flank`` (``None`` when
         off, or when looks are off)."""
         fl = self.anticipation.flank
@@ -1502,7 +1506,7 @@ class ExperimentConfig(_Section):
                            drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s),
                            aim=fl.aim, edge_in_deg=fl.edge_in_deg)
 
-    def detector_params(self):
+    def detector_params(self) -> DetectorParams:
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the
         Kinect's focal length)."""
         import dataclasses
@@ -1517,7 +1521,7 @@ class ExperimentConfig(_Section):
             kw["fx_px"] = fx / k.effective_stride
         return DetectorParams(**kw)
 
-    def tracker_params(self):
+    def tracker_params(self) -> TrackerParams:
         """:class:`apfnav.tracking.tracker.TrackerParams` from ``tracking.tracker`` (same
         field names)."""
         import dataclasses
@@ -1552,7 +1556,7 @@ class ExperimentConfig(_Section):
                         x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad),
                         heading=self.robot.odometry.heading)
 
-    def make_costmap(self, known=None):
+    def make_costmap(self, known: GridMap | None = None) -> Costmap:
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
         log-odds and the Kinect's range; ``known`` defaults to :meth:`known_grid`."""
         grid = self.known_grid() if known is None else known
