@@ -69,8 +69,9 @@ from apfnav.config_yaml import (
     parse_override,
 )
 from apfnav.errors import InputError
-from apfnav.nav.anticipation import AnticipationParams
-from apfnav.nav.avoidance import AvoidanceParams
+from apfnav.localization.amcl import AmclParams
+from apfnav.nav.anticipation import AnticipationParams, LaneParams
+from apfnav.nav.avoidance import AvoidanceParams, LocalReplanParams
 from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
@@ -80,6 +81,7 @@ from apfnav.nav.recovery import ProgressChecker, RecoveryParams
 from apfnav.nav.registry import PLANNERS
 from apfnav.nav.safety import RecentPoints, SafetyParams
 from apfnav.robot.drive import PHYSICS_RATE_HZ, WheelParams, check_control_rate
+from apfnav.robot.gyro import GyroParams
 from apfnav.robot.kinect import KinectModel, KinectParams
 from apfnav.robot.lidar import LidarModel, LidarMount
 from apfnav.robot.movers import WALKERS
@@ -89,6 +91,10 @@ from apfnav.tracking.detect import DetectorParams
 from apfnav.tracking.markov import MarkovPredictor
 from apfnav.tracking.predictors import PREDICTORS
 from apfnav.tracking.tracker import TrackerParams
+
+if typing.TYPE_CHECKING:
+    from apfnav.nav.grid import GridMap
+    from apfnav.robot.sim_base import OdometryErrors
 
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
@@ -176,22 +182,30 @@ _TRACKER = defaults_of(TrackerParams)
 _MARKOV = defaults_of(MarkovPredictor)
 _CV = defaults_of(ConstantVelocityPredictor)
 _AVOIDANCE = defaults_of(AvoidanceParams)
+_LOCAL_REPLAN = defaults_of(LocalReplanParams)
 _SAFETY = defaults_of(SafetyParams)
 _RECENT_POINTS = defaults_of(RecentPoints)
 _ANTICIPATION = defaults_of(AnticipationParams)
+_LANE = defaults_of(LaneParams)
 _LOOK = defaults_of(LookParams)
 _FLANK = defaults_of(FlankParams)
+_GYRO = defaults_of(GyroParams)
+_AMCL = defaults_of(AmclParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
     Mirror("robot.kinect", KinectParams),
-    Mirror("robot.kinect", KinectModel, rename={"noise": "axial_noise"}),
+    Mirror("robot.kinect", KinectModel),
     Mirror("robot.lidar", LidarModel),
     Mirror("robot.lidar", LidarMount),
     Mirror("robot.odometry", Odometry),
+    Mirror("robot.gyro", GyroParams, rename={"bias_deg_s": "bias_rad_s",
+                                             "noise_density_deg_s_rthz": "noise_density_rad_s_rthz",
+                                             "bias_walk_deg_s_rts": "bias_walk_rad_s_rts"},
+           to_config=dict.fromkeys(("bias_deg_s", "noise_density_deg_s_rthz",
+                                    "bias_walk_deg_s_rts"), math.degrees)),
     Mirror("nav", ControllerParams),
-    Mirror("nav", CostmapPlannerParams, rename={"plan_budget_ms": "budget_ms",
-                                                "plan_budget_clock": "budget_clock"}),
+    Mirror("nav", CostmapPlannerParams),
     Mirror("nav.costmap", Costmap),
     Mirror("nav.controller", ControllerParams),
     Mirror("nav.recovery", RecoveryParams, rename={"spin_angle_deg": "spin_angle_rad"},
@@ -201,17 +215,17 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("tracking.tracker", TrackerParams),
     Mirror("tracking.prediction", MarkovPredictor),
     Mirror("tracking.prediction", ConstantVelocityPredictor),
-    Mirror("avoidance", AvoidanceParams, unrelated=("local_replan",)),  # a subsection
-    Mirror("avoidance.local_replan", AvoidanceParams, rename={"enabled": "local_replan"}),
+    Mirror("avoidance", AvoidanceParams),
+    Mirror("avoidance.local_replan", LocalReplanParams),
     Mirror("safety", SafetyParams,
            derived=("footprint_radius_m", "max_decel_m_s2", "reaction_s")),
     Mirror("safety.memory", RecentPoints, rename={"bin_deg": "bin_rad"},
            to_config={"bin_deg": math.degrees}),
     Mirror("anticipation", AnticipationParams, derived=("decel_m_s2",)),
-    Mirror("anticipation.lane", AnticipationParams,
-           rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
+    Mirror("anticipation.lane", LaneParams),
     Mirror("anticipation.look", LookParams),
     Mirror("anticipation.flank", FlankParams),
+    Mirror("localization.amcl", AmclParams),
 )
 """Each config section (dotted path) and the library class its defaults come from."""
 
@@ -428,7 +442,9 @@ class KinectSection(_Section):
     vfov_deg: Annotated[float, Field(gt=0, lt=180)] = _KINECT.vfov_deg
     range_min_m: PosFloat = _KINECT_MODEL.range_min_m
     range_max_m: PosFloat = _KINECT_MODEL.range_max_m
-    noise: bool = _KINECT_MODEL.axial_noise
+    noise: bool = _KINECT_MODEL.noise
+    """False: no lateral or axial noise (quantisation and range stay), see
+    :class:`apfnav.robot.kinect.KinectModel`."""
     stride: Annotated[int, Field(ge=1, le=64)] | None = None
     """Use every ``stride``-th pixel (in u and v) when back-projecting a frame;
     default: about 160 columns whatever the resolution (4 at 640x480)."""
@@ -480,7 +496,7 @@ class LidarSection(_Section):
     noise: bool = _LIDAR_MODEL.noise
     """Range noise and quantisation of :class:`apfnav.robot.lidar.LidarModel`."""
 
-    def model(self):
+    def model(self) -> LidarModel:
         """The :class:`apfnav.robot.lidar.LidarModel` of these settings (for
         ``SimLidar(world, rate_hz=rate_hz, height_m=height_m, model=...)``)."""
         return LidarModel(range_min_m=self.range_min_m, range_max_m=self.range_max_m,
@@ -507,7 +523,7 @@ class OdometryErrorsSection(_Section):
     scale: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
     slip_turn_per_rad_s: NonNegFloat = 0.0
 
-    def errors(self):
+    def errors(self) -> OdometryErrors | None:
         """:class:`apfnav.robot.sim_base.OdometryErrors`, or ``None`` when disabled."""
         if not self.enabled:
             return None
@@ -520,11 +536,11 @@ class GyroSection(_Section):
     """The base's yaw gyro (:mod:`apfnav.robot.gyro`; MEMS datasheet-class defaults)."""
 
     enabled: bool = False
-    bias_deg_s: float = 0.1
-    noise_density_deg_s_rthz: NonNegFloat = 0.03
-    bias_walk_deg_s_rts: NonNegFloat = 0.005
+    bias_deg_s: float = math.degrees(_GYRO.bias_rad_s)
+    noise_density_deg_s_rthz: NonNegFloat = math.degrees(_GYRO.noise_density_rad_s_rthz)
+    bias_walk_deg_s_rts: NonNegFloat = math.degrees(_GYRO.bias_walk_rad_s_rts)
 
-    def params(self):
+    def params(self) -> GyroParams | None:
         """:class:`apfnav.robot.gyro.GyroParams`, or ``None`` when disabled."""
         if not self.enabled:
             return None
@@ -692,7 +708,7 @@ class RecoverySection(_Section):
     reset_after_s: NonNegFloat = _RECOVERY.reset_after_s
     """Plan and progress fine this long: attempts back to 0."""
 
-    def params(self, max_omega_rad_s: float = 1.0):
+    def params(self, max_omega_rad_s: float = 1.0) -> RecoveryParams:
         """:class:`apfnav.nav.recovery.RecoveryParams` from this section."""
         return RecoveryParams(
             behaviours=tuple(self.behaviours), max_attempts=self.max_attempts,
@@ -704,7 +720,7 @@ class RecoverySection(_Section):
             spin_rate_rad_s=self.spin_rate_rad_s, wait_s=self.wait_s,
             reset_after_s=self.reset_after_s, progress_grace_s=self.time_allowance_s)
 
-    def progress_checker(self):
+    def progress_checker(self) -> ProgressChecker:
         """A fresh :class:`apfnav.nav.recovery.ProgressChecker` from this section."""
         return ProgressChecker(self.required_movement_m, self.time_allowance_s)
 
@@ -722,15 +738,21 @@ class NavSection(_Section):
     """Obstacle inflation; default: robot.radius_m + one cell."""
     replan_rate_hz: NonNegFloat = 1.0
     """Periodic replanning (0 = only on triggers)."""
-    plan_budget_ms: PosFloat = _COSTMAP_PLANNER.budget_ms
+    plan_budget_ms: PosFloat = _COSTMAP_PLANNER.plan_budget_ms
     """Budget of one global plan. The midpoint planner is anytime: past the budget
     the robot takes the latest partial refinement whose first leg is free (the
     first midpoint already gives a direction) and finishes the plan on the next
     tick."""
-    plan_budget_clock: Literal["work", "wall"] = _COSTMAP_PLANNER.budget_clock
+    plan_budget_clock: Literal["work", "wall"] = _COSTMAP_PLANNER.plan_budget_clock
     """How the budget is measured: ``work`` counts threshold searches (0.5 ms each,
     deterministic: same seed, same run on any machine load); ``wall`` uses the wall
     clock (real hardware)."""
+    nearest_free_cells: Annotated[int, Field(ge=0, le=200)] = _COSTMAP_PLANNER.nearest_free_cells
+    """A robot or goal standing in an inflated cell plans from (to) the nearest free
+    cell within this many cells (:func:`apfnav.nav.grid.nearest_free_cell`)."""
+    local_nearest_free_cells: Annotated[int, Field(ge=0, le=200)] = (
+        _COSTMAP_PLANNER.local_nearest_free_cells)
+    """The same for the entry and exit points of a local replanning window."""
     replan: ReplanSection = Field(default_factory=ReplanSection)
     costmap: CostmapSection = Field(default_factory=CostmapSection)
     controller: ControllerSection = Field(default_factory=ControllerSection)
@@ -749,16 +771,6 @@ class NavSection(_Section):
     @classmethod
     def _registered_planner(cls, v: str) -> str:
         return registered(v, PLANNERS, "planner")
-
-    @property
-    def replan_on_map_change(self) -> bool:
-        """Shorthand for ``replan.on_map_change``."""
-        return self.replan.on_map_change
-
-    @property
-    def replan_on_blocked(self) -> bool:
-        """Shorthand for ``replan.on_blocked``."""
-        return self.replan.on_blocked
 
 
 # --------------------------------------------------------------------------- tracking
@@ -880,40 +892,19 @@ class TrackingSection(_Section):
     tracker: TrackerSection = Field(default_factory=TrackerSection)
     prediction: PredictionSection = Field(default_factory=PredictionSection)
 
-    # read-only shorthands used by the session loop
-    @property
-    def z_min_m(self) -> float:
-        """Obstacle height band, lower edge: ``detector.height_min_m``."""
-        return self.detector.height_min_m
-
-    @property
-    def z_max_m(self) -> float:
-        """Obstacle height band, upper edge: ``detector.height_max_m``."""
-        return self.detector.height_max_m
-
-    @property
-    def step_s(self) -> float:
-        """``prediction.step_s``."""
-        return self.prediction.step_s
-
-    @property
-    def horizon_s(self) -> float:
-        """``prediction.horizon_s``."""
-        return self.prediction.horizon_s
-
 
 # --------------------------------------------------------------------------- avoidance
 
 class LocalReplanSection(_Section):
     """Sub-map window around a predicted collision point (see :mod:`apfnav.nav.avoidance`)."""
 
-    enabled: bool = _AVOIDANCE.local_replan
-    along_factor: PosFloat = _AVOIDANCE.along_factor
+    enabled: bool = _LOCAL_REPLAN.enabled
+    along_factor: PosFloat = _LOCAL_REPLAN.along_factor
     """Window half-length along the mover's motion, in (mover + robot) diameters."""
-    across_factor: PosFloat = _AVOIDANCE.across_factor
+    across_factor: PosFloat = _LOCAL_REPLAN.across_factor
     """Window half-width across the motion, in (mover + robot) diameters."""
-    min_half_m: PosFloat = _AVOIDANCE.min_half_m
-    max_half_m: PosFloat = _AVOIDANCE.max_half_m
+    min_half_m: PosFloat = _LOCAL_REPLAN.min_half_m
+    max_half_m: PosFloat = _LOCAL_REPLAN.max_half_m
 
     @model_validator(mode="after")
     def _order(self) -> LocalReplanSection:
@@ -992,9 +983,9 @@ class LaneSection(_Section):
     """Learned walker lanes crossing the path unseen (see :mod:`apfnav.nav.anticipation`)."""
 
     enabled: bool = True
-    threshold: Fraction = _ANTICIPATION.lane_threshold
+    threshold: Fraction = _LANE.threshold
     """Normalised flow at or above which a cell is a lane cell."""
-    margin_m: NonNegFloat = _ANTICIPATION.lane_margin_m
+    margin_m: NonNegFloat = _LANE.margin_m
     """Extra margin kept before an unseen lane crossing."""
 
 
@@ -1163,39 +1154,39 @@ class AmclSection(_Section):
     """The particle filter (:class:`apfnav.localization.AmclParams`): Nav2 ``amcl``
     names and defaults, plus the scan-from-depth settings and the initial pose."""
 
-    min_particles: Annotated[int, Field(ge=1, le=100000)] = 500
-    max_particles: Annotated[int, Field(ge=1, le=100000)] = 2000
-    pf_err: Annotated[float, Field(gt=0, lt=1)] = 0.05
-    pf_z: PosFloat = 0.99
-    alpha1: NonNegFloat = 0.2
-    alpha2: NonNegFloat = 0.2
-    alpha3: NonNegFloat = 0.2
-    alpha4: NonNegFloat = 0.2
-    alpha5: NonNegFloat = 0.2
-    robot_model_type: Literal["differential", "omnidirectional"] = "differential"
-    z_hit: Fraction = 0.5
-    z_rand: Fraction = 0.5
-    sigma_hit: PosFloat = 0.2
-    laser_likelihood_max_dist: PosFloat = 2.0
-    max_beams: Annotated[int, Field(ge=2, le=4096)] = 60
-    laser_min_range: float = -1.0
-    laser_max_range: float = 100.0
-    update_min_d: NonNegFloat = 0.25
-    update_min_a: NonNegFloat = 0.2
-    resample_interval: Annotated[int, Field(ge=1)] = 1
-    recovery_alpha_slow: Fraction = 0.0
-    recovery_alpha_fast: Fraction = 0.0
-    lost_beam_fit: Fraction = 0.0
+    min_particles: Annotated[int, Field(ge=1, le=100000)] = _AMCL.min_particles
+    max_particles: Annotated[int, Field(ge=1, le=100000)] = _AMCL.max_particles
+    pf_err: Annotated[float, Field(gt=0, lt=1)] = _AMCL.pf_err
+    pf_z: PosFloat = _AMCL.pf_z
+    alpha1: NonNegFloat = _AMCL.alpha1
+    alpha2: NonNegFloat = _AMCL.alpha2
+    alpha3: NonNegFloat = _AMCL.alpha3
+    alpha4: NonNegFloat = _AMCL.alpha4
+    alpha5: NonNegFloat = _AMCL.alpha5
+    robot_model_type: Literal["differential", "omnidirectional"] = _AMCL.robot_model_type
+    z_hit: Fraction = _AMCL.z_hit
+    z_rand: Fraction = _AMCL.z_rand
+    sigma_hit: PosFloat = _AMCL.sigma_hit
+    laser_likelihood_max_dist: PosFloat = _AMCL.laser_likelihood_max_dist
+    max_beams: Annotated[int, Field(ge=2, le=4096)] = _AMCL.max_beams
+    laser_min_range: float = _AMCL.laser_min_range
+    laser_max_range: float = _AMCL.laser_max_range
+    update_min_d: NonNegFloat = _AMCL.update_min_d
+    update_min_a: NonNegFloat = _AMCL.update_min_a
+    resample_interval: Annotated[int, Field(ge=1)] = _AMCL.resample_interval
+    recovery_alpha_slow: Fraction = _AMCL.recovery_alpha_slow
+    recovery_alpha_fast: Fraction = _AMCL.recovery_alpha_fast
+    lost_beam_fit: Fraction = _AMCL.lost_beam_fit
     """Not in Nav2: restart with global localization when fewer than this share of the
     beams fit the map for ``lost_updates`` updates (0 = off)."""
-    lost_updates: Annotated[int, Field(ge=1)] = 3
-    fit_distance_m: PosFloat = 0.2
-    lost_likelihood_ratio: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    lost_updates: Annotated[int, Field(ge=1)] = _AMCL.lost_updates
+    fit_distance_m: PosFloat = _AMCL.fit_distance_m
+    lost_likelihood_ratio: Annotated[float, Field(ge=0, lt=1)] = _AMCL.lost_likelihood_ratio
     """Not in Nav2: lost when the short-term average of the expected per-beam
     likelihood falls below this share of its long-term average for ``lost_updates``
     updates (0 = off; :mod:`apfnav.localization.divergence`)."""
-    lost_alpha_slow: Annotated[float, Field(gt=0, le=1)] = 0.05
-    lost_alpha_fast: Annotated[float, Field(gt=0, le=1)] = 0.5
+    lost_alpha_slow: Annotated[float, Field(gt=0, le=1)] = _AMCL.lost_alpha_slow
+    lost_alpha_fast: Annotated[float, Field(gt=0, le=1)] = _AMCL.lost_alpha_fast
     scan_height: Annotated[int, Field(ge=1, le=480)] = 10
     """depthimage_to_laserscan: image rows per column (TurtleBot: 10)."""
     scan_range_min_m: PosFloat = 0.45
@@ -1222,7 +1213,7 @@ class AmclSection(_Section):
                              f"lost_alpha_fast ({self.lost_alpha_fast})")
         return self
 
-    def params(self):
+    def params(self) -> AmclParams:
         """:class:`apfnav.localization.AmclParams` of these settings."""
         from dataclasses import fields
 
@@ -1399,7 +1390,7 @@ class ExperimentConfig(_Section):
         return out
 
     # ---- parameters of the nav pieces (nav/ knows nothing of this config)
-    def controller_params(self):
+    def controller_params(self) -> ControllerParams:
         """:class:`apfnav.nav.controller.ControllerParams` from ``nav`` and ``robot.radius_m``."""
         n, c = self.nav, self.nav.controller
         return ControllerParams(
@@ -1422,16 +1413,28 @@ class ExperimentConfig(_Section):
             return {"g": self.nav.g, "gamma": self.nav.gamma, "relax": self.nav.relax}
         return {}
 
-    def avoidance_params(self):
+    def costmap_planner_params(self) -> CostmapPlannerParams:
+        """:class:`apfnav.nav.costmap_planner.CostmapPlannerParams` from ``nav``
+        (inflation default ``robot.radius_m`` + one cell)."""
+        n = self.nav
+        return CostmapPlannerParams(inflation_m=self.inflation_m,
+                                    plan_budget_ms=n.plan_budget_ms,
+                                    plan_budget_clock=n.plan_budget_clock,
+                                    nearest_free_cells=n.nearest_free_cells,
+                                    local_nearest_free_cells=n.local_nearest_free_cells,
+                                    goal_fallback=n.goal_fallback)
+
+    def avoidance_params(self) -> AvoidanceParams:
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
         a, w = self.avoidance, self.avoidance.local_replan
         return AvoidanceParams(
             lead_time_s=a.lead_time_s, speed_scale_min=a.speed_scale_min,
             speed_scale_max=a.speed_scale_max, robot_radius_m=self.robot.radius_m,
-            clearance_m=a.clearance_m, local_replan=w.enabled, along_factor=w.along_factor,
-            across_factor=w.across_factor, min_half_m=w.min_half_m, max_half_m=w.max_half_m)
+            clearance_m=a.clearance_m, local_replan=LocalReplanParams(
+                enabled=w.enabled, along_factor=w.along_factor, across_factor=w.across_factor,
+                min_half_m=w.min_half_m, max_half_m=w.max_half_m))
 
-    def safety_params(self):
+    def safety_params(self) -> SafetyParams:
         """:class:`apfnav.nav.safety.SafetyParams` from ``safety`` (footprint default
         ``robot.radius_m``, deceleration ``nav.max_accel_m_s2``, reaction one control period)."""
         from apfnav.nav.safety import SafetyParams
@@ -1449,7 +1452,7 @@ class ExperimentConfig(_Section):
                         else 1.0 / self.session.control_rate_hz),
             stop_enabled=s.stop_enabled, slowdown_enabled=s.slowdown_enabled)
 
-    def make_recent_points(self):
+    def make_recent_points(self) -> RecentPoints:
         """A :class:`apfnav.nav.safety.RecentPoints` from ``safety.memory`` and the Kinect."""
         from apfnav.nav.safety import RecentPoints
         m, k = self.safety.memory, self.robot.kinect
@@ -1460,20 +1463,20 @@ class ExperimentConfig(_Section):
                             see_through_tol_m=m.see_through_tol_m,
                             keep_within_m=m.keep_within_m)
 
-    def anticipation_params(self):
+    def anticipation_params(self) -> AnticipationParams:
         """:class:`apfnav.nav.anticipation.AnticipationParams` from ``anticipation``
         (deceleration default ``nav.max_accel_m_s2``)."""
-        from apfnav.nav.anticipation import AnticipationParams
+        from apfnav.nav.anticipation import AnticipationParams, LaneParams
         a = self.anticipation
         return AnticipationParams(
             walker_speed_m_s=a.walker_speed_m_s, walker_radius_m=a.walker_radius_m,
             decel_m_s2=a.decel_m_s2 if a.decel_m_s2 is not None else self.nav.max_accel_m_s2,
             reaction_s=a.reaction_s, margin_m=a.margin_m, ignore_radius_m=a.ignore_radius_m,
-            lane_threshold=a.lane.threshold, lane_margin_m=a.lane.margin_m,
+            lane=LaneParams(threshold=a.lane.threshold, margin_m=a.lane.margin_m),
             behind_m=a.behind_m if a.behind_m is not None else 0.0,
             walker_fit=a.walker_fit, look_unseen_s=a.look_unseen_s)
 
-    def look_params(self):
+    def look_params(self) -> LookParams | None:
         """:class:`apfnav.nav.looking.LookParams` from ``anticipation.look`` (``None`` when
         off)."""
         from apfnav.nav.looking import LookParams
@@ -1490,7 +1493,7 @@ class ExperimentConfig(_Section):
                           ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
                           + 0.15)
 
-    def flank_params(self):
+    def flank_params(self) -> FlankParams | None:
         """:class:`apfnav.nav.flank.FlankParams` from ``anticipation.flank`` (``None`` when
         off, or when looks are off)."""
         fl = self.anticipation.flank
@@ -1503,7 +1506,7 @@ class ExperimentConfig(_Section):
                            drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s),
                            aim=fl.aim, edge_in_deg=fl.edge_in_deg)
 
-    def detector_params(self):
+    def detector_params(self) -> DetectorParams:
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the
         Kinect's focal length)."""
         import dataclasses
@@ -1518,7 +1521,7 @@ class ExperimentConfig(_Section):
             kw["fx_px"] = fx / k.effective_stride
         return DetectorParams(**kw)
 
-    def tracker_params(self):
+    def tracker_params(self) -> TrackerParams:
         """:class:`apfnav.tracking.tracker.TrackerParams` from ``tracking.tracker`` (same
         field names)."""
         import dataclasses
@@ -1545,7 +1548,15 @@ class ExperimentConfig(_Section):
             return {**common, **window, "cv_process_noise_m_s2": p.cv_process_noise_m_s2}
         return common
 
-    def make_costmap(self, known=None):
+    def make_odometry(self) -> Odometry:
+        """The wheel :class:`apfnav.robot.odometry.Odometry` from ``robot.wheel`` and
+        ``robot.odometry``, started at ``session.start``."""
+        start = self.session.start
+        return Odometry(self.robot.wheel.params(), alphas=self.robot.odometry.alphas,
+                        x0=(start.xy_m[0], start.xy_m[1], start.yaw_rad),
+                        heading=self.robot.odometry.heading)
+
+    def make_costmap(self, known: GridMap | None = None) -> Costmap:
         """A :class:`apfnav.nav.costmap.Costmap` over the world grid with ``nav.costmap``'s
         log-odds and the Kinect's range; ``known`` defaults to :meth:`known_grid`."""
         grid = self.known_grid() if known is None else known
