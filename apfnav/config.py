@@ -75,6 +75,7 @@ from apfnav.nav.controller import CONTROLLERS, ControllerParams
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.costmap_planner import CostmapPlannerParams
 from apfnav.nav.flank import FlankParams
+from apfnav.nav.following import FollowParams
 from apfnav.nav.looking import LookParams
 from apfnav.nav.recovery import ProgressChecker, RecoveryParams
 from apfnav.nav.registry import PLANNERS
@@ -181,6 +182,7 @@ _RECENT_POINTS = defaults_of(RecentPoints)
 _ANTICIPATION = defaults_of(AnticipationParams)
 _LOOK = defaults_of(LookParams)
 _FLANK = defaults_of(FlankParams)
+_FOLLOW = defaults_of(FollowParams)
 
 MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.wheel", WheelParams),
@@ -212,6 +214,7 @@ MIRRORS: tuple[Mirror, ...] = (
            rename={"threshold": "lane_threshold", "margin_m": "lane_margin_m"}),
     Mirror("anticipation.look", LookParams),
     Mirror("anticipation.flank", FlankParams),
+    Mirror("anticipation.follow", FollowParams, derived=("distance_m",)),
 )
 """Each config section (dotted path) and the library class its defaults come from."""
 
@@ -1061,6 +1064,28 @@ class LookSection(_Section):
     pair_s: NonNegFloat = _LOOK.pair_s
     """A new target this soon after a look (the other side) is looked at in the same
     stop, without the interval and travel gates; 0: off."""
+    lane_hold: bool = _LOOK.lane_hold
+    """No look while the robot stands in a learned walker lane (flow at or above
+    ``anticipation.lane.threshold`` within robot + walker radius): it drives on and
+    looks from outside the lane."""
+
+
+class FollowSection(_Section):
+    """Following a walker ahead: keep it far enough back to stay in the depth camera's
+    range (see :mod:`apfnav.nav.following`)."""
+
+    enabled: bool = True
+    distance_m: PosFloat | None = None
+    """Centre distance kept to a walker ahead; default the Kinect's ``range_min_m`` +
+    ``anticipation.walker_radius_m`` + 0.1 (its near side stays measured)."""
+    gain_1_s: PosFloat = _FOLLOW.gain_1_s
+    """Speed allowed per metre beyond ``distance_m`` (1/s)."""
+    reach_m: NonNegFloat = _FOLLOW.reach_m
+    """Walkers farther than ``distance_m + reach_m`` are ignored."""
+    corridor_margin_m: NonNegFloat = _FOLLOW.corridor_margin_m
+    """Added to robot + walker radius: the half-width of the corridor ahead."""
+    min_speed_m_s: NonNegFloat = _FOLLOW.min_speed_m_s
+    """Slower tracks are left to the map (planned around)."""
 
 
 class AnticipationSection(_Section):
@@ -1092,6 +1117,7 @@ class AnticipationSection(_Section):
     space neither hugs walls nor leaks through gaps narrower than a walker."""
     look: LookSection = Field(default_factory=LookSection)
     flank: FlankSection = Field(default_factory=FlankSection)
+    follow: FollowSection = Field(default_factory=FollowSection)
 
 
 # --------------------------------------------------------------------------- session
@@ -1486,7 +1512,7 @@ class ExperimentConfig(_Section):
                           fresh_radius_m=lk.fresh_radius_m, min_interval_s=lk.min_interval_s,
                           occluded_only=lk.occluded_only, opening_m=lk.opening_m,
                           pass_radius_m=lk.pass_radius_m,
-                          pass_s=lk.pass_s, pair_s=lk.pair_s,
+                          pass_s=lk.pass_s, pair_s=lk.pair_s, lane_hold=lk.lane_hold,
                           ignore_m=self.robot.radius_m + self.anticipation.walker_radius_m
                           + 0.15)
 
@@ -1502,6 +1528,19 @@ class ExperimentConfig(_Section):
                            min_interval_s=fl.min_interval_s, min_travel_m=fl.min_travel_m,
                            drive_m_s=min(fl.drive_m_s, self.nav.max_speed_m_s),
                            aim=fl.aim, edge_in_deg=fl.edge_in_deg)
+
+    def follow_params(self):
+        """:class:`apfnav.nav.following.FollowParams` from ``anticipation.follow``
+        (``None`` when off)."""
+        f = self.anticipation.follow
+        if not (self.anticipation.enabled and f.enabled):
+            return None
+        d = f.distance_m
+        if d is None:
+            d = self.robot.kinect.range_min_m + self.anticipation.walker_radius_m + 0.1
+        return FollowParams(distance_m=d, gain_1_s=f.gain_1_s, reach_m=f.reach_m,
+                            corridor_margin_m=f.corridor_margin_m,
+                            min_speed_m_s=f.min_speed_m_s)
 
     def detector_params(self):
         """:class:`apfnav.tracking.detect.DetectorParams` from ``tracking.detector`` (and the

@@ -163,7 +163,7 @@ def build_stages(cfg: ExperimentConfig, parts: build.SessionParts, trace: Sessio
             flow=(FlowOnGrid(parts.predictor, parts.costmap)
                   if cfg.anticipation.lane.enabled else None),
             look=cfg.look_params(), behind_rule=cfg.anticipation.behind_m is not None,
-            flank=cfg.flank_params()),
+            flank=cfg.flank_params(), follow=cfg.follow_params()),
         avoid=AvoidStage(parts.predictor, parts.planner, cfg.avoidance_params(),
                          PredictionQuery(step_s=pred.step_s, horizon_s=pred.horizon_s,
                                          probability=pred.collision_probability,
@@ -357,10 +357,11 @@ class Session:
             plan = s.plan.run(tick.t_s, tick.xy, goal, s.avoid.holding_local_plan(tick.t_s))
         with timer.phase("control"):
             cruise = self.cfg.nav.max_speed_m_s
-            limit = s.anticipate.run(tick, plan, cruise)
+            moving = [t for t in tracking.tracks if not is_static(t, parts.tracker.params)]
+            limit = s.anticipate.run(tick, plan, cruise,
+                                     walkers=[t for t in moving if t.confirmed])
             scale = min(s.avoid.speed_scale, limit / cruise)
             command = s.control.run(tick, plan, scale, command, s.avoid.override_path)
-            moving = [t for t in tracking.tracks if not is_static(t, parts.tracker.params)]
             engaged = s.avoid.engaged(tick.t_s)
             command = s.anticipate.look(
                 tick, command, busy=engaged or s.anticipate.walker_near(tick, moving),

@@ -149,6 +149,7 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "safety_stops": stages.safety.monitor.stats.triggers["stop"],
         "safety": stages.safety.monitor.stats.as_dict(),
         "anticipation_limited_ticks": stages.anticipate.limits,
+        "following_limited_ticks": stages.anticipate.follow_limits,
         "looks": dataclasses.asdict(stages.anticipate.looker.stats
                                     if stages.anticipate.looker is not None else LookStats()),
         "driver": parts.driver_name,

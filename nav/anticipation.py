@@ -62,6 +62,10 @@ limit ``v_lane = v_max(d_lane, margin + lane_margin_m)`` applies: people are
 *expected* to emerge there, so the robot keeps ``lane_margin_m`` more room. The
 result is ``min(v_occ, v_lane)`` with its source.
 
+:func:`disc_on_lane` tells whether the robot itself stands in a lane (its disc of
+robot + walker radius touches a lane cell): the look stage starts no look there,
+since a robot that stops to turn inside a walker's lane is walked into.
+
 Pure NumPy / SciPy; cells follow :mod:`apfnav.nav.grid`.
 """
 
@@ -368,6 +372,38 @@ def _first_touch(samples: np.ndarray, mask: np.ndarray, grid: GridMap,
     if not hit.any():
         return None
     return int(np.argmax(hit))
+
+
+def disc_on_lane(flow: np.ndarray | None, grid: GridMap, xy_m, radius_m: float,
+                 threshold: float) -> bool:
+    """Whether a disc of ``radius_m`` (m) centred at ``xy_m`` (m) touches a lane cell.
+
+    Parameters
+    ----------
+    flow: (rows, cols) float learned flow in [0, 1] on ``grid``, or ``None`` (no lanes).
+    grid: geometry of ``flow``.
+    xy_m: disc centre (m).
+    radius_m: disc radius (m); a cell counts when its centre lies within it.
+    threshold: flow at or above which a cell is a lane cell (``lane_threshold``).
+    """
+    if flow is None:
+        return False
+    f = np.asarray(flow, float)
+    if f.shape != grid.shape:
+        raise ValueError(f"flow has shape {f.shape}, grid has {grid.shape}")
+    c, r = (int(v) for v in grid.world_to_cell(np.asarray(xy_m, float)))
+    k = int(math.ceil(radius_m / grid.resolution_m)) + 1
+    r0, r1 = max(r - k, 0), min(r + k + 1, grid.rows)
+    c0, c1 = max(c - k, 0), min(c + k + 1, grid.cols)
+    if r0 >= r1 or c0 >= c1:
+        return False
+    win = f[r0:r1, c0:c1] >= threshold
+    if not win.any():
+        return False
+    rr, cc = np.nonzero(win)
+    centres = grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=-1))
+    d = np.hypot(centres[:, 0] - float(xy_m[0]), centres[:, 1] - float(xy_m[1]))
+    return bool((d <= radius_m).any())
 
 
 def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,

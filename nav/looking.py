@@ -62,6 +62,13 @@ first. :class:`LookBehaviour` does that:
    from one side to the other, instead of a second stop a little later, in the
    crossing, and a turn back to the path between them. At most one such follow-up
    per look.
+5. **Not in a lane** (``lane_hold``, on by default): no look starts, and a running
+   one is dropped, while the robot's disc (robot + walker radius) touches a lane
+   the predictor has learned walkers use (:func:`apfnav.nav.anticipation.disc_on_lane`;
+   the session applies it through ``busy``). Standing still to turn inside a
+   walker's lane, with the camera turned away from where the walker comes from, is
+   waiting in its lane: the robot drives on out of the lane (at the occlusion
+   speed limit) and looks from outside it.
 
 The rule is a heuristic, not a guarantee: a walker at top speed from deep inside
 an unseen room can still reach the path while the robot crosses the doorway.
@@ -109,6 +116,7 @@ class LookParams:
     pass_radius_m: float = 3.0
     pass_s: float = 30.0
     pair_s: float = 0.0
+    lane_hold: bool = True
 
     def __post_init__(self) -> None:
         for name in ("reach_m", "ahead_m", "omega_rad_s", "max_look_s", "aligned_deg"):
@@ -360,6 +368,9 @@ class LookStats:
     """Control ticks spent looking."""
     pairs: int = 0
     """Looks started as the follow-up of a pair (rule 4), included in ``looks``."""
+    lane_holds: int = 0
+    """Control ticks on which a look was held because the robot stood in a learned
+    walker lane (``lane_hold``)."""
     events: list[dict] = field(default_factory=list)
     """One record per look started: ``t_s``, ``point_m``, ``arc_m`` (first 100)."""
 

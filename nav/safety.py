@@ -303,12 +303,12 @@ class RecentPoints:
 
     So a walker that moved away while measurable is dropped at the next frame.
     Points in the blind range are not cleared by a farther return in their
-    bearing (it may come from rows above a low box). A point that the latest
-    frame had in view but closer than ``range_min_m`` lives ``blind_memory_s``
-    (it can be neither confirmed nor denied, and the robot in front of a box must
-    not forget it while it stands there); any other point lives ``memory_s``. A
-    person who leaves the blind range can hold a stop for ``blind_memory_s`` at
-    most (less once the robot turns away).
+    bearing (it may come from rows above a low box). A point closer than
+    ``range_min_m`` to the latest frame's sensor lives ``blind_memory_s``, in view
+    or not (from here it can be neither confirmed nor denied: the robot in front of
+    a box must not forget it while it stands there, nor a person beside it while it
+    turns away and back); any other point lives ``memory_s``. A person who leaves
+    the blind range can hold a stop for ``blind_memory_s`` at most.
 
     Parameters
     ----------
@@ -349,7 +349,8 @@ class RecentPoints:
     def _see_through(self, xy: np.ndarray, frame_xy: np.ndarray, sensor_xy: np.ndarray,
                      yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """(M,) bool each: stored points ``xy`` the frame (points ``frame_xy``) sees
-        through, and those in its blind range (in view, closer than ``range_min_m``)."""
+        through, and those in its blind range (closer than ``range_min_m``, in view or
+        not)."""
         nbins = max(1, int(math.ceil(self.hfov_rad / self.bin_rad)))
         half = self.hfov_rad / 2.0
 
@@ -369,7 +370,7 @@ class RecentPoints:
         # may come from rows above a low box in the blind range, proving nothing
         inview = (np.abs(mb) <= half) & (mr >= self.range_min_m) & (mr <= self.range_max_m)
         idx = np.clip(((mb + half) / self.bin_rad).astype(int), 0, nbins - 1)
-        blind = (np.abs(mb) <= half) & (mr < self.range_min_m)
+        blind = mr < self.range_min_m
         return inview & (mr < first[idx] - self.tol_m), blind
 
     def add(self, t_s: float, points_xy_world: np.ndarray, sensor_xy_m: tuple[float, float],

@@ -294,3 +294,25 @@ def test_kinect_flanks_do_not_pin_the_limit_in_a_walled_room() -> None:
     ph0.update(0.0, vis, occ)
     lim0 = occlusion_speed_limit(np.array([[1.0, 3.0], [5.0, 3.0]]), ph0.P, grid, 0.18, 0.25)
     assert lim0.distance_m < 0.5
+
+
+def test_disc_on_lane_is_the_disc_touching_a_lane_cell() -> None:
+    from apfnav.nav.anticipation import disc_on_lane
+    grid = GridMap(np.zeros((60, 60), bool), RES)
+    flow = np.zeros(grid.shape)
+    # a lane along y = 1.5 m: the cell row whose centres lie at y = 1.525 m
+    row = int(grid.world_to_cell(np.array([0.0, 1.51]))[1])
+    flow[row, :] = 1.0
+    lane_y = float(grid.cell_to_world(np.array([0, row]))[1])
+    assert lane_y == pytest.approx(1.525)
+    for dy, radius, touches in ((0.40, 0.45, True), (0.40, 0.39, False),
+                                (-0.30, 0.31, True), (-0.30, 0.29, False)):
+        xy = (1.0, lane_y + dy)
+        assert disc_on_lane(flow, grid, xy, radius, 0.2) is touches
+    # below the threshold it is no lane; no flow, no lane
+    assert not disc_on_lane(flow * 0.1, grid, (1.0, lane_y), 0.5, 0.2)
+    assert not disc_on_lane(None, grid, (1.0, lane_y), 0.5, 0.2)
+    # a disc wholly outside the grid touches nothing
+    assert not disc_on_lane(flow, grid, (-5.0, lane_y), 0.5, 0.2)
+    with pytest.raises(ValueError):
+        disc_on_lane(np.zeros((3, 3)), grid, (1.0, 1.0), 0.5, 0.2)

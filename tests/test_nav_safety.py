@@ -201,8 +201,12 @@ def test_recent_points_memory_and_see_through() -> None:
     assert len(mem.points(0.5)) == 2
     assert len(mem.points(3.9)) == 2  # in the blind range: blind_memory_s
     assert len(mem.points(4.1)) == 0
-    # turned away: the box is out of view, memory_s applies again
+    # turned away: the box is out of view but still within the blind range of the
+    # sensor, which cannot tell it is gone: blind_memory_s still applies
     mem.add(0.6, np.zeros((0, 2)), (0.5, 0.0), math.pi)
+    assert len(mem.points(3.9)) == 2 and len(mem.points(4.1)) == 0
+    # driven away (1.5 m from the box, out of view): memory_s applies again
+    mem.add(0.7, np.zeros((0, 2)), (2.5, 0.0), 0.0)
     assert len(mem.points(0.9)) == 2 and len(mem.points(1.1)) == 0
     # a walker seen at 2 m, then the same bearing returns a wall at 3.5 m: seen through
     mem2 = RecentPoints(memory_s=5.0, keep_within_m=None)

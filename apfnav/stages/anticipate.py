@@ -27,9 +27,15 @@ import math
 
 import numpy as np
 
-from apfnav.nav.anticipation import AnticipationParams, PhantomWalkers, occlusion_speed_limit
+from apfnav.nav.anticipation import (
+    AnticipationParams,
+    PhantomWalkers,
+    disc_on_lane,
+    occlusion_speed_limit,
+)
 from apfnav.nav.costmap import Costmap
 from apfnav.nav.flank import FlankParams, find_flank_target
+from apfnav.nav.following import FollowParams, following_speed_limit
 from apfnav.nav.looking import LookBehaviour, LookParams, LookTarget, find_look_target
 from apfnav.nav.visibility import column_ranges, visible_free_mask
 from apfnav.stages.plan import PlanState
@@ -94,7 +100,8 @@ class AnticipateStage:
                  range_min_m: float, range_max_m: float, n_columns: int, lookahead_m: float,
                  robot_radius_m: float, blind_rays_clear: bool = True,
                  enabled: bool = True, flow=None, look: LookParams | None = None,
-                 behind_rule: bool = True, flank: FlankParams | None = None) -> None:
+                 behind_rule: bool = True, flank: FlankParams | None = None,
+                 follow: FollowParams | None = None) -> None:
         self.costmap = costmap
         self.params = params
         self.hfov_rad = math.radians(hfov_deg)
@@ -121,6 +128,12 @@ class AnticipateStage:
         self._travel: np.ndarray | None = None
         self.limits = 0
         """Ticks on which the occlusion limit was below the cruise speed."""
+        self.follow = follow
+        """Keep walkers ahead measurable (:mod:`apfnav.nav.following`), or ``None``."""
+        self.follow_limits = 0
+        """Ticks on which the following limit was the binding one."""
+        self.in_lane = False
+        """The robot's disc touched a learned walker lane on the last :meth:`run`."""
         self.last = None
 
     def observe(self, tick: Tick, perception: Perception) -> None:
@@ -144,14 +157,23 @@ class AnticipateStage:
                   else None)
         self.phantoms.update(perception.t_s, visible, c.occupied, behind)
 
-    def run(self, tick: Tick, plan: PlanState, cruise_m_s: float) -> float:
-        """The speed limit (m/s) on the path ahead; ``inf`` when off or without a plan."""
+    def run(self, tick: Tick, plan: PlanState, cruise_m_s: float, walkers=()) -> float:
+        """The speed limit (m/s) on the path ahead; ``inf`` when off or without a plan.
+
+        ``walkers``: the confirmed tracks that are not judged static (for the
+        following limit, :mod:`apfnav.nav.following`)."""
         self.target = None
         if not self.enabled or not plan.found or self.phantoms.P is None:
             return math.inf
         path = clip_path(remaining_path(tick.xy, plan.waypoints_m, plan.index),
                          self.lookahead_m)
         self._travel = self._direction(path)
+        follow = math.inf
+        if self.follow is not None and len(walkers):
+            follow = following_speed_limit(
+                tick.xy, self._travel, np.array([t.position for t in walkers], float),
+                np.array([t.velocity for t in walkers], float), self.robot_radius_m,
+                self.params.walker_radius_m, self.follow)
         R = self.robot_radius_m + self.params.walker_radius_m
         self.target = None
         unseen = (self.phantoms.stale(tick.t_s, self.params.look_unseen_s)
@@ -170,6 +192,9 @@ class AnticipateStage:
                 self.hfov_rad, R, self.looker.params.ignore_m, self.flank,
                 obstacles=self.costmap.occupied, travel_dir=self._travel)
         flow = self.flow() if self.flow is not None else None
+        self.in_lane = (self.looker is not None and self.looker.params.lane_hold
+                        and disc_on_lane(flow, self.costmap.as_grid(), tick.xy, R,
+                                         self.params.lane_threshold))
         lim = occlusion_speed_limit(path, self.phantoms.P, self.costmap.as_grid(),
                                     self.robot_radius_m, self.params.walker_radius_m,
                                     self.params, flow=flow)
@@ -183,7 +208,9 @@ class AnticipateStage:
                 self.flank_target = LookTarget(tuple(lim.point_m), lim.distance_m, b)
         if lim.v_max_m_s < cruise_m_s:
             self.limits += 1
-        return float(lim.v_max_m_s)
+        if follow < min(lim.v_max_m_s, cruise_m_s):
+            self.follow_limits += 1
+        return float(min(lim.v_max_m_s, follow))
 
     @staticmethod
     def _direction(path: np.ndarray) -> np.ndarray | None:
@@ -223,9 +250,16 @@ class AnticipateStage:
              busy_flank: bool | None = None) -> Command:
         """The look override of ``command`` (unchanged when no look runs): the door looks
         first, then the flank looks. ``busy`` holds the door looks, ``busy_flank``
-        (default ``busy``) the flank looks."""
+        (default ``busy``) the flank looks; standing in a learned lane holds both
+        (rule 5 of :mod:`apfnav.nav.looking`)."""
         if not self.enabled or self.looker is None:
             return command
+        if self.in_lane:
+            if (self.target is not None or self.flank_target is not None
+                    or self.looker.active
+                    or (self.flank_looker is not None and self.flank_looker.active)):
+                self.looker.stats.lane_holds += 1
+            busy, busy_flank = True, True
         t, xy, yaw = tick.t_s, tick.xy, tick.pose.theta_rad
         fl = self.flank_looker
         twist = None
