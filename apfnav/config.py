@@ -87,6 +87,7 @@ from apfnav.robot.kinect import KinectModel, KinectParams
 from apfnav.robot.lidar import LidarModel, LidarMount
 from apfnav.robot.movers import WALKERS
 from apfnav.robot.odometry import Odometry
+from apfnav.robot.odometry_errors import OdometryErrors
 from apfnav.tracking.cv import ConstantVelocityPredictor
 from apfnav.tracking.detect import DetectorParams
 from apfnav.tracking.markov import MarkovPredictor
@@ -95,7 +96,6 @@ from apfnav.tracking.tracker import TrackerParams
 
 if typing.TYPE_CHECKING:
     from apfnav.nav.grid import GridMap
-    from apfnav.robot.sim_base import OdometryErrors
 
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
@@ -173,6 +173,7 @@ _KINECT_MODEL = defaults_of(KinectModel)
 _LIDAR_MODEL = defaults_of(LidarModel)
 _LIDAR_MOUNT = defaults_of(LidarMount)
 _ODOMETRY = defaults_of(Odometry)
+_ODOMETRY_ERRORS = defaults_of(OdometryErrors)
 _COSTMAP = defaults_of(Costmap)
 _CONTROLLER = defaults_of(ControllerParams)
 _COSTMAP_PLANNER = defaults_of(CostmapPlannerParams)
@@ -201,6 +202,7 @@ MIRRORS: tuple[Mirror, ...] = (
     Mirror("robot.lidar", LidarModel),
     Mirror("robot.lidar", LidarMount),
     Mirror("robot.odometry", Odometry),
+    Mirror("robot.odometry_errors", OdometryErrors),
     Mirror("robot.gyro", GyroParams, rename={"bias_deg_s": "bias_rad_s",
                                              "noise_density_deg_s_rthz": "noise_density_rad_s_rthz",
                                              "bias_walk_deg_s_rts": "bias_walk_rad_s_rts"},
@@ -515,22 +517,22 @@ class LidarSection(_Section):
 
 class OdometryErrorsSection(_Section):
     """Systematic odometry errors of the simulated base (UMBmark types, Borenstein &
-    Feng 1996); see :class:`apfnav.robot.sim_base.OdometryErrors`. Off by default; the
+    Feng 1996); see :class:`apfnav.robot.odometry_errors.OdometryErrors`. Off by default; the
     values are the uncalibrated small-base defaults used when enabled."""
 
     enabled: bool = False
-    wheel_diameter_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.003
+    wheel_diameter_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = (
+        _ODOMETRY_ERRORS.wheel_diameter_ratio)
     """``E_d = D_R / D_L``."""
-    wheelbase_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.01
+    wheelbase_ratio: Annotated[float, Field(gt=0.5, lt=2.0)] = _ODOMETRY_ERRORS.wheelbase_ratio
     """``E_b = b_actual / b_nominal``."""
-    scale: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
-    slip_turn_per_rad_s: NonNegFloat = 0.0
+    scale: Annotated[float, Field(gt=0.5, lt=2.0)] = _ODOMETRY_ERRORS.scale
+    slip_turn_per_rad_s: NonNegFloat = _ODOMETRY_ERRORS.slip_turn_per_rad_s
 
     def errors(self) -> OdometryErrors | None:
-        """:class:`apfnav.robot.sim_base.OdometryErrors`, or ``None`` when disabled."""
+        """:class:`apfnav.robot.odometry_errors.OdometryErrors`, or ``None`` when disabled."""
         if not self.enabled:
             return None
-        from apfnav.robot.sim_base import OdometryErrors
         return OdometryErrors(self.wheel_diameter_ratio, self.wheelbase_ratio, self.scale,
                               self.slip_turn_per_rad_s)
 
