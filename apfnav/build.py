@@ -108,7 +108,8 @@ def build_session_parts(cfg: ExperimentConfig, rng: np.random.Generator, *,
             CostmapPlannerParams(inflation_m=cfg.inflation_m,
                                  budget_ms=cfg.nav.plan_budget_ms,
                                  budget_clock=cfg.nav.plan_budget_clock,
-                                 goal_fallback=cfg.nav.goal_fallback))
+                                 goal_fallback=cfg.nav.goal_fallback,
+                                 max_detour=cfg.nav.max_detour))
         parts = SessionParts(
             world=world, base=base, camera=camera, odometry=odom, costmap=costmap,
             tracker=MultiTargetTracker(cfg.tracker_params()),

@@ -739,6 +739,11 @@ class NavSection(_Section):
     """A goal inside an obstacle (or its inflation, beyond the nearest-free search):
     ``none`` reports it (reason ``goal in obstacle``); ``nearest_free`` plans to the
     nearest reachable free cell instead (:func:`apfnav.nav.grid.nearest_free_cell`)."""
+    max_detour: NonNegFloat = 1.5
+    """Without a prior map (``world.knowledge: unknown``), the global plan keeps to the
+    ellipse of this many times the shortest path length (0 = off; not for ``astar``):
+    the widest path through unexplored (unknown = free) space is otherwise a long
+    detour (:mod:`apfnav.nav.costmap_planner`)."""
     max_speed_m_s: PosFloat = _CONTROLLER.max_speed_m_s
     max_omega_rad_s: PosFloat = _CONTROLLER.max_omega_rad_s
     max_accel_m_s2: PosFloat = _CONTROLLER.max_accel_m_s2

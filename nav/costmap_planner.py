@@ -13,6 +13,18 @@ costmap version and inflation radius). It answers three questions:
 * :meth:`local_plan` -- midpoints on the sub-map window around a predicted
   collision (the source paper's local replanning), spliced into the path.
 
+Detour bound (``max_detour``, without a prior map): the midpoint planner follows the
+widest path (the bottleneck of the potential, not the length). With the map unknown
+(unknown = free) never-observed space has the largest clearance of all, so the widest
+path runs through the unexplored rooms: in the home it took the robot past an open
+0.9 m door and 5 m down the hallway to a wider opening, and each new view of the
+walls moved the route again. So without a prior the plan may use only the cells of
+the ellipse ``|x - s| + |x - g| <= max_detour * L + 2`` cells, ``s`` and ``g`` the
+start and goal cells and ``L`` the shortest (8-connected A*, octile) path length: the
+widest path among the near-shortest ones. Every cell of the shortest path lies in
+the ellipse (its Euclidean sums are at most its path lengths), so the bound never
+turns a plan into "no path".
+
 Pure NumPy on :class:`apfnav.nav.costmap.Costmap`; cells follow :mod:`apfnav.nav.grid`.
 """
 
@@ -68,6 +80,17 @@ def plan_within_budget(planner: Planner, grid: GridMap, start: tuple[int, int],
     return result
 
 
+DETOUR_SLACK_CELLS = 2.0
+"""Added to the detour ellipse's major axis (cells): grid rounding at the endpoints."""
+
+
+@dataclass(frozen=True)
+class _Bound:
+    found: bool
+    field: InflatedMap
+    failure: PlanResult | None
+
+
 @dataclass(frozen=True)
 class CostmapPlannerParams:
     """Parameters of :class:`CostmapPlanner`.
@@ -89,6 +112,10 @@ class CostmapPlannerParams:
     nearest_free_cells: int = 12
     local_nearest_free_cells: int = 6
     goal_fallback: str = "none"
+    max_detour: float = 0.0
+    """Without a prior map (no ``known`` cell), the plan stays in the ellipse of
+    ``max_detour`` times the shortest path length (module doc); 0 = off. Not applied to
+    the ``astar`` planner (shortest already)."""
 
 
 class CostmapPlanner:
@@ -148,6 +175,11 @@ class CostmapPlanner:
         if goal is None:
             return PlanResult(False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
                               planner=self.planner.name, reason=why)
+        bounded = self._detour_bound(f, start, goal)
+        if bounded is not None and not bounded.found:
+            return bounded.failure
+        if bounded is not None:
+            f = bounded.field
         res = plan_within_budget(self.planner, grid, start, goal, f,
                                  self.params.budget_ms * 1e-3, self.params.budget_clock)
         if res.found:
@@ -157,6 +189,25 @@ class CostmapPlanner:
                 wp[-1] = goal_xy   # the last leg ends at the goal itself
             res.waypoints_m = wp
         return res
+
+    def _detour_bound(self, f: InflatedMap, start: tuple[int, int], goal: tuple[int, int]
+                      ) -> _Bound | None:
+        """The detour ellipse (module doc) as ``f`` restricted to it, a failed bound when
+        start and goal are not connected at all, or ``None`` when the bound is off (a
+        prior map, ``max_detour`` 0, the A* planner)."""
+        k = self.params.max_detour
+        if k <= 0 or self.planner.name == "astar" or self.costmap.known.any():
+            return None
+        from apfnav.nav.astar import astar_cells
+        cells, length = astar_cells(f.blocked_u8, start, goal)
+        if cells is None:
+            return _Bound(False, f, PlanResult(
+                False, np.zeros((0, 2)), None, math.inf, 0.0, 0.0,
+                planner=self.planner.name, reason="start and goal are not connected"))
+        rows, cols = f.shape
+        y, x = np.ogrid[:rows, :cols]
+        reach = (np.hypot(x - start[0], y - start[1]) + np.hypot(x - goal[0], y - goal[1]))
+        return _Bound(True, f.restrict(reach <= k * length + DETOUR_SLACK_CELLS), None)
 
     def path_blocked(self, waypoints_m: np.ndarray, index: int, xy: np.ndarray) -> bool:
         """Does the rest of the path, from the robot on, cross a blocked cell of the
