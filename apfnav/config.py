@@ -739,7 +739,7 @@ class NavSection(_Section):
     """A goal inside an obstacle (or its inflation, beyond the nearest-free search):
     ``none`` reports it (reason ``goal in obstacle``); ``nearest_free`` plans to the
     nearest reachable free cell instead (:func:`apfnav.nav.grid.nearest_free_cell`)."""
-    max_detour: NonNegFloat = 1.5
+    max_detour: NonNegFloat = _COSTMAP_PLANNER.max_detour
     """Without a prior map (``world.knowledge: unknown``), the global plan keeps to the
     ellipse of this many times the shortest path length (0 = off; not for ``astar``):
     the widest path through unexplored (unknown = free) space is otherwise a long

@@ -112,7 +112,7 @@ class CostmapPlannerParams:
     nearest_free_cells: int = 12
     local_nearest_free_cells: int = 6
     goal_fallback: str = "none"
-    max_detour: float = 0.0
+    max_detour: float = 1.5
     """Without a prior map (no ``known`` cell), the plan stays in the ellipse of
     ``max_detour`` times the shortest path length (module doc); 0 = off. Not applied to
     the ``astar`` planner (shortest already)."""
