@@ -766,6 +766,11 @@ class NavSection(_Section):
     """A goal inside an obstacle (or its inflation, beyond the nearest-free search):
     ``none`` reports it (reason ``goal in obstacle``); ``nearest_free`` plans to the
     nearest reachable free cell instead (:func:`apfnav.nav.grid.nearest_free_cell`)."""
+    max_detour: NonNegFloat = _COSTMAP_PLANNER.max_detour
+    """Without a prior map (``world.knowledge: unknown``), the global plan keeps to the
+    ellipse of this many times the shortest path length (0 = off; not for ``astar``):
+    the widest path through unexplored (unknown = free) space is otherwise a long
+    detour (:mod:`apfnav.nav.costmap_planner`)."""
     max_speed_m_s: PosFloat = _CONTROLLER.max_speed_m_s
     max_omega_rad_s: PosFloat = _CONTROLLER.max_omega_rad_s
     max_accel_m_s2: PosFloat = _CONTROLLER.max_accel_m_s2
@@ -1450,7 +1455,8 @@ class ExperimentConfig(_Section):
                                     plan_budget_clock=n.plan_budget_clock,
                                     nearest_free_cells=n.nearest_free_cells,
                                     local_nearest_free_cells=n.local_nearest_free_cells,
-                                    goal_fallback=n.goal_fallback)
+                                    goal_fallback=n.goal_fallback,
+                                    max_detour=n.max_detour)
 
     def avoidance_params(self) -> AvoidanceParams:
         """:class:`apfnav.nav.avoidance.AvoidanceParams` from ``avoidance``, ``robot.radius_m``."""
