@@ -35,7 +35,7 @@ def _learned_hallway(known: bool = False) -> Costmap:
 def _plan(max_detour: float, known: bool = False) -> np.ndarray:
     cm = _learned_hallway(known)
     planner = CostmapPlanner(MidpointPlanner(g=1.0, gamma=1.0, relax=0.0), cm, CostmapPlannerParams(
-        inflation_m=0.23, budget_ms=1e6, max_detour=max_detour))
+        inflation_m=0.23, plan_budget_ms=1e6, max_detour=max_detour))
     res = planner.plan(START, GOAL)
     assert res.found and res.complete
     return np.asarray(res.waypoints_m)
