@@ -50,10 +50,11 @@ from apfnav.bridge.protocol import (
     SetWheels,
     Stop,
     encode,
+    velocity_to_mrad_s,
     wrap_i32,
     wrap_u32,
 )
-from apfnav.robot.drive import DriveBase, StatusFlags, check_control_rate
+from apfnav.robot.drive import DriveBase, StatusFlags, WheelFeedback, check_control_rate
 
 WATCHDOG_MS_RANGE = (10, 60_000)
 FEEDBACK_HZ_RANGE = (1, 1000)
@@ -118,6 +119,8 @@ class VirtualFirmware:
         self._t0_wall: float | None = None
         self._ticks_anchor = 0
         self._next_fb_wall: float | None = None
+        self._vel_sample: WheelFeedback | None = None
+        self._velocity_rad_s: tuple[float, float] | None = None
 
     # -- state -------------------------------------------------------------------------------
 
@@ -139,17 +142,47 @@ class VirtualFirmware:
             flags |= StatusFlags.WATCHDOG_TRIPPED
         return flags
 
+    @property
+    def velocity_rad_s(self) -> tuple[float, float] | None:
+        """Measured wheel velocities (left, right) in rad/s, or None before the base has
+        produced two feedback samples.
+
+        The base's own ``velocity_*_rad_s`` when it reports them; otherwise, like the C
+        firmware, from the encoders: ``wrap_i32(ticks_k - ticks_{k-1}) * rad_per_tick /
+        (t_k - t_{k-1})`` over the base's last two feedback samples (for the simulated
+        base one sampling period, ``1 / feedback_rate_hz`` of the motor model)."""
+        return self._velocity_rad_s
+
+    def _sample_velocity(self) -> None:
+        fb = self.base.latest_feedback()
+        if fb is None:
+            return
+        if fb.velocity_left_rad_s is not None and fb.velocity_right_rad_s is not None:
+            self._velocity_rad_s = (fb.velocity_left_rad_s, fb.velocity_right_rad_s)
+            return
+        prev = self._vel_sample
+        if prev is not None and fb.device_time_us == prev.device_time_us:
+            return  # no new sample this control period
+        if prev is not None and fb.device_time_us > prev.device_time_us:
+            k = self.base.wheel.rad_per_tick / ((fb.device_time_us - prev.device_time_us) * 1e-6)
+            self._velocity_rad_s = (wrap_i32(fb.ticks_left - prev.ticks_left) * k,
+                                    wrap_i32(fb.ticks_right - prev.ticks_right) * k)
+        self._vel_sample = fb
+
     def feedback_message(self) -> Feedback:
         """The FEEDBACK of the base's latest sample; ``gyro_z_rad_s`` is the motor model's
-        (None, sent as NaN, when it has no gyro)."""
+        (None, sent as NaN, when it has no gyro); the wheel velocities are
+        :attr:`velocity_rad_s` in mrad/s (absent before there is an estimate)."""
         fb = self.base.latest_feedback()
         if fb is None:
             t_us, left, right, gyro = self.device_us, 0, 0, None
         else:
             t_us, left, right = fb.device_time_us, fb.ticks_left, fb.ticks_right
             gyro = fb.gyro_z_rad_s
+        vel = self._velocity_rad_s or (None, None)
         return Feedback(wrap_u32(t_us), wrap_i32(left), wrap_i32(right), int(self.flags()),
-                        self._last_cmd_seq, gyro)
+                        self._last_cmd_seq, gyro, velocity_to_mrad_s(vel[0]),
+                        velocity_to_mrad_s(vel[1]))
 
     # -- bytes in / out ----------------------------------------------------------------------
 
@@ -245,6 +278,7 @@ class VirtualFirmware:
             self.base.stop()
         self.base.tick()
         self.stats.ticks += 1
+        self._sample_velocity()
 
     # -- time --------------------------------------------------------------------------------
 

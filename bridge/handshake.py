@@ -5,8 +5,10 @@ holds the state of that exchange -- the HELLO in flight, the CONFIGURE in flight
 whether the session is up, how many sessions there were -- and the version probe:
 
 * a device that **refuses** our HELLO with ``BAD_VERSION`` (an older device: it cannot
-  say which version it speaks) is sent one HELLO of each older version; the first
-  HELLO_REPLY that comes back names the device's version, so the error can name both;
+  say which version it speaks) is sent one HELLO of each older version, newest first;
+  the device refuses those of other versions too (ignored while the probe runs) and the
+  first HELLO_REPLY that comes back names the device's version, so the error can name
+  both;
 * without such a reply within :data:`VERSION_PROBE_S` the error says which versions
   were refused.
 
@@ -97,6 +99,12 @@ class Handshake:
         self.probe_versions = tuple(range(PROTOCOL_VERSION - 1, 0, -1))
         self.probe_until_s = now_s + VERSION_PROBE_S
         return self.probe_versions
+
+    def probe_running(self, now_s: float) -> bool:
+        """The version probe started and has not run out: a BAD_VERSION refusal now answers
+        one of its older HELLOs (a device two or more versions back refuses all but its
+        own), so the host waits for the other answers instead of giving up."""
+        return self.probe_until_s is not None and now_s < self.probe_until_s
 
     def probe_expired(self, now_s: float) -> bool:
         """The version probe ran out without an answer."""

@@ -28,16 +28,26 @@ from typing import ClassVar
 
 from apfnav.bridge.cobs import CobsError, cobs_decode, cobs_encode, max_encoded_len
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 """Carried in HELLO / HELLO_REPLY; a device refuses any other value. Version 2 added
-FEEDBACK's ``gyro_z_rad_s``. HELLO and HELLO_REPLY keep their layout in every version, so
-each side can tell which version the other speaks."""
+FEEDBACK's ``gyro_z_rad_s``, version 3 its measured wheel velocities
+(``velocity_left_mrad_s``, ``velocity_right_mrad_s``). HELLO and HELLO_REPLY keep their
+layout in every version, so each side can tell which version the other speaks."""
 
 OPTIONAL_F64 = "optional f64"
 """A :attr:`Message.RANGES` entry: a float64 field that may be absent -- ``None`` in
 Python, a quiet NaN on the wire (``NO_VALUE_F64``); infinities are refused."""
 NO_VALUE_F64 = struct.pack("<d", math.nan)
 """The wire bytes of an absent optional float64: ``00 00 00 00 00 00 f8 7f``."""
+OPTIONAL_I16 = "optional i16"
+"""A :attr:`Message.RANGES` entry: an int16 field that may be absent -- ``None`` in
+Python, :data:`NO_VALUE_I16` (-32768, ``00 80``) on the wire; present values lie in
+[-32767, 32767]."""
+NO_VALUE_I16 = -32768
+"""The wire value of an absent optional int16 (``INT16_MIN``)."""
+VELOCITY_MRAD_S_MAX = 32767
+"""Largest magnitude of a FEEDBACK wheel velocity (mrad/s): 32.767 rad/s; a device
+reports faster wheels saturated at it."""
 
 HEADER = struct.Struct("<BH")
 CRC = struct.Struct("<H")
@@ -97,6 +107,13 @@ class FrameError(ValueError):
         self.kind = kind
 
 
+def _absent_wire(rng: tuple[int, int] | str | None) -> float | int:
+    """The wire value of an absent (None) optional field of range kind ``rng``."""
+    if rng == OPTIONAL_I16:
+        return NO_VALUE_I16
+    return math.nan
+
+
 def _u(bits: int) -> tuple[int, int]:
     return 0, (1 << bits) - 1
 
@@ -113,7 +130,8 @@ class Message:
     FMT: ClassVar[struct.Struct] = struct.Struct("<")
     RANGES: ClassVar[tuple[tuple[int, int] | str | None, ...]] = ()
     """(lo, hi) per integer field; None for a float64 field (finite); :data:`OPTIONAL_F64`
-    for a float64 field that may be None (NaN on the wire)."""
+    for a float64 field that may be None (NaN on the wire); :data:`OPTIONAL_I16` for an
+    int16 field that may be None (-32768 on the wire)."""
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -124,22 +142,25 @@ class Message:
         return tuple(getattr(self, f) for f in self.field_names())
 
     def wire_values(self) -> tuple[int | float, ...]:
-        """Field values as packed: an absent optional float64 (None) becomes NaN."""
-        return tuple(math.nan if (rng == OPTIONAL_F64 and v is None) else v
+        """Field values as packed: an absent optional float64 (None) becomes NaN, an absent
+        optional int16 :data:`NO_VALUE_I16`."""
+        return tuple(_absent_wire(rng) if v is None else v
                      for v, rng in zip(self.fields(), self.RANGES, strict=True))
 
     @classmethod
     def from_wire(cls, values: tuple[int | float, ...]) -> Message:
-        """Build a message from unpacked values: a NaN optional float64 becomes None.
+        """Build a message from unpacked values: a NaN optional float64 and a -32768
+        optional int16 become None.
 
         Raises ValueError for a non-finite float (the receiver refuses OUT_OF_RANGE)."""
-        return cls(*(None if (rng == OPTIONAL_F64 and math.isnan(v)) else v
+        return cls(*(None if ((rng == OPTIONAL_F64 and math.isnan(v))
+                              or (rng == OPTIONAL_I16 and v == NO_VALUE_I16)) else v
                      for v, rng in zip(values, cls.RANGES, strict=True)))
 
     def __post_init__(self) -> None:
         for name, value, rng in zip(self.field_names(), self.fields(), self.RANGES,
                                     strict=True):
-            if rng == OPTIONAL_F64 and value is None:
+            if rng in (OPTIONAL_F64, OPTIONAL_I16) and value is None:
                 continue
             if rng is None or rng == OPTIONAL_F64:  # float64 field: any finite value
                 if isinstance(value, bool) or not isinstance(value, (int, float)) \
@@ -147,7 +168,8 @@ class Message:
                     raise ValueError(
                         f"{type(self).__name__}.{name} must be a finite number, got {value!r}")
                 continue
-            lo, hi = rng
+            lo, hi = (-VELOCITY_MRAD_S_MAX, VELOCITY_MRAD_S_MAX) if rng == OPTIONAL_I16 \
+                else rng
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(
                     f"{type(self).__name__}.{name} must be an int, got {value!r}")
@@ -231,18 +253,43 @@ class HelloReply(Message):
 class Feedback(Message):
     """Device time (us, u32, wraps), cumulative ticks (int32, wrap), status flags, the
     sequence number of the last wheel command (SET_WHEELS or STOP) the device applied,
-    and (version 2) the yaw rate of the base's single-axis gyro (rad/s, float64,
-    counter-clockwise positive; None -- NaN on the wire -- when the base has no gyro)."""
+    (version 2) the yaw rate of the base's single-axis gyro (rad/s, float64,
+    counter-clockwise positive; None -- NaN on the wire -- when the base has no gyro), and
+    (version 3) the measured wheel angular velocities in mrad/s (int16 each, forward
+    positive, saturated at +-:data:`VELOCITY_MRAD_S_MAX`; None -- -32768 on the wire --
+    while the device has no estimate yet). Convert with :func:`velocity_to_mrad_s` and
+    :func:`velocity_from_mrad_s`."""
 
     TYPE: ClassVar[int] = 0x82
-    FMT: ClassVar[struct.Struct] = struct.Struct("<IiiBHd")
-    RANGES: ClassVar = (_u(32), _i(32), _i(32), _u(8), _u(16), OPTIONAL_F64)
+    FMT: ClassVar[struct.Struct] = struct.Struct("<IiiBHdhh")
+    RANGES: ClassVar = (_u(32), _i(32), _i(32), _u(8), _u(16), OPTIONAL_F64,
+                        OPTIONAL_I16, OPTIONAL_I16)
     device_time_us: int = 0
     ticks_left: int = 0
     ticks_right: int = 0
     flags: int = 0
     ack_seq: int = 0
     gyro_z_rad_s: float | None = None
+    velocity_left_mrad_s: int | None = None
+    velocity_right_mrad_s: int | None = None
+
+
+def velocity_to_mrad_s(rad_s: float | None) -> int | None:
+    """A wheel velocity (rad/s) as FEEDBACK carries it: ``round(1000 * rad_s)`` mrad/s,
+    saturated at +-:data:`VELOCITY_MRAD_S_MAX`; None (and NaN) stay absent.
+
+    Raises ValueError for an infinity (a device bug, not a saturated speed)."""
+    if rad_s is None or math.isnan(rad_s):
+        return None
+    if not math.isfinite(rad_s):
+        raise ValueError(f"wheel velocity must be finite, got {rad_s!r}")
+    mrad_s = round(rad_s * 1000.0)
+    return max(-VELOCITY_MRAD_S_MAX, min(VELOCITY_MRAD_S_MAX, mrad_s))
+
+
+def velocity_from_mrad_s(mrad_s: int | None) -> float | None:
+    """A FEEDBACK wheel velocity (mrad/s) in rad/s: ``mrad_s / 1000``; None stays None."""
+    return None if mrad_s is None else mrad_s / 1000.0
 
 
 @dataclass(frozen=True)
@@ -504,6 +551,9 @@ def random_message(rng) -> Message:
     for name, r in zip(cls.field_names(), cls.RANGES, strict=True):
         if r == OPTIONAL_F64:
             values.append(None if rng.random() < 0.25 else float(rng.normal(0.0, 10.0)))
+        elif r == OPTIONAL_I16:
+            values.append(None if rng.random() < 0.25 else int(
+                rng.integers(-VELOCITY_MRAD_S_MAX, VELOCITY_MRAD_S_MAX + 1)))
         elif r is None:
             values.append(float(rng.normal(0.0, 10.0)))
         else:

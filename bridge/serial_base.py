@@ -53,6 +53,7 @@ from apfnav.bridge.protocol import (
     SetWheels,
     Stop,
     encode,
+    velocity_from_mrad_s,
 )
 from apfnav.robot.drive import (
     DriveBase,
@@ -454,7 +455,9 @@ class SerialDriveBase(DriveBase):
         self._t_raw_last = msg.device_time_us
         self._feedback = WheelFeedback(self._t_offset + msg.device_time_us, msg.ticks_left,
                                        msg.ticks_right, StatusFlags(msg.flags & 0x7F),
-                                       msg.gyro_z_rad_s)
+                                       msg.gyro_z_rad_s,
+                                       velocity_from_mrad_s(msg.velocity_left_mrad_s),
+                                       velocity_from_mrad_s(msg.velocity_right_mrad_s))
         self._ack(msg.ack_seq, now)
         self._reply_seq = msg.ack_seq
 
@@ -474,6 +477,8 @@ class SerialDriveBase(DriveBase):
         if msg.error == ErrorCode.NOT_READY:  # the device restarted: handshake again
             self._hs.restart()
         elif msg.error == ErrorCode.BAD_VERSION:
+            if self._hs.probe_running(now):
+                return None  # a probe HELLO of another older version: wait for the rest
             probe = self._hs.refused_version(now)
             if not probe:  # nothing older to ask, or the probe was refused too
                 self._error = ProtocolMismatch(self._hs.refusal_text(self.url))

@@ -24,7 +24,7 @@ import abc
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import TracebackType
 
 PHYSICS_RATE_HZ = 240
@@ -65,6 +65,12 @@ class WheelFeedback:
     gyro_z_rad_s:
         Yaw rate from the base's single-axis gyro (rad/s, counter-clockwise positive),
         ``None`` when the base has none. Serial protocol version 2 carries it in FEEDBACK.
+    velocity_left_rad_s, velocity_right_rad_s:
+        Wheel angular velocities the device measured from its encoders (rad/s, forward
+        positive), ``None`` when the base reports none. Serial protocol version 3 carries
+        them in FEEDBACK (int16 mrad/s, so resolved to 1 mrad/s). Not compared by ``==``:
+        they are an estimate derived from the ticks and times, its resolution set by the
+        transport, so a lockstep run over the link still equals the direct run.
     """
 
     device_time_us: int
@@ -72,6 +78,8 @@ class WheelFeedback:
     ticks_right: int
     flags: StatusFlags = StatusFlags.NONE
     gyro_z_rad_s: float | None = None
+    velocity_left_rad_s: float | None = field(default=None, compare=False)
+    velocity_right_rad_s: float | None = field(default=None, compare=False)
 
     @property
     def device_time_s(self) -> float:

@@ -17,7 +17,9 @@ from apfnav.bridge.protocol import (
     MAX_FRAME_LEN,
     MESSAGE_TYPES,
     NO_VALUE_F64,
+    NO_VALUE_I16,
     OPTIONAL_F64,
+    OPTIONAL_I16,
     PROTOCOL_VERSION,
     ErrorCode,
     Feedback,
@@ -34,6 +36,8 @@ from apfnav.bridge.protocol import (
     encode_frame,
     parse_frame,
     random_message,
+    velocity_from_mrad_s,
+    velocity_to_mrad_s,
     wrap_i32,
     wrap_u32,
 )
@@ -112,31 +116,73 @@ def test_set_wheels_frame_bytes_match_spec():
 
 
 def test_feedback_example_of_spec():
+    """docs/protocol.md section 9, byte by byte: the v3 FEEDBACK with a gyro rate and the
+    wheel velocities 5.000 and -2.500 rad/s (int16 mrad/s: 5000 = 0x1388, -2500 = 0xf63c)."""
     fb = Feedback(device_time_us=1_000_000, ticks_left=1234, ticks_right=-1234,
-                  flags=int(StatusFlags.BUMPER), ack_seq=7, gyro_z_rad_s=0.5)
+                  flags=int(StatusFlags.BUMPER), ack_seq=7, gyro_z_rad_s=0.5,
+                  velocity_left_mrad_s=5000, velocity_right_mrad_s=-2500)
     frame = (bytes([0x82, 0x2A, 0x00]) + (1_000_000).to_bytes(4, "little")
              + (1234).to_bytes(4, "little", signed=True)
              + (-1234).to_bytes(4, "little", signed=True) + bytes([0x04, 0x07, 0x00])
-             + bytes([0, 0, 0, 0, 0, 0, 0xE0, 0x3F]))  # f64 0.5
+             + bytes([0, 0, 0, 0, 0, 0, 0xE0, 0x3F])  # f64 0.5
+             + bytes([0x88, 0x13, 0x3C, 0xF6]))      # i16 5000, i16 -2500
     frame += binascii.crc_hqx(frame, 0).to_bytes(2, "little")
+    assert len(frame) == MAX_FRAME_LEN  # v3 FEEDBACK is exactly the 32-byte bound
     assert encode_frame(fb, 42) == frame
-    assert frame[-2:] == bytes([0x7A, 0x5A])
-    assert encode(fb, 42).hex(" ") == ("00 03 82 2a 04 40 42 0f 03 d2 04 01 07 2e fb ff ff "
-                                       "04 07 01 01 01 01 01 01 05 e0 3f 7a 5a 00")
+    assert frame[-2:] == bytes([0xB0, 0x8F])
+    wire = encode(fb, 42)
+    assert wire.hex(" ") == ("00 03 82 2a 04 40 42 0f 03 d2 04 01 07 2e fb ff ff "
+                             "04 07 01 01 01 01 01 01 09 e0 3f 88 13 3c f6 b0 8f 00")
+    assert len(wire) == MAX_ENCODED_LEN + 2
 
 
-def test_feedback_without_gyro_carries_nan_and_decodes_to_none():
+def test_a_hand_built_v3_feedback_decodes_to_the_known_wheel_velocities():
+    """A FEEDBACK frame assembled from the byte layout of docs/protocol.md (struct, not the
+    codec) decodes to its velocities: mrad/s on the wire, rad/s at the host's
+    :class:`WheelFeedback` conversion."""
+    body = struct.pack("<IiiBHdhh", 20_000, 10, -10, 0, 3, math.nan, 12_345, -32_767)
+    (item,) = FrameDecoder().feed(raw_wire(0x82, 9, body))
+    seq, msg = item
+    assert seq == 9
+    assert (msg.velocity_left_mrad_s, msg.velocity_right_mrad_s) == (12_345, -32_767)
+    assert velocity_from_mrad_s(msg.velocity_left_mrad_s) == pytest.approx(12.345, abs=1e-12)
+    assert velocity_from_mrad_s(msg.velocity_right_mrad_s) == pytest.approx(-32.767,
+                                                                             abs=1e-12)
+    assert msg.gyro_z_rad_s is None
+
+
+def test_feedback_without_gyro_or_velocity_carries_the_absent_values():
     fb = Feedback(1_000_000, 1234, -1234, 4, 7)
     assert fb.gyro_z_rad_s is None
+    assert fb.velocity_left_mrad_s is None and fb.velocity_right_mrad_s is None
     frame = encode_frame(fb, 42)
     assert frame[18:26] == NO_VALUE_F64 == bytes([0, 0, 0, 0, 0, 0, 0xF8, 0x7F])
-    assert encode(fb, 42).hex(" ").endswith("05 f8 7f 64 98 00")
+    assert frame[26:30] == bytes([0x00, 0x80, 0x00, 0x80])  # i16 -32768 twice
+    assert struct.unpack("<hh", frame[26:30]) == (NO_VALUE_I16, NO_VALUE_I16)
+    assert encode(fb, 42).hex(" ").endswith("03 f8 7f 02 80 04 80 25 ae 00")
     assert decode(encode(fb, 42)[1:-1]) == (42, fb)
+
+
+@pytest.mark.parametrize("rad_s, mrad_s", [
+    (0.0, 0), (5.0, 5000), (-2.5, -2500), (0.0004, 0), (0.0006, 1), (-0.0006, -1),
+    (32.767, 32767), (40.0, 32767), (-40.0, -32767), (None, None), (math.nan, None)])
+def test_velocity_scaling_rounds_and_saturates(rad_s, mrad_s):
+    assert velocity_to_mrad_s(rad_s) == mrad_s
+    assert Feedback(velocity_left_mrad_s=mrad_s).velocity_left_mrad_s == mrad_s
+
+
+def test_velocity_field_ranges_are_checked():
+    with pytest.raises(ValueError, match="velocity_left_mrad_s"):
+        Feedback(velocity_left_mrad_s=-32768)  # the absent value itself is not a speed
+    with pytest.raises(ValueError, match="velocity_right_mrad_s"):
+        Feedback(velocity_right_mrad_s=40_000)
+    with pytest.raises(ValueError, match="finite"):
+        velocity_to_mrad_s(math.inf)
 
 
 @pytest.mark.parametrize("bad", [math.inf, -math.inf])
 def test_feedback_with_an_infinite_gyro_is_refused_out_of_range(bad):
-    raw = (bytes([0x82, 1, 0]) + struct.pack("<IiiBHd", 0, 0, 0, 0, 0, bad))
+    raw = (bytes([0x82, 1, 0]) + struct.pack("<IiiBHdhh", 0, 0, 0, 0, 0, bad, 0, 0))
     block = cobs_encode(raw + binascii.crc_hqx(raw, 0).to_bytes(2, "little"))
     with pytest.raises(ProtocolError) as err:
         decode(block)
@@ -145,13 +191,24 @@ def test_feedback_with_an_infinite_gyro_is_refused_out_of_range(bad):
         Feedback(gyro_z_rad_s=bad)
 
 
+def test_a_version_2_feedback_body_is_a_bad_length():
+    """The 23-byte body of a v2 FEEDBACK is refused BAD_LENGTH by a v3 receiver (the
+    handshake keeps it from happening: versions are checked first)."""
+    body = struct.pack("<IiiBHd", 0, 0, 0, 0, 0, 0.0)
+    (err,) = FrameDecoder().feed(raw_wire(0x82, 1, body))
+    assert isinstance(err, ProtocolError) and err.code == ErrorCode.BAD_LENGTH
+
+
 def test_feedback_layout_little_endian():
     fb = Feedback(device_time_us=0x01020304, ticks_left=-2, ticks_right=70000, flags=0b101,
-                  ack_seq=0xBEEF, gyro_z_rad_s=-1.25)
+                  ack_seq=0xBEEF, gyro_z_rad_s=-1.25, velocity_left_mrad_s=-300,
+                  velocity_right_mrad_s=0x1234)
     frame = encode_frame(fb, 0x1234)
     assert frame[:3] == bytes([0x82, 0x34, 0x12])
-    assert struct.unpack("<IiiBHd", frame[3:-2]) == (0x01020304, -2, 70000, 5, 0xBEEF, -1.25)
-    assert len(frame) == 3 + 23 + 2 <= MAX_FRAME_LEN
+    assert struct.unpack("<IiiBHdhh", frame[3:-2]) == (0x01020304, -2, 70000, 5, 0xBEEF,
+                                                         -1.25, -300, 0x1234)
+    assert frame[26:30] == bytes([0xD4, 0xFE, 0x34, 0x12])
+    assert len(frame) == 3 + 27 + 2 == MAX_FRAME_LEN
 
 
 def test_every_message_fits_the_frame_bound():
@@ -198,6 +255,8 @@ def _message_strategy(cls):
             fields.append(st.floats(allow_nan=False, allow_infinity=False))
         elif rng == OPTIONAL_F64:
             fields.append(st.none() | st.floats(allow_nan=False, allow_infinity=False))
+        elif rng == OPTIONAL_I16:
+            fields.append(st.none() | st.integers(-32767, 32767))
         else:
             fields.append(st.just(PROTOCOL_VERSION) if name == "version" else st.integers(*rng))
     return st.tuples(*fields).map(lambda values: cls(*values))

@@ -152,6 +152,8 @@ REFUSAL_CASES = [
     ("unknown type", True, raw_wire(0x06, 100, b""), ErrorCode.UNKNOWN_TYPE),
     ("bad length", True, raw_wire(0x03, 100, b"\x01"), ErrorCode.BAD_LENGTH),
     ("old version", False, encode(Hello(version=1), 100), ErrorCode.BAD_VERSION),
+    ("previous version", False, encode(Hello(version=PROTOCOL_VERSION - 1), 100),
+     ErrorCode.BAD_VERSION),
     ("newer version", False, encode(Hello(version=PROTOCOL_VERSION + 1), 100),
      ErrorCode.BAD_VERSION),
     ("before HELLO", False, encode(SetWheels(1.0, 1.0), 100), ErrorCode.NOT_READY),

@@ -118,7 +118,7 @@ def test_commands_refused_before_hello_heartbeat_answered():
 def test_hello_reply_reports_mode_and_rates():
     fw = VirtualFirmware(IntegratingMotor(60), lockstep=True, watchdog_timeout_s=0.6,
                          feedback_rate_hz=25)
-    assert Host(fw).send(Hello()) == [HelloReply(2, Mode.LOCKSTEP, 600, 25, 60)]
+    assert Host(fw).send(Hello()) == [HelloReply(3, Mode.LOCKSTEP, 600, 25, 60)]
     assert fw.session_open
 
 
@@ -128,6 +128,35 @@ def test_wrong_version_refused_session_stays_closed():
     assert h.send(Hello(version=9)) == [Refuse(0, Hello.TYPE, ErrorCode.BAD_VERSION)]
     assert not fw.session_open
     assert fw.stats.protocol_errors == 1
+    # a host of the previous version (2: FEEDBACK without wheel velocities) is refused too
+    assert h.send(Hello(version=2)) == [Refuse(1, Hello.TYPE, ErrorCode.BAD_VERSION)]
+    assert not fw.session_open
+
+
+def test_feedback_velocity_is_measured_from_the_encoder_samples():
+    """Protocol v3: the wheel velocities in FEEDBACK are the tick differences of the base's
+    last two samples over their time difference, in mrad/s: absent before the second
+    sample, then for the ideal motor the set-point to within one tick per control period
+    (plus the 0.5 mrad/s rounding), for both wheels and signs."""
+    motor = IntegratingMotor(60)
+    fw = VirtualFirmware(motor, lockstep=True)
+    h = Host(fw)
+    h.send(Hello())
+    (first,) = h.send(SetWheels(5.0, -2.5))
+    assert first.velocity_left_mrad_s is None and first.velocity_right_mrad_s is None
+    quantum_mrad_s = 1000 * motor.wheel.rad_per_tick * 60 + 0.5
+    prev = first
+    for _ in range(30):
+        (fb,) = h.send(SetWheels(5.0, -2.5))
+        dt_s = (fb.device_time_us - prev.device_time_us) * 1e-6
+        k = motor.wheel.rad_per_tick / dt_s * 1000
+        assert fb.velocity_left_mrad_s == round((fb.ticks_left - prev.ticks_left) * k)
+        assert fb.velocity_right_mrad_s == round((fb.ticks_right - prev.ticks_right) * k)
+        assert abs(fb.velocity_left_mrad_s - 5000) <= quantum_mrad_s
+        assert abs(fb.velocity_right_mrad_s + 2500) <= quantum_mrad_s
+        prev = fb
+    assert fw.velocity_rad_s == pytest.approx(
+        (fb.velocity_left_mrad_s / 1000, fb.velocity_right_mrad_s / 1000), abs=5e-4)
 
 
 def test_configure_range_checked():

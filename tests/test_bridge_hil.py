@@ -64,10 +64,32 @@ def test_lockstep_over_pty_reproduces_direct_sim_exactly():
                 stats = base.stats
     finally:
         world.close()
-    assert served == direct
+    assert served == direct  # the measured velocities (v3) are not compared
     assert any(fb.flags & StatusFlags.BUMPER for fb in direct)
     assert direct[-1].ticks_left > 3000 and direct[-1].device_time_us == 75 * 1_000_000 // 30
     assert stats.seq_gaps == 0 and stats.crc_errors == 0
+
+
+def test_virtual_base_reports_the_commanded_wheel_velocity():
+    """Protocol v3 through the Python virtual base on the simulated (PyBullet) motors,
+    lockstep over a pty: after the ramp (5 rad/s at 40 rad/s^2: 0.125 s) and 1 s of
+    settling, every FEEDBACK reports the set-points within the same 2 % band as the C
+    firmware's PI test plus one encoder tick per sampling period of the base (50 Hz:
+    0.12 rad/s) and the 0.5 mrad/s rounding."""
+    world, sim = make_sim(seed=0)
+    left_cmd, right_cmd = 5.0, -2.5  # turns on the spot: no wall in reach
+    try:
+        with VirtualBase(sim, PtyLink(), lockstep=True) as vb:
+            vb.start()
+            with SerialDriveBase(vb.url, lockstep=True, control_rate_hz=30) as base:
+                base.set_wheel_velocities(left_cmd, right_cmd)
+                fbs = [base.tick() for _ in range(45)]  # 1.5 s
+        quantum = sim.wheel.rad_per_tick * sim.feedback_rate_hz + 0.5e-3
+    finally:
+        world.close()
+    for fb in fbs[30:]:
+        assert fb.velocity_left_rad_s == pytest.approx(left_cmd, abs=0.02 * 5.0 + quantum)
+        assert fb.velocity_right_rad_s == pytest.approx(right_cmd, abs=0.02 * 2.5 + quantum)
 
 
 class SlowDevice(RecordingDriveBase):

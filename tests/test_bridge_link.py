@@ -19,7 +19,9 @@ from apfnav.bridge.links import PtyLink, TcpLink
 from apfnav.bridge.protocol import (
     ErrorCode,
     FrameDecoder,
+    Hello,
     HelloReply,
+    ProtocolError,
     Refuse,
     SetWheels,
     encode,
@@ -99,7 +101,14 @@ def test_lockstep_reproduces_direct_run(kind):
                 got.append(base.tick())
             stats = base.stats
         assert motor.log[-1][1] == "stop"  # the context manager stopped the wheels
+    # odometry, flags and gyro bit for bit; the link adds the device's measured velocities
+    # (protocol v3), which the direct motor does not report (WheelFeedback's == ignores them)
     assert got == direct_run(60)
+    assert got[0].velocity_left_rad_s is None  # no estimate before the second sample
+    for a, b in zip(got, got[1:], strict=False):
+        dt_s = (b.device_time_us - a.device_time_us) * 1e-6
+        left = (b.ticks_left - a.ticks_left) * motor.wheel.rad_per_tick / dt_s
+        assert b.velocity_left_rad_s == pytest.approx(left, abs=5e-4)  # 1 mrad/s resolution
     assert stats.rtt_count >= len(SCRIPT) and stats.seq_gaps == 0 and stats.crc_errors == 0
     assert stats.frames_good >= len(SCRIPT) + 2
     assert vb.stats.ticks == len(SCRIPT) and vb.stats.commands == len(SCRIPT) + 1
@@ -138,24 +147,31 @@ def test_gyro_rate_round_trips_bit_exact_over_the_link(gyro):
     assert not gyro or any(g != 0.0 for g in got)
 
 
-def _answer_v1(seq: int, msg) -> object:
-    """What a protocol-version-1 device answers a HELLO with: HELLO_REPLY for version 1
-    (its layout is the same in every version), REFUSE BAD_VERSION for any other."""
-    if getattr(msg, "peer_version", None) == 1:  # the v2 decoder's view of a v1 HELLO
-        return HelloReply(version=1)
-    return Refuse(seq, 0x01, int(ErrorCode.BAD_VERSION))
+def _old_device(version: int):
+    """What a device of an older protocol ``version`` answers a HELLO with: HELLO_REPLY
+    for its own version (the layout is the same in every version), REFUSE BAD_VERSION for
+    any other (it cannot say which version it speaks)."""
+    def answer(seq: int, msg) -> object:
+        if getattr(msg, "peer_version", None) == version:  # this decoder's view of it
+            return HelloReply(version=version)
+        return Refuse(seq, 0x01, int(ErrorCode.BAD_VERSION))
+    return answer
 
 
 @pytest.mark.parametrize("answer, expected", [
-    (_answer_v1, r"speaks protocol version 1, this host speaks version 2: update the device"),
-    (lambda seq, msg: HelloReply(version=3),
-     r"speaks protocol version 3, this host speaks version 2: update the host"),
+    (_old_device(2), r"speaks protocol version 2, this host speaks version 3: update the "
+                     r"device"),
+    (_old_device(1), r"speaks protocol version 1, this host speaks version 3: update the "
+                     r"device"),
+    (lambda seq, msg: HelloReply(version=4),
+     r"speaks protocol version 4, this host speaks version 3: update the host"),
     (lambda seq, msg: Refuse(seq, 0x01, int(ErrorCode.BAD_VERSION)),
-     r"refused protocol version 2.*nor did it answer a HELLO of version 1"),
-], ids=["old-device-v1", "newer-device-v3", "device-refuses-every-version"])
+     r"refused protocol version 3.*nor did it answer a HELLO of version 2, 1"),
+], ids=["old-device-v2", "old-device-v1", "newer-device-v4", "device-refuses-every-version"])
 def test_protocol_version_mismatch_names_both_versions(answer, expected):
     """A scripted device answering every HELLO (as decoded by this side: a message, or the
-    BAD_VERSION error of a HELLO of another version) with ``answer(seq, item)``."""
+    BAD_VERSION error of a HELLO of another version) with ``answer(seq, item)``. A v1
+    device refuses the v2 probe before it answers the v1 one: the host waits for it."""
     master, slave = os.openpty()
     tty.setraw(slave)
     stop = threading.Event()
@@ -170,6 +186,8 @@ def test_protocol_version_mismatch_names_both_versions(answer, expected):
                 return
             for item in dec.feed(data):
                 seq, msg = item if isinstance(item, tuple) else (item.seq, item)
+                if not isinstance(msg, Hello | ProtocolError):
+                    continue  # the host never gets past HELLO here
                 hellos.append(getattr(msg, "version", None) or msg.peer_version)
                 os.write(master, encode(answer(seq, msg), 0))
 
@@ -183,7 +201,8 @@ def test_protocol_version_mismatch_names_both_versions(answer, expected):
         os.close(slave)
         os.close(master)
         t.join(2)
-    assert hellos[0] == 2  # our own version first; version 1 only as a probe after a refusal
+    assert hellos[0] == 3  # our own version first; older ones only as a probe after a refusal
+    assert hellos[1:] in ([], [2, 1])  # the probe: each older version once, newest first
 
 
 def test_watchdog_over_pty_stops_wheels_and_reports_flag():
@@ -469,10 +488,11 @@ def test_handshake_state_machine():
     hs.configure_sent(8)
     assert hs.acked(8) and hs.sessions == 2  # a reconnect
     probe = Handshake()
-    assert probe.refused_version(1.0) == (1,)  # one HELLO of each older version
+    assert probe.refused_version(1.0) == (2, 1)  # one HELLO of each older version
     assert not probe.hello_due(1.0)  # no HELLO of ours while the probe runs
+    assert probe.probe_running(1.0) and not probe.probe_running(1.0 + VERSION_PROBE_S)
     assert not probe.probe_expired(1.0 + VERSION_PROBE_S / 2)
     assert probe.probe_expired(1.0 + VERSION_PROBE_S)
     assert probe.refused_version(2.0) is None  # refused again: give up
-    assert "refused protocol version 2" in probe.refusal_text("/dev/x")
-    assert "version 1" in probe.refusal_text("/dev/x")
+    assert "refused protocol version 3" in probe.refusal_text("/dev/x")
+    assert "version 2, 1" in probe.refusal_text("/dev/x")

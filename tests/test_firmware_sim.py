@@ -384,6 +384,41 @@ def test_a_wheel_velocity_step_settles_within_the_stated_time_and_error(board, l
         assert np.all(np.abs(settled - 1) <= STEP_BAND), settled
 
 
+VEL_WINDOW_S = 0.04
+"""The firmware's reported wheel velocity is measured over 4 control periods (control.c
+VEL_WINDOW): one encoder count in that window is 1 / TICKS_PER_RAD / 0.04 = 0.061 rad/s."""
+
+
+@pytest.mark.parametrize("left_cmd, right_cmd", [(5.0, -2.5), (-8.0, 3.0)])
+def test_feedback_reports_the_commanded_wheel_velocity_after_settling(board, left_cmd,
+                                                                      right_cmd):
+    """Protocol v3: from STEP_SETTLE_S after a step on, every FEEDBACK's measured wheel
+    velocities (int16 mrad/s on the wire, rad/s at the host) equal the set-points within
+    the PI controller's tolerance STEP_BAND plus one encoder count per velocity window;
+    at rest, after the stop ramp, they read 0 to within one count (each plus the 0.5 mrad/s
+    rounding to the wire's resolution)."""
+    quantum = 1.0 / TICKS_PER_RAD / VEL_WINDOW_S + 0.5e-3
+    with SerialDriveBase(board.path, control_rate_hz=30, feedback_rate_hz=100) as base:
+        base.set_wheel_velocities(left_cmd, right_cmd)
+        samples = [base.tick()]
+        t0 = samples[0].device_time_us
+        while samples[-1].device_time_us - t0 < (STEP_SETTLE_S + 0.5) * 1e6:
+            samples.append(base.tick())
+        base.stop()
+        fb = base.tick()
+        t_stop = fb.device_time_us
+        while fb.device_time_us - t_stop < 500_000:  # ramp down: 8 / 40 = 0.2 s
+            fb = base.tick()
+    settled = [s for s in samples if s.device_time_us - t0 >= STEP_SETTLE_S * 1e6]
+    assert len(settled) >= 10
+    for s in settled:
+        assert s.velocity_left_rad_s == pytest.approx(
+            left_cmd, abs=STEP_BAND * abs(left_cmd) + quantum), s
+        assert s.velocity_right_rad_s == pytest.approx(
+            right_cmd, abs=STEP_BAND * abs(right_cmd) + quantum), s
+    assert abs(fb.velocity_left_rad_s) <= quantum and abs(fb.velocity_right_rad_s) <= quantum
+
+
 def test_decoded_ticks_equal_the_motor_models_edges(board, link):
     """Forward, then reverse, then rest: the firmware's x4 decoder has counted every
     quadrature edge the emulated encoders produced (the host's counts, printed at exit)."""

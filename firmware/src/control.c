@@ -9,18 +9,30 @@
  *   duty     = clip(u, -1, 1)
  * With w_cmd = w_ref = 0 the integrator is cleared and the motor coasts once it has
  * (nearly) stopped, so a parked base does not hum or creep on a residual integral.
+ *
+ * Reported velocity (FEEDBACK, protocol v3): the encoder counts over the last VEL_WINDOW
+ * control periods (fewer right after start), w = (ticks - ticks_{k-n}) / TICKS_PER_RAD /
+ * (n dt): 40 ms at 100 Hz, so one count is 0.061 rad/s instead of the 0.24 rad/s of the
+ * single-period w_meas the PI loop uses.
  */
 #include "control.h"
 
 #include "board.h"
 
+#ifndef VEL_WINDOW
+#define VEL_WINDOW 4u               /* control periods of the reported velocity */
+#endif
+
 struct wheel {
     float cmd, ref, integ;
     int32_t prev;
+    int32_t hist[VEL_WINDOW];       /* counts at the last VEL_WINDOW control ticks */
 };
 
 static struct wheel wheels[2];
 static uint8_t primed;
+static uint8_t hist_pos, hist_n;    /* next slot; periods measured (0..VEL_WINDOW) */
+static int16_t vel_mrad_s[2];
 
 static float clipf(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
@@ -31,6 +43,7 @@ void control_init(void)
         wheels[k].prev = 0;
     }
     primed = 0;
+    hist_pos = hist_n = 0;
     board_drive(0.0f, 0.0f);
 }
 
@@ -64,8 +77,34 @@ void control_step(int32_t ticks_left, int32_t ticks_right)
         wheels[0].prev = ticks_left;
         wheels[1].prev = ticks_right;
         primed = 1;
+    } else if (hist_n < VEL_WINDOW) {
+        hist_n++;
     }
     float ul = wheel_step(&wheels[0], ticks_left);
     float ur = wheel_step(&wheels[1], ticks_right);
     board_drive(ul, ur);
+    /* the count of hist_n periods ago stays in the slot about to be overwritten */
+    uint8_t oldest = (uint8_t)((hist_pos + VEL_WINDOW - hist_n) % VEL_WINDOW);
+    if (hist_n) {
+        const float k = 1000.0f / (TICKS_PER_RAD * CONTROL_PERIOD_S);
+        for (uint8_t w = 0; w < 2; w++) {
+            int32_t d = (int32_t)((uint32_t)(w ? ticks_right : ticks_left)
+                                  - (uint32_t)wheels[w].hist[oldest]);
+            float v = (float)d * k / (float)hist_n;
+            v = clipf(v, -32767.0f, 32767.0f);
+            vel_mrad_s[w] = (int16_t)(v < 0.0f ? v - 0.5f : v + 0.5f);
+        }
+    }
+    wheels[0].hist[hist_pos] = ticks_left;
+    wheels[1].hist[hist_pos] = ticks_right;
+    hist_pos = (uint8_t)((hist_pos + 1) % VEL_WINDOW);
+}
+
+uint8_t control_velocity(int16_t *left_mrad_s, int16_t *right_mrad_s)
+{
+    if (!hist_n)
+        return 0;
+    *left_mrad_s = vel_mrad_s[0];
+    *right_mrad_s = vel_mrad_s[1];
+    return 1;
 }

@@ -271,6 +271,10 @@ void board_drive(float u_left, float u_right)
 }
 
 void board_set_wheels(float left_rad_s, float right_rad_s) { control_set(left_rad_s, right_rad_s); }
+uint8_t board_wheel_velocity(int16_t *left_mrad_s, int16_t *right_mrad_s)
+{
+    return control_velocity(left_mrad_s, right_mrad_s);
+}
 void board_stop_wheels(void) { control_set(0.0f, 0.0f); }
 
 /* ---- main ----------------------------------------------------------------------------------- */

@@ -177,7 +177,7 @@ static const uint8_t no_gyro_f64[8] = {0, 0, 0, 0, 0, 0, 0xF8, 0x7F};
 
 static void send_feedback(void)
 {
-    uint8_t body[23];
+    uint8_t body[27];
     uint32_t t_us;
     int32_t left, right;
     board_sample(&t_us, &left, &right);
@@ -186,13 +186,19 @@ static void send_feedback(void)
     wr32(body + 8, (uint32_t)right);
     body[12] = proto_flags();
     wr16(body + 13, g_proto.last_cmd_seq);
-    /* protocol v2: gyro_z_rad_s, "absent" without a gyro (board.h GYRO_FITTED 0) */
+    /* protocol v2+: gyro_z_rad_s, "absent" without a gyro (board.h GYRO_FITTED 0) */
     float gyro;
     if (board_gyro_z(&gyro))
         float_to_f64(gyro, body + 15);
     else
         for (uint8_t i = 0; i < 8; i++)
             body[15 + i] = no_gyro_f64[i];
+    /* protocol v3: measured wheel velocities, i16 mrad/s, INT16_MIN while unknown */
+    int16_t vl = VELOCITY_ABSENT, vr = VELOCITY_ABSENT;
+    if (!board_wheel_velocity(&vl, &vr))
+        vl = vr = VELOCITY_ABSENT;
+    wr16(body + 23, (uint16_t)vl);
+    wr16(body + 25, (uint16_t)vr);
     send(MSG_FEEDBACK, body, sizeof body);
 }
 
@@ -252,7 +258,7 @@ static int8_t body_len(uint8_t type)
     case MSG_CONFIGURE: return 4;
     case MSG_HEARTBEAT: return 4;
     case MSG_HELLO_REPLY: return 8;
-    case MSG_FEEDBACK: return 23;
+    case MSG_FEEDBACK: return 27;
     case MSG_ACK: return 3;
     case MSG_REFUSE: return 4;
     case MSG_HEARTBEAT_REPLY: return 5;

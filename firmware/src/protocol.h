@@ -1,4 +1,4 @@
-/* protocol.h -- device side of the apfnav drive-bridge protocol v2 (docs/protocol.md).
+/* protocol.h -- device side of the apfnav drive-bridge protocol v3 (docs/protocol.md).
  *
  * Portable C99, no AVR headers: the board supplies the hooks declared at the end.
  * Behaviour follows the Python reference device, apfnav.bridge.firmware.VirtualFirmware
@@ -11,7 +11,8 @@
 
 #include <stdint.h>
 
-#define PROTOCOL_VERSION 2         /* v2: FEEDBACK carries gyro_z_rad_s (f64) */
+#define PROTOCOL_VERSION 3         /* v2: FEEDBACK gyro_z_rad_s (f64); v3: wheel velocities */
+#define VELOCITY_ABSENT (-32768)    /* i16 wheel velocity "no estimate" (INT16_MIN) */
 #define MAX_FRAME_LEN 32
 #define MAX_ENCODED_LEN 33          /* 32 + 32/254 + 1 */
 
@@ -91,6 +92,8 @@ void board_stop_wheels(void);
 uint8_t board_input_flags(void);   /* FLAG_MOTOR_FAULT | FLAG_BUMPER from the inputs */
 /* Yaw rate of the board's gyro (rad/s, counter-clockwise positive); 0 when none fitted. */
 uint8_t board_gyro_z(float *rad_s);
+/* Measured wheel velocities (mrad/s, forward positive); 0 while there is no estimate. */
+uint8_t board_wheel_velocity(int16_t *left_mrad_s, int16_t *right_mrad_s);
 /* Queue one whole wire frame; 0 when it does not fit (then it is dropped, not queued). */
 uint8_t board_tx(const uint8_t *wire, uint8_t n);
 
