@@ -46,10 +46,12 @@ from apfnav.bridge.protocol import (
 )
 from apfnav.bridge.serial_base import SerialDriveBase
 from apfnav.bridge.virtual_base import VirtualBase
-from apfnav.robot.drive import StatusFlags
+from apfnav.robot.drive import StatusFlags, WheelParams
 from test_bridge_firmware import IntegratingMotor
 from test_firmware_sim import (  # noqa: F401 - built: the fixture that runs make
     CONTROL_RATE_HZ,
+    STEP_BAND,
+    VEL_WINDOW_S,
     EmulatedBoard,
     RawLink,
     built,
@@ -241,6 +243,41 @@ def test_watchdog_stops_the_wheels_within_its_timeout_plus_one_control_period(de
     seq = raw.send(Stop())  # a wheel command clears the flag
     raw.wait(lambda m: getattr(m, "acked_seq", None) == seq)
     assert not raw.wait(lambda m: isinstance(m, Feedback)).flags & StatusFlags.WATCHDOG_TRIPPED
+
+
+def _velocity_tolerance_rad_s(device: Device, cmd_rad_s: float) -> float:
+    """How close a settled FEEDBACK velocity must be to the set-point (rad/s), each term a
+    stated property of the device, plus the 0.5 mrad/s rounding to the wire:
+
+    * virtual (ideal integrating motor): exact speed, measured over one control period,
+      so one encoder tick per period (120 Hz: 0.29 rad/s);
+    * emulated (C firmware, PI on a modelled DC motor): the PI settling band of
+      test_firmware_sim (2 %) plus one count in the firmware's 40 ms window (0.061 rad/s).
+    """
+    rad_per_tick = WheelParams().rad_per_tick
+    if device.kind == "virtual":
+        return rad_per_tick * device.control_rate_hz + 0.5e-3
+    return STEP_BAND * abs(cmd_rad_s) + rad_per_tick / VEL_WINDOW_S + 0.5e-3
+
+
+def test_feedback_reports_the_commanded_wheel_velocities(device, raw):
+    """Protocol v3: both devices measure the wheel velocities and report them in FEEDBACK
+    (int16 mrad/s); 1.2 s of device time after a step every FEEDBACK is within the
+    device's tolerance of the set-points, with their signs."""
+    left_cmd, right_cmd = 4.0, -6.0
+    _session(raw)
+    raw.send(Configure(5000, 50))  # one command, no watchdog trip during the test
+    raw.wait(_not_feedback)
+    seq = raw.send(SetWheels(left_cmd, right_cmd))
+    t0 = raw.wait(lambda m: isinstance(m, Feedback) and m.ack_seq == seq).device_time_us
+    fb = raw.wait(lambda m: isinstance(m, Feedback) and m.device_time_us - t0 >= 1_200_000)
+    for _ in range(10):
+        assert fb.velocity_left_mrad_s / 1000 == pytest.approx(
+            left_cmd, abs=_velocity_tolerance_rad_s(device, left_cmd)), fb
+        assert fb.velocity_right_mrad_s / 1000 == pytest.approx(
+            right_cmd, abs=_velocity_tolerance_rad_s(device, right_cmd)), fb
+        fb = raw.wait(lambda m: isinstance(m, Feedback))
+    raw.send(Stop())
 
 
 def test_heartbeats_are_answered_at_their_rate(device):
