@@ -19,7 +19,9 @@ shrunk by a margin ``m``, is in closed form:
 
 Keys in the GUI window: ``f`` toggles following the robot, ``r`` frames the world
 again. The debug items (lines and texts) are drawn at a few Hz of session time and
-*replaced* in place (``replaceItemUniqueId``), never added per update.
+*replaced* in place (``replaceItemUniqueId``), never added per update. What they are
+(endpoints, colours, texts) is computed without PyBullet by
+:func:`apfnav.robot.debug_draw.draw_items`.
 """
 
 from __future__ import annotations
@@ -27,9 +29,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet as p
+from apfnav.robot.debug_draw import DrawItems, draw_items
 
 GUI_VFOV_DEG = 90.0
 """Vertical field of view of PyBullet's debug visualizer (its projection's P[1,1] = 1)."""
@@ -205,13 +209,24 @@ class DebugItems:
 
     :meth:`lines` draws ``n`` segments: the first ``n`` pooled items are replaced, new
     ones are added only when the pool is short, and the unused rest collapse to a point
-    under the floor (kept for the next update, not removed and re-added).
+    under the floor (kept for the next update, not removed and re-added). :meth:`show`
+    hands one :class:`~apfnav.robot.debug_draw.DrawItems` over.
+
+    Parameters
+    ----------
+    client : PyBullet client id. In DIRECT mode PyBullet accepts every call but keeps
+        nothing and returns -1 for each item (tested); the pool then holds -1s, and a
+        replace of -1 is an add, which DIRECT ignores too.
+    api : the module whose ``addUserDebugLine`` / ``addUserDebugText`` /
+        ``addUserDebugPoints`` are called: :mod:`pybullet`, or a wrapper that records
+        the calls before passing them on (the tests).
     """
 
     HIDDEN = ([0.0, 0.0, -10.0], [0.0, 0.0, -10.0])
 
-    def __init__(self, client: int) -> None:
+    def __init__(self, client: int, *, api: Any = p) -> None:
         self.client = client
+        self.api = api
         self._lines: list[int] = []
         self._texts: list[int] = []
         self._points: int | None = None
@@ -221,7 +236,7 @@ class DebugItems:
         for i, replace, hide in pool_slots(len(segments), len(self._lines)):
             a, b = self.HIDDEN if hide else segments[i]
             kw = {"replaceItemUniqueId": self._lines[i]} if replace else {}
-            uid = p.addUserDebugLine(list(a), list(b),
+            uid = self.api.addUserDebugLine(list(a), list(b),
                                      lineColorRGB=list((0, 0, 0) if hide else colors[i]),
                                      lineWidth=width, lifeTime=0, physicsClientId=self.client,
                                      **kw)
@@ -232,7 +247,7 @@ class DebugItems:
         for i, replace, hide in pool_slots(len(labels), len(self._texts)):
             text, at, rgb = ("", self.HIDDEN[0], (0, 0, 0)) if hide else labels[i]
             kw = {"replaceItemUniqueId": self._texts[i]} if replace else {}
-            uid = p.addUserDebugText(text, list(at), textColorRGB=list(rgb), textSize=1.2,
+            uid = self.api.addUserDebugText(text, list(at), textColorRGB=list(rgb), textSize=1.2,
                                      lifeTime=0, physicsClientId=self.client, **kw)
             if not replace:
                 self._texts.append(uid)
@@ -244,38 +259,24 @@ class DebugItems:
         if len(pts) == 0:
             pts, rgb = np.array([self.HIDDEN[0]]), np.zeros((1, 3))
         kw = {"replaceItemUniqueId": self._points} if self._points is not None else {}
-        uid = p.addUserDebugPoints(pts.tolist(), rgb.tolist(), pointSize=size, lifeTime=0,
+        uid = self.api.addUserDebugPoints(pts.tolist(), rgb.tolist(), pointSize=size, lifeTime=0,
                                    physicsClientId=self.client, **kw)
         if self._points is None:
             self._points = uid
 
+    def show(self, items: DrawItems, width: float = 3.0, point_size: float = 6.0) -> None:
+        """Hand every item of ``items`` to PyBullet: one line call per pool slot, one text
+        call per pool slot, one points call."""
+        self.lines([(ln.start_m, ln.end_m) for ln in items.lines],
+                   [ln.rgb for ln in items.lines], width=width)
+        self.texts([(t.text, t.at_m, t.rgb) for t in items.texts])
+        self.points(np.array([q.at_m for q in items.points], dtype=float).reshape(-1, 3),
+                    np.array([q.rgb for q in items.points], dtype=float).reshape(-1, 3),
+                    size=point_size)
+
     @property
     def count(self) -> int:
         return len(self._lines) + len(self._texts) + (self._points is not None)
-
-
-PLAN_RGB = (0.1, 0.3, 1.0)
-MIDPOINT_RGB = (1.0, 0.55, 0.0)
-TRACK_RGB = (0.8, 0.1, 0.8)
-COLLISION_RGB = (1.0, 0.0, 0.0)
-OCCUPIED_RGB = (0.9, 0.3, 0.3)
-FORECAST_RGB = (0.95, 0.6, 0.95)
-Z_M = 0.03
-
-
-def _circle(x: float, y: float, r: float, n: int = 8) -> list[tuple[list, list]]:
-    a = np.linspace(0, 2 * math.pi, n + 1)
-    pts = [[x + r * math.cos(t), y + r * math.sin(t), Z_M] for t in a]
-    return list(zip(pts[:-1], pts[1:], strict=True))
-
-
-def _cross(x: float, y: float, h: float) -> list[tuple[list, list]]:
-    return [([x - h, y - h, Z_M], [x + h, y + h, Z_M]), ([x - h, y + h, Z_M], [x + h, y - h, Z_M])]
-
-
-def _polyline(xy: np.ndarray) -> list[tuple[list, list]]:
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    return [([a[0], a[1], Z_M], [b[0], b[1], Z_M]) for a, b in zip(xy[:-1], xy[1:], strict=True)]
 
 
 class SimGui:
@@ -299,6 +300,8 @@ class SimGui:
         self.home: CameraPose | None = None
         self._last_t = -math.inf
         self.updates = 0
+        self.last_items: DrawItems | None = None
+        """What the latest :meth:`draw` handed to PyBullet (None before the first)."""
 
     def frame(self, lo_xy: Sequence[float], hi_xy: Sequence[float], height_m: float = 1.0
               ) -> CameraPose:
@@ -331,7 +334,8 @@ class SimGui:
              futures_xy: Sequence[np.ndarray] = (), collision_xy: Sequence[float] | None = None,
              occupied_xy: np.ndarray | None = None,
              forecast_cells_xy: np.ndarray | None = None) -> None:
-        """Redraw the debug items.
+        """Redraw the debug items: :func:`apfnav.robot.debug_draw.draw_items` of the
+        arguments (kept as :attr:`last_items`), handed over by :meth:`DebugItems.show`.
 
         plan_xy (K, 2), midpoints_xy (M, 2), tracks ``(id, x, y, vx, vy, radius)``,
         futures_xy: one (T, 2) predicted mean path per moving track,
@@ -339,42 +343,14 @@ class SimGui:
         occupied_xy (N, 2): costmap cells to mark (m).
         """
         self._last_t = t_s
-        segs: list = []
-        cols: list = []
-        pts: list = []
-        pcols: list = []
-
-        def add(s: list, rgb: Sequence[float]) -> None:
-            segs.extend(s)
-            cols.extend([rgb] * len(s))
-
-        def dots(xy: np.ndarray, z: float, rgb: Sequence[float]) -> None:
-            xy = np.asarray(xy if xy is not None else [], dtype=float).reshape(-1, 2)
-            pts.extend([x, y, z] for x, y in xy)
-            pcols.extend([rgb] * len(xy))
-
-        if plan_xy is not None and len(plan_xy) > 1:
-            add(_polyline(plan_xy), PLAN_RGB)
-        dots(midpoints_xy, 0.1, MIDPOINT_RGB)
-        labels = []
-        for tid, x, y, vx, vy, r in tracks:
-            add(_circle(x, y, r), TRACK_RGB)
-            add([([x, y, Z_M], [x + vx, y + vy, Z_M])], TRACK_RGB)
-            labels.append((f"#{int(tid)}", [x, y, 1.0], TRACK_RGB))
-        for fut in futures_xy:
-            add(_polyline(fut), TRACK_RGB)
-            dots(fut, Z_M, TRACK_RGB)
-        dots(forecast_cells_xy, 0.02, FORECAST_RGB)
-        if collision_xy is not None:
-            add(_cross(float(collision_xy[0]), float(collision_xy[1]), 0.2), COLLISION_RGB)
-            labels.append(("collision", [collision_xy[0], collision_xy[1], 0.6], COLLISION_RGB))
-        dots(occupied_xy, 0.05, OCCUPIED_RGB)
+        self.last_items = draw_items(plan_xy=plan_xy, midpoints_xy=midpoints_xy,
+                                     tracks=tracks, futures_xy=futures_xy,
+                                     collision_xy=collision_xy, occupied_xy=occupied_xy,
+                                     forecast_cells_xy=forecast_cells_xy)
         # without rendering while the items change: each call would wait for a frame
         p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=self.client)
         try:
-            self.items.lines(segs, cols)
-            self.items.texts(labels)
-            self.items.points(np.array(pts), np.array(pcols))
+            self.items.show(self.last_items)
         finally:
             p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
         self.updates += 1

@@ -42,9 +42,11 @@ def occupied_near(costmap: Costmap, xy_m: np.ndarray, radius_m: float = NEAR_M,
 
 
 class LiveView:
-    """Feeds a :class:`SimGui` from the session's tick data (see the module docstring)."""
+    """Feeds a :class:`SimGui` from the session's tick data (see the module docstring).
 
-    def __init__(self, view: SimGui, costmap: Costmap, *, predictor: object = None,
+    ``view`` None: no window, only :meth:`scene` is used (the tests)."""
+
+    def __init__(self, view: SimGui | None, costmap: Costmap, *, predictor: object = None,
                  horizon_s: float = 4.0) -> None:
         self.view = view
         self.costmap = costmap
@@ -54,11 +56,17 @@ class LiveView:
         self._plans_seen = 0
         self._mid_seen = 0
 
-    def on_tick(self, *, tick: Any, plan: Any, tracking: Any, prediction: Any, truth: Any,
-                **_: Any) -> None:
-        t = tick.t_s
-        if not self.view.tick(t, tick.xy):
-            return
+    def scene(self, *, tick: Any, plan: Any, tracking: Any, prediction: Any, truth: Any
+              ) -> dict[str, Any]:
+        """The keyword arguments of :meth:`SimGui.draw` (and
+        :func:`apfnav.robot.debug_draw.draw_items`) for this tick's session state: the rest
+        of the plan from the waypoint last passed (``waypoints_m[index - 1:]``, None
+        without a plan), the midpoints of the latest plan, the confirmed tracks
+        ``(id, x, y, vx, vy, radius)``, the predictor's mean path (finite points) per
+        moving track and its likely cells (at most ``MAX_CELLS``), the predicted
+        collision point, and the occupied costmap cells near the robot
+        (:func:`occupied_near`). Pure but for remembering which plan's midpoints it
+        showed."""
         trace = truth.trace
         if len(trace.plans) != self._plans_seen:
             self._midpoints = np.asarray(trace.midpoints[self._mid_seen:], float).reshape(-1, 2)
@@ -68,11 +76,19 @@ class LiveView:
         fc = forecasts(self.predictor, tracking.moving, self.horizon_s)
         futures = [f.mean_xy_m[np.isfinite(f.mean_xy_m).all(axis=1)] for f in fc]
         cells = np.concatenate([f.cells_xy_m for f in fc]) if fc else np.zeros((0, 2))
-        self.view.draw(t, plan_xy=plan.waypoints_m[plan.index - 1:] if plan.found else None,
-                       midpoints_xy=self._midpoints, tracks=tracks, futures_xy=futures,
-                       forecast_cells_xy=cells[:MAX_CELLS],
-                       collision_xy=None if prediction is None else prediction.point_m,
-                       occupied_xy=occupied_near(self.costmap, tick.xy))
+        return {"plan_xy": plan.waypoints_m[plan.index - 1:] if plan.found else None,
+                "midpoints_xy": self._midpoints, "tracks": tracks, "futures_xy": futures,
+                "forecast_cells_xy": cells[:MAX_CELLS],
+                "collision_xy": None if prediction is None else prediction.point_m,
+                "occupied_xy": occupied_near(self.costmap, tick.xy)}
+
+    def on_tick(self, *, tick: Any, plan: Any, tracking: Any, prediction: Any, truth: Any,
+                **_: Any) -> None:
+        t = tick.t_s
+        if not self.view.tick(t, tick.xy):
+            return
+        self.view.draw(t, **self.scene(tick=tick, plan=plan, tracking=tracking,
+                                       prediction=prediction, truth=truth))
 
     def on_summary(self, summary: dict[str, Any]) -> None:
         pass
