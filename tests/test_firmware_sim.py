@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
+from apfnav.bridge.errors import ProtocolMismatch
 from apfnav.bridge.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -301,6 +302,31 @@ def test_a_gyro_build_reports_the_motor_models_yaw_rate(built):
     assert yaw < -0.8  # turning clockwise at about r * 6 / L = 0.91 rad/s
     for fb in turning[30:]:
         assert fb.gyro_z_rad_s == pytest.approx(yaw, abs=2 * GYRO_COUNT_RAD_S)
+
+
+def test_the_host_names_both_versions_for_a_firmware_of_the_previous_version(built):
+    """Version handling against the C firmware: a build that answers the handshake as
+    protocol version 2 (``-DPROTOCOL_VERSION=2``) refuses the host's version-3 HELLO with
+    BAD_VERSION, answers the host's version-2 probe, and the host stops with an error that
+    names both versions and what to update; no wheel command ever reached the device."""
+    old_dir = FIRMWARE / "build" / "v2"
+    done = subprocess.run(["make", "-B", "-s", "-C", str(FIRMWARE), "BUILD=build/v2",
+                           f"AVR_EXTRA=-DPROTOCOL_VERSION={PROTOCOL_VERSION - 1}",
+                           "build/v2/apfnav_base.elf"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    b = EmulatedBoard(old_dir / "apfnav_base.elf")
+    try:
+        with pytest.raises(ProtocolMismatch,
+                           match=rf"speaks protocol version {PROTOCOL_VERSION - 1}, this host "
+                                 rf"speaks version {PROTOCOL_VERSION}: update the device"):
+            SerialDriveBase(b.path, connect_timeout_s=3.0)
+    finally:
+        assert b.close() == 0, b.report
+    m = re.search(r"proto_stats (.*)", b.report)
+    assert m, b.report
+    stats = dict(kv.split("=") for kv in m.group(1).split())
+    assert int(stats["refusals"]) >= 1 and int(stats["commands"]) == 0
 
 
 def test_heartbeats_do_not_feed_the_watchdog_and_feedback_is_periodic(link):

@@ -11,7 +11,10 @@
 
 #include <stdint.h>
 
+#ifndef PROTOCOL_VERSION            /* a test build overrides it to play an older device's
+                                     * handshake (tests/test_firmware_sim.py) */
 #define PROTOCOL_VERSION 3         /* v2: FEEDBACK gyro_z_rad_s (f64); v3: wheel velocities */
+#endif
 #define VELOCITY_ABSENT (-32768)    /* i16 wheel velocity "no estimate" (INT16_MIN) */
 #define MAX_FRAME_LEN 32
 #define MAX_ENCODED_LEN 33          /* 32 + 32/254 + 1 */
