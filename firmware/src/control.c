@@ -83,7 +83,8 @@ void control_step(int32_t ticks_left, int32_t ticks_right)
     float ul = wheel_step(&wheels[0], ticks_left);
     float ur = wheel_step(&wheels[1], ticks_right);
     board_drive(ul, ur);
-    /* the count of hist_n periods ago stays in the slot about to be overwritten */
+    /* the counts hist_n periods ago sit hist_n slots behind the next one (with a full
+     * window: in the slot about to be overwritten); unsigned difference: wraps mod 2^32 */
     uint8_t oldest = (uint8_t)((hist_pos + VEL_WINDOW - hist_n) % VEL_WINDOW);
     if (hist_n) {
         const float k = 1000.0f / (TICKS_PER_RAD * CONTROL_PERIOD_S);
