@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import serial
+from apfnav.bridge.errors import ProtocolMismatch
 from apfnav.bridge.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -303,6 +304,31 @@ def test_a_gyro_build_reports_the_motor_models_yaw_rate(built):
         assert fb.gyro_z_rad_s == pytest.approx(yaw, abs=2 * GYRO_COUNT_RAD_S)
 
 
+def test_the_host_names_both_versions_for_a_firmware_of_the_previous_version(built):
+    """Version handling against the C firmware: a build that answers the handshake as
+    protocol version 2 (``-DPROTOCOL_VERSION=2``) refuses the host's version-3 HELLO with
+    BAD_VERSION, answers the host's version-2 probe, and the host stops with an error that
+    names both versions and what to update; no wheel command ever reached the device."""
+    old_dir = FIRMWARE / "build" / "v2"
+    done = subprocess.run(["make", "-B", "-s", "-C", str(FIRMWARE), "BUILD=build/v2",
+                           f"AVR_EXTRA=-DPROTOCOL_VERSION={PROTOCOL_VERSION - 1}",
+                           "build/v2/apfnav_base.elf"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    b = EmulatedBoard(old_dir / "apfnav_base.elf")
+    try:
+        with pytest.raises(ProtocolMismatch,
+                           match=rf"speaks protocol version {PROTOCOL_VERSION - 1}, this host "
+                                 rf"speaks version {PROTOCOL_VERSION}: update the device"):
+            SerialDriveBase(b.path, connect_timeout_s=3.0)
+    finally:
+        assert b.close() == 0, b.report
+    m = re.search(r"proto_stats (.*)", b.report)
+    assert m, b.report
+    stats = dict(kv.split("=") for kv in m.group(1).split())
+    assert int(stats["refusals"]) >= 1 and int(stats["commands"]) == 0
+
+
 def test_heartbeats_do_not_feed_the_watchdog_and_feedback_is_periodic(link):
     """Feedback arrives at the configured rate in device time; heartbeats alone let the
     watchdog trip at boot + timeout (no wheel command was ever sent)."""
@@ -382,6 +408,41 @@ def test_a_wheel_velocity_step_settles_within_the_stated_time_and_error(board, l
         settled = rel[ends - 0.1 >= STEP_SETTLE_S]  # windows that start after the stated time
         assert len(settled) >= 5
         assert np.all(np.abs(settled - 1) <= STEP_BAND), settled
+
+
+VEL_WINDOW_S = 0.04
+"""The firmware's reported wheel velocity is measured over 4 control periods (control.c
+VEL_WINDOW): one encoder count in that window is 1 / TICKS_PER_RAD / 0.04 = 0.061 rad/s."""
+
+
+@pytest.mark.parametrize("left_cmd, right_cmd", [(5.0, -2.5), (-8.0, 3.0)])
+def test_feedback_reports_the_commanded_wheel_velocity_after_settling(board, left_cmd,
+                                                                      right_cmd):
+    """Protocol v3: from STEP_SETTLE_S after a step on, every FEEDBACK's measured wheel
+    velocities (int16 mrad/s on the wire, rad/s at the host) equal the set-points within
+    the PI controller's tolerance STEP_BAND plus one encoder count per velocity window;
+    at rest, after the stop ramp, they read 0 to within one count (each plus the 0.5 mrad/s
+    rounding to the wire's resolution)."""
+    quantum = 1.0 / TICKS_PER_RAD / VEL_WINDOW_S + 0.5e-3
+    with SerialDriveBase(board.path, control_rate_hz=30, feedback_rate_hz=100) as base:
+        base.set_wheel_velocities(left_cmd, right_cmd)
+        samples = [base.tick()]
+        t0 = samples[0].device_time_us
+        while samples[-1].device_time_us - t0 < (STEP_SETTLE_S + 0.5) * 1e6:
+            samples.append(base.tick())
+        base.stop()
+        fb = base.tick()
+        t_stop = fb.device_time_us
+        while fb.device_time_us - t_stop < 500_000:  # ramp down: 8 / 40 = 0.2 s
+            fb = base.tick()
+    settled = [s for s in samples if s.device_time_us - t0 >= STEP_SETTLE_S * 1e6]
+    assert len(settled) >= 10
+    for s in settled:
+        assert s.velocity_left_rad_s == pytest.approx(
+            left_cmd, abs=STEP_BAND * abs(left_cmd) + quantum), s
+        assert s.velocity_right_rad_s == pytest.approx(
+            right_cmd, abs=STEP_BAND * abs(right_cmd) + quantum), s
+    assert abs(fb.velocity_left_rad_s) <= quantum and abs(fb.velocity_right_rad_s) <= quantum
 
 
 def test_decoded_ticks_equal_the_motor_models_edges(board, link):
