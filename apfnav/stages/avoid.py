@@ -20,8 +20,9 @@ waiting in their way is a collision):
   exists, or the robot already stands in the walker's predicted lane, it yields
   to a refuge outside the lane (:func:`apfnav.nav.yielding.refuge`; outside
   the other tracked walkers' lanes too where it can, and moved while it waits when
-  one of their lanes reaches it) and waits there until the walker has passed (its position along its own motion is beyond
-  the robot by ``R``), it is lost, or ``max_yield_s`` ran out; it then replans;
+  one of their lanes reaches it) and waits there until the walker has passed
+  (its position along its own motion is beyond the robot by ``R``), it is lost,
+  or ``max_yield_s`` ran out; it then replans;
 * **never speed up towards a conflict at the robot's own position** (the conflict
   point within ``R`` of the robot): yield instead;
 * **pass a slower walker** who walks the robot's way (:mod:`apfnav.nav.passing`):
