@@ -142,7 +142,6 @@ def summary(cfg: ExperimentConfig, parts: SessionParts, stages: Stages, truth: T
         "local_replans": avoid.local_replans,
         "waits": avoid.waits,
         "yields": avoid.yields,
-        "refuge_moves": avoid.refuge_moves,
         "avoidance_actions": dict(avoid.actions),
         "episodes_resolved_by": dict(avoid.resolved_by),
         "bumper_backoffs": stages.control.bumps,

@@ -26,19 +26,12 @@ path heading ``h``), subject to reaching it before the walker: the robot's time
 lane nearest ``q`` (``inf`` for a still walker). ``None`` when no cell
 qualifies.
 
-Other walkers (``others``: each a position, velocity and conflict radius): a
-refuge inside one of their lanes (closer than its ``R + margin_m``) only waits for
-the next walker to arrive, so the refuge is chosen among the cells outside every
-lane; when no cell is, among the cells outside the yielded-to walker's lane, as
-without them.
-
 Pure NumPy on :mod:`apfnav.nav.grid` cells.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,8 +89,7 @@ def in_lane(xy_m: np.ndarray, mover_xy_m: np.ndarray, mover_v_m_s: np.ndarray,
 def refuge(robot_xy_m: np.ndarray, heading_xy: np.ndarray, blocked: np.ndarray,
            grid: GridMap, mover_xy_m: np.ndarray, mover_v_m_s: np.ndarray,
            conflict_radius_m: float, robot_speed_m_s: float,
-           params: YieldParams = YieldParams(),
-           others: Sequence[tuple[np.ndarray, np.ndarray, float]] = ()) -> np.ndarray | None:
+           params: YieldParams = YieldParams()) -> np.ndarray | None:
     """The refuge (2,) in m, or ``None`` (see the module docstring).
 
     Parameters
@@ -109,8 +101,6 @@ def refuge(robot_xy_m: np.ndarray, heading_xy: np.ndarray, blocked: np.ndarray,
     mover_xy_m, mover_v_m_s : the walker's position and velocity.
     conflict_radius_m : ``R``.
     robot_speed_m_s : the speed the robot moves to the refuge at (> 0).
-    others : the other walkers' ``(position (2,), velocity (2,), R)``; see the module
-        docstring.
     """
     x = np.asarray(robot_xy_m, float).reshape(2)
     rows, cols = blocked.shape
@@ -133,12 +123,6 @@ def refuge(robot_xy_m: np.ndarray, heading_xy: np.ndarray, blocked: np.ndarray,
         q, mover_xy_m, mover_v_m_s, params.still_speed_m_s)
     if not ok.any():
         return None
-    clear = ok.copy()
-    for o_xy, o_v, o_r in others:
-        clear &= lane_distance(q, o_xy, o_v, params.horizon_s,
-                               params.still_speed_m_s) >= o_r + params.margin_m
-    if clear.any():
-        ok = clear
     h = np.asarray(heading_xy, float).reshape(2)
     hn = float(np.hypot(*h))
     back = np.maximum(-(q - x) @ (h / hn), 0.0) if hn > 1e-9 else np.zeros(len(q))

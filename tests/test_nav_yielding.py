@@ -47,34 +47,6 @@ def test_head_on_in_a_2_5_m_corridor_steps_out_of_the_lane_to_the_side():
     assert not in_lane(q, walker, v, R, p)
 
 
-def test_the_refuge_keeps_out_of_the_other_walkers_lanes():
-    # a 4 m hall; the robot at mid-height, a head-on walker on its line. Alone, the
-    # nearest refuge beside the lane is on either side; a second walker coming down
-    # the upper half (y = 2.9 m, from the right) makes the upper side a wait in its
-    # lane, so the refuge is below, outside both lanes.
-    grid, blocked = _corridor(4.0)
-    robot = np.array([3.0, 1.9])
-    walker, v = np.array([6.0, 1.9]), np.array([-1.0, 0.0])
-    R = 0.18 + 0.25 + 0.1
-    p = YieldParams()
-    up = np.array([7.0, 2.9]), np.array([-0.8, 0.0]), R
-    for other in (up, (np.array([7.0, 0.9]), np.array([-0.8, 0.0]), R)):
-        q = refuge(robot, np.array([1.0, 0.0]), blocked, grid, walker, v, R, 0.5, p,
-                   others=[other])
-        assert q is not None
-        assert lane_distance(q, walker, v, p.horizon_s)[0] >= R + p.margin_m
-        assert lane_distance(q, other[0], other[1], p.horizon_s)[0] >= R + p.margin_m
-        # the side away from the other walker
-        assert (q[1] - robot[1]) * (other[0][1] - robot[1]) < 0
-    # with the other walker's lane over the whole hall there is no such cell: the
-    # refuge is the one found without it
-    wide = (np.array([7.0, 1.9]), np.array([-0.8, 0.0]), 3.0)
-    alone = refuge(robot, np.array([1.0, 0.0]), blocked, grid, walker, v, R, 0.5, p)
-    np.testing.assert_allclose(
-        refuge(robot, np.array([1.0, 0.0]), blocked, grid, walker, v, R, 0.5, p,
-               others=[wide]), alone)
-
-
 def test_no_refuge_in_a_corridor_too_narrow_to_step_aside():
     grid, blocked = _corridor(1.2)
     q = refuge(np.array([3.0, 0.6]), np.array([1.0, 0.0]), blocked, grid,

@@ -18,11 +18,9 @@ waiting in their way is a collision):
 
 * **never wait inside a walker's lane**: when no scale works and no local path
   exists, or the robot already stands in the walker's predicted lane, it yields
-  to a refuge outside the lane (:func:`apfnav.nav.yielding.refuge`; outside
-  the other tracked walkers' lanes too where it can, and moved while it waits when
-  one of their lanes reaches it) and waits there until the walker has passed
-  (its position along its own motion is beyond the robot by ``R``), it is lost,
-  or ``max_yield_s`` ran out; it then replans;
+  to a refuge outside the lane (:func:`apfnav.nav.yielding.refuge`) and waits
+  there until the walker has passed (its position along its own motion is beyond
+  the robot by ``R``), it is lost, or ``max_yield_s`` ran out; it then replans;
 * **never speed up towards a conflict at the robot's own position** (the conflict
   point within ``R`` of the robot): yield instead;
 * **pass a slower walker** who walks the robot's way (:mod:`apfnav.nav.passing`):
@@ -66,8 +64,6 @@ class AvoidanceStats:
     local_replans: int = 0
     waits: int = 0
     yields: int = 0
-    refuge_moves: int = 0
-    """Refuges moved during a yield, out of another walker's lane."""
     passes: int = 0
     actions: dict[str, int] = field(default_factory=dict)
     """Ticks per action."""
@@ -183,46 +179,18 @@ class AvoidStage:
             plan.force = True
             plan.last_plan_t = -math.inf
             return False
-        self._move_refuge(xy, y, moving)
         self.override_path = np.vstack([xy, y.target_m])
         return True
 
-    def _move_refuge(self, xy: np.ndarray, y: _Yield, moving: list[Track]) -> None:
-        """While yielding, the robot (or its refuge) stands in the lane of another
-        walker: move the refuge out of every lane (:func:`refuge` with ``others``),
-        keeping the yield's deadline; unchanged when no such cell is in reach."""
-        f = None
-        for t in moving:
-            if t.id == y.track_id:
-                continue
-            R = self.params.robot_radius_m + t.radius_m + self.params.clearance_m
-            if not (in_lane(xy, t.position, t.velocity, R, self.yield_params)
-                    or in_lane(y.target_m, t.position, t.velocity, R, self.yield_params)):
-                continue
-            f = f or self.planner.field()
-            others = [(np.asarray(o.position, float), np.asarray(o.velocity, float),
-                       self.params.robot_radius_m + o.radius_m + self.params.clearance_m)
-                      for o in moving if o.id != t.id]
-            target = refuge(xy, np.zeros(2), f.blocked, self.planner.costmap.as_grid(),
-                            np.asarray(t.position), np.asarray(t.velocity), R,
-                            self.query.cruise_m_s, self.yield_params, others=others)
-            if target is not None:
-                y.target_m = target
-                self.stats.refuge_moves += 1
-            return
-
     def _try_yield(self, t_s: float, xy: np.ndarray, path_ahead: np.ndarray,
-                   track: Track | None, R: float, moving: list[Track] = ()) -> bool:
+                   track: Track | None, R: float) -> bool:
         if track is None:
             return False
         heading = (path_ahead[1] - path_ahead[0]) if len(path_ahead) > 1 else np.zeros(2)
         f = self.planner.field()
-        others = [(np.asarray(t.position, float), np.asarray(t.velocity, float),
-                   self.params.robot_radius_m + t.radius_m + self.params.clearance_m)
-                  for t in moving if t.id != track.id]
         target = refuge(xy, heading, f.blocked, self.planner.costmap.as_grid(),
                         np.asarray(track.position), np.asarray(track.velocity), R,
-                        self.query.cruise_m_s, self.yield_params, others=others)
+                        self.query.cruise_m_s, self.yield_params)
         if target is None:
             return False
         self._yield = _Yield(target, track.id, t_s + self.max_yield_s)
@@ -298,14 +266,13 @@ class AvoidStage:
                 if action == "stop":
                     behind = track is not None and float(
                         np.asarray(track.velocity) @ (path_ahead[-1] - path_ahead[0])) > 0
-                    if (lane or at_robot) and self._try_yield(t_s, xy, path_ahead, track, R,
-                                                              moving):
+                    if (lane or at_robot) and self._try_yield(t_s, xy, path_ahead, track, R):
                         action, scale = "yield", 1.0
                     elif not at_robot and not lane:
                         action, scale = "wait", 0.0  # before the conflict zone
                     elif behind:
                         action, scale = "clear", self.params.speed_scale_max
-                    elif self._try_yield(t_s, xy, path_ahead, track, R, moving):
+                    elif self._try_yield(t_s, xy, path_ahead, track, R):
                         action, scale = "yield", 1.0
                     else:
                         action, scale = "wait", 0.0
