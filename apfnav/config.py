@@ -1072,9 +1072,11 @@ class LookSection(_Section):
 
 class FollowSection(_Section):
     """Following a walker ahead: keep it far enough back to stay in the depth camera's
-    range (see :mod:`apfnav.nav.following`)."""
+    range (see :mod:`apfnav.nav.following`). Off by default: over the encounter library
+    it changed no rate, and it made the demo 9 s slower (docs/benchmarks.md,
+    Encounters, Session 6)."""
 
-    enabled: bool = True
+    enabled: bool = False
     distance_m: PosFloat | None = None
     """Centre distance kept to a walker ahead; default the Kinect's ``range_min_m`` +
     ``anticipation.walker_radius_m`` + 0.1 (its near side stays measured)."""
