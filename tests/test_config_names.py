@@ -71,7 +71,7 @@ PAIRS: list[tuple[str, Builder, Callable[[ExperimentConfig], None] | None]] = [
     ("anticipation.look", lambda c, w: c.look_params(), None),
     ("anticipation.flank", lambda c, w: c.flank_params(), _enable("anticipation.flank")),
     ("localization.amcl", lambda c, w: c.localization.amcl.params(), None),
-    ("anticipation.follow", lambda c, w: c.follow_params(), None),
+    ("anticipation.follow", lambda c, w: c.follow_params(), _enable("anticipation.follow")),
 ]
 
 TIES = {("nav.recovery", "time_allowance_s"): {"progress_grace_s"}}
