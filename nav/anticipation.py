@@ -405,19 +405,13 @@ def disc_on_lane(flow: np.ndarray | None, grid: GridMap, xy_m, radius_m: float,
     f = np.asarray(flow, float)
     if f.shape != grid.shape:
         raise ValueError(f"flow has shape {f.shape}, grid has {grid.shape}")
-    c, r = (int(v) for v in grid.world_to_cell(np.asarray(xy_m, float)))
-    k = int(math.ceil(radius_m / grid.resolution_m)) + 1
-    r0, r1 = max(r - k, 0), min(r + k + 1, grid.rows)
-    c0, c1 = max(c - k, 0), min(c + k + 1, grid.cols)
-    if r0 >= r1 or c0 >= c1:
+    x = np.asarray(xy_m, float).reshape(1, 2)
+    win = samples_window(x, grid, radius_m + grid.resolution_m)
+    if win is None:
         return False
-    win = f[r0:r1, c0:c1] >= threshold
-    if not win.any():
-        return False
-    rr, cc = np.nonzero(win)
-    centres = grid.cell_to_world(np.stack([cc + c0, rr + r0], axis=-1))
-    d = np.hypot(centres[:, 0] - float(xy_m[0]), centres[:, 1] - float(xy_m[1]))
-    return bool((d <= radius_m).any())
+    r0, r1, c0, c1 = win
+    centres = window_cells_xy(f[r0:r1, c0:c1] >= threshold, grid, r0, c0)
+    return bool((np.hypot(*(centres - x[0]).T) <= radius_m).any())
 
 
 def occlusion_speed_limit(path_ahead_xy: np.ndarray, P: np.ndarray, grid: GridMap,
