@@ -3,21 +3,16 @@ back after them, and the rest, on synthetic logs with known answers."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
+from testkit import load_benchmark
 
 
 def _floors():
-    spec = importlib.util.spec_from_file_location("floors_bench", ROOT / "benchmarks" / "floors.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("floors")
 
 
 def _write(path: Path, ticks: list[tuple[float, float, float, float, str]]) -> Path:

@@ -8,9 +8,7 @@ compiled query, the step-by-step (anytime) query and the previous recursion
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,14 +19,12 @@ from apfnav.nav.lines import line_free
 from apfnav.nav.midpoint import LENGTH_BOUND, MidpointPlanner
 from apfnav.nav.potential import inflate
 from apfnav.nav.threshold import SearchWorkspace, midpoint_search
+from testkit import load_benchmark
 
 NATIVE = potential._native is not None
 needs_native = pytest.mark.skipif(not NATIVE, reason="compiled kernels not built")
 
-_spec = importlib.util.spec_from_file_location(
-    "planner_bench", Path(__file__).resolve().parents[1] / "benchmarks" / "planner.py")
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
+bench = load_benchmark("planner")
 
 SIZE = 64
 

@@ -10,9 +10,6 @@ waypoints, and its answers equal the step-by-step (anytime) query's.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from apfnav.nav import potential
@@ -21,14 +18,12 @@ from apfnav.nav.midpoint import MidpointPlanner
 from apfnav.nav.planner import path_clearance, polyline_length
 from apfnav.nav.potential import inflate
 from apfnav.nav.threshold import SearchWorkspace, midpoint_search
+from testkit import load_benchmark
 
 NATIVE = potential._native is not None
 pytestmark = pytest.mark.skipif(not NATIVE, reason="compiled kernels not built")
 
-_spec = importlib.util.spec_from_file_location(
-    "planner_bench", Path(__file__).resolve().parents[1] / "benchmarks" / "planner.py")
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
+bench = load_benchmark("planner")
 
 
 def _ukey(u: np.ndarray) -> np.ndarray:

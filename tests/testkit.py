@@ -1,5 +1,6 @@
 """Helpers shared by several test files (one copy each): exact unicycle motion, a
-reference wire framing independent of the bridge's encoder, and the bad-config check.
+reference wire framing independent of the bridge's encoder, the bad-config check, and
+a benchmark script loaded as a module.
 
 Import as ``from testkit import ...`` (pytest puts this folder on ``sys.path``).
 """
@@ -7,6 +8,7 @@ Import as ``from testkit import ...`` (pytest puts this folder on ``sys.path``).
 from __future__ import annotations
 
 import binascii
+import importlib.util
 import math
 import struct
 from pathlib import Path
@@ -74,3 +76,12 @@ def assert_config_error(tmp_path: Path, text: str, line: int, key: str) -> None:
     with pytest.raises(InputError) as exc:
         load_config(f)
     assert f"bad.yaml:{line}: {key}" in str(exc.value)
+
+
+def load_benchmark(name: str):
+    """``benchmarks/<name>.py`` loaded as a module (the scripts are not a package)."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
